@@ -1,0 +1,1 @@
+"""The ``pbsensor`` command line (click), one small module per command."""
