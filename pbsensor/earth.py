@@ -92,46 +92,82 @@ class SphericalEarth:
         return self.radius_m
 
     # -- geometry (component-first arrays) ---------------------------------
-    def intersect(self, S, d, h):
+    def intersect(self, S, d, h, *, out=None, work=None):
         """First intersection of the rays ``S + r d`` (r > 0) with the sphere R_E + h.
 
         Parameters
         ----------
-        S, d : ndarray, shape (3, n)
-            Ray origins and directions (Earth-fixed, metres; ``d`` need not be unit).
+        S, d : array_like, shape (3, n)
+            Ray origins and directions (Earth-fixed, metres; ``d`` need not be unit);
+            any sequence of three 1-D arrays.
         h : ndarray, shape (n,) or scalar
             Height above the sphere.
+        out : sequence of three arrays, optional
+            Where to write X (may be ``S`` itself).
+        work : sequence of at least five float arrays of length n, optional
+            Scratch buffers (the hot path passes them to avoid allocations).
 
         Returns
         -------
-        X : ndarray, shape (3, n)
+        X : ndarray (3, n) or ``out``
             Intersection points (NaN where there is none).
         status : ndarray of int8, shape (n,)
             ``Status.OK``, ``MISSED_EARTH`` or ``BEHIND_SENSOR``.
         """
-        rh = self.radius_m + h
-        b = S[0] * d[0] + S[1] * d[1] + S[2] * d[2]
-        a = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-        c = S[0] * S[0] + S[1] * S[1] + S[2] * S[2] - rh * rh
-        disc = b * b - a * c
-        with np.errstate(invalid="ignore"):
-            r = (-b - np.sqrt(disc)) / a
-        status = np.zeros(np.shape(r), dtype=np.int8)
-        status[~(disc >= 0)] = Status.MISSED_EARTH
-        status[(disc >= 0) & ~(r > 0)] = Status.BEHIND_SENSOR
-        bad = status != 0
-        if bad.any():
-            r = np.where(bad, np.nan, r)
-        X = np.empty_like(S)
-        np.multiply(d, r, out=X)
-        X += S
-        return X, status
+        n = np.shape(d[0])[0] if np.ndim(d[0]) else 1
+        if work is None:
+            work = np.empty((5, n))
+        b, a, c, disc, tmp = work[0], work[1], work[2], work[3], work[4]
+        np.multiply(S[0], d[0], out=b)
+        np.multiply(d[0], d[0], out=a)
+        np.multiply(S[0], S[0], out=c)
+        for k in (1, 2):
+            np.multiply(S[k], d[k], out=tmp)
+            b += tmp
+            np.multiply(d[k], d[k], out=tmp)
+            a += tmp
+            np.multiply(S[k], S[k], out=tmp)
+            c += tmp
+        np.add(h, self.radius_m, out=tmp)
+        tmp *= tmp
+        c -= tmp
+        np.multiply(b, b, out=disc)
+        c *= a
+        disc -= c
+        status = np.zeros(n, dtype=np.int8)
+        if not disc.min() >= 0:
+            miss = ~(disc >= 0)
+            status[miss] = Status.MISSED_EARTH
+            disc[miss] = np.nan
+        r = disc
+        np.sqrt(disc, out=r)
+        r += b
+        r /= a
+        np.negative(r, out=r)  # r = (-b - sqrt(b^2 - a c)) / a
+        if not r.min() > 0:
+            behind = (status == 0) & ~(r > 0)
+            status[behind] = Status.BEHIND_SENSOR
+            r[behind] = np.nan
+        if out is None:
+            out = np.empty((3, n))
+        for k in range(3):
+            np.multiply(d[k], r, out=tmp)
+            np.add(S[k], tmp, out=out[k])
+        return out, status
 
-    def surface_lonlat_deg(self, X, h):
+    def surface_lonlat_deg(self, X, h, *, out=None, work=None):
         """Longitude and latitude (degrees) of points known to lie at height ``h``."""
-        lon = np.degrees(np.arctan2(X[1], X[0]))
-        with np.errstate(invalid="ignore"):
-            lat = np.degrees(np.arcsin(np.clip(X[2] / (self.radius_m + h), -1.0, 1.0)))
+        if out is None:
+            out = (np.empty(np.shape(X[0])), np.empty(np.shape(X[0])))
+        lon, lat = out
+        np.arctan2(X[1], X[0], out=lon)
+        np.degrees(lon, out=lon)
+        tmp = np.empty(np.shape(X[0])) if work is None else work
+        np.add(h, self.radius_m, out=tmp)
+        np.divide(X[2], tmp, out=lat)
+        np.clip(lat, -1.0, 1.0, out=lat)
+        np.arcsin(lat, out=lat)
+        np.degrees(lat, out=lat)
         return lon, lat
 
     def to_geodetic(self, X):
@@ -143,18 +179,34 @@ class SphericalEarth:
         h = np.sqrt(rho * rho + X[2] * X[2]) - self.radius_m
         return lon, lat, h
 
-    def to_cartesian(self, lon_deg, lat_deg, h):
-        """(lon_deg, lat_deg, h) -> Cartesian array of shape (3, ...)."""
-        lon = np.radians(lon_deg)
-        lat = np.radians(lat_deg)
-        rh = self.radius_m + np.asarray(h, dtype=float)
-        cl = np.cos(lat) * rh
-        shape = np.broadcast(lon, lat, rh).shape
-        X = np.empty((3,) + shape)
-        X[0] = cl * np.cos(lon)
-        X[1] = cl * np.sin(lon)
-        X[2] = np.sin(lat) * rh
-        return X
+    def to_cartesian(self, lon_deg, lat_deg, h, *, out=None, work=None):
+        """(lon_deg, lat_deg, h) -> Cartesian array of shape (3, ...).
+
+        ``out`` (three arrays) and ``work`` (three scratch arrays) are optional buffers.
+        """
+        if out is None:
+            lon = np.radians(lon_deg)
+            lat = np.radians(lat_deg)
+            rh = self.radius_m + np.asarray(h, dtype=float)
+            cl = np.cos(lat) * rh
+            return np.stack(np.broadcast_arrays(cl * np.cos(lon), cl * np.sin(lon),
+                                                np.sin(lat) * rh))
+        if work is None:
+            work = [np.empty(np.shape(out[0])) for _ in range(3)]
+        lon, lat, rh = work
+        np.radians(lon_deg, out=lon)
+        np.radians(lat_deg, out=lat)
+        np.add(h, self.radius_m, out=rh)
+        np.cos(lat, out=out[2])
+        out[2] *= rh  # (R + h) cos(lat)
+        np.sin(lat, out=lat)
+        lat *= rh  # Z
+        np.cos(lon, out=out[0])
+        out[0] *= out[2]
+        np.sin(lon, out=out[1])
+        out[1] *= out[2]
+        out[2][...] = lat
+        return out
 
     def up(self, X):
         """Unit outward surface normal at the points X (3, ...)."""

@@ -16,7 +16,7 @@ import numpy as np
 from .attitude import PolynomialAttitude
 from .rotations import roll_pitch_yaw_matrix
 
-__all__ = ["guidance"]
+__all__ = ["guidance", "ground_track_heading_deg"]
 
 
 def _first_hit(origin, direction, centre, radius):
@@ -144,3 +144,25 @@ def guidance(instrument, orbit, earth, roll_deg, pitch_deg, heading_deg, duratio
     angles[:, 2] = np.unwrap(angles[:, 2])
     coeffs = [np.polynomial.polynomial.polyfit(times, angles[:, j], degree) for j in range(3)]
     return PolynomialAttitude(*coeffs)
+
+
+def ground_track_heading_deg(orbit, earth, t=0.0, dt=0.5):
+    """Heading (degrees clockwise from North) of the sub-satellite ground track at ``t``.
+
+    Useful as the default heading of a scene that scans along the track.
+
+    Examples
+    --------
+    >>> import pbsensor
+    >>> o = pbsensor.CircularOrbit(694e3, 98.2, 30.0, 180.0)
+    >>> 185 < ground_track_heading_deg(o, pbsensor.SphericalEarth()) < 195
+    True
+    """
+    S, _ = orbit.state(np.array([t - dt, t + dt]), earth)
+    v = S[1] - S[0]
+    X = 0.5 * (S[0] + S[1])
+    lon = np.arctan2(X[1], X[0])
+    lat = np.arctan2(X[2], np.hypot(X[0], X[1]))
+    east = np.array([-np.sin(lon), np.cos(lon), 0.0])
+    north = np.array([-np.sin(lat) * np.cos(lon), -np.sin(lat) * np.sin(lon), np.cos(lat)])
+    return float(np.degrees(np.arctan2(v @ east, v @ north)) % 360.0)

@@ -39,26 +39,54 @@ _DIR_TOL = 1e-12  # table interpolation tolerance on camera axes (rad)
 
 
 class _RowTable:
-    """Exact per-row quantities at nodes ``lo + k * step`` (k = 0 … n-1)."""
+    """Per-row quantities as piecewise quadratics over cells of ``step`` rows.
+
+    Cell ``k`` spans rows ``lo + k*step`` to ``lo + (k+1)*step``; inside it, with
+    ``f`` in [0, 1), ``value = C0[k] + f * (C1[k] + f * C2[k])`` interpolates the exact
+    values at the cell's start, middle and end (continuous across cells).
+    """
 
     def __init__(self, model, lo, hi, step):
         self.step = float(step)
-        n = int(np.ceil((hi - lo) / step)) + 1
-        self.n = n
+        self.n_cells = max(1, int(np.ceil((hi - lo) / step)))
         self.lo = float(lo)
+        self.hi = self.lo + self.n_cells * self.step
         self.inv_step = 1.0 / self.step
-        rows = self.lo + self.step * np.arange(n)
-        self.v = model._exact_columns(rows)
-        self.dv = np.diff(self.v, axis=1)
+        nodes = self.lo + 0.5 * self.step * np.arange(2 * self.n_cells + 1)
+        v = model._exact_columns(nodes)
+        self.C0, self.C1, self.C2 = _quadratic_cells(v[:, 0:-1:2], v[:, 1::2], v[:, 2::2])
 
     def interpolation_error(self, model):
-        """Largest position (m) and axis (rad) error at cell midpoints (sampled)."""
-        k = np.unique(np.linspace(0, self.n - 2, min(self.n - 1, 4096)).astype(int))
-        rows = self.lo + self.step * (k + 0.5)
-        exact = model._exact_columns(rows)
-        approx = self.v[:, k] + 0.5 * self.dv[:, k]
-        err = np.abs(exact - approx)
-        return err[list(_S)].max(), err[3:12].max()
+        """Largest position (m) and axis (rad) error at quarter points (sampled cells)."""
+        k = np.unique(np.linspace(0, self.n_cells - 1, min(self.n_cells, 2048)).astype(int))
+        worst = np.zeros(_NCOL)
+        for q in (0.25, 0.75):
+            exact = model._exact_columns(self.lo + self.step * (k + q))
+            approx = self.C0[:, k] + q * (self.C1[:, k] + q * self.C2[:, k])
+            worst = np.maximum(worst, np.abs(exact - approx).max(axis=1))
+        return worst[list(_S)].max(), worst[3:12].max()
+
+
+def _quadratic_cells(v0, vm, v1):
+    """Coefficients of the quadratic in f through (0, v0), (1/2, vm), (1, v1)."""
+    c1 = 4.0 * vm - 3.0 * v0 - v1
+    c2 = 2.0 * (v0 + v1) - 4.0 * vm
+    return np.ascontiguousarray(v0), np.ascontiguousarray(c1), np.ascontiguousarray(c2)
+
+
+class _Work:
+    """Preallocated scratch buffers for one call (avoids a page-faulting allocation per
+    temporary, which costs more than the arithmetic at these sizes)."""
+
+    def __init__(self, n, n_float):
+        self._f = np.empty((n_float, n))
+        self.ii = np.empty(n, dtype=np.intp)
+
+    def f(self, k, n):
+        return self._f[k, :n]
+
+    def fs(self, start, count, n):
+        return [self._f[k, :n] for k in range(start, start + count)]
 
 
 @dataclass(frozen=True)
@@ -151,12 +179,13 @@ class PushbroomModel:
     # -- the row table -----------------------------------------------------
     @property
     def table(self) -> _RowTable:
+        """The row table (built on first use, cached on this model instance)."""
         tab = self._cache.get("table")
         if tab is None:
             n = self.extent_rows
-            margin = max(512.0, 0.25 * n)
-            step = 1.0
-            for _ in range(8):
+            margin = max(1024.0, 0.25 * n)
+            step = 64.0
+            for _ in range(12):
                 tab = _RowTable(self, -margin, n - 1 + margin, step)
                 pos_err, dir_err = tab.interpolation_error(self)
                 if pos_err <= _POS_TOL_M and dir_err <= _DIR_TOL:
@@ -166,39 +195,66 @@ class PushbroomModel:
         return tab
 
     def _cells(self, rows, cols):
-        """Cell index data for ``rows`` (1-D finite): (node row, f, V0, DV) for ``cols``.
+        """Cell data for ``rows`` (1-D, finite): ``(cell, f, C0, C1, C2)`` for ``cols``.
 
-        ``value = V0 + f * DV`` interpolates linearly inside the cell; ``f`` in [0, 1)
-        for rows inside the table.  Rows outside it get exact two-node cells.
+        ``value = C0 + f * (C1 + f * C2)`` inside the cell; rows outside the table get
+        exact cells of the same size, evaluated on the fly.
         """
         tab = self.table
         u = (rows - tab.lo) * tab.inv_step
         i = np.floor(u)
-        inside = (i >= 0) & (i <= tab.n - 2)
+        f = u - i
+        inside = (i >= 0) & (i < tab.n_cells)
         if inside.all():
             ii = i.astype(np.intp)
-            V0 = [tab.v[c].take(ii) for c in cols]
-            DV = [tab.dv[c].take(ii) for c in cols]
-        else:
-            ii = np.where(inside, i, 0).astype(np.intp)
-            V0 = [tab.v[c].take(ii) for c in cols]
-            DV = [tab.dv[c].take(ii) for c in cols]
-            out = ~inside
-            nodes = tab.lo + tab.step * i[out]
-            e0 = self._exact_columns(nodes)
-            e1 = self._exact_columns(nodes + tab.step)
-            for k, c in enumerate(cols):
-                V0[k][out] = e0[c]
-                DV[k][out] = e1[c] - e0[c]
-        f = u - i
-        return i, f, V0, DV
+            return (i, f, [tab.C0[c].take(ii) for c in cols],
+                    [tab.C1[c].take(ii) for c in cols], [tab.C2[c].take(ii) for c in cols])
+        ii = np.where(inside, i, 0).astype(np.intp)
+        C = [[T[c].take(ii) for c in cols] for T in (tab.C0, tab.C1, tab.C2)]
+        out = ~inside
+        start = tab.lo + tab.step * i[out]
+        e = [self._exact_columns(start + q * tab.step) for q in (0.0, 0.5, 1.0)]
+        q0, q1, q2 = _quadratic_cells(*e)
+        for k, c in enumerate(cols):
+            C[0][k][out] = q0[c]
+            C[1][k][out] = q1[c]
+            C[2][k][out] = q2[c]
+        return i, f, C[0], C[1], C[2]
+
+    def _interp_into(self, rows, cols, outs, work, n):
+        """Interpolate table columns ``cols`` at ``rows`` into the buffers ``outs``."""
+        tab = self.table
+        u = work.f(0, n)
+        np.subtract(rows, tab.lo, out=u)
+        u *= tab.inv_step
+        fi = work.f(1, n)
+        np.floor(u, out=fi)
+        if not (fi.min() >= 0 and fi.max() < tab.n_cells):
+            vals = self._interp(rows, cols)
+            for o, v in zip(outs, vals):
+                o[...] = v
+            return
+        ii = work.ii[:n]
+        np.copyto(ii, fi, casting="unsafe")
+        u -= fi  # u is now the fraction f in the cell
+        tmp = work.f(1, n)
+        for c, o in zip(cols, outs):
+            np.take(tab.C2[c], ii, out=o, mode="clip")
+            o *= u
+            np.take(tab.C1[c], ii, out=tmp, mode="clip")
+            o += tmp
+            o *= u
+            np.take(tab.C0[c], ii, out=tmp, mode="clip")
+            o += tmp
 
     def _interp(self, rows, cols):
-        _, f, V0, DV = self._cells(rows, cols)
-        for v0, dv in zip(V0, DV):
-            dv *= f
-            v0 += dv
-        return V0
+        _, f, C0, C1, C2 = self._cells(rows, cols)
+        for c0, c1, c2 in zip(C0, C1, C2):
+            c2 *= f
+            c2 += c1
+            c2 *= f
+            c2 += c0
+        return C2
 
     # -- public API --------------------------------------------------------
     def ray(self, row, col, *, exact: bool = False):
@@ -266,38 +322,42 @@ class PushbroomModel:
         lon = np.empty(n)
         lat = np.empty(n)
         status = np.zeros(n, dtype=np.int8)
+        work = _Work(min(n, _CHUNK), 14)
         for lo in range(0, n, _CHUNK):
             sl = slice(lo, min(n, lo + _CHUNK))
-            self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl])
+            self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl], work)
         return self._finish((lon, lat), status, shape, scalar, return_status, errcheck,
                             "localize")
 
-    def _localize_chunk(self, r, c, h, lon_out, lat_out, st_out):
-        good = np.isfinite(r) & np.isfinite(c) & np.isfinite(h)
-        if not good.all():
+    def _localize_chunk(self, r, c, h, lon_out, lat_out, st_out, work):
+        n = r.size
+        chk = work.f(13, n)
+        np.add(r, c, out=chk)
+        chk += h
+        if not np.isfinite(chk).all():
+            good = np.isfinite(r) & np.isfinite(c) & np.isfinite(h)
             st_out[~good] = Status.INVALID_INPUT
             lon_out[~good] = np.nan
             lat_out[~good] = np.nan
-            if not good.any():
-                return
-            r, c, h = r[good], c[good], h[good]
-        V = self._interp(r, _S + _EY + _EZ)
-        s = self.instrument.tan_look(c)
-        d = np.empty((3, r.size))
-        for k in range(3):
-            np.multiply(V[3 + k], s, out=d[k])
+            if good.any():
+                sub = _Work(int(good.sum()), 14)
+                lo_, la_ = np.empty(good.sum()), np.empty(good.sum())
+                st_ = np.zeros(good.sum(), dtype=np.int8)
+                self._localize_chunk(r[good], c[good], h[good], lo_, la_, st_, sub)
+                lon_out[good], lat_out[good], st_out[good] = lo_, la_, st_
+            return
+        V = work.fs(2, 9, n)
+        self._interp_into(r, _S + _EY + _EZ, V, work, n)
+        s = work.f(11, n)
+        np.subtract(c, self.instrument.principal_point_col, out=s)
+        s *= self.instrument.tan_per_pixel
+        S, d = V[0:3], V[3:6]
+        for k in range(3):  # d = e_z + s e_y, written over e_y
+            d[k] *= s
             d[k] += V[6 + k]
-        S = np.array(V[0:3])
-        X, st = self.earth.intersect(S, d, h)
-        lon, lat = self.earth.surface_lonlat_deg(X, h)
-        if good.all():
-            lon_out[:] = lon
-            lat_out[:] = lat
-            st_out[:] = st
-        else:
-            lon_out[good] = lon
-            lat_out[good] = lat
-            st_out[good] = st
+        X, st = self.earth.intersect(S, d, h, out=S, work=V[6:9] + [s, work.f(12, n)])
+        self.earth.surface_lonlat_deg(X, h, out=(lon_out, lat_out), work=work.f(0, n))
+        st_out[:] = st
 
     def project(self, lon_deg, lat_deg, h=0.0, *, return_status: bool = False,
                 errcheck: bool = False, tol_px: float = 1e-6, max_iter: int = 30):
@@ -337,10 +397,11 @@ class PushbroomModel:
         row = np.empty(n)
         col = np.empty(n)
         status = np.zeros(n, dtype=np.int8)
+        work = _Work(min(n, _CHUNK), 20)
         for lo in range(0, n, _CHUNK):
             sl = slice(lo, min(n, lo + _CHUNK))
             self._project_chunk(lo_[sl], la_[sl], hh[sl], row[sl], col[sl], status[sl],
-                                tol_px, max_iter)
+                                work, tol_px, max_iter)
         return self._finish((row, col), status, shape, scalar, return_status, errcheck,
                             "project")
 
@@ -355,73 +416,147 @@ class PushbroomModel:
             self._cache["p0"] = p0
         return p0
 
-    def _project_chunk(self, lon, lat, h, row_out, col_out, st_out, tol_px, max_iter):
-        good = np.isfinite(lon) & np.isfinite(lat) & np.isfinite(h)
-        st = np.zeros(lon.size, dtype=np.int8)
-        st[~good] = Status.INVALID_INPUT
-        row = np.full(lon.size, np.nan)
-        col = np.full(lon.size, np.nan)
-        idx = np.flatnonzero(good)
-        if idx.size:
-            X = self.earth.to_cartesian(lon[idx], lat[idx], h[idx])
-            r0 = self.initial_projection(lon[idx], lat[idx], h[idx])
-            r_fin, f_fin, conv = self._solve_rows(X, r0, tol_px, max_iter)
-            st[idx[~conv]] = Status.NOT_CONVERGED
-            ok = np.flatnonzero(conv)
-            if ok.size:
-                Xo = X[:, ok]
-                i, f, V0, DV = self._cells(r_fin[ok], _S + _EY + _EZ + (_QY, _QZ))
-                for v0, dv in zip(V0, DV):
-                    dv *= f
-                    v0 += dv
-                S = V0[0:3]
-                vy = V0[3] * Xo[0] + V0[4] * Xo[1] + V0[5] * Xo[2] - V0[9]
-                vz = V0[6] * Xo[0] + V0[7] * Xo[1] + V0[8] * Xo[2] - V0[10]
-                behind = ~(vz > 0)
-                # the ray from S must *enter* the surface at X: (X - S) . normal < 0
-                nrm = self.earth.up(Xo)
-                hidden = ((Xo[0] - S[0]) * nrm[0] + (Xo[1] - S[1]) * nrm[1]
-                          + (Xo[2] - S[2]) * nrm[2]) > 0
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    c = self.instrument.col_from_tan(vy / vz)
-                bad = behind | hidden
-                gi = idx[ok]
-                row[gi] = np.where(bad, np.nan, r_fin[ok])
-                col[gi] = np.where(bad, np.nan, c)
-                st[gi[hidden]] = Status.OCCLUDED
-                st[gi[behind]] = Status.BEHIND_SENSOR
-        row_out[:] = row
-        col_out[:] = col
-        st_out[:] = st
+    def _project_chunk(self, lon, lat, h, row_out, col_out, st_out, work, tol_px, max_iter):
+        n = lon.size
+        chk = work.f(19, n)
+        np.add(lon, lat, out=chk)
+        chk += h
+        if not np.isfinite(chk).all():
+            good = np.isfinite(lon) & np.isfinite(lat) & np.isfinite(h)
+            st_out[~good] = Status.INVALID_INPUT
+            row_out[~good] = np.nan
+            col_out[~good] = np.nan
+            m = int(good.sum())
+            if m:
+                r_, c_, s_ = np.empty(m), np.empty(m), np.zeros(m, dtype=np.int8)
+                self._project_chunk(lon[good], lat[good], h[good], r_, c_, s_, _Work(m, 20),
+                                    tol_px, max_iter)
+                row_out[good], col_out[good], st_out[good] = r_, c_, s_
+            return
+        X = work.fs(2, 3, n)
+        self.earth.to_cartesian(lon, lat, h, out=X, work=work.fs(17, 3, n))
+        row = row_out
+        self.initial_projection(lon, lat, h, out=row, work=work.fs(17, 3, n))
+        conv = self._solve_rows(X, row, tol_px, max_iter, work)
+        st_out[:] = 0
+        if not conv.all():
+            st_out[~conv] = Status.NOT_CONVERGED
+            row[~conv] = 0.0  # a finite placeholder for the evaluation below
+        V = work.fs(6, 11, n)
+        self._interp_into(row, _S + _EY + _EZ + (_QY, _QZ), V, work, n)
+        S, ey, ez = V[0:3], V[3:6], V[6:9]
+        vy, vz, tmp = V[9], V[10], work.f(19, n)
+        np.negative(vy, out=vy)
+        np.negative(vz, out=vz)
+        for k in range(3):  # vy = e_y . X - q_y, vz = e_z . X - q_z, overwriting q_y, q_z
+            np.multiply(ey[k], X[k], out=tmp)
+            vy += tmp
+            np.multiply(ez[k], X[k], out=tmp)
+            vz += tmp
+        # the ray from S must *enter* the surface at X: (X - S) . up(X) < 0
+        nrm = self.earth.up(np.asarray(X))
+        facing = work.f(17, n)
+        np.subtract(X[0], S[0], out=facing)
+        facing *= nrm[0]
+        for k in (1, 2):
+            np.subtract(X[k], S[k], out=tmp)
+            tmp *= nrm[k]
+            facing += tmp
+        col = col_out
+        np.divide(vy, vz, out=col)
+        col /= self.instrument.tan_per_pixel
+        col += self.instrument.principal_point_col
+        behind = ~(vz > 0)
+        hidden = facing > 0
+        if behind.any() or hidden.any() or not conv.all():
+            st_out[hidden & conv] = Status.OCCLUDED
+            st_out[behind & conv] = Status.BEHIND_SENSOR
+            bad = st_out != 0
+            row[bad] = np.nan
+            col[bad] = np.nan
 
-    def _solve_rows(self, X, r0, tol_px, max_iter):
-        """Newton on g(row) = e_x . X - q_x, with the exact slope of the tabulated cell."""
-        n = r0.size
-        row = np.where(np.isfinite(r0), r0, 0.5 * self.extent_rows)
-        conv = np.zeros(n, dtype=bool)
-        act = np.arange(n)
-        Xa = X
-        ra = row.copy()
+    def _g_terms(self, X, rows, work, n):
+        """Coefficients (G0, G1, G2) of ``g = e_x . X - q_x`` in the cells of ``rows``,
+        and the fraction f; buffers 0, 1, 14-16 of ``work``."""
         tab = self.table
-        eps = 1e-9
+        u = work.f(0, n)
+        np.subtract(rows, tab.lo, out=u)
+        u *= tab.inv_step
+        fi = work.f(1, n)
+        np.floor(u, out=fi)
+        G = work.fs(14, 3, n)
+        if fi.min() >= 0 and fi.max() < tab.n_cells:
+            ii = work.ii[:n]
+            np.copyto(ii, fi, casting="unsafe")
+            u -= fi
+            tmp = work.f(1, n)
+            for Gj, T in zip(G, (tab.C0, tab.C1, tab.C2)):
+                np.take(T[_QX], ii, out=Gj, mode="clip")
+                np.negative(Gj, out=Gj)
+                for k in range(3):
+                    np.take(T[_EX[k]], ii, out=tmp, mode="clip")
+                    tmp *= X[k]
+                    Gj += tmp
+        else:
+            _, f, C0, C1, C2 = self._cells(np.asarray(rows, dtype=float), _EX + (_QX,))
+            u[...] = f
+            for Gj, C in zip(G, (C0, C1, C2)):
+                Gj[...] = C[0] * X[0] + C[1] * X[1] + C[2] * X[2] - C[3]
+        return u, G
+
+    def _newton_step(self, X, rows, work, n):
+        """Row update ``-g / g'`` (rows) at ``rows``; buffer 13 of ``work``."""
+        f, (G0, G1, G2) = self._g_terms(X, rows, work, n)
+        fg2 = G2
+        fg2 *= f  # f G2
+        g = work.f(13, n)
+        np.add(G1, fg2, out=g)
+        g *= f
+        g += G0  # g = G0 + f (G1 + f G2)
+        fg2 *= 2.0
+        fg2 += G1  # g' = G1 + 2 f G2  (per unit of f)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g /= fg2
+        g *= -self.table.step
+        return g
+
+    def _solve_rows(self, X, row, tol_px, max_iter, work):
+        """Newton on ``g(row) = e_x(row) . X - q_x(row)`` (the view plane contains X).
+
+        ``g`` is evaluated on the tabulated quadratics with its exact derivative.
+        ``row`` holds the initial estimates and receives the solution; returns the
+        boolean array of converged points.  Iterations after the first run only on the
+        points not yet converged.
+        """
+        n = row.size
+        conv = np.zeros(n, dtype=bool)
+        act = None
         for _ in range(max_iter):
-            i, _f, V0, DV = self._cells(ra, _EX + (_QX,))
-            g0 = V0[0] * Xa[0] + V0[1] * Xa[1] + V0[2] * Xa[2] - V0[3]
-            g1 = DV[0] * Xa[0] + DV[1] * Xa[1] + DV[2] * Xa[2] - DV[3]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                fn = -g0 / g1
-            new = tab.lo + tab.step * (i + fn)
-            done = ((fn >= -eps) & (fn <= 1.0 + eps)) | (np.abs(new - ra) < tol_px)
-            finite = np.isfinite(new) & (np.abs(new) < 1e12)
-            row[act] = np.where(finite, new, np.nan)
-            conv[act] = done & finite
-            keep = ~done & finite
-            if not keep.any():
+            if act is None:
+                step = self._newton_step(X, row, work, n)
+                row += step
+                ok = np.abs(step) < tol_px
+                if ok.all():
+                    conv[:] = True
+                    break
+                alive = np.isfinite(row) & (np.abs(row) < 1e12)
+                conv[ok & alive] = True
+                act = np.flatnonzero(~ok & alive)
+            else:
+                m = act.size
+                sub = _Work(m, 20)
+                Xa = [x[act] for x in X]
+                ra = row[act]
+                step = self._newton_step(Xa, ra, sub, m)
+                ra += step
+                row[act] = ra
+                ok = np.abs(step) < tol_px
+                alive = np.isfinite(ra) & (np.abs(ra) < 1e12)
+                conv[act[ok & alive]] = True
+                act = act[~ok & alive]
+            if act.size == 0:
                 break
-            act = act[keep]
-            Xa = Xa[:, keep]
-            ra = new[keep]
-        return row, None, conv
+        return conv
 
     # -- helpers -----------------------------------------------------------
     @staticmethod
@@ -470,13 +605,40 @@ class _InitialProjection:
         y = lat - self.lat_c
         return np.stack([np.ones_like(x), x, y, x * x, y * y, x * y], axis=-1)
 
-    def __call__(self, lon, lat, h):
+    def __call__(self, lon, lat, h, *, out=None, work=None):
+        """Initial row estimate at (lon_deg, lat_deg, h), written into ``out``."""
+        if out is None:
+            out = np.empty(np.shape(lon))
         if self.mats[0] is None or self.mats[1] is None:
-            return np.full(np.shape(lon), self.row_c)
-        x = (lon - self.lon_c + 180.0) % 360.0 - 180.0
-        y = lat - self.lat_c
-        def ev(c):
-            return c[0] + x * (c[1] + c[3] * x + c[5] * y) + y * (c[2] + c[4] * y)
-        w = (h - self.h1) / (self.h2 - self.h1)
-        r1 = ev(self.mats[0])
-        return r1 + w * (ev(self.mats[1]) - r1)
+            out[...] = self.row_c
+            return out
+        if work is None:
+            work = [np.empty(np.shape(lon)) for _ in range(3)]
+        x, y, r1 = work
+        np.subtract(lon, self.lon_c - 180.0, out=x)
+        np.mod(x, 360.0, out=x)
+        x -= 180.0
+        np.subtract(lat, self.lat_c, out=y)
+        # the row at h1 and at h2 (eq. 16), blended linearly in h (eq. 19)
+        self._eval(self.mats[0], x, y, r1)
+        self._eval(self.mats[1], x, y, out)
+        out -= r1
+        np.subtract(h, self.h1, out=x)
+        x *= 1.0 / (self.h2 - self.h1)
+        out *= x
+        out += r1
+        return out
+
+    @staticmethod
+    def _eval(c, x, y, o):
+        """``c0 + c1 x + c2 y + c3 x^2 + c4 y^2 + c5 x y`` written into ``o``."""
+        np.multiply(x, c[3], out=o)
+        o += c[1]
+        o *= x
+        o += c[0]
+        t = c[5] * x
+        t += c[4] * y
+        t += c[2]
+        t *= y
+        o += t
+        return o

@@ -1,0 +1,39 @@
+"""``pbsensor locate``: image (row, col, h) -> ground (lon, lat)."""
+
+from __future__ import annotations
+
+import click
+
+from .options import emit, output_option, report_failures, scene_option
+
+
+@click.command(short_help="Localize image points: row, col, h -> lon, lat.")
+@scene_option
+@click.option("--height", "height_m", type=float, default=0.0, show_default=True,
+              help="Height (m above the Earth model) for records without an 'h' column.")
+@output_option
+@click.argument("input_path", metavar="[INPUT]", required=False, default="-")
+def locate(scene_path, height_m, output, input_path):
+    """Localize image points (the localization function L of the IPOL paper).
+
+    INPUT is a CSV file with a header containing row, col and optionally h
+    (metres above the Earth model); '-' or nothing reads standard input.  The
+    output repeats every input column and appends lon and lat (degrees, WGS84-style
+    longitude/latitude on the scene's Earth model).  Integer (row, col) are pixel
+    centres; row is the along-track (time) index.
+
+    \b
+    Example:
+      printf 'row,col,h\\n0,0,0\\n17857,15000,250\\n' | pbsensor locate --scene demo
+    """
+    from ..csvio import format_points_csv, read_points_csv, read_text
+    from ..scene import load_scene
+
+    scene = load_scene(scene_path)
+    text, source = read_text(input_path)
+    header, records, cols = read_points_csv(text, source, ["row", "col"], {"h": height_m})
+    lon, lat, status = scene.model.localize(cols["row"], cols["col"], cols["h"],
+                                            return_status=True)
+    report_failures(status, "points")
+    emit(format_points_csv(header, records, ["lon", "lat"], [lon, lat],
+                           ["%.12f", "%.12f"]), output)

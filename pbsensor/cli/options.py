@@ -1,0 +1,51 @@
+"""Reusable click options and output helpers for the pbsensor commands."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from ..errors import InputError
+
+
+def scene_option(f):
+    """``--scene demo|FILE`` (default: the built-in demo scene)."""
+    return click.option(
+        "--scene", "scene_path", default="demo", show_default=True, metavar="demo|FILE",
+        help="Scene JSON file, or 'demo' for the built-in Pléiades scene.")(f)
+
+
+def output_option(f):
+    """``-o/--output FILE`` (default: standard output)."""
+    return click.option("-o", "--output", "output", default=None, metavar="FILE",
+                        help="Write here (atomically) instead of standard output.")(f)
+
+
+def emit(text: str, output) -> None:
+    """Write ``text`` to ``output`` atomically, or to stdout when ``output`` is None/'-'."""
+    if output is None or output == "-":
+        sys.stdout.write(text)
+        sys.stdout.flush()
+        return
+    from ..scene import write_atomic
+    try:
+        write_atomic(output, text)
+    except OSError as exc:
+        raise InputError(f"cannot write: {exc.strerror or exc}", path=output) from None
+
+
+def report_failures(status, what: str) -> None:
+    """One warning line on stderr per failure reason (points are never dropped)."""
+    import numpy as np
+
+    from ..earth import Status
+    status = np.asarray(status)
+    bad = np.flatnonzero(status)
+    if bad.size == 0:
+        return
+    for code in np.unique(status[bad]):
+        recs = bad[status[bad] == code] + 1
+        shown = ", ".join(str(r) for r in recs[:5]) + (", …" if recs.size > 5 else "")
+        click.echo(f"Warning: {recs.size} {what} left empty: {Status.describe(code)} "
+                   f"(records {shown})", err=True)

@@ -1,0 +1,768 @@
+"""Rational polynomial camera models (RPC00B): the model, its evaluation and its fit.
+
+An RPC maps ground coordinates to image coordinates with ratios of cubic polynomials
+of normalised longitude ``L``, latitude ``P`` and height ``H``::
+
+    row = LINE_OFF + LINE_SCALE * num_line(L, P, H) / den_line(L, P, H)
+    col = SAMP_OFF + SAMP_SCALE * num_samp(L, P, H) / den_samp(L, P, H)
+    L = (lon - LONG_OFF) / LONG_SCALE,  P = (lat - LAT_OFF) / LAT_SCALE,
+    H = (h - HEIGHT_OFF) / HEIGHT_SCALE
+
+with GDAL's (and NITF RPC00B's) term order 1, L, P, H, LP, LH, PH, L², P², H², PLH, L³,
+LP², LH², L²P, P³, PH², L²H, P²H, H³.  ``row``/``col`` follow pbsensor's convention
+(and RPC00B's): integer values are pixel *centres*, (0, 0) is the centre of the
+top-left pixel.  GDAL's pixel space puts (0, 0) at the top-left *corner*, so GDAL's RPC
+transformer reports ``pixel = col + 0.5``, ``line = row + 0.5``.
+
+:func:`fit_rpc` fits a terrain-independent RPC to any model with ``localize`` (image
+grid × height layers, normalised, regularised linear least squares reweighted by the
+denominator — Tao & Hu 2001 —, polished by Gauss–Newton on the true residuals) and
+reports its error on an independent check grid offset by half a step.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+
+from .earth import Status
+from .errors import ProjectionError, RpcError
+
+__all__ = ["RPC", "FitReport", "fit_rpc", "rpc_monomials", "TERM_ORDER", "image_size",
+           "reference_height"]
+
+#: The 20 terms in GDAL / RPC00B order.
+TERM_ORDER = ("1", "L", "P", "H", "LP", "LH", "PH", "L2", "P2", "H2", "PLH", "L3",
+              "LP2", "LH2", "L2P", "P3", "PH2", "L2H", "P2H", "H3")
+
+_CHUNK = 1 << 17
+
+
+def rpc_monomials(L, P, H):
+    """The 20 RPC00B monomials of normalised (L, P, H), stacked first: shape (20, ...).
+
+    Examples
+    --------
+    >>> m = rpc_monomials(2.0, 3.0, 5.0)
+    >>> [float(v) for v in m[[0, 1, 10, 19]]]   # 1, L, PLH, H^3
+    [1.0, 2.0, 30.0, 125.0]
+    """
+    L = np.asarray(L, dtype=float)
+    P = np.asarray(P, dtype=float)
+    H = np.asarray(H, dtype=float)
+    L, P, H = np.broadcast_arrays(L, P, H)
+    out = np.empty((20,) + L.shape)
+    LL, PP, HH = L * L, P * P, H * H
+    out[0] = 1.0
+    out[1] = L
+    out[2] = P
+    out[3] = H
+    out[4] = L * P
+    out[5] = L * H
+    out[6] = P * H
+    out[7] = LL
+    out[8] = PP
+    out[9] = HH
+    out[10] = out[4] * H
+    out[11] = LL * L
+    out[12] = L * PP
+    out[13] = L * HH
+    out[14] = LL * P
+    out[15] = PP * P
+    out[16] = P * HH
+    out[17] = LL * H
+    out[18] = PP * H
+    out[19] = HH * H
+    return out
+
+
+def _monomial_derivatives(L, P, H):
+    """d/dL and d/dP of the 20 monomials (each (20, n))."""
+    z = np.zeros_like(L)
+    one = np.ones_like(L)
+    dL = np.stack([z, one, z, z, P, H, z, 2 * L, z, z, P * H, 3 * L * L, P * P, H * H,
+                   2 * L * P, z, z, 2 * L * H, z, z])
+    dP = np.stack([z, z, one, z, L, z, H, z, 2 * P, z, L * H, z, 2 * L * P, z, L * L,
+                   3 * P * P, H * H, z, 2 * P * H, z])
+    return dL, dP
+
+
+def _coeffs(values, name):
+    try:
+        arr = np.asarray(values, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise RpcError(f"expected 20 numbers, got {values!r}", field=name) from None
+    if arr.size != 20:
+        raise RpcError(f"expected 20 coefficients, got {arr.size}", field=name)
+    if not np.all(np.isfinite(arr)):
+        raise RpcError("coefficients must be finite numbers", field=name)
+    return tuple(float(v) for v in arr)
+
+
+def _wrap180(x):
+    return (np.asarray(x, dtype=float) + 180.0) % 360.0 - 180.0
+
+
+@dataclass(frozen=True)
+class RPC:
+    """A rational polynomial camera (RPC00B) in pbsensor's pixel convention.
+
+    Parameters
+    ----------
+    line_off, samp_off, lat_off, long_off, height_off : float
+        Offsets (row and col count from the centre of the top-left pixel; degrees;
+        metres).
+    line_scale, samp_scale, lat_scale, long_scale, height_scale : float
+        Scales (non-zero).
+    line_num, line_den, samp_num, samp_den : sequence of 20 floats
+        Coefficients in GDAL's term order (:data:`TERM_ORDER`).
+    err_bias, err_rand : float
+        RPC00B error estimates (metres; -1 when unknown).
+    min_long, min_lat, max_long, max_lat : float, optional
+        Validity domain of the ground coordinates (degrees), if known.
+    n_rows, n_cols : int, optional
+        Size of the image the RPC describes, if known.
+    sensor : str
+        Free-form label of the sensor/source.
+
+    Notes
+    -----
+    ``project`` (ground -> image) is the closed-form rational function; ``localize``
+    (image -> ground) inverts it by damped Newton iterations, vectorized, with a
+    per-point status (``Status.NOT_CONVERGED`` where it fails).  So an RPC can stand in
+    for a physical model wherever only ``localize``/``project`` are needed (footprints,
+    refits).
+
+    Examples
+    --------
+    >>> import pbsensor
+    >>> rpc, report = pbsensor.fit_rpc(pbsensor.load_scene("demo"))
+    >>> row, col = rpc.project(*rpc.localize(100.0, 200.0, 50.0), 50.0)
+    >>> round(row, 6), round(col, 6)
+    (100.0, 200.0)
+    """
+
+    line_off: float
+    samp_off: float
+    lat_off: float
+    long_off: float
+    height_off: float
+    line_scale: float
+    samp_scale: float
+    lat_scale: float
+    long_scale: float
+    height_scale: float
+    line_num: Tuple[float, ...]
+    line_den: Tuple[float, ...]
+    samp_num: Tuple[float, ...]
+    samp_den: Tuple[float, ...]
+    err_bias: float = -1.0
+    err_rand: float = -1.0
+    min_long: Optional[float] = None
+    min_lat: Optional[float] = None
+    max_long: Optional[float] = None
+    max_lat: Optional[float] = None
+    n_rows: Optional[int] = None
+    n_cols: Optional[int] = None
+    sensor: str = ""
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        for name in ("line_off", "samp_off", "lat_off", "long_off", "height_off",
+                     "line_scale", "samp_scale", "lat_scale", "long_scale", "height_scale",
+                     "err_bias", "err_rand"):
+            v = getattr(self, name)
+            try:
+                v = float(v)
+            except (TypeError, ValueError):
+                raise RpcError(f"expected a number, got {v!r}", field=name.upper()) from None
+            if not math.isfinite(v):
+                raise RpcError(f"expected a finite number, got {v!r}", field=name.upper())
+            if name.endswith("_scale") and v == 0.0:
+                raise RpcError("scale must not be zero", field=name.upper())
+            object.__setattr__(self, name, v)
+        for name in ("line_num", "line_den", "samp_num", "samp_den"):
+            object.__setattr__(self, name, _coeffs(getattr(self, name),
+                                                   name.upper() + "_COEFF"))
+        for name in ("min_long", "min_lat", "max_long", "max_lat"):
+            v = getattr(self, name)
+            if v is not None:
+                object.__setattr__(self, name, float(v))
+        for name in ("n_rows", "n_cols"):
+            v = getattr(self, name)
+            if v is not None:
+                if int(v) != v or v < 1:
+                    raise RpcError(f"expected a positive integer, got {v!r}", field=name)
+                object.__setattr__(self, name, int(v))
+
+    # -- helpers ------------------------------------------------------------
+    def replace(self, **changes) -> "RPC":
+        """A new RPC with some fields replaced."""
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def _arrays(self):
+        a = self._cache.get("arrays")
+        if a is None:
+            a = np.array([self.line_num, self.line_den, self.samp_num, self.samp_den])
+            self._cache["arrays"] = a
+        return a
+
+    @property
+    def extent_rows(self) -> int:
+        """Rows of the image (``n_rows`` or ``2 * LINE_OFF + 1``)."""
+        if self.n_rows is not None:
+            return self.n_rows
+        return max(1, int(round(2.0 * self.line_off + 1.0)))
+
+    @property
+    def extent_cols(self) -> int:
+        """Columns of the image (``n_cols`` or ``2 * SAMP_OFF + 1``)."""
+        if self.n_cols is not None:
+            return self.n_cols
+        return max(1, int(round(2.0 * self.samp_off + 1.0)))
+
+    def normalise_ground(self, lon_deg, lat_deg, h):
+        """Normalised (L, P, H); longitudes are taken modulo 360° around LONG_OFF."""
+        L = _wrap180(np.asarray(lon_deg, dtype=float) - self.long_off) / self.long_scale
+        P = (np.asarray(lat_deg, dtype=float) - self.lat_off) / self.lat_scale
+        H = (np.asarray(h, dtype=float) - self.height_off) / self.height_scale
+        return L, P, H
+
+    def _ratios(self, L, P, H):
+        M = rpc_monomials(L, P, H)
+        v = np.tensordot(self._arrays, M, axes=(1, 0))  # (4, n)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rn = v[0] / v[1]
+            cn = v[2] / v[3]
+        return rn, cn, M, v
+
+    # -- ground -> image ------------------------------------------------------
+    def project(self, lon_deg, lat_deg, h=0.0, *, return_status: bool = False,
+                errcheck: bool = False):
+        """Ground -> image: (lon_deg, lat_deg, h) -> (row, col), closed form.
+
+        Parameters
+        ----------
+        lon_deg, lat_deg, h : array_like
+            Ground coordinates (broadcast together).
+        return_status : bool
+            Also return int8 :class:`~pbsensor.Status` codes (INVALID_INPUT for NaN
+            input, NOT_CONVERGED where a denominator vanishes).
+        errcheck : bool
+            Raise :class:`ProjectionError` when any point fails.
+
+        Returns
+        -------
+        row, col : float or ndarray
+
+        Examples
+        --------
+        >>> import pbsensor
+        >>> rpc, _ = pbsensor.fit_rpc(pbsensor.load_scene("demo"))
+        >>> row, col = rpc.project(rpc.long_off, rpc.lat_off, rpc.height_off)
+        """
+        arrays = [np.asarray(a, dtype=float) for a in (lon_deg, lat_deg, h)]
+        scalar = all(a.ndim == 0 for a in arrays)
+        shape = np.broadcast(*arrays).shape
+        lo, la, hh = (np.broadcast_to(a, shape).ravel() for a in arrays)
+        n = lo.size
+        row = np.empty(n)
+        col = np.empty(n)
+        for s in range(0, n, _CHUNK):
+            sl = slice(s, min(n, s + _CHUNK))
+            L, P, H = self.normalise_ground(lo[sl], la[sl], hh[sl])
+            rn, cn, _, _ = self._ratios(L, P, H)
+            row[sl] = self.line_off + self.line_scale * rn
+            col[sl] = self.samp_off + self.samp_scale * cn
+        status = np.zeros(n, dtype=np.int8)
+        bad_in = ~(np.isfinite(lo) & np.isfinite(la) & np.isfinite(hh))
+        bad_out = ~(np.isfinite(row) & np.isfinite(col)) & ~bad_in
+        status[bad_in] = Status.INVALID_INPUT
+        status[bad_out] = Status.NOT_CONVERGED
+        row[status != 0] = np.nan
+        col[status != 0] = np.nan
+        return _finish((row, col), status, shape, scalar, return_status, errcheck,
+                       "RPC project")
+
+    # -- image -> ground ------------------------------------------------------
+    def localize(self, row, col, h=0.0, *, return_status: bool = False,
+                 errcheck: bool = False, tol_px: float = 1e-9, max_iter: int = 40):
+        """Image -> ground: (row, col, h) -> (lon_deg, lat_deg) by damped Newton.
+
+        Solves ``project(lon, lat, h) = (row, col)`` for (lon, lat) with the analytic
+        Jacobian of the rational functions, started at the normalised centre, with
+        step halving when the residual grows.
+
+        Parameters
+        ----------
+        row, col, h : array_like
+            Image coordinates (pixel centres are integers) and height (m).
+        return_status : bool
+            Also return int8 status codes (NOT_CONVERGED where the residual did not get
+            below ``tol_px`` within ``max_iter`` iterations; INVALID_INPUT for NaN).
+        errcheck : bool
+            Raise :class:`ProjectionError` when any point fails.
+        tol_px : float
+            Convergence tolerance on the image residual (px).
+        max_iter : int
+            Newton iterations.
+
+        Returns
+        -------
+        lon_deg, lat_deg : float or ndarray
+            NaN where the inversion failed.
+
+        Examples
+        --------
+        >>> import pbsensor
+        >>> rpc, _ = pbsensor.fit_rpc(pbsensor.load_scene("demo"))
+        >>> lon, lat = rpc.localize(0.0, 0.0, 0.0)
+        """
+        arrays = [np.asarray(a, dtype=float) for a in (row, col, h)]
+        scalar = all(a.ndim == 0 for a in arrays)
+        shape = np.broadcast(*arrays).shape
+        r, c, hh = (np.broadcast_to(a, shape).ravel() for a in arrays)
+        n = r.size
+        lon = np.full(n, np.nan)
+        lat = np.full(n, np.nan)
+        status = np.zeros(n, dtype=np.int8)
+        for s in range(0, n, _CHUNK):
+            sl = slice(s, min(n, s + _CHUNK))
+            self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl],
+                                 tol_px, max_iter)
+        return _finish((lon, lat), status, shape, scalar, return_status, errcheck,
+                       "RPC localize")
+
+    def _localize_chunk(self, r, c, h, lon_out, lat_out, st_out, tol_px, max_iter):
+        good = np.isfinite(r) & np.isfinite(c) & np.isfinite(h)
+        st_out[~good] = Status.INVALID_INPUT
+        idx = np.flatnonzero(good)
+        if idx.size == 0:
+            return
+        tr = (r[idx] - self.line_off) / self.line_scale
+        tc = (c[idx] - self.samp_off) / self.samp_scale
+        H = (h[idx] - self.height_off) / self.height_scale
+        L = np.zeros(idx.size)
+        P = np.zeros(idx.size)
+        A = self._arrays
+        sr, sc = abs(self.line_scale), abs(self.samp_scale)
+
+        def residual(L_, P_, H_, tr_, tc_):
+            rn, cn, M, v = self._ratios(L_, P_, H_)
+            return rn - tr_, cn - tc_, M, v
+
+        er, ec, M, v = residual(L, P, H, tr, tc)
+        err = np.hypot(er * sr, ec * sc)
+        done = np.zeros(idx.size, dtype=bool)
+        act = np.arange(idx.size)
+        for _ in range(max_iter):
+            conv = err[act] <= tol_px
+            done[act[conv]] = True
+            act = act[~conv & np.isfinite(err[act])]
+            if act.size == 0:
+                break
+            La, Pa, Ha = L[act], P[act], H[act]
+            Ma, va = M[:, act], v[:, act]
+            dL, dP = _monomial_derivatives(La, Pa, Ha)
+            dv_L = A @ dL
+            dv_P = A @ dP
+            with np.errstate(divide="ignore", invalid="ignore"):
+                # d(num/den) = (dnum * den - num * dden) / den^2
+                jrl = (dv_L[0] * va[1] - va[0] * dv_L[1]) / (va[1] * va[1])
+                jrp = (dv_P[0] * va[1] - va[0] * dv_P[1]) / (va[1] * va[1])
+                jcl = (dv_L[2] * va[3] - va[2] * dv_L[3]) / (va[3] * va[3])
+                jcp = (dv_P[2] * va[3] - va[2] * dv_P[3]) / (va[3] * va[3])
+                det = jrl * jcp - jrp * jcl
+                dLs = -(jcp * er[act] - jrp * ec[act]) / det
+                dPs = -(-jcl * er[act] + jrl * ec[act]) / det
+            ok = np.isfinite(dLs) & np.isfinite(dPs)
+            dLs = np.where(ok, dLs, 0.0)
+            dPs = np.where(ok, dPs, 0.0)
+            old = err[act]
+            step = np.ones(act.size)
+            newL, newP = La + dLs, Pa + dPs
+            ner, nec, nM, nv = residual(newL, newP, Ha, tr[act], tc[act])
+            nerr = np.hypot(ner * sr, nec * sc)
+            for _half in range(8):  # backtracking where the step made things worse
+                worse = ~(nerr <= old) & ok
+                if not worse.any():
+                    break
+                step[worse] *= 0.5
+                w = np.flatnonzero(worse)
+                newL[w] = La[w] + step[w] * dLs[w]
+                newP[w] = Pa[w] + step[w] * dPs[w]
+                e1, e2, m_, v_ = residual(newL[w], newP[w], Ha[w], tr[act[w]], tc[act[w]])
+                ner[w], nec[w] = e1, e2
+                nM[:, w], nv[:, w] = m_, v_
+                nerr[w] = np.hypot(e1 * sr, e2 * sc)
+            stuck = ~ok | ~(nerr <= old)
+            upd = ~stuck
+            ua = act[upd]
+            L[ua], P[ua] = newL[upd], newP[upd]
+            er[ua], ec[ua], err[ua] = ner[upd], nec[upd], nerr[upd]
+            M[:, ua], v[:, ua] = nM[:, upd], nv[:, upd]
+            act = act[upd]
+        done |= err <= tol_px
+        gi = idx[done]
+        lon_out[gi] = _wrap180(self.long_off + self.long_scale * L[done])
+        lat_out[gi] = self.lat_off + self.lat_scale * P[done]
+        st_out[idx[~done]] = Status.NOT_CONVERGED
+
+    # -- GDAL metadata --------------------------------------------------------
+    def to_gdal(self) -> dict:
+        """The GDAL RPC metadata domain (``{"LINE_OFF": "...", ...}``, values %.15g)."""
+        from .rpc_io import rpc_to_gdal_metadata
+        return rpc_to_gdal_metadata(self)
+
+    @classmethod
+    def from_gdal(cls, metadata: dict, *, path=None, **extra) -> "RPC":
+        """An RPC from a GDAL RPC metadata dict (raises :class:`RpcError` naming the key)."""
+        from .rpc_io import rpc_from_gdal_metadata
+        return rpc_from_gdal_metadata(metadata, path=path, **extra)
+
+
+def _finish(values, status, shape, scalar, return_status, errcheck, what):
+    if errcheck and status.any():
+        bad = np.flatnonzero(status)
+        raise ProjectionError(f"{what}: {bad.size} of {status.size} points failed; first "
+                              f"at index {int(bad[0])}: {Status.describe(status[bad[0]])}")
+    if scalar:
+        out = tuple(float(v[0]) for v in values)
+        st = int(status[0])
+    else:
+        out = tuple(v.reshape(shape) for v in values)
+        st = status.reshape(shape)
+    return out + (st,) if return_status else out
+
+
+# ---------------------------------------------------------------------------
+# the fit
+# ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class FitReport:
+    """Accuracy of a fitted RPC on an independent check grid.
+
+    The check grid is the fit grid offset by half a step in row, col and height.
+    Ground->image errors compare ``rpc.project`` with the exact image point; image->
+    ground errors invert the RPC and measure, in pixels, how far the exact model
+    projects the result from where it started.
+    """
+
+    g2i_max_px: float
+    g2i_rms_px: float
+    i2g_max_px: float
+    i2g_rms_px: float
+    i2g_max_m: float
+    fit_max_px: float
+    n_fit_points: int
+    n_check_points: int
+    grid: Tuple[int, int, int]
+    height_range: Tuple[float, float]
+    n_failed: int
+    iterations: int
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["grid"] = list(self.grid)
+        d["height_range"] = list(self.height_range)
+        return d
+
+    def __str__(self) -> str:
+        lo, hi = self.height_range
+        lines = [
+            "RPC00B fit (terrain-independent)",
+            f"  grid: {self.grid[0]} rows x {self.grid[1]} cols x {self.grid[2]} heights "
+            f"({lo:g} .. {hi:g} m), {self.n_fit_points} points",
+            f"  check grid (half-step offset): {self.n_check_points} points"
+            + (f", {self.n_failed} failed" if self.n_failed else ""),
+            "                      max (px)     RMS (px)",
+            f"  ground -> image  {self.g2i_max_px:11.3e}  {self.g2i_rms_px:11.3e}",
+            f"  image -> ground  {self.i2g_max_px:11.3e}  {self.i2g_rms_px:11.3e}"
+            f"   (max {self.i2g_max_m:.3e} m)",
+            f"  fit residual max {self.fit_max_px:11.3e} px after {self.iterations} "
+            "iterations",
+        ]
+        return "\n".join(lines)
+
+
+def image_size(obj, n_rows=None, n_cols=None):
+    """(n_rows, n_cols) of a scene, physical model or RPC (explicit values win)."""
+    if n_rows is None:
+        for attr in ("n_rows", "extent_rows"):
+            v = getattr(obj, attr, None)
+            if v is not None:
+                n_rows = v
+                break
+    if n_cols is None:
+        v = getattr(obj, "n_cols", None)
+        if v is None:
+            ins = getattr(obj, "instrument", None)
+            v = getattr(ins, "n_cols", None)
+        if v is None:
+            v = getattr(obj, "extent_cols", None)
+        n_cols = v
+    if n_rows is None or n_cols is None:
+        raise ValueError("cannot tell the image size; pass n_rows and n_cols")
+    return int(n_rows), int(n_cols)
+
+
+def reference_height(obj) -> float:
+    """The default working height of a scene (its guidance ``h0``, else 0) or of an RPC
+    (its HEIGHT_OFF)."""
+    if isinstance(obj, RPC):
+        return obj.height_off
+    g = getattr(obj, "guidance", None)
+    if isinstance(g, dict) and g.get("h0") is not None:
+        return float(g["h0"])
+    h = getattr(obj, "height_off", None)
+    return float(h) if h is not None else 0.0
+
+
+def _g15(x: float) -> float:
+    return float(f"{x:.15g}")
+
+
+def _solve_ratio(M, y, w, lam):
+    """min || w*(M a - y*(M[1:] b)) - w*y ||^2 + lam ||(a, b)||^2, den[0] = 1."""
+    A = np.concatenate([M.T, -(y[:, None] * M[1:].T)], axis=1) * w[:, None]
+    rhs = y * w
+    if lam > 0:
+        A = np.concatenate([A, np.sqrt(lam) * np.eye(A.shape[1])])
+        rhs = np.concatenate([rhs, np.zeros(A.shape[1])])
+    x, *_ = np.linalg.lstsq(A, rhs, rcond=None)
+    return x[:20], np.concatenate([[1.0], x[20:]])
+
+
+def _gauss_newton(M, y, num, den, lam, n_iter=3):
+    """Polish (num, den) on the true residual num.M/den.M - y."""
+    for _ in range(n_iter):
+        N = num @ M
+        D = den @ M
+        f = N / D
+        res = f - y
+        J = np.concatenate([(M / D).T, (-(f / D) * M[1:]).T], axis=1)
+        x0 = np.concatenate([num, den[1:]])
+        if lam > 0:
+            J2 = np.concatenate([J, np.sqrt(lam) * np.eye(J.shape[1])])
+            r2 = np.concatenate([-res, -np.sqrt(lam) * x0])
+        else:
+            J2, r2 = J, -res
+        dx, *_ = np.linalg.lstsq(J2, r2, rcond=None)
+        cand_num = num + dx[:20]
+        cand_den = den + np.concatenate([[0.0], dx[20:]])
+        new = np.abs(cand_num @ M / (cand_den @ M) - y).max()
+        if not new < np.abs(res).max():
+            break
+        num, den = cand_num, cand_den
+    return num, den
+
+
+def _fit_ratio(M, y, lam, n_iter):
+    D = np.ones(y.size)
+    num = den = None
+    best = (np.inf, None, None)
+    it = 0
+    for it in range(1, n_iter + 1):
+        num, den = _solve_ratio(M, y, 1.0 / D, lam)
+        D = den @ M
+        err = np.abs(num @ M / D - y).max()
+        if err < best[0]:
+            best = (err, num, den)
+        if not (np.all(D > 0.1)):  # guard against poles inside the domain
+            break
+    _, num, den = best
+    num, den = _gauss_newton(M, y, num, den, lam)
+    return num, den, it
+
+
+def fit_rpc(source, *, height_range: Sequence[float] = (-500.0, 9000.0),
+            grid_size: Tuple[int, int] = (21, 21), n_layers: int = 7,
+            height_off: Optional[float] = None, regularization: float = 1e-14,
+            n_iter: int = 6, n_rows: Optional[int] = None, n_cols: Optional[int] = None,
+            sensor: Optional[str] = None) -> Tuple[RPC, FitReport]:
+    """Fit a terrain-independent RPC00B to a scene or any model with ``localize``.
+
+    Parameters
+    ----------
+    source : Scene, PushbroomModel or anything with ``localize``/``project``
+        The rigorous model (``localize(row, col, h, return_status=True)``).
+    height_range : (float, float)
+        Heights (m) spanned by the layers of the fit grid (default −500 … 9000 m).
+    grid_size : (int, int)
+        Image grid nodes along rows and columns (edges of the outer pixels included).
+    n_layers : int
+        Height layers (≥ 5).
+    height_off : float, optional
+        HEIGHT_OFF; defaults to the scene's reference height when it lies in the range
+        (so that footprints at HEIGHT_OFF agree with the scene's), else the midpoint.
+    regularization : float
+        Tikhonov weight (relative to normalised unknowns).
+    n_iter : int
+        Denominator reweighting iterations (Tao & Hu 2001).
+    n_rows, n_cols : int, optional
+        Image size when ``source`` does not carry it.
+    sensor : str, optional
+        Label stored in the RPC.
+
+    Returns
+    -------
+    rpc : RPC
+    report : FitReport
+        Max/RMS errors (px) both ways on the half-step-offset check grid.
+
+    Examples
+    --------
+    >>> import pbsensor
+    >>> rpc, report = pbsensor.fit_rpc(pbsensor.load_scene("demo"))
+    >>> report.g2i_max_px < 1e-4
+    True
+    """
+    model = getattr(source, "model", source)
+    if not hasattr(model, "localize"):
+        raise TypeError("fit_rpc needs a scene or a model with localize/project")
+    nr, nc = image_size(source, n_rows, n_cols)
+    try:
+        h_lo, h_hi = (float(v) for v in height_range)
+    except (TypeError, ValueError):
+        raise RpcError(f"height range must be two numbers, got {height_range!r}",
+                       field="height_range") from None
+    if not (math.isfinite(h_lo) and math.isfinite(h_hi) and h_hi > h_lo):
+        raise RpcError(f"height range must be increasing finite numbers, got "
+                       f"{h_lo:g}, {h_hi:g}", field="height_range")
+    if n_layers < 5:
+        raise ValueError("n_layers must be >= 5")
+    gr, gc = (int(v) for v in grid_size)
+    if gr < 5 or gc < 5:
+        raise ValueError("grid_size must be at least 5 x 5")
+    if height_off is None:
+        h0 = reference_height(source)
+        height_off = h0 if h_lo <= h0 < h_hi else 0.5 * (h_lo + h_hi)
+    height_off = _g15(height_off)
+    height_scale = _g15(max(h_hi - height_off, height_off - h_lo))
+
+    def nodes(n, k):
+        return np.linspace(-0.5, n - 0.5, k)
+
+    def mids(n, k):
+        x = nodes(n, k)
+        return 0.5 * (x[1:] + x[:-1])
+
+    rows, cols = nodes(nr, gr), nodes(nc, gc)
+    hs = np.linspace(h_lo, h_hi, n_layers)
+    R, C, Hh = np.meshgrid(rows, cols, hs, indexing="ij")
+    R, C, Hh = R.ravel(), C.ravel(), Hh.ravel()
+    lon, lat, st = model.localize(R, C, Hh, return_status=True)
+    ok = np.asarray(st) == 0
+    if ok.sum() < 60:
+        raise RpcError(f"only {int(ok.sum())} of {ok.size} fit grid points could be "
+                       "localized (the rays miss the Earth?)")
+    R, C, Hh, lon, lat = R[ok], C[ok], Hh[ok], lon[ok], lat[ok]
+
+    # ground normalisation: longitudes unwrapped around the centre of the scene
+    lon_ref = float(lon[np.argmin(np.abs(R - nr / 2) + np.abs(C - nc / 2))])
+    dlon = _wrap180(lon - lon_ref)
+    long_off = _g15(float(_wrap180(lon_ref + 0.5 * (dlon.min() + dlon.max()))))
+    long_scale = _g15(max(0.5 * (dlon.max() - dlon.min()), 1e-9))
+    lat_off = _g15(0.5 * (lat.min() + lat.max()))
+    lat_scale = _g15(max(0.5 * (lat.max() - lat.min()), 1e-9))
+    line_off, samp_off = _g15(0.5 * (nr - 1)), _g15(0.5 * (nc - 1))
+    line_scale, samp_scale = _g15(0.5 * nr), _g15(0.5 * nc)
+
+    L = _wrap180(lon - long_off) / long_scale
+    P = (lat - lat_off) / lat_scale
+    H = (Hh - height_off) / height_scale
+    M = rpc_monomials(L, P, H)
+    yr = (R - line_off) / line_scale
+    yc = (C - samp_off) / samp_scale
+    ln, ld, it1 = _fit_ratio(M, yr, regularization, n_iter)
+    sn, sd, it2 = _fit_ratio(M, yc, regularization, n_iter)
+    fit_err = max(np.abs(ln @ M / (ld @ M) - yr).max() * line_scale,
+                  np.abs(sn @ M / (sd @ M) - yc).max() * samp_scale)
+
+    rpc = RPC(line_off, samp_off, lat_off, long_off, height_off,
+              line_scale, samp_scale, lat_scale, long_scale, height_scale,
+              tuple(_g15(v) for v in ln), tuple(_g15(v) for v in ld),
+              tuple(_g15(v) for v in sn), tuple(_g15(v) for v in sd),
+              err_bias=0.0, err_rand=0.0,
+              min_long=_g15(float(_wrap180(lon_ref + dlon.min()))), min_lat=_g15(lat.min()),
+              max_long=_g15(float(_wrap180(lon_ref + dlon.max()))), max_lat=_g15(lat.max()),
+              n_rows=nr, n_cols=nc,
+              sensor=sensor if sensor is not None else _sensor_name(source))
+    report = check_rpc(rpc, model, n_rows=nr, n_cols=nc, height_range=(h_lo, h_hi),
+                       grid_size=(gr, gc), n_layers=n_layers, _fit=(ok.sum(), fit_err,
+                                                                    max(it1, it2)))
+    # ERR_RAND: the fit's RMS ground error (m); ERR_BIAS 0 w.r.t. the physical model.
+    rpc = rpc.replace(err_rand=_g15(report.i2g_max_m))
+    return rpc, report
+
+
+def _sensor_name(source) -> str:
+    name = getattr(source, "sensor", None)
+    if isinstance(name, str) and name:
+        return name
+    ins = getattr(getattr(source, "model", source), "instrument", None)
+    return getattr(ins, "name", "") or ""
+
+
+def check_rpc(rpc: RPC, model, *, n_rows=None, n_cols=None,
+              height_range=(-500.0, 9000.0), grid_size=(21, 21), n_layers=7,
+              _fit=None) -> FitReport:
+    """Errors of ``rpc`` against ``model`` on the half-step-offset check grid.
+
+    Examples
+    --------
+    >>> import pbsensor
+    >>> from pbsensor.rpc import check_rpc
+    >>> s = pbsensor.load_scene("demo")
+    >>> rpc, _ = pbsensor.fit_rpc(s)
+    >>> check_rpc(rpc, s.model, n_rows=s.n_rows, n_cols=s.n_cols).g2i_max_px < 1e-4
+    True
+    """
+    model = getattr(model, "model", model)
+    nr, nc = image_size(rpc if n_rows is None else model, n_rows, n_cols)
+    h_lo, h_hi = height_range
+    gr, gc = grid_size
+
+    def mids(n, k):
+        x = np.linspace(-0.5, n - 0.5, k)
+        return 0.5 * (x[1:] + x[:-1])
+
+    hs = np.linspace(h_lo, h_hi, n_layers)
+    R, C, Hh = np.meshgrid(mids(nr, gr), mids(nc, gc), 0.5 * (hs[1:] + hs[:-1]),
+                           indexing="ij")
+    R, C, Hh = R.ravel(), C.ravel(), Hh.ravel()
+    lon, lat, st = model.localize(R, C, Hh, return_status=True)
+    ok = np.asarray(st) == 0
+    R, C, Hh, lon, lat = R[ok], C[ok], Hh[ok], lon[ok], lat[ok]
+    rr, cc = rpc.project(lon, lat, Hh)
+    e1 = np.hypot(rr - R, cc - C)
+    lon2, lat2, st2 = rpc.localize(R, C, Hh, return_status=True)
+    r2, c2 = model.project(lon2, lat2, Hh)
+    e2 = np.hypot(r2 - R, c2 - C)
+    # ground distance of the inverse error (local metric on the sphere of radius ~R_E)
+    earth = getattr(model, "earth", None)
+    if earth is not None and hasattr(earth, "distance_m"):
+        d2 = earth.distance_m(lon, lat, lon2, lat2, Hh)
+    else:
+        from pyproj import Geod
+        d2 = Geod(ellps="WGS84").inv(lon, lat, lon2, lat2)[2]
+    failed = int((~ok).sum() + (np.asarray(st2) != 0).sum()
+                 + (~np.isfinite(e1)).sum())
+    f1 = e1[np.isfinite(e1)]
+    f2 = e2[np.isfinite(e2)]
+    n_fit, fit_err, iters = _fit if _fit is not None else (0, float("nan"), 0)
+    return FitReport(
+        g2i_max_px=float(f1.max()) if f1.size else float("nan"),
+        g2i_rms_px=float(np.sqrt(np.mean(f1 ** 2))) if f1.size else float("nan"),
+        i2g_max_px=float(f2.max()) if f2.size else float("nan"),
+        i2g_rms_px=float(np.sqrt(np.mean(f2 ** 2))) if f2.size else float("nan"),
+        i2g_max_m=float(np.nanmax(d2)) if np.isfinite(d2).any() else float("nan"),
+        fit_max_px=float(fit_err), n_fit_points=int(n_fit), n_check_points=int(ok.size),
+        grid=(int(gr), int(gc), int(n_layers)), height_range=(float(h_lo), float(h_hi)),
+        n_failed=failed, iterations=int(iters))

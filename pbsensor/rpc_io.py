@@ -1,0 +1,524 @@
+"""Reading and writing RPC models in the forms GDAL, QGIS and vendors use.
+
+Forms written (byte-for-byte as GDAL 3.x writes them, numbers as ``%.15g``):
+
+- the GDAL ``RPC`` metadata domain of a raster (keys LINE_OFF … SAMP_DEN_COEFF,
+  MIN/MAX_LONG/LAT, ERR_BIAS/ERR_RAND) — :func:`write_rpc_into_raster`;
+- the ``_RPC.TXT`` sidecar (``KEY: value`` lines, coefficients ``LINE_NUM_COEFF_1`` …);
+- the DigitalGlobe ``.RPB`` keyword file.
+
+Forms read: the three above, GDAL's metadata of any raster it opens (including its own
+sidecar discovery), and vendor files: DIMAP v2 (Pléiades, SPOT 6/7; they count rows and
+columns from 1, so 1 is subtracted from LINE_OFF/SAMP_OFF as GDAL does), DigitalGlobe
+XML (``<RPB>`` section of WorldView ``.XML``), and the IKONOS / Planet text files.
+
+GDAL and rasterio are imported only inside the raster functions.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import tempfile
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Optional
+
+from .errors import RpcError
+from .rpc import RPC
+
+__all__ = ["read_rpc", "write_rpc", "write_rpc_into_raster", "read_rpc_from_raster",
+           "rpc_to_gdal_metadata", "rpc_from_gdal_metadata", "format_rpc_txt",
+           "format_rpb", "parse_rpc_txt", "parse_rpb", "parse_rpc_xml", "SCALAR_KEYS",
+           "COEFF_KEYS"]
+
+#: scalar keys in the order GDAL writes them to ``_RPC.TXT``
+SCALAR_KEYS = ("ERR_BIAS", "ERR_RAND", "LINE_OFF", "SAMP_OFF", "LAT_OFF", "LONG_OFF",
+               "HEIGHT_OFF", "LINE_SCALE", "SAMP_SCALE", "LAT_SCALE", "LONG_SCALE",
+               "HEIGHT_SCALE")
+COEFF_KEYS = ("LINE_NUM_COEFF", "LINE_DEN_COEFF", "SAMP_NUM_COEFF", "SAMP_DEN_COEFF")
+_REQUIRED = SCALAR_KEYS[2:] + COEFF_KEYS
+_RPB_NAMES = {"ERR_BIAS": "errBias", "ERR_RAND": "errRand", "LINE_OFF": "lineOffset",
+              "SAMP_OFF": "sampOffset", "LAT_OFF": "latOffset", "LONG_OFF": "longOffset",
+              "HEIGHT_OFF": "heightOffset", "LINE_SCALE": "lineScale",
+              "SAMP_SCALE": "sampScale", "LAT_SCALE": "latScale",
+              "LONG_SCALE": "longScale", "HEIGHT_SCALE": "heightScale",
+              "LINE_NUM_COEFF": "lineNumCoef", "LINE_DEN_COEFF": "lineDenCoef",
+              "SAMP_NUM_COEFF": "sampNumCoef", "SAMP_DEN_COEFF": "sampDenCoef"}
+_FIELD = {"LINE_OFF": "line_off", "SAMP_OFF": "samp_off", "LAT_OFF": "lat_off",
+          "LONG_OFF": "long_off", "HEIGHT_OFF": "height_off", "LINE_SCALE": "line_scale",
+          "SAMP_SCALE": "samp_scale", "LAT_SCALE": "lat_scale",
+          "LONG_SCALE": "long_scale", "HEIGHT_SCALE": "height_scale",
+          "LINE_NUM_COEFF": "line_num", "LINE_DEN_COEFF": "line_den",
+          "SAMP_NUM_COEFF": "samp_num", "SAMP_DEN_COEFF": "samp_den"}
+
+
+def _g(x: float) -> str:
+    return f"{float(x):.15g}"
+
+
+# ---------------------------------------------------------------------------
+# GDAL metadata dicts
+# ---------------------------------------------------------------------------
+
+def rpc_to_gdal_metadata(rpc: RPC) -> dict:
+    """GDAL ``RPC`` metadata domain of ``rpc`` (all values ``%.15g`` strings).
+
+    Examples
+    --------
+    >>> import pbsensor
+    >>> rpc, _ = pbsensor.fit_rpc(pbsensor.load_scene("demo"))
+    >>> md = rpc_to_gdal_metadata(rpc)
+    >>> len(md["LINE_NUM_COEFF"].split())
+    20
+    """
+    md = {}
+    for key in SCALAR_KEYS:
+        md[key] = _g(getattr(rpc, key.lower()))
+    for key in COEFF_KEYS:
+        md[key] = " ".join(_g(v) for v in getattr(rpc, _FIELD[key]))
+    for key in ("MIN_LONG", "MIN_LAT", "MAX_LONG", "MAX_LAT"):
+        v = getattr(rpc, key.lower())
+        if v is not None:
+            md[key] = _g(v)
+    return md
+
+
+def _number(text, key, path, record=None):
+    m = re.match(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)", str(text))
+    if not m:
+        raise RpcError(f"expected a number, got {str(text).strip()[:40]!r}", path=path,
+                       record=record, field=key)
+    return float(m.group(1))
+
+
+def rpc_from_gdal_metadata(md: dict, *, path=None, line_offset_shift: float = 0.0,
+                           **extra) -> RPC:
+    """Build an :class:`RPC` from a GDAL-style metadata dict.
+
+    Raises
+    ------
+    RpcError
+        Naming the file and the missing or malformed key.
+
+    Examples
+    --------
+    >>> import pbsensor
+    >>> rpc, _ = pbsensor.fit_rpc(pbsensor.load_scene("demo"))
+    >>> rpc_from_gdal_metadata(rpc.to_gdal()).line_num == rpc.line_num
+    True
+    """
+    md = {str(k).upper(): v for k, v in md.items()}
+    missing = [k for k in _REQUIRED if k not in md]
+    if missing:
+        raise RpcError(f"missing RPC key{'s' if len(missing) > 1 else ''} "
+                       f"{', '.join(missing)}", path=path, field=missing[0])
+    kw = {}
+    for key in _REQUIRED[:10]:
+        kw[_FIELD[key]] = _number(md[key], key, path)
+    for key in ("LINE_OFF", "SAMP_OFF"):
+        kw[_FIELD[key]] -= line_offset_shift
+    for key in COEFF_KEYS:
+        items = str(md[key]).replace(",", " ").split()
+        if len(items) != 20:
+            raise RpcError(f"expected 20 coefficients, got {len(items)}", path=path,
+                           field=key)
+        kw[_FIELD[key]] = tuple(_number(v, key, path) for v in items)
+    for key in ("ERR_BIAS", "ERR_RAND"):
+        if key in md and str(md[key]).strip():
+            kw[key.lower()] = _number(md[key], key, path)
+    for key in ("MIN_LONG", "MIN_LAT", "MAX_LONG", "MAX_LAT"):
+        if key in md and str(md[key]).strip():
+            kw[key.lower()] = _number(md[key], key, path)
+    kw.update(extra)
+    for key in ("LINE_SCALE", "SAMP_SCALE", "LAT_SCALE", "LONG_SCALE", "HEIGHT_SCALE"):
+        if kw[_FIELD[key]] == 0:
+            raise RpcError("scale must not be zero", path=path, field=key)
+    try:
+        return RPC(**kw)
+    except RpcError as exc:
+        raise RpcError(exc.message, path=path, field=exc.field) from None
+
+
+# ---------------------------------------------------------------------------
+# text formats
+# ---------------------------------------------------------------------------
+
+def format_rpc_txt(rpc: RPC) -> str:
+    """The ``_RPC.TXT`` sidecar text of ``rpc``, as GDAL writes it."""
+    md = rpc_to_gdal_metadata(rpc)
+    lines = [f"{key}: {md[key]}" for key in SCALAR_KEYS]
+    for key in COEFF_KEYS:
+        for i, v in enumerate(md[key].split(), start=1):
+            lines.append(f"{key}_{i}: {v}")
+    return "\n".join(lines) + "\n"
+
+
+def format_rpb(rpc: RPC) -> str:
+    """The ``.RPB`` keyword text of ``rpc``, as GDAL writes it (GDAL's fixed header)."""
+    md = rpc_to_gdal_metadata(rpc)
+    out = ['satId = "QB02";', 'bandId = "P";', 'SpecId = "RPC00B";', "BEGIN_GROUP = IMAGE"]
+    for key in SCALAR_KEYS:
+        out.append(f"\t{_RPB_NAMES[key]} = {md[key]};")
+    for key in COEFF_KEYS:
+        out.append(f"\t{_RPB_NAMES[key]} = (")
+        items = md[key].split()
+        for j, v in enumerate(items):
+            out.append(f"\t\t\t{v}" + ("," if j < 19 else ");"))
+    out += ["END_GROUP = IMAGE", "END;"]
+    return "\n".join(out) + "\n"
+
+
+def parse_rpc_txt(text: str, path=None) -> RPC:
+    """Parse ``KEY: value`` RPC text (GDAL ``_RPC.TXT``, IKONOS, Planet).
+
+    Values may carry units (``+005124.00 pixels``), as in IKONOS files.
+    """
+    md = {}
+    coeff = {k: {} for k in COEFF_KEYS}
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        if ":" not in line:
+            continue
+        key, _, value = line.partition(":")
+        key = re.sub(r"[^A-Za-z0-9_]", "", key).upper()
+        value = value.strip()
+        m = re.fullmatch(r"(LINE|SAMP)_(NUM|DEN)_COEFF_(\d+)", key)
+        if m:
+            i = int(m.group(3))
+            if not 1 <= i <= 20:
+                raise RpcError(f"coefficient index {i} out of 1..20", path=path,
+                               record=lineno, field=key)
+            coeff[f"{m.group(1)}_{m.group(2)}_COEFF"][i] = _number(value, key, path, lineno)
+        elif key in SCALAR_KEYS or key in ("MIN_LONG", "MIN_LAT", "MAX_LONG", "MAX_LAT"):
+            md[key] = str(_number(value, key, path, lineno))
+    for key, d in coeff.items():
+        if not d:
+            continue
+        absent = [i for i in range(1, 21) if i not in d]
+        if absent:
+            raise RpcError("missing coefficient", path=path, field=f"{key}_{absent[0]}")
+        md[key] = " ".join(repr(d[i]) for i in range(1, 21))
+    return rpc_from_gdal_metadata(md, path=path)
+
+
+def parse_rpb(text: str, path=None) -> RPC:
+    """Parse a DigitalGlobe/GDAL ``.RPB`` keyword file."""
+    inv = {v.lower(): k for k, v in _RPB_NAMES.items()}
+    md = {}
+    for m in re.finditer(r"(\w+)\s*=\s*(\([^)]*\)|[^;]*);", text):
+        name = m.group(1).lower()
+        if name in inv:
+            md[inv[name]] = m.group(2).strip().strip("()").replace("\n", " ")
+    return rpc_from_gdal_metadata(md, path=path)
+
+
+def _xml_text(el, tag, path):
+    node = el.find(tag)
+    if node is None or node.text is None:
+        raise RpcError("missing element", path=path, field=tag)
+    return node.text
+
+
+def parse_rpc_xml(text, path=None) -> RPC:
+    """Parse a vendor XML RPC: DIMAP v2 (Pléiades, SPOT 6/7) or DigitalGlobe (``<RPB>``).
+
+    DIMAP's LINE_OFF/SAMP_OFF count from 1 (the centre of the top-left pixel is (1, 1));
+    1 is subtracted so that the result follows RPC00B's 0-based convention.
+    """
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise RpcError(f"not valid XML: {exc}", path=path) from None
+    profile = root.find("Metadata_Identification/METADATA_PROFILE")
+    if root.find("Rational_Function_Model") is not None:
+        inv = root.find("Rational_Function_Model/Global_RFM/Inverse_Model")
+        val = root.find("Rational_Function_Model/Global_RFM/RFM_Validity")
+        if inv is None or val is None:
+            raise RpcError("DIMAP RPC without Inverse_Model/RFM_Validity", path=path,
+                           field="Global_RFM")
+        md = {}
+        for key in COEFF_KEYS:
+            md[key] = " ".join(_xml_text(inv, f"{key}_{i}", path) for i in range(1, 21))
+        for key in _REQUIRED[:10]:
+            md[key] = _xml_text(val, key, path)
+        extra = {}
+        if inv.find("ERR_BIAS_ROW") is not None:
+            md["ERR_BIAS"] = max(abs(_number(_xml_text(inv, t, path), t, path))
+                                 for t in ("ERR_BIAS_ROW", "ERR_BIAS_COL"))
+        dom = val.find("Direct_Model_Validity_Domain")
+        if dom is not None:
+            try:
+                first_r = _number(_xml_text(dom, "FIRST_ROW", path), "FIRST_ROW", path)
+                last_r = _number(_xml_text(dom, "LAST_ROW", path), "LAST_ROW", path)
+                first_c = _number(_xml_text(dom, "FIRST_COL", path), "FIRST_COL", path)
+                last_c = _number(_xml_text(dom, "LAST_COL", path), "LAST_COL", path)
+                extra["n_rows"] = int(round(last_r - first_r + 1))
+                extra["n_cols"] = int(round(last_c - first_c + 1))
+            except RpcError:
+                pass
+        extra["sensor"] = profile.text if profile is not None and profile.text else "DIMAP"
+        return rpc_from_gdal_metadata(md, path=path, line_offset_shift=1.0, **extra)
+    rpb = root.find("RPB/IMAGE")
+    if rpb is not None:
+        tags = {"LINE_OFF": "LINEOFFSET", "SAMP_OFF": "SAMPOFFSET", "LAT_OFF": "LATOFFSET",
+                "LONG_OFF": "LONGOFFSET", "HEIGHT_OFF": "HEIGHTOFFSET",
+                "LINE_SCALE": "LINESCALE", "SAMP_SCALE": "SAMPSCALE",
+                "LAT_SCALE": "LATSCALE", "LONG_SCALE": "LONGSCALE",
+                "HEIGHT_SCALE": "HEIGHTSCALE", "ERR_BIAS": "ERRBIAS", "ERR_RAND": "ERRRAND",
+                "LINE_NUM_COEFF": "LINENUMCOEFList/LINENUMCOEF",
+                "LINE_DEN_COEFF": "LINEDENCOEFList/LINEDENCOEF",
+                "SAMP_NUM_COEFF": "SAMPNUMCOEFList/SAMPNUMCOEF",
+                "SAMP_DEN_COEFF": "SAMPDENCOEFList/SAMPDENCOEF"}
+        md = {}
+        for key, tag in tags.items():
+            node = rpb.find(tag)
+            if node is not None and node.text is not None:
+                md[key] = node.text
+        extra = {}
+        sat = root.find("RPB/SATID")
+        extra["sensor"] = sat.text if sat is not None and sat.text else "DigitalGlobe"
+        nr, nc = root.find("IMD/NUMROWS"), root.find("IMD/NUMCOLUMNS")
+        if nr is not None and nc is not None:
+            try:
+                extra["n_rows"], extra["n_cols"] = int(nr.text), int(nc.text)
+            except (TypeError, ValueError):
+                pass
+        return rpc_from_gdal_metadata(md, path=path, **extra)
+    raise RpcError("unsupported XML: neither DIMAP <Rational_Function_Model> nor "
+                   "DigitalGlobe <RPB>", path=path)
+
+
+# ---------------------------------------------------------------------------
+# files
+# ---------------------------------------------------------------------------
+
+def _is_text(head: bytes) -> bool:
+    if b"\x00" in head:
+        return False
+    try:
+        head.decode("utf-8")
+        return True
+    except UnicodeDecodeError:
+        try:
+            head.decode("latin-1")
+            return not head.startswith((b"II*\x00", b"MM\x00*"))
+        except UnicodeDecodeError:
+            return False
+
+
+def read_rpc(path) -> RPC:
+    """Read an RPC from a raster (GDAL RPC metadata, sidecars included), a ``_RPC.TXT``
+    / IKONOS / Planet text file, an ``.RPB`` file, or a DIMAP / DigitalGlobe XML file.
+
+    Raises
+    ------
+    RpcError
+        One line naming the file and the missing/invalid key.
+
+    Examples
+    --------
+    >>> import tempfile, os, pbsensor
+    >>> rpc, _ = pbsensor.fit_rpc(pbsensor.load_scene("demo"))
+    >>> d = tempfile.mkdtemp()
+    >>> write_rpc(rpc, os.path.join(d, "scene_RPC.TXT"))
+    >>> read_rpc(os.path.join(d, "scene_RPC.TXT")).samp_num == rpc.samp_num
+    True
+    """
+    p = Path(path)
+    if not p.exists():
+        raise RpcError("no such file", path=p)
+    if p.is_dir():
+        raise RpcError("is a directory, expected an RPC file or a raster", path=p)
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(4096)
+    except OSError as exc:
+        raise RpcError(f"cannot read: {exc.strerror}", path=p) from None
+    if _is_text(head):
+        raw = p.read_bytes()
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            text = raw.decode("latin-1")
+        stripped = text.lstrip()
+        if stripped.startswith("<"):
+            return parse_rpc_xml(raw, path=p)
+        if re.search(r"BEGIN_GROUP\s*=\s*IMAGE", text):
+            return parse_rpb(text, path=p)
+        if re.search(r"^\s*LINE_OFF\s*:", text, re.M):
+            return parse_rpc_txt(text, path=p)
+        raise RpcError("not an RPC file (no LINE_OFF key, RPB group or RPC XML) and not "
+                       "a raster", path=p)
+    return read_rpc_from_raster(p)
+
+
+def read_rpc_from_raster(path) -> RPC:
+    """The RPC of a raster GDAL can open (its RPC domain, ``.RPB`` or ``_RPC.TXT``);
+    ``n_rows``/``n_cols`` are the raster's size."""
+    md, (nx, ny) = _raster_rpc_metadata(path)
+    if not md:
+        raise RpcError("raster has no RPC metadata (no RPC domain, .RPB or _RPC.TXT "
+                       "sidecar)", path=path)
+    return rpc_from_gdal_metadata(md, path=path, n_rows=ny, n_cols=nx)
+
+
+def _raster_rpc_metadata(path):
+    try:
+        from osgeo import gdal
+    except ImportError:  # pragma: no cover - rasterio fallback
+        gdal = None
+    if gdal is not None:
+        with _gdal_errors(gdal):
+            try:
+                ds = gdal.Open(str(path))
+            except RuntimeError as exc:
+                raise RpcError(f"cannot open raster: {_first_line(exc)}",
+                               path=path) from None
+        if ds is None:
+            raise RpcError("cannot open raster", path=path)
+        md = ds.GetMetadata("RPC") or {}
+        size = (ds.RasterXSize, ds.RasterYSize)
+        ds = None
+        return md, size
+    import rasterio
+    try:
+        with rasterio.open(str(path)) as ds:
+            rp = ds.rpcs
+            size = (ds.width, ds.height)
+    except rasterio.errors.RasterioIOError as exc:
+        raise RpcError(f"cannot open raster: {_first_line(exc)}", path=path) from None
+    return (rp.to_gdal() if rp is not None else {}), size
+
+
+def raster_size(path):
+    """(n_rows, n_cols) of a raster (raises :class:`RpcError` if it cannot be opened)."""
+    try:
+        from osgeo import gdal
+    except ImportError:  # pragma: no cover
+        gdal = None
+    if gdal is not None:
+        with _gdal_errors(gdal):
+            try:
+                ds = gdal.Open(str(path))
+            except RuntimeError as exc:
+                raise RpcError(f"cannot open raster: {_first_line(exc)}",
+                               path=path) from None
+        if ds is None:
+            raise RpcError("cannot open raster", path=path)
+        return ds.RasterYSize, ds.RasterXSize
+    import rasterio
+    try:
+        with rasterio.open(str(path)) as ds:
+            return ds.height, ds.width
+    except rasterio.errors.RasterioIOError as exc:
+        raise RpcError(f"cannot open raster: {_first_line(exc)}", path=path) from None
+
+
+def _first_line(exc) -> str:
+    return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+
+
+class _gdal_errors:
+    """Temporarily make GDAL raise exceptions, restoring the previous mode."""
+
+    def __init__(self, gdal):
+        self.gdal = gdal
+
+    def __enter__(self):
+        self.prev = self.gdal.GetUseExceptions()
+        self.gdal.UseExceptions()
+        self.gdal.PushErrorHandler("CPLQuietErrorHandler")
+        return self
+
+    def __exit__(self, *exc):
+        self.gdal.PopErrorHandler()
+        if not self.prev:
+            self.gdal.DontUseExceptions()
+        return False
+
+
+def write_rpc(rpc: RPC, path, *, fmt: Optional[str] = None) -> None:
+    """Write ``rpc`` as a sidecar: ``fmt="rpb"`` (default for ``.RPB``) or
+    ``fmt="txt"`` (``_RPC.TXT``, default otherwise); atomic (temp file + rename).
+
+    Examples
+    --------
+    >>> import tempfile, os, pbsensor
+    >>> rpc, _ = pbsensor.fit_rpc(pbsensor.load_scene("demo"))
+    >>> write_rpc(rpc, os.path.join(tempfile.mkdtemp(), "scene.RPB"))
+    """
+    from .scene import write_atomic
+    p = Path(path)
+    if fmt is None:
+        fmt = "rpb" if p.suffix.lower() == ".rpb" else "txt"
+    if fmt not in ("rpb", "txt"):
+        raise ValueError(f"fmt must be 'rpb' or 'txt', got {fmt!r}")
+    if not p.parent.exists():
+        raise RpcError("output folder does not exist", path=p)
+    write_atomic(p, format_rpb(rpc) if fmt == "rpb" else format_rpc_txt(rpc))
+
+
+def write_rpc_into_raster(rpc: RPC, raster, *, check_size: bool = True) -> None:
+    """Attach ``rpc`` to an existing raster's GDAL RPC metadata domain.
+
+    The raster is copied to a temporary file beside it, updated there with GDAL and
+    renamed over the original, so a failure leaves the original untouched.  A raster
+    whose size differs from ``rpc.n_rows × rpc.n_cols`` is refused.
+
+    Examples
+    --------
+    >>> import os, tempfile, numpy as np, rasterio, pbsensor
+    >>> scene = pbsensor.load_scene("demo")
+    >>> rpc, _ = pbsensor.fit_rpc(scene)
+    >>> p = os.path.join(tempfile.mkdtemp(), "img.tif")
+    >>> with rasterio.open(p, "w", driver="GTiff", width=scene.n_cols,
+    ...                    height=scene.n_rows, count=1, dtype="uint8",
+    ...                    tiled=True, sparse_ok=True) as ds:
+    ...     pass
+    >>> write_rpc_into_raster(rpc, p)
+    >>> read_rpc(p).line_num == rpc.line_num
+    True
+    """
+    p = Path(raster)
+    if not p.exists():
+        raise RpcError("no such raster", path=p)
+    ny, nx = raster_size(p)
+    if check_size and rpc.n_rows is not None and rpc.n_cols is not None:
+        if (ny, nx) != (rpc.n_rows, rpc.n_cols):
+            raise RpcError(f"raster is {ny} rows x {nx} cols but the RPC describes "
+                           f"{rpc.n_rows} x {rpc.n_cols}; refusing to attach it",
+                           path=p)
+    md = rpc_to_gdal_metadata(rpc)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=p.suffix, dir=p.parent)
+    os.close(fd)
+    try:
+        shutil.copyfile(p, tmp)
+        _set_rpc_metadata(tmp, md)
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def _set_rpc_metadata(path, md):
+    try:
+        from osgeo import gdal
+    except ImportError:  # pragma: no cover - rasterio fallback
+        import rasterio
+        from rasterio.rpc import RPC as RioRPC
+        with rasterio.open(path, "r+") as ds:
+            ds.rpcs = RioRPC.from_gdal(md)
+        return
+    with _gdal_errors(gdal):
+        try:
+            ds = gdal.Open(str(path), gdal.GA_Update)
+            ds.SetMetadata(md, "RPC")
+            ds.FlushCache()
+            ds = None
+        except RuntimeError as exc:
+            raise RpcError(f"cannot write RPC metadata: {_first_line(exc)}",
+                           path=path) from None
