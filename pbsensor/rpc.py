@@ -104,7 +104,8 @@ def _coeffs(values, name):
 
 
 def _wrap180(x):
-    return (np.asarray(x, dtype=float) + 180.0) % 360.0 - 180.0
+    with np.errstate(invalid="ignore"):
+        return (np.asarray(x, dtype=float) + 180.0) % 360.0 - 180.0
 
 
 @dataclass(frozen=True)
