@@ -33,7 +33,7 @@ _EZ = (9, 10, 11)
 _QX, _QY, _QZ = 12, 13, 14
 _NCOL = 15
 
-_CHUNK = 1 << 16
+_CHUNK = 1 << 15
 _POS_TOL_M = 1e-6  # table interpolation tolerance on S (m)
 _DIR_TOL = 1e-12  # table interpolation tolerance on camera axes (rad)
 
