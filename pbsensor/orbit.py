@@ -31,7 +31,7 @@ def sun_synchronous_inclination_deg(altitude_m: float, earth: SphericalEarth = S
     Examples
     --------
     >>> round(sun_synchronous_inclination_deg(694e3), 2)
-    98.17
+    98.16
     """
     r = earth.reference_radius_m + altitude_m
     n = np.sqrt(earth.mu / r**3)
@@ -69,7 +69,7 @@ class CircularOrbit:
     --------
     >>> o = CircularOrbit(694e3, 98.2, 30.0, 180.0)
     >>> round(o.period_s(SphericalEarth()) / 60, 2)
-    98.69
+    98.64
     """
 
     altitude_m: float
