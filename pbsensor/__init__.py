@@ -20,6 +20,8 @@ from .model import PushbroomModel
 from .orbit import CircularOrbit
 from .scene import Scene, load_scene, save_scene
 from .transformer import Transformer
+from .rpc import RPC, FitReport, fit_rpc
+from .footprint import footprint
 
 __all__ = [
     "__version__",
@@ -32,6 +34,10 @@ __all__ = [
     "guidance",
     "PushbroomModel",
     "Transformer",
+    "RPC",
+    "FitReport",
+    "fit_rpc",
+    "footprint",
     "Scene",
     "load_scene",
     "save_scene",
