@@ -1,0 +1,323 @@
+"""Bounded polynomial fit of the attitude corrections (IPOL eq. 36–41).
+
+The correction ``p(t) = sum_k q_k (t / T)^k`` (time normalised to ``tau = t / T`` in
+``[0, 1]``, values in µrad, so that every number of the problem is of order 1–100) is
+fitted to pointwise samples ``b_i`` by
+
+    minimize ||A q - b||^2   subject to   -bound <= G q <= bound,
+
+``A`` the Vandermonde matrix of the sample times (eq. 37) and ``G`` that of
+``m + 1`` equispaced constraint times ``0, 1/m, ..., 1`` (eq. 38–40).
+
+Two solvers give the same answer:
+
+* ``"osqp"`` — OSQP (ADMM) through qpsolvers' problem conventions, called directly so
+  that nothing is printed, with tolerances ``eps_abs = eps_rel = 1e-10`` on the scaled
+  problem, followed by an exact polish on the detected active set (the KKT system is
+  solved directly and the result kept only if it is feasible with non-negative
+  multipliers).  OSQP's own ``polish`` prints to the process's stdout when no
+  constraint is active, so it is replaced by this one.
+* ``"active-set"`` — a primal active-set method (Nocedal & Wright, Algorithm 16.3) in
+  numpy only, exact in a finite number of steps; the fallback when qpsolvers/osqp are
+  not importable (e.g. inside QGIS's Python).
+
+``solver="auto"`` picks OSQP when it is importable.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+__all__ = ["vandermonde", "constraint_matrix", "lebesgue_constant", "solve_bounded_lsq",
+           "fit_bounded_polynomial", "fit_bounded_batch", "osqp_available", "PolyFit"]
+
+
+def vandermonde(tau, degree: int):
+    """``[1, tau, tau^2, ..., tau^degree]`` along a new last axis."""
+    tau = np.asarray(tau, dtype=float)
+    return tau[..., None] ** np.arange(degree + 1)
+
+
+@lru_cache(maxsize=64)
+def _constraint_matrix(degree: int, m: int):
+    G = vandermonde(np.linspace(0.0, 1.0, m + 1), degree)
+    G.setflags(write=False)
+    return G
+
+
+def constraint_matrix(degree: int, m: int = 100):
+    """``G`` of eq. (40) in normalised time: rows ``[1, k/m, (k/m)^2, ...]``."""
+    if m < 1:
+        raise ValueError("the constraint sampling needs m >= 1")
+    return _constraint_matrix(int(degree), int(m))
+
+
+@lru_cache(maxsize=32)
+def lebesgue_constant(degree: int) -> float:
+    """Lebesgue constant of ``degree + 1`` equispaced nodes on ``[0, 1]``.
+
+    A degree-``d`` polynomial bounded by ``eta`` at the nodes ``0, 1/d, ..., 1`` is
+    bounded by ``Lambda_d eta`` on ``[0, 1]`` (and this is sharp):
+    ``Lambda_0 = Lambda_1 = 1``, ``Lambda_2 = 1.25``, ``Lambda_3 ≈ 1.631``.
+
+    Examples
+    --------
+    >>> round(lebesgue_constant(2), 6), round(lebesgue_constant(3), 4)
+    (1.25, 1.6311)
+    """
+    d = int(degree)
+    if d <= 1:
+        return 1.0
+    nodes = np.linspace(0.0, 1.0, d + 1)
+    x = np.linspace(0.0, 1.0, 200001)
+    total = np.zeros_like(x)
+    for k in range(d + 1):  # loop over the d + 1 basis polynomials
+        lk = np.ones_like(x)
+        for j in range(d + 1):
+            if j != k:
+                lk *= (x - nodes[j]) / (nodes[k] - nodes[j])
+        total += np.abs(lk)
+    return float(total.max())
+
+
+def osqp_available() -> bool:
+    """True when qpsolvers and OSQP are importable."""
+    try:
+        import osqp  # noqa: F401
+        import qpsolvers  # noqa: F401
+    except Exception:  # pragma: no cover - depends on the installation
+        return False
+    return True
+
+
+# -- the solvers ----------------------------------------------------------------
+
+def _kkt_solve(H, g, C, rhs):
+    """min 1/2 q'Hq + g'q s.t. C q = rhs: returns (q, lam) with Hq + g + C' lam = 0."""
+    n = H.shape[0]
+    k = C.shape[0]
+    K = np.zeros((n + k, n + k))
+    K[:n, :n] = H
+    K[:n, n:] = C.T
+    K[n:, :n] = C
+    sol = np.linalg.lstsq(K, np.concatenate([-g, rhs]), rcond=None)[0]
+    return sol[:n], sol[n:]
+
+
+def _active_set(H, g, C, d, max_iter=500):
+    """Primal active-set method for min 1/2 q'Hq + g'q s.t. C q <= d, with d > 0 so
+    that q = 0 is feasible (Nocedal & Wright, Algorithm 16.3).  Steps are computed in
+    the null space of the working constraints (SVD), and a step is "zero" when it
+    changes the constrained values ``C q`` by less than ``1e-9 max(d)``."""
+    n = H.shape[0]
+    q = np.zeros(n)
+    W: list = []
+    tol_val = 1e-9 * float(np.abs(d).max())
+    for _ in range(max_iter):
+        grad = H @ q + g
+        if W:
+            _, sv, Vt = np.linalg.svd(C[W])
+            rank = int((sv > 1e-12 * sv[0]).sum())
+            Z = Vt[rank:].T
+            if Z.shape[1]:
+                p = Z @ np.linalg.solve(Z.T @ H @ Z, -(Z.T @ grad))
+            else:
+                p = np.zeros(n)
+        else:
+            p = np.linalg.solve(H, -grad)
+        Cp = C @ p
+        if np.abs(Cp).max() <= tol_val:
+            if not W:
+                return q + p, 0
+            lam = np.linalg.lstsq(C[W].T, -(grad + H @ p), rcond=None)[0]
+            if lam.min() >= -1e-12 * (1.0 + np.abs(lam).max()):
+                return q + p, len(W)
+            W.pop(int(np.argmin(lam)))
+            continue
+        slack = d - C @ q
+        cand = np.ones(C.shape[0], bool)
+        cand[W] = False
+        cand &= Cp > 0
+        alpha = 1.0
+        block = -1
+        if cand.any():
+            idx = np.flatnonzero(cand)
+            ratios = np.maximum(slack[idx], 0.0) / Cp[idx]
+            j = int(np.argmin(ratios))
+            if ratios[j] < 1.0:
+                alpha = float(ratios[j])
+                block = int(idx[j])
+        q = q + alpha * p
+        if block >= 0:
+            W.append(block)
+    raise RuntimeError("active-set QP did not converge")  # pragma: no cover
+
+
+def _osqp(H, g, G, bound):
+    import osqp
+    import scipy.sparse as sp
+
+    solver = osqp.OSQP()
+    solver.setup(P=sp.csc_matrix(np.triu(H)), q=g, A=sp.csc_matrix(G),
+                 l=np.full(G.shape[0], -bound), u=np.full(G.shape[0], bound),
+                 verbose=False, polish=False, eps_abs=1e-10, eps_rel=1e-10,
+                 max_iter=200000)
+    res = solver.solve()
+    x = np.asarray(res.x, dtype=float)
+    y = np.asarray(res.y, dtype=float)
+    if x.size != H.shape[0] or not np.all(np.isfinite(x)):
+        raise RuntimeError(f"OSQP failed: {res.info.status}")
+    # exact polish on the active set OSQP detected
+    tol = 1e-7 * max(1.0, float(np.abs(y).max(initial=0.0)))
+    act = np.flatnonzero(np.abs(y) > tol)
+    if act.size == 0:
+        q = np.linalg.solve(H, -g)
+        if np.abs(G @ q).max() <= bound * (1 + 1e-12):
+            return q, 0, True
+        return x, 0, False
+    sign = np.sign(y[act])
+    C = G[act] * sign[:, None]
+    # keep a linearly independent subset of the active rows
+    from scipy.linalg import qr
+    _, R, piv = qr(C.T, pivoting=True, mode="economic")
+    diag = np.abs(np.diag(R)) if R.size else np.zeros(0)
+    rank = int((diag > 1e-10 * max(1.0, diag.max(initial=0.0))).sum())
+    keep = piv[:rank]
+    q, lam = _kkt_solve(H, g, C[keep], np.full(rank, bound))
+    if np.abs(G @ q).max() <= bound * (1 + 1e-10) and lam.min(initial=0.0) >= -1e-9 * (
+            1.0 + np.abs(lam).max(initial=0.0)):
+        return q, rank, True
+    return x, rank, False
+
+
+def solve_bounded_lsq(A, b, G, bound, *, solver: str = "auto"):
+    """``argmin ||A q - b||^2`` subject to ``-bound <= G q <= bound`` (eq. 41).
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, k)
+        Full column rank.
+    b : ndarray, shape (n,)
+    G : ndarray, shape (m, k)
+    bound : float
+        Positive.
+    solver : {"auto", "osqp", "active-set"}
+
+    Returns
+    -------
+    q : ndarray, shape (k,)
+    info : dict
+        ``solver``, ``n_active`` (constraints active at the solution), ``polished``.
+
+    Examples
+    --------
+    >>> A = vandermonde(np.array([0.1, 0.5, 0.9]), 1)
+    >>> q, info = solve_bounded_lsq(A, np.array([1.0, 2.0, 3.0]), constraint_matrix(1), 10.0)
+    >>> np.round(q, 9).tolist(), info["n_active"]
+    [[0.75, 2.5], 0]
+    """
+    A = np.asarray(A, dtype=float)
+    b = np.asarray(b, dtype=float)
+    G = np.asarray(G, dtype=float)
+    if not bound > 0:
+        raise ValueError("bound must be positive")
+    H = A.T @ A
+    g = -(A.T @ b)
+    if solver == "auto":
+        solver = "osqp" if osqp_available() else "active-set"
+    if solver == "osqp":
+        q, n_act, polished = _osqp(H, g, G, float(bound))
+        return q, {"solver": "osqp", "n_active": n_act, "polished": polished}
+    if solver == "active-set":
+        C = np.vstack([G, -G])
+        q, n_act = _active_set(H, g, C, np.full(C.shape[0], float(bound)))
+        return q, {"solver": "active-set", "n_active": n_act, "polished": True}
+    raise ValueError(f"unknown QP solver {solver!r}; expected auto, osqp or active-set")
+
+
+@dataclass(frozen=True)
+class PolyFit:
+    """A fitted correction ``sum_k coef_urad[k] tau^k`` (µrad, ``tau = t / T``)."""
+
+    coef_urad: np.ndarray
+    degree: int
+    n_active: int
+    solver: str
+
+
+def fit_bounded_polynomial(tau, values_urad, degree: int, bound_urad: float, *,
+                           n_constraints: int = 100, solver: str = "auto") -> PolyFit:
+    """Fit a degree-``degree`` polynomial in ``tau`` bounded by ``bound_urad`` on [0, 1].
+
+    Examples
+    --------
+    >>> tau = np.array([0.125, 0.375, 0.625, 0.875])
+    >>> fit = fit_bounded_polynomial(tau, 10 + 5 * tau, 1, 50.0)
+    >>> np.round(fit.coef_urad, 8).tolist()
+    [10.0, 5.0]
+    """
+    A = vandermonde(tau, degree)
+    q, info = solve_bounded_lsq(A, np.asarray(values_urad, float),
+                                constraint_matrix(degree, n_constraints), bound_urad,
+                                solver=solver)
+    return PolyFit(q, degree, info["n_active"], info["solver"])
+
+
+def n_distinct(tau, used, resolution=1e-9):
+    """Number of distinct sample times among the used samples (per leading row)."""
+    tau = np.where(used, np.round(np.asarray(tau) / resolution), np.nan)
+    s = np.sort(tau, axis=-1)
+    fin = np.isfinite(s)
+    new = np.ones_like(fin)
+    new[..., 1:] = s[..., 1:] != s[..., :-1]
+    return (new & fin).sum(axis=-1)
+
+
+def fit_bounded_batch(tau, values_urad, used, degree: int, bound_urad: float, *,
+                      n_constraints: int = 100, solver: str = "auto"):
+    """Many independent bounded fits at once (the simulator's trials).
+
+    Each row ``k`` of ``tau``/``values_urad``/``used`` (shape ``(K, n)``) is one problem.
+    Its degree is lowered to ``n_distinct_used - 1`` when needed.  The unconstrained
+    least-squares solution is computed for all rows at once (batched QR); when it
+    satisfies the bound it *is* the QP's solution (a convex problem whose unconstrained
+    minimiser is feasible), so only the rows whose bound is active go through
+    :func:`solve_bounded_lsq`.
+
+    Returns
+    -------
+    coef : ndarray, shape (K, degree + 1)
+        Coefficients in µrad (zeros beyond each row's degree; all zero with no sample).
+    degrees : ndarray of int, shape (K,)
+        Degree used (-1 for rows without any usable sample).
+    active : ndarray of bool, shape (K,)
+        The bound was active (the QP solver was called).
+    """
+    tau = np.asarray(tau, dtype=float)
+    vals = np.where(used, values_urad, 0.0)
+    K = tau.shape[0]
+    coef = np.zeros((K, degree + 1))
+    degs = np.minimum(degree, n_distinct(tau, used) - 1)
+    active = np.zeros(K, bool)
+    w = used.astype(float)
+    for d in np.unique(degs):  # loop over the few distinct degrees
+        if d < 0:
+            continue
+        rows = np.flatnonzero(degs == d)
+        A = vandermonde(np.where(used[rows], tau[rows], 0.0), int(d)) * w[rows][..., None]
+        Q, R = np.linalg.qr(A)
+        rhs = np.einsum("kni,kn->ki", Q, vals[rows])
+        q = np.linalg.solve(R, rhs[..., None])[..., 0]
+        G = constraint_matrix(int(d), n_constraints)
+        viol = np.abs(q @ G.T).max(axis=-1) > bound_urad
+        for j in np.flatnonzero(viol):  # only the rows whose bound is active
+            k = rows[j]
+            sel = used[k]
+            q[j], _ = solve_bounded_lsq(vandermonde(tau[k, sel], int(d)), vals[k, sel], G,
+                                        bound_urad, solver=solver)
+        coef[rows, : d + 1] = q
+        active[rows[viol]] = True
+    return coef, degs, active
