@@ -20,6 +20,8 @@ from .model import PushbroomModel
 from .orbit import CircularOrbit
 from .scene import Scene, load_scene, save_scene
 from .transformer import Transformer
+from .refine import refine_attitude  # noqa: E402  (issue 3)
+from .gcps import read_gcps  # noqa: E402  (issue 3)
 from .rpc import RPC, FitReport, fit_rpc
 from .footprint import footprint
 
