@@ -1,0 +1,449 @@
+"""The Pushbroom Sensor plugin: menu, toolbar, state (current scene, GCP table) and the
+glue between the dialogs, QGIS layers and pbsensor.
+
+Every user action runs through :func:`guarded`: an error caused by bad input
+(``pbsensor.PbsensorError``) or an unexpected failure becomes one message-bar line
+(details in the log panel), never a Python traceback dialog.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import traceback
+
+from qgis.core import Qgis, QgsApplication, QgsMessageLog, QgsProject
+from qgis.PyQt.QtGui import QIcon
+from qgis.PyQt.QtWidgets import QAction, QPushButton
+
+from . import core
+from .ui import icon_path
+
+MENU = "&Pushbroom Sensor"
+TITLE = "Pushbroom Sensor"
+LOG_TAG = "Pushbroom Sensor"
+
+
+def log(message, level=Qgis.Info):
+    QgsMessageLog.logMessage(str(message), LOG_TAG, level)
+
+
+def guarded(fn):
+    """Turn any exception of a UI action into a message-bar error (no traceback dialog)."""
+    @functools.wraps(fn)
+    def wrapper(self, *args, **kwargs):
+        try:
+            return fn(self, *args, **kwargs)
+        except Exception as exc:  # noqa: BLE001 - the UI boundary
+            from pbsensor.errors import PbsensorError
+            if isinstance(exc, PbsensorError):
+                self.error(str(exc))
+            else:
+                log(traceback.format_exc(), Qgis.Critical)
+                self.error(f"{type(exc).__name__}: {exc} (details in the log panel, "
+                           f"tab '{LOG_TAG}')")
+            return None
+    return wrapper
+
+
+class PushbroomPlugin:
+    """QGIS plugin object (created by :func:`pushbroom_qgis.classFactory`)."""
+
+    ACTIONS = (
+        # key, text, theme icon, tooltip
+        ("scene", "Scene…", "icon.png", "Define the scene: sensor preset, orbit, attitude"),
+        ("footprint", "Footprint", "/mActionAddPolygon.svg",
+         "Add the footprint of the current scene as a polygon layer"),
+        ("gcps", "GCP table…", "/mActionOpenTable.svg",
+         "Ground control points: load, edit, residuals, export"),
+        ("refine", "Refine attitude", "/mActionReload.svg",
+         "Refine the attitude of the current scene from the enabled GCPs"),
+        ("undo", "Undo refinement", "/mActionUndo.svg",
+         "Restore the scene as it was before the last refinement"),
+        ("rpc", "Export RPC…", "/mActionFileSave.svg",
+         "Fit an RPC to the current scene and write it into a raster or an _RPC.TXT file"),
+    )
+
+    def __init__(self, iface):
+        self.iface = iface
+        self.scene = None  # current pbsensor.Scene
+        self.previous_scenes = []  # undo stack of scenes replaced by a refinement
+        self.refinement = None  # last pbsensor Refinement
+        self.actions = {}
+        self.toolbar = None
+        self.dialogs = {}
+        self.task = None
+        self.layers = {}  # kind -> layer id of the last layer added
+        self.last_summary = None
+
+    # -- QGIS plugin interface --------------------------------------------------------
+    def initGui(self):  # noqa: N802
+        self.toolbar = self.iface.addToolBar(TITLE)
+        self.toolbar.setObjectName("PushbroomSensorToolbar")
+        slots = {"scene": self.open_scene_dialog, "footprint": self.open_footprint_dialog,
+                 "gcps": self.open_gcp_dialog, "refine": self.open_refine_dialog,
+                 "undo": self.undo_refinement, "rpc": self.open_rpc_dialog}
+        parent = self.iface.mainWindow()
+        for key, text, icon, tip in self.ACTIONS:
+            ic = QIcon(icon_path(icon)) if not icon.startswith("/") else QgsApplication.getThemeIcon(icon)
+            action = QAction(ic, text, parent)
+            action.setObjectName(f"pushbroom_{key}")
+            action.setToolTip(tip)
+            action.setStatusTip(tip)
+            action.triggered.connect(slots[key])
+            self.iface.addPluginToRasterMenu(MENU, action)
+            if key != "undo":
+                self.toolbar.addAction(action)
+            self.actions[key] = action
+        self.update_actions()
+
+    def unload(self):
+        if self.task is not None:
+            try:
+                self.task.cancel()
+            except RuntimeError:
+                pass
+        for dlg in self.dialogs.values():
+            dlg.close()
+            dlg.deleteLater()
+        self.dialogs.clear()
+        for action in self.actions.values():
+            self.iface.removePluginRasterMenu(MENU, action)
+            self.iface.removeToolBarIcon(action)
+            action.deleteLater()
+        self.actions.clear()
+        if self.toolbar is not None:
+            self.toolbar.deleteLater()
+            self.toolbar = None
+
+    # -- messages -----------------------------------------------------------------
+    def error(self, text):
+        log(text, Qgis.Critical)
+        self.iface.messageBar().pushMessage(TITLE, str(text), level=Qgis.Critical, duration=0)
+
+    def warning(self, text):
+        log(text, Qgis.Warning)
+        self.iface.messageBar().pushMessage(TITLE, str(text), level=Qgis.Warning, duration=0)
+
+    def info(self, text, level=Qgis.Success, duration=10):
+        log(text, Qgis.Info)
+        self.iface.messageBar().pushMessage(TITLE, str(text), level=level, duration=duration)
+
+    # -- state ----------------------------------------------------------------------
+    def features(self) -> dict:
+        """Which actions this pbsensor supports (key -> reason it is missing, or None)."""
+        need = {"footprint": ("footprint",), "refine": ("refine_attitude", "GcpSet"),
+                "undo": ("refine_attitude",), "rpc": ("fit_rpc",),
+                "gcps": ("read_gcps", "GcpSet")}
+        out = {}
+        for key in ("scene", "footprint", "gcps", "refine", "undo", "rpc"):
+            missing = [n for n in need.get(key, ()) if core.api(n) is None]
+            out[key] = (f"needs pbsensor.{', '.join(missing)} (not in this pbsensor version)"
+                        if missing else None)
+        return out
+
+    def update_actions(self):
+        for key, reason in self.features().items():
+            action = self.actions.get(key)
+            if action is None:
+                continue
+            tip = dict((k, t) for k, _x, _i, t in self.ACTIONS)[key]
+            enabled = reason is None
+            if key == "undo":
+                enabled = enabled and bool(self.previous_scenes)
+            action.setEnabled(enabled)
+            action.setToolTip(tip if reason is None else f"{tip} — {reason}")
+
+    def set_scene(self, scene, *, keep_previous=False):
+        """Make ``scene`` current (``keep_previous``: push the old one on the undo stack)."""
+        if keep_previous and self.scene is not None:
+            self.previous_scenes.append(self.scene)
+        self.scene = scene
+        self.update_actions()
+
+    def require_scene(self):
+        if self.scene is None:
+            self.warning("No scene yet: open Raster ▸ Pushbroom Sensor ▸ Scene… and "
+                         "define one first.")
+            return False
+        return True
+
+    def _show(self, key, factory):
+        dlg = self.dialogs.get(key)
+        if dlg is None:
+            dlg = factory()
+            self.dialogs[key] = dlg
+        dlg.show()
+        dlg.raise_()
+        dlg.activateWindow()
+        return dlg
+
+    # -- Scene… ---------------------------------------------------------------------
+    @guarded
+    def open_scene_dialog(self, *_):
+        from .scene_dialog import SceneDialog
+
+        old = self.dialogs.pop("scene", None)
+        if old is not None:
+            old.close()
+            old.deleteLater()
+        dlg = SceneDialog(self.scene, parent=self.iface.mainWindow())
+        dlg.accepted.connect(lambda: self._scene_accepted(dlg))
+        return self._show("scene", lambda: dlg)
+
+    @guarded
+    def _scene_accepted(self, dlg):
+        scene = dlg.scene()
+        if scene is None:
+            return
+        self.previous_scenes.clear()
+        self.set_scene(scene)
+        self.info(f"Scene '{scene.name or 'unnamed'}': {scene.n_rows} × {scene.n_cols} px, "
+                  f"{scene.duration_s:g} s.")
+
+    # -- Footprint -------------------------------------------------------------------
+    @guarded
+    def open_footprint_dialog(self, *_):
+        if not self.require_scene():
+            return None
+        from .footprint_dialog import FootprintDialog
+
+        def make():
+            dlg = FootprintDialog(parent=self.iface.mainWindow())
+            dlg.accepted.connect(lambda: self.add_footprint(**dlg.values()))
+            return dlg
+        dlg = self._show("footprint", make)
+        dlg.set_scene_text(self.scene)
+        return dlg
+
+    @guarded
+    def add_footprint(self, *, h=None, dem_layer_id=None, output_path=None,
+                      name="Footprint", zoom=True, tol_px=0.05):
+        """Add the current scene's footprint as a polygon layer; returns the layer."""
+        if not self.require_scene():
+            return None
+        from .layers import footprint_layer, zoom_to_layer
+
+        dem = None
+        if dem_layer_id:
+            layer = QgsProject.instance().mapLayer(dem_layer_id)
+            if layer is None:
+                self.error("The DEM layer is no longer in the project.")
+                return None
+            dem = layer.source().split("|")[0]
+            if not os.path.exists(dem):
+                self.error(f"DEM layer '{layer.name()}' is not a local raster file ({dem}).")
+                return None
+            if core.missing_modules(("rasterio",)):
+                self.error("Footprints on a DEM need rasterio in QGIS's Python. "
+                           + core.install_hint(["rasterio"]))
+                return None
+        geom = core.api("footprint")(self.scene, h=h, dem=dem, tol_px=tol_px)
+        layer = footprint_layer(geom, self.scene, name=name, h=h, dem=dem,
+                                output_path=output_path)
+        QgsProject.instance().addMapLayer(layer)
+        self.layers["footprint"] = layer.id()
+        if zoom:
+            zoom_to_layer(self.iface.mapCanvas(), layer)
+        self.info(f"Footprint layer '{layer.name()}' added.")
+        return layer
+
+    # -- GCP table… -------------------------------------------------------------------
+    def gcp_dialog(self):
+        from .gcp_dialog import GcpDialog
+
+        if "gcps" not in self.dialogs:
+            self.dialogs["gcps"] = GcpDialog(self, parent=self.iface.mainWindow())
+        return self.dialogs["gcps"]
+
+    @guarded
+    def open_gcp_dialog(self, *_):
+        dlg = self.gcp_dialog()
+        dlg.show()
+        dlg.raise_()
+        return dlg
+
+    # -- Refine attitude -----------------------------------------------------------------
+    @guarded
+    def open_refine_dialog(self, *_):
+        if not self.require_scene():
+            return None
+        gcps = self.gcp_dialog().gcp_set(enabled_only=True)
+        if gcps is None:
+            return None
+        from .refine_dialog import RefineDialog
+
+        old = self.dialogs.pop("refine", None)
+        if old is not None:
+            old.close()
+            old.deleteLater()
+        dlg = RefineDialog(len(gcps), parent=self.iface.mainWindow())
+        dlg.accepted.connect(lambda: self.refine(**dlg.values()))
+        return self._show("refine", lambda: dlg)
+
+    @guarded
+    def refine(self, *, method="pointwise", eta_urad=50.0, degree=3, wait=False):
+        """Start the refinement task on the enabled GCPs of the table; returns the task."""
+        if not self.require_scene():
+            return None
+        if self.task is not None and self.task.is_running():
+            self.warning("A refinement is already running.")
+            return None
+        gcps = self.gcp_dialog().gcp_set(enabled_only=False)
+        if gcps is None:
+            return None
+        if not gcps.enabled.any():
+            self.error("No enabled GCP in the table.")
+            return None
+        from .tasks import RefineTask
+
+        ok, qp_msg = core.qp_status()
+        if not ok and method != "pointwise":
+            self.warning(qp_msg)
+        elif not ok:
+            log(qp_msg, Qgis.Warning)
+        task = RefineTask(self.scene, gcps, method=method, eta_urad=eta_urad, degree=degree)
+        task.done.connect(self._refine_done)
+        self.task = task
+        self._progress_message(task)
+        QgsApplication.taskManager().addTask(task)
+        return task
+
+    def _progress_message(self, task):
+        from qgis.PyQt.QtWidgets import QProgressBar
+
+        bar = self.iface.messageBar()
+        item = bar.createMessage(TITLE, "Refining the attitude…")
+        progress = QProgressBar(item)
+        progress.setRange(0, 100)
+        cancel = QPushButton("Cancel", item)
+        cancel.clicked.connect(task.cancel)
+        item.layout().addWidget(progress)
+        item.layout().addWidget(cancel)
+        task.progressChanged.connect(lambda v: progress.setValue(int(v)))
+        bar.pushWidget(item, Qgis.Info)
+        task.progress_item = item
+
+    def _refine_done(self, task):
+        item = getattr(task, "progress_item", None)
+        if item is not None:
+            try:
+                self.iface.messageBar().popWidget(item)
+            except RuntimeError:
+                pass
+        try:
+            self._apply_refinement(task)
+        except Exception as exc:  # noqa: BLE001 - the UI boundary
+            log(traceback.format_exc(), Qgis.Critical)
+            self.error(f"{type(exc).__name__}: {exc}")
+        finally:
+            self.task = None
+            self.update_actions()
+
+    def _apply_refinement(self, task):
+        if task.outcome == "cancelled":
+            self.warning("Refinement cancelled: the scene is unchanged.")
+            return
+        if task.outcome == "error":
+            self.error(task.error_message)
+            return
+        ref = task.refinement
+        self.refinement = ref
+        self.set_scene(ref.scene, keep_previous=True)
+        from .results import summary_text, warnings_of
+
+        self.gcp_dialog().show_refinement(ref, task.gcps)
+        for w in warnings_of(ref):
+            self.warning(w)
+        self._result_message(summary_text(ref))
+
+    def _result_message(self, text):
+        bar = self.iface.messageBar()
+        item = bar.createMessage(TITLE, text)
+        undo = QPushButton("Undo", item)
+        undo.clicked.connect(self.undo_refinement)
+        item.layout().addWidget(undo)
+        bar.pushWidget(item, Qgis.Success, 0)
+        self.last_summary = text
+        log(text)
+
+    def residual_vectors_layer(self, records, *, max_fraction=0.08):
+        """Lines from each GCP to where the current model localizes its image point at
+        the GCP height, exaggerated so the longest spans ``max_fraction`` of the GCP
+        spread (the factor is in the layer name); None without a scene."""
+        if self.scene is None or not records:
+            return None
+        import numpy as np
+
+        from .layers import residual_vector_layer
+        row = np.array([r["row"] for r in records])
+        col = np.array([r["col"] for r in records])
+        h = np.array([r["h"] for r in records])
+        lon0 = np.array([r["lon_deg"] for r in records])
+        lat0 = np.array([r["lat_deg"] for r in records])
+        lon1, lat1 = self.scene.model.localize(row, col, h)
+        d = np.hypot(lon1 - lon0, lat1 - lat0)
+        spread = max(float(np.ptp(lon0)), float(np.ptp(lat0)), 1e-6)
+        dmax = float(np.nanmax(d)) if np.isfinite(d).any() else 0.0
+        k = 1.0 if dmax == 0 else max(1.0, float(10 ** np.floor(np.log10(max_fraction * spread / dmax))))
+        ok = np.isfinite(lon1) & np.isfinite(lat1)
+        res = [r.get("res_after_px") if r.get("res_after_px") is not None else
+               (r.get("res_before_px") or 0.0) for r in records]
+        segs = [(records[i]["id"], lon0[i], lat0[i], lon0[i] + k * (lon1[i] - lon0[i]),
+                 lat0[i] + k * (lat1[i] - lat0[i]), res[i]) for i in np.flatnonzero(ok)]
+        return residual_vector_layer(segs, name=f"GCP residuals (×{k:g})")
+
+    @guarded
+    def undo_refinement(self, *_):
+        if not self.previous_scenes:
+            self.warning("Nothing to undo.")
+            return
+        self.set_scene(self.previous_scenes.pop())
+        self.refinement = None
+        if "gcps" in self.dialogs:
+            self.dialogs["gcps"].clear_residuals()
+        self.info("Refinement undone: the previous scene is current again.", Qgis.Info)
+
+    # -- Export RPC… ------------------------------------------------------------------
+    @guarded
+    def open_rpc_dialog(self, *_):
+        if not self.require_scene():
+            return None
+        from .rpc_dialog import RpcDialog
+
+        def make():
+            dlg = RpcDialog(parent=self.iface.mainWindow())
+            dlg.accepted.connect(lambda: self.export_rpc(**dlg.values()))
+            return dlg
+        dlg = self._show("rpc", make)
+        dlg.set_scene(self.scene)
+        return dlg
+
+    @guarded
+    def export_rpc(self, *, height_range=(-500.0, 9000.0), raster=None, rpc_txt=None,
+                   add_layer=False):
+        """Fit an RPC to the current scene and write it; returns the written path."""
+        if not self.require_scene():
+            return None
+        from pbsensor import rpc_io
+
+        from .layers import add_rpc_raster
+
+        rpc, report = core.api("fit_rpc")(self.scene, height_range=tuple(height_range))
+        if rpc_txt:
+            rpc_io.write_rpc(rpc, rpc_txt, fmt="txt")
+            written = rpc_txt
+        else:
+            rpc_io.write_rpc_into_raster(rpc, raster)
+            written = raster
+        log(str(report))
+        self.info(f"RPC written to {written} (fit: ground→image max {report.g2i_max_px:.2g} px, "
+                  f"image→ground max {report.i2g_max_px:.2g} px).")
+        if add_layer:
+            if not raster:
+                self.warning("Choose the raster the _RPC.TXT belongs to, to add it to the map.")
+            else:
+                from pbsensor.rpc import reference_height
+                layer = add_rpc_raster(raster, h=reference_height(self.scene))
+                self.layers["rpc_raster"] = layer.id()
+        return written

@@ -1,0 +1,187 @@
+"""Fixtures of the QGIS suite: the plugin built with scripts/build_plugin.py, unpacked
+into a plugins folder and loaded the way QGIS loads plugins (qgis.utils), with the
+menu calls of pytest-qgis's stub iface recorded.
+
+Every test of this folder runs against the *installed* plugin and its vendored pbsensor
+(``pushbroom_qgis/ext/pbsensor``), not the checkout.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+PLUGIN = "pushbroom_qgis"
+
+
+def _purge(prefixes):
+    for name in list(sys.modules):
+        if any(name == p or name.startswith(p + ".") for p in prefixes):
+            del sys.modules[name]
+
+
+@pytest.fixture(scope="session")
+def plugin_zip(tmp_path_factory):
+    """The zip built by scripts/build_plugin.py (exactly what `make plugin` runs)."""
+    out = tmp_path_factory.mktemp("dist")
+    res = subprocess.run([sys.executable, str(ROOT / "scripts" / "build_plugin.py"), "-o",
+                          str(out)], capture_output=True, text=True, check=False)
+    assert res.returncode == 0, res.stderr
+    path = Path(res.stdout.strip().splitlines()[-1])
+    assert path.is_file()
+    return path
+
+
+class MenuRecorder:
+    """Records iface menu/toolbar calls (pytest-qgis's stubs do nothing)."""
+
+    def __init__(self):
+        self.raster_menu = []  # (menu name, action)
+        self.removed = []
+
+    def add(self, name, action):
+        self.raster_menu.append((name, action))
+
+    def remove(self, name, action):
+        self.removed.append((name, action))
+        self.raster_menu = [(n, a) for n, a in self.raster_menu if a is not action]
+
+
+@pytest.fixture(scope="session")
+def menus(qgis_iface):
+    rec = MenuRecorder()
+    qgis_iface.addPluginToRasterMenu = rec.add
+    qgis_iface.removePluginRasterMenu = rec.remove
+    return rec
+
+
+@pytest.fixture(scope="session")
+def plugins_dir(plugin_zip, tmp_path_factory):
+    """A QGIS profile plugins folder with the zip unpacked as the Plugin Manager does."""
+    import zipfile
+
+    d = tmp_path_factory.mktemp("profile") / "python" / "plugins"
+    d.mkdir(parents=True)
+    with zipfile.ZipFile(plugin_zip) as zf:
+        zf.extractall(d)
+    return d
+
+
+@pytest.fixture(scope="session")
+def installed(plugins_dir, qgis_iface, menus):
+    """Load and start the installed plugin through qgis.utils; returns the plugin object."""
+    import qgis.utils
+
+    _purge([PLUGIN, "pbsensor"])  # never the checkout's copies
+    sys.path.insert(0, str(plugins_dir))
+    qgis.utils.plugin_paths.insert(0, str(plugins_dir))
+    qgis.utils.iface = qgis_iface
+    qgis.utils.updateAvailablePlugins()
+    assert PLUGIN in qgis.utils.available_plugins
+    assert qgis.utils.loadPlugin(PLUGIN)
+    assert qgis.utils.startPlugin(PLUGIN)
+    plugin = qgis.utils.plugins[PLUGIN]
+    yield plugin
+    if PLUGIN in qgis.utils.active_plugins:
+        qgis.utils.unloadPlugin(PLUGIN)
+
+
+@pytest.fixture
+def plugin(installed, qgis_new_project, qgis_iface):
+    """The running plugin, reset to no scene / empty GCP table, in a new project."""
+    import pbsensor  # noqa: F401 - the vendored one (checked in test_install)
+
+    import qgis.utils
+
+    p = qgis.utils.plugins[PLUGIN]
+    p.scene = None
+    p.previous_scenes.clear()
+    p.refinement = None
+    for dlg in list(p.dialogs.values()):
+        dlg.close()
+        dlg.deleteLater()
+    p.dialogs.clear()
+    p.update_actions()
+    qgis_iface.messageBar().clear_messages()
+    qgis_iface.messageBar().clearWidgets()
+    return p
+
+
+@pytest.fixture(autouse=True)
+def no_traceback_dialog(monkeypatch):
+    """Fail a test if any exception escapes to sys.excepthook — what QGIS turns into its
+    Python error (traceback) dialog.  PyQt slots report their exceptions there."""
+    import qgis.utils
+
+    seen = []
+
+    def hook(etype, value, tb):
+        import traceback
+        seen.append("".join(traceback.format_exception(etype, value, tb)))
+
+    monkeypatch.setattr(sys, "excepthook", hook)
+    monkeypatch.setattr(qgis.utils, "showException",
+                        lambda *a, **k: seen.append(f"showException{a[:2]}"))
+    yield seen
+    assert not seen, "a Python traceback would have been shown:\n" + "\n".join(seen)
+
+
+@pytest.fixture
+def bar(qgis_iface):
+    return qgis_iface.messageBar()
+
+
+def critical(bar):
+    from qgis.core import Qgis
+    return bar.get_messages(Qgis.Critical)
+
+
+def process_events(ms=0):
+    from qgis.PyQt.QtCore import QCoreApplication, QEventLoop
+    QCoreApplication.processEvents(QEventLoop.AllEvents, ms)
+
+
+def wait_for(pred, timeout=60.0):
+    import time
+    t0 = time.monotonic()
+    while not pred():
+        process_events(20)
+        if time.monotonic() - t0 > timeout:
+            raise AssertionError("timed out")
+        time.sleep(0.01)
+
+
+@pytest.fixture(scope="session")
+def docs_dir():
+    d = ROOT / "docs"
+    d.mkdir(exist_ok=True)
+    return d
+
+
+@pytest.fixture(scope="session")
+def small_scene_doc():
+    """A small Pléiades-like scene (2000 × 1500 px) — fast to fit, refine and write."""
+    return {"pbsensor_scene": 1, "name": "small",
+            "instrument": {"focal_length_m": 12.9, "pixel_size_m": 13e-6, "n_cols": 1500,
+                           "dwell_time_s": 0.07e-3, "principal_point_col": 750.0,
+                           "name": "pleiades-crop"},
+            "orbit": {"model": "circular", "altitude_m": 694000.0, "inclination_deg": 98.2,
+                      "node_lon_deg": 30.0, "initial_position_deg": 180.0},
+            "attitude": {"guidance": {"roll_deg": 5.0, "pitch_deg": 1.0, "heading_deg": 192.0,
+                                      "degree": 3}},
+            "n_rows": 2000}
+
+
+def importable_ext():
+    """The vendored pbsensor path inside the installed plugin."""
+    import pbsensor
+    return os.path.dirname(pbsensor.__file__)
+
+
+__all__ = ["critical", "process_events", "wait_for", "importlib"]
