@@ -218,6 +218,8 @@ def write_geolocation(source, vrt_path, *, step: int = 32, h: Optional[float] = 
     os.close(fd)
     try:
         ni, nj = grid.lon_deg.shape
+        import warnings
+        warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
         with rasterio.open(tmp, "w", driver="GTiff", width=nj, height=ni, count=2,
                            dtype="float64") as ds:
             ds.write(grid.lon_deg, 1)

@@ -1,0 +1,39 @@
+"""``pbsensor geoloc``: lon/lat geolocation arrays + a VRT for ``gdalwarp -geoloc``."""
+
+from __future__ import annotations
+
+import click
+
+from .options import scene_option
+
+
+@click.command(short_help="Geolocation arrays (lon/lat grid) and a GDAL GEOLOCATION VRT.")
+@scene_option
+@click.option("--step", type=int, default=32, show_default=True,
+              help="Grid spacing in pixels.")
+@click.option("--height", "height_m", type=float, default=None,
+              help="Height (m); default the scene's reference height.")
+@click.option("--image", "image", default=None, metavar="IMAGE.TIF",
+              help="Raster of the scene's size whose bands the VRT exposes.")
+@click.option("-o", "--output", "output", required=True, metavar="GEOLOC.VRT",
+              help="The VRT to write (the grid goes to <stem>_lonlat.tif beside it).")
+def geoloc(scene_path, step, height_m, image, output):
+    """Write lon/lat tie-point grids and a VRT with GDAL's GEOLOCATION metadata.
+
+    Reports the bilinear interpolation error of the grid against exact localization
+    at every cell centre.
+
+    \b
+    Example:
+      pbsensor geoloc --scene demo --step 32 -o geoloc.vrt
+      gdalwarp -geoloc -t_srs EPSG:4326 geoloc.vrt ortho.tif
+    """
+    from ..errors import InputError
+    from ..geoloc import write_geolocation
+    from ..scene import load_scene
+
+    if step < 1:
+        raise InputError(f"expected a positive step, got {step}", field="--step")
+    scene = load_scene(scene_path)
+    grid = write_geolocation(scene, output, step=step, h=height_m, image=image)
+    click.echo(grid.report())
