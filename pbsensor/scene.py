@@ -37,7 +37,7 @@ from .model import PushbroomModel
 from .orbit import CircularOrbit, sun_synchronous_inclination_deg
 
 __all__ = ["Scene", "load_scene", "save_scene", "scene_from_dict", "scene_to_dict",
-           "demo_scene", "EARTH_MODELS", "PLATFORM_MODELS", "write_atomic"]
+           "demo_scene", "EARTH_MODELS", "PLATFORM_MODELS", "ATTITUDE_MODELS", "write_atomic"]
 
 FORMAT_VERSION = 1
 
@@ -45,6 +45,26 @@ FORMAT_VERSION = 1
 EARTH_MODELS: dict = {}
 #: Platform models known to scene files: name -> from_dict(d, ctx, earth)
 PLATFORM_MODELS: dict = {}
+#: Attitude models known to scene files ({"model": name, ...}): name -> from_dict(d, ctx)
+ATTITUDE_MODELS: dict = {}
+
+#: Loaders living in optional modules, imported on first use: name -> "module:function"
+_LAZY_LOADERS = {
+    "earth": {"wgs84": "pbsensor.wgs84:earth_from_dict"},
+    "orbit": {"state_vectors": "pbsensor.platforms:ephemeris_from_dict",
+              "ucl_kepler": "pbsensor.platforms:kepler_from_dict",
+              "polynomial": "pbsensor.platforms:polynomial_from_dict"},
+    "attitude": {"orbit_attitude": "pbsensor.lookangles:attitude_from_dict"},
+}
+
+
+def _registered(kind, registry, name):
+    """Fill ``registry[name]`` from :data:`_LAZY_LOADERS` if needed; True if known."""
+    if name not in registry and name in _LAZY_LOADERS[kind]:
+        import importlib
+        mod, fn = _LAZY_LOADERS[kind][name].split(":")
+        registry[name] = getattr(importlib.import_module(mod), fn)
+    return name in registry
 
 DEMO = {
     "pbsensor_scene": 1,
@@ -213,7 +233,7 @@ def _parse_earth(d, ctx):
             ctx.number(d, "mu", "earth", positive=True, default=ref.mu),
             ctx.number(d, "sidereal_day_s", "earth", positive=True, default=ref.sidereal_day_s),
             ctx.number(d, "j2", "earth", default=ref.j2))
-    if model in EARTH_MODELS:
+    if isinstance(model, str) and _registered("earth", EARTH_MODELS, model):
         return EARTH_MODELS[model](d, ctx)
     ctx.fail("earth.model", f"unknown Earth model {model!r}; expected one of "
              f"{', '.join(['sphere', *EARTH_MODELS])}")
@@ -222,7 +242,7 @@ def _parse_earth(d, ctx):
 def _parse_orbit(d, ctx, earth, preset_entry):
     model = d.get("model", "circular")
     if model != "circular":
-        if model in PLATFORM_MODELS:
+        if isinstance(model, str) and _registered("orbit", PLATFORM_MODELS, model):
             return PLATFORM_MODELS[model](d, ctx, earth)
         ctx.fail("orbit.model", f"unknown platform model {model!r}; expected one of "
                  f"{', '.join(['circular', *PLATFORM_MODELS])}")
@@ -282,7 +302,14 @@ def scene_from_dict(doc: dict, path=None) -> Scene:
 
     att_d = ctx.obj(doc, "attitude")
     guid = None
-    if "guidance" in att_d:
+    att_model = att_d.get("model")
+    if att_model is not None:
+        if not (isinstance(att_model, str) and
+                _registered("attitude", ATTITUDE_MODELS, att_model)):
+            ctx.fail("attitude.model", f"unknown attitude model {att_model!r}; expected one "
+                     f"of {', '.join(sorted(set(ATTITUDE_MODELS) | set(_LAZY_LOADERS['attitude'])))}")
+        attitude = ATTITUDE_MODELS[att_model](att_d, ctx)
+    elif "guidance" in att_d:
         ctx.check_keys(att_d, ("guidance",), "attitude")
         g = ctx.obj(att_d, "guidance", "attitude")
         ctx.check_keys(g, ("roll_deg", "pitch_deg", "heading_deg", "degree", "h0",

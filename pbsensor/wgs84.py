@@ -9,10 +9,12 @@
   semi-axes ``(a + h, b + h)`` and Newton-iterate on the ray parameter with the exact
   derivative ``d h / d u = n . d`` (``n`` = geodetic normal) until the step is below
   1e-6 m (the issue asks for 1e-4 m).
-* Geodetic conversion: :meth:`WGS84Earth.to_geodetic` goes through pyproj (one
-  vectorized call); the hot path (``surface_lonlat_deg``, ``up``, the Newton iterations)
-  uses :func:`geodetic_from_cartesian`, Bowring's start plus two fixed-point
-  refinements, which agrees with pyproj to < 1e-9 degree (tested).
+* Geodetic conversion: :func:`geodetic_from_cartesian` (Bowring's start plus two
+  fixed-point refinements) is exact to ~1e-14 degree against the closed-form forward
+  conversion and agrees with pyproj (PROJ's ``cart`` inverse,
+  :meth:`WGS84Earth.to_geodetic_pyproj`) to < 1e-9 degree for heights up to 100 km
+  (tested).  Above that PROJ itself drifts (5e-8 degree at 1000 km), so
+  :meth:`WGS84Earth.to_geodetic` uses the exact routine; it is also faster.
 * Popescu's closing formula ``B = (1 - e^2)^-1 arctan(Z / U)`` is not the geodetic
   latitude (design.md errata); on the ellipsoid surface ``tan B = Z / ((1 - e^2) U)``.
   :func:`popescu_latitude_deg` evaluates the printed formula so tests can show its error
@@ -203,7 +205,7 @@ class WGS84Earth:
             u = (-qb - np.sqrt(disc)) / qa
         return u, disc
 
-    def intersect(self, S, d, h):
+    def intersect(self, S, d, h, *, out=None, work=None):
         """First intersection of the rays ``S + u d`` (u > 0) with the surface at height h.
 
         Parameters
@@ -212,6 +214,10 @@ class WGS84Earth:
             Ray origins and directions (Earth-fixed, metres; ``d`` need not be unit).
         h : ndarray, shape (n,) or scalar
             Geodetic height above the ellipsoid (m).
+        out : sequence of three arrays, optional
+            Where to write X (may be ``S`` itself).
+        work : ignored
+            Accepted for interface compatibility with :class:`SphericalEarth`.
 
         Returns
         -------
@@ -268,12 +274,15 @@ class WGS84Earth:
             status[idx[conv & ~(ui > 0)]] = Status.BEHIND_SENSOR
         if (status != 0).any():
             u = np.where(status != 0, np.nan, u)
-        X = np.empty_like(S)
-        np.multiply(d, u, out=X)
+        X = d * u
         X += S
-        return X, status
+        if out is None:
+            return X, status
+        for k in range(3):
+            out[k][...] = X[k]
+        return out, status
 
-    def surface_lonlat_deg(self, X, h):
+    def surface_lonlat_deg(self, X, h, *, out=None, work=None):
         """Longitude and latitude (degrees) of points known to lie at height ``h``.
 
         On the ellipsoid itself (``h == 0``) the latitude is closed-form,
@@ -285,17 +294,29 @@ class WGS84Earth:
             lat = np.degrees(np.arctan2(X[2], (1.0 - self.e2) * np.hypot(X[0], X[1])))
         else:
             lat = np.degrees(geodetic_from_cartesian(X, self.semi_major_axis_m, self.e2)[1])
-        return lon, lat
+        if out is None:
+            return lon, lat
+        out[0][...] = lon
+        out[1][...] = lat
+        return out
 
     def to_geodetic(self, X):
-        """Cartesian (3, ...) -> (lon_deg, lat_deg, h), through pyproj (one call)."""
+        """Cartesian (3, ...) -> (lon_deg, lat_deg, h) (exact, see the module notes)."""
+        lon, lat, h = geodetic_from_cartesian(X, self.semi_major_axis_m, self.e2)
+        return np.degrees(lon), np.degrees(lat), h
+
+    def to_geodetic_pyproj(self, X):
+        """Cartesian (3, ...) -> (lon_deg, lat_deg, h) through pyproj (one call)."""
         X = np.asarray(X, dtype=float)
         fwd, _ = _pyproj_transformers(self.semi_major_axis_m, self.inverse_flattening)
         lon, lat, h = fwd.transform(X[0], X[1], X[2])
         return np.asarray(lon, float), np.asarray(lat, float), np.asarray(h, float)
 
-    def to_cartesian(self, lon_deg, lat_deg, h):
-        """(lon_deg, lat_deg, h) -> Cartesian array of shape (3, ...) (closed form)."""
+    def to_cartesian(self, lon_deg, lat_deg, h, *, out=None, work=None):
+        """(lon_deg, lat_deg, h) -> Cartesian array of shape (3, ...) (closed form).
+
+        ``out`` (three arrays) is an optional destination; ``work`` is ignored.
+        """
         lon = np.radians(np.asarray(lon_deg, dtype=float))
         lat = np.radians(np.asarray(lat_deg, dtype=float))
         h = np.asarray(h, dtype=float)
@@ -308,7 +329,11 @@ class WGS84Earth:
         X[0] = rc * np.cos(lon)
         X[1] = rc * np.sin(lon)
         X[2] = (N * (1.0 - e2) + h) * s
-        return X
+        if out is None:
+            return X
+        for k in range(3):
+            out[k][...] = X[k]
+        return out
 
     def up(self, X):
         """Unit geodetic normal (outward, ellipsoidal) at the points X (3, ...)."""
