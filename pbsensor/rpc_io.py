@@ -206,7 +206,7 @@ def parse_rpb(text: str, path=None) -> RPC:
     """Parse a DigitalGlobe/GDAL ``.RPB`` keyword file."""
     inv = {v.lower(): k for k, v in _RPB_NAMES.items()}
     md = {}
-    for m in re.finditer(r"(\w+)\s*=\s*(\([^)]*\)|[^;]*);", text):
+    for m in re.finditer(r"(\w+)[ \t]*=[ \t]*(\([^)]*\)|[^;\n]*);", text):
         name = m.group(1).lower()
         if name in inv:
             md[inv[name]] = m.group(2).strip().strip("()").replace("\n", " ")
