@@ -206,6 +206,19 @@ def _polygon_from_ring(lon, lat):
     return geom, bbox, polar
 
 
+def _check_pole_on_border(model, n_rows, n_cols, h, lat):
+    """A border through (or within a pixel of) a pole has no lon/lat outline."""
+    if np.abs(lat).max() < 80.0:
+        return
+    r, c = model.project(np.array([0.0, 0.0]), np.array([90.0, -90.0]), h)
+    d = np.min(np.abs(np.stack([r + 0.5, r - (n_rows - 0.5), c + 0.5,
+                                c - (n_cols - 0.5)])), axis=0)
+    inside = (r > -1.5) & (r < n_rows + 0.5) & (c > -1.5) & (c < n_cols + 0.5)
+    if np.any(inside & (d < 1.0)):
+        raise ProjectionError("footprint: the image border passes through (or within a "
+                              "pixel of) a pole; its outline cannot be drawn in lon/lat")
+
+
 def view_angles(model, row, col, h, *, dh: float = 100.0):
     """Incidence angle (deg from the local vertical) and azimuth (deg clockwise from
     north, ground -> satellite) of the line of sight of (row, col) at height ``h``,
@@ -295,6 +308,7 @@ def footprint_feature(source, *, h: Optional[float] = None, dem=None,
         raise InputError(f"height must be a finite number, got {h!r}", field="height")
     rows, cols, side, lon, lat, worst = _densify(model, n_rows, n_cols, h_used, tol_px,
                                                  max_per_side)
+    _check_pole_on_border(model, n_rows, n_cols, h_used, lat)
     heights = None
     if dem is not None:
         sample = _dem_sampler(dem)
