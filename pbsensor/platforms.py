@@ -208,7 +208,7 @@ class StateVectorEphemeris(_FramedPlatform):
                                  f"{self.method!r}", field="interpolation")
         npts = self.n_points
         if npts is None:
-            npts = min(n, 4 if self.method == "hermite" else 8)
+            npts = min(max(n, 2), 4 if self.method == "hermite" else 8)
         if int(npts) != npts or npts < 2:
             raise EphemerisError(f"n_points must be an integer >= 2, got {npts!r}",
                                  field="n_points")

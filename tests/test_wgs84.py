@@ -1,0 +1,178 @@
+"""WGS84Earth: geodetic conversion vs pyproj, ray/ellipsoid intersection, Popescu errata."""
+
+import json
+
+import numpy as np
+import pytest
+from pyproj import Transformer as ProjTransformer
+
+import pbsensor
+from pbsensor.earth import Status
+from pbsensor.wgs84 import WGS84Earth, geodetic_from_cartesian, popescu_latitude_deg
+
+E = WGS84Earth()
+
+
+@pytest.fixture(scope="module")
+def points():
+    rng = np.random.default_rng(7)
+    n = 20000
+    return (rng.uniform(-180, 180, n), np.degrees(np.arcsin(rng.uniform(-1, 1, n))),
+            rng.uniform(-1.0e4, 1.0e5, n))
+
+
+def test_to_cartesian_matches_pyproj(points):
+    lon, lat, h = points
+    tr = ProjTransformer.from_crs("EPSG:4979", "EPSG:4978", always_xy=True)
+    Xp = np.array(tr.transform(lon, lat, h))
+    assert np.abs(E.to_cartesian(lon, lat, h) - Xp).max() < 1e-6
+
+
+def test_geodetic_agrees_with_pyproj_to_1e9_degree(points):
+    lon, lat, h = points
+    X = E.to_cartesian(lon, lat, h)
+    tr = ProjTransformer.from_crs("EPSG:4978", "EPSG:4979", always_xy=True)
+    plon, plat, ph = tr.transform(X[0], X[1], X[2])
+    glon, glat, gh = E.to_geodetic(X)
+    assert np.abs(glat - plat).max() < 1e-9
+    assert np.abs(((glon - plon) + 180) % 360 - 180).max() < 1e-9
+    assert np.abs(gh - ph).max() < 1e-3  # PROJ drifts ~1e-4 m at 100 km; we are exact
+    # and our routine is exact against the closed-form forward conversion
+    assert np.abs(glat - lat).max() < 1e-12
+    assert np.abs(gh - h).max() < 1e-7
+    qlon, qlat, qh = E.to_geodetic_pyproj(X)
+    assert np.abs(qlat - plat).max() < 1e-12
+
+
+def test_popescu_closing_formula_is_only_approximate():
+    lat = np.array([10.0, 30.0, 45.0, 60.0, 80.0])
+    X = E.to_cartesian(0.0, lat, 0.0)
+    printed = popescu_latitude_deg(X)
+    err = np.abs(printed - lat)
+    assert err.max() > 0.08  # about 0.09 degree (10 km) at mid-latitudes
+    # the corrected surface relation tan B = Z / ((1 - e^2) U) is exact
+    U = np.hypot(X[0], X[1])
+    fixed = np.degrees(np.arctan2(X[2], (1 - E.e2) * U))
+    assert np.abs(fixed - lat).max() < 1e-9
+    lon2, lat2 = E.surface_lonlat_deg(X, 0.0)
+    assert np.abs(lat2 - lat).max() < 1e-9
+
+
+def test_constants():
+    assert E.semi_minor_axis_m == pytest.approx(6356752.314245, abs=1e-6)
+    assert E.e2 == pytest.approx(6.69437999014e-3, rel=1e-11)
+
+
+def _rays_to(target, S):
+    d = target - S
+    return d / np.linalg.norm(d, axis=0)
+
+
+@pytest.mark.parametrize("h", [0.0, 1500.0, -400.0, 8848.0])
+def test_intersect_recovers_the_target(h):
+    rng = np.random.default_rng(3)
+    n = 500
+    lon = rng.uniform(-180, 180, n)
+    lat = rng.uniform(-80, 80, n)
+    target = E.to_cartesian(lon, lat, h)
+    up = E.up(target)
+    # satellites 700 km above, within 20 degrees of the vertical of each target
+    tilt = rng.normal(0, 0.15, (3, n))
+    dirs = up + tilt - (tilt * up).sum(0) * up
+    dirs /= np.linalg.norm(dirs, axis=0)
+    S = target + 7.0e5 * dirs
+    X, st = E.intersect(S, _rays_to(target, S), h)
+    assert (st == Status.OK).all()
+    assert np.linalg.norm(X - target, axis=0).max() < 1e-4
+    assert np.abs(E.to_geodetic(X)[2] - h).max() < 1e-4
+    if h == 0.0:  # Popescu's quadratic: exactly on the ellipsoid
+        a, b = E.semi_major_axis_m, E.semi_minor_axis_m
+        q = (X[0] ** 2 + X[1] ** 2) / a ** 2 + X[2] ** 2 / b ** 2
+        assert np.abs(q - 1).max() < 1e-14
+
+
+def test_intersect_first_hit_missed_and_behind():
+    S = np.array([[8.0e6, 8.0e6, 8.0e6], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    d = np.array([[-1.0, 0.0, 1.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
+    X, st = E.intersect(S, d, np.array([0.0, 0.0, 0.0]))
+    assert X[0, 0] == pytest.approx(E.semi_major_axis_m)  # near side, not the far side
+    assert st.tolist() == [Status.OK, Status.MISSED_EARTH, Status.BEHIND_SENSOR]
+    assert np.isnan(X[:, 1:]).all()
+    X, st = E.intersect(S, d, np.array([100.0, 100.0, 100.0]))
+    assert st.tolist() == [Status.OK, Status.MISSED_EARTH, Status.BEHIND_SENSOR]
+    assert X[0, 0] == pytest.approx(E.semi_major_axis_m + 100.0, abs=1e-6)
+
+
+def test_out_buffers_like_the_sphere():
+    S = [np.array([8.0e6]), np.array([0.0]), np.array([1.0e5])]
+    d = [np.array([-1.0]), np.array([0.0]), np.array([0.0])]
+    X, st = E.intersect(S, d, np.array([200.0]), out=S)
+    assert X is S and st[0] == 0
+    out = (np.empty(1), np.empty(1))
+    res = E.surface_lonlat_deg(np.array(S), np.array([200.0]), out=out)
+    assert res is out and np.isfinite(out[1]).all()
+    buf = [np.empty(2) for _ in range(3)]
+    E.to_cartesian(np.array([1.0, 2.0]), np.array([3.0, 4.0]), 0.0, out=buf)
+    assert np.allclose(np.array(buf), E.to_cartesian([1.0, 2.0], [3.0, 4.0], 0.0))
+
+
+def test_up_is_the_ellipsoid_normal():
+    X = E.to_cartesian(np.array([10.0, -70.0]), np.array([45.0, -30.0]), 0.0)
+    a, b = E.semi_major_axis_m, E.semi_minor_axis_m
+    g = np.stack([X[0] / a ** 2, X[1] / a ** 2, X[2] / b ** 2])
+    g /= np.linalg.norm(g, axis=0)
+    assert np.abs(E.up(X) - g).max() < 1e-14
+    e_, n_, u_ = E.enu_basis(np.array([10.0, -70.0]), np.array([45.0, -30.0]))
+    assert np.abs(u_ - g).max() < 1e-14
+
+
+def test_distance_matches_geod():
+    from pyproj import Geod
+    d = E.distance_m(2.0, 48.0, 2.1, 48.1)
+    assert d == pytest.approx(Geod(ellps="WGS84").inv(2.0, 48.0, 2.1, 48.1)[2], abs=1e-6)
+    assert E.distance_m(2.0, 48.0, 2.1, 48.1, 1000.0) > d
+
+
+def test_model_and_transformer_on_wgs84(demo):
+    m = demo.model.replace(earth=WGS84Earth())
+    rng = np.random.default_rng(0)
+    r = rng.uniform(0, m.n_rows - 1, 2000)
+    c = rng.uniform(0, m.instrument.n_cols - 1, 2000)
+    h = rng.uniform(-100, 3000, 2000)
+    lon, lat, st = m.localize(r, c, h, return_status=True)
+    assert (st == 0).all()
+    r2, c2 = m.project(lon, lat, h)
+    assert np.abs(r2 - r).max() < 1e-4 and np.abs(c2 - c).max() < 1e-4
+    tr = pbsensor.Transformer.from_model(m)
+    x, y, z, ok = tr.transform(c + 0.5, r + 0.5, h)
+    assert ok.all()
+    x2, y2, _, ok2 = tr.transform(x, y, z, direction="inverse")
+    assert np.abs(x2 - c - 0.5).max() < 1e-4 and np.abs(y2 - r - 0.5).max() < 1e-4
+    # the ray really ends on the surface at height h (pyproj check)
+    X = E.to_cartesian(lon, lat, h)
+    S, u = m.ray(r, c)
+    off = np.cross(X.T - S, u)
+    assert np.linalg.norm(off, axis=1).max() < 1e-3
+
+
+def test_scene_round_trip_and_errors(tmp_path):
+    doc = pbsensor.scene.scene_to_dict(pbsensor.load_scene("demo"))
+    doc["earth"] = {"model": "wgs84"}
+    sc = pbsensor.scene.scene_from_dict(doc)
+    assert sc.model.earth == WGS84Earth()
+    pbsensor.save_scene(sc, tmp_path / "s.json")
+    back = pbsensor.load_scene(tmp_path / "s.json")
+    assert back.model.earth == sc.model.earth
+    assert json.loads((tmp_path / "s.json").read_text())["earth"]["model"] == "wgs84"
+    doc["earth"] = {"model": "wgs84", "inverse_flattening": -3}
+    with pytest.raises(pbsensor.SceneError, match="earth.inverse_flattening"):
+        pbsensor.scene.scene_from_dict(doc, path="x.json")
+    doc["earth"] = {"model": "wgs84", "radius_m": 1}
+    with pytest.raises(pbsensor.SceneError, match="earth.radius_m"):
+        pbsensor.scene.scene_from_dict(doc, path="x.json")
+
+
+def test_geodetic_helper_doc():
+    X = E.to_cartesian(10.0, 45.0, 1000.0)
+    lon, lat, h = geodetic_from_cartesian(X, E.semi_major_axis_m, E.e2)
+    assert np.degrees(lat) == pytest.approx(45.0, abs=1e-12)
