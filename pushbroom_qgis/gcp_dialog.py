@@ -146,11 +146,15 @@ class GcpDialog(MessagesMixin, BASE, FORM):
                         it.setFlags(Qt.ItemIsUserCheckable | Qt.ItemIsEnabled | Qt.ItemIsSelectable)
                         it.setCheckState(Qt.Checked if rec.get("enabled", True) else Qt.Unchecked)
                     else:
-                        nd = 3 if key.startswith("res_") else None
+                        nd = 4 if key.startswith("res_") else None
                         it = QTableWidgetItem(_fmt(rec.get(key), nd) if key != "status"
                                               else str(rec.get(key) or ""))
                         if c >= EDITABLE:
                             it.setFlags(Qt.ItemIsEnabled | Qt.ItemIsSelectable)
+                            it.setData(Qt.UserRole, rec.get(key))  # the exact value
+                            if key == "status" and str(rec.get(key) or "").startswith("rejected"):
+                                it.setForeground(Qt.red)
+                                it.setToolTip(str(rec.get(key)))
                     self.table.setItem(r, c, it)
         finally:
             self.table.blockSignals(False)
@@ -183,8 +187,9 @@ class GcpDialog(MessagesMixin, BASE, FORM):
             it = self.table.item(r, COLUMNS.index("enabled"))
             rec["enabled"] = it is None or it.checkState() == Qt.Checked
             for key in ("res_before_px", "res_after_px"):
-                t = self._cell(r, key)
-                rec[key] = float(t) if t else None
+                it = self.table.item(r, COLUMNS.index(key))
+                v = None if it is None else it.data(Qt.UserRole)
+                rec[key] = None if v is None else float(v)
             st = self._cell(r, "status")
             rec["status"] = st
             rec["rejected"] = st.startswith("rejected") if st else None

@@ -30,6 +30,8 @@ class RefineTask(QgsTask):
         self.outcome = None
         self.error_message = None
         self._finished_once = False
+        # a task cancelled before it starts never runs finished(): report it too
+        self.taskTerminated.connect(self._terminated)
 
     def _progress(self, fraction):
         self.setProgress(100.0 * float(fraction))
@@ -67,16 +69,22 @@ class RefineTask(QgsTask):
         self.outcome = "ok"
         return True
 
+    def _terminated(self):
+        if not self._finished_once and self.outcome in (None, "cancelled"):
+            self.outcome = "cancelled"
+            self.refinement = None
+            self._finished_once = True
+            self.done.emit(self)
+
     def finished(self, result):  # main thread
+        if self._finished_once:
+            return
         if self.outcome is None:
             self.outcome = "cancelled" if self.isCanceled() else ("ok" if result else "error")
             if self.outcome == "error" and not self.error_message:
                 self.error_message = "the refinement failed"
         self._finished_once = True
         self.done.emit(self)
-
-    def cancel(self):
-        super().cancel()
 
     def is_running(self) -> bool:
         return not self._finished_once
