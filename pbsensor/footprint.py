@@ -91,7 +91,9 @@ def _dem_sampler(dem):
         tr = ds.transform
         crs = ds.crs
     arr = np.ma.filled(band.astype(float), np.nan)
-    inv = ~tr
+    # pixel coordinates from the affine geotransform, written out (works with affine 2
+    # and 3, whose operators differ)
+    det = tr.a * tr.e - tr.b * tr.d
     proj = None
     if crs is not None and not crs.is_geographic:
         from pyproj import Transformer
@@ -99,9 +101,10 @@ def _dem_sampler(dem):
 
     def sample(lon, lat):
         x, y = (lon, lat) if proj is None else proj.transform(lon, lat)
-        u, v = inv * (np.asarray(x), np.asarray(y))
-        fx = np.asarray(u) - 0.5
-        fy = np.asarray(v) - 0.5
+        dx = np.asarray(x, float) - tr.c
+        dy = np.asarray(y, float) - tr.f
+        fx = (tr.e * dx - tr.b * dy) / det - 0.5
+        fy = (-tr.d * dx + tr.a * dy) / det - 0.5
         ny, nx = arr.shape
         inside = (fx >= -0.5) & (fy >= -0.5) & (fx <= nx - 0.5) & (fy <= ny - 0.5)
         fxc = np.clip(fx, 0, nx - 1)

@@ -167,8 +167,9 @@ def _write_dem(path, bounds, values_fn, crs="EPSG:4326", n=200):
     x0, y0, x1, y1 = bounds
     tr = from_bounds(x0, y0, x1, y1, n, n)
     cols, rows = np.meshgrid(np.arange(n) + 0.5, np.arange(n) + 0.5)
-    xs, ys = tr * (cols, rows)
-    z = values_fn(np.asarray(xs), np.asarray(ys)).astype("float32")
+    xs = tr.c + tr.a * cols + tr.b * rows
+    ys = tr.f + tr.d * cols + tr.e * rows
+    z = values_fn(xs, ys).astype("float32")
     with rasterio.open(path, "w", driver="GTiff", width=n, height=n, count=1,
                        dtype="float32", crs=crs, transform=tr) as ds:
         ds.write(z, 1)
