@@ -566,7 +566,6 @@ def _gauss_newton(M, y, num, den, lam, n_iter=3):
 
 def _fit_ratio(M, y, lam, n_iter):
     D = np.ones(y.size)
-    num = den = None
     best = (np.inf, None, None)
     it = 0
     for it in range(1, n_iter + 1):
@@ -650,10 +649,6 @@ def fit_rpc(source, *, height_range: Sequence[float] = (-500.0, 9000.0),
     def nodes(n, k):
         return np.linspace(-0.5, n - 0.5, k)
 
-    def mids(n, k):
-        x = nodes(n, k)
-        return 0.5 * (x[1:] + x[:-1])
-
     rows, cols = nodes(nr, gr), nodes(nc, gc)
     hs = np.linspace(h_lo, h_hi, n_layers)
     R, C, Hh = np.meshgrid(rows, cols, hs, indexing="ij")
@@ -698,7 +693,8 @@ def fit_rpc(source, *, height_range: Sequence[float] = (-500.0, 9000.0),
     report = check_rpc(rpc, model, n_rows=nr, n_cols=nc, height_range=(h_lo, h_hi),
                        grid_size=(gr, gc), n_layers=n_layers, _fit=(ok.sum(), fit_err,
                                                                     max(it1, it2)))
-    # ERR_RAND: the fit's RMS ground error (m); ERR_BIAS 0 w.r.t. the physical model.
+    # ERR_RAND: the fit's largest ground error (m) on the check grid; ERR_BIAS 0 (no
+    # bias with respect to the physical model, whose own absolute accuracy is not known).
     rpc = rpc.replace(err_rand=_g15(report.i2g_max_m))
     return rpc, report
 
