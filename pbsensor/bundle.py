@@ -286,8 +286,8 @@ def chi2_test(omega: float, dof: int, sigma0_prior_sq: float = 1.0, confidence: 
     Examples
     --------
     >>> c, k, ok = chi2_test(89.1743, 138)
-    >>> round(k, 2), ok
-    (166.0, True)
+    >>> round(k, 4), ok
+    (166.4153, True)
     """
     from scipy.stats import chi2
     calc = float(omega / sigma0_prior_sq)

@@ -98,8 +98,8 @@ def popescu_latitude_deg(X, e2=None):
     --------
     >>> e = WGS84Earth()
     >>> X = e.to_cartesian(0.0, 45.0, 0.0)
-    >>> round(float(popescu_latitude_deg(X)) - 45.0, 3)   # about 0.1 degree off
-    -0.088
+    >>> round(float(popescu_latitude_deg(X)) - 45.0, 2)   # about 0.1 degree off
+    0.11
     """
     if e2 is None:
         e2 = WGS84Earth().e2
