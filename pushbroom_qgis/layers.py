@@ -194,8 +194,10 @@ def style_gcp_layer(layer):
     res = 'coalesce("res_after_px", "res_before_px")'
 
     def rule(expr, label, color, shape="circle", size=2.6):
+        cross = shape.startswith("cross")
         sym = QgsMarkerSymbol.createSimple({"name": shape, "color": color, "size": str(size),
-                                            "outline_color": "#222222"})
+                                            "outline_color": color if cross else "#222222",
+                                            "outline_width": "0.9" if cross else "0.2"})
         r = QgsRuleBasedRenderer.Rule(sym, 0, 0, expr, label)
         root.appendChild(r)
 
@@ -260,7 +262,7 @@ def add_rpc_raster(raster, *, h=0.0, name=None):
     vrt = warped_vrt_path(raster)
     gdal.UseExceptions()
     try:
-        opts = gdal.WarpOptions(format="VRT", dstSRS=WGS84, rpc=True,
+        opts = gdal.WarpOptions(format="VRT", dstSRS=WGS84, rpc=True, dstAlpha=True,
                                 transformerOptions=[f"RPC_HEIGHT={float(h)}"],
                                 resampleAlg="bilinear")
         ds = gdal.Warp(vrt, raster, options=opts)
