@@ -188,4 +188,9 @@ bench:
 	  echo ">> $(PY) $$f"; $(PY) "$$f"; \
 	done
 
-# plugin: added by the plugin work
+# ---------------------------------------------------------------------------- plugin
+# The QGIS plugin zip for "Install from ZIP": dist/pushbroom_qgis-<version>.zip with
+# metadata.txt, LICENSE and the pbsensor core vendored (pushbroom_qgis/ext/pbsensor).
+.PHONY: plugin
+plugin:
+	$(SYS_PYTHON) scripts/build_plugin.py -o dist
