@@ -151,16 +151,27 @@ def algorithm3(tau, b_roll, b_pitch, usable, sigma_urad, degree, eta_urad, *,
 
     cr, cp, degs, nact = fit(used)
     if rejection == "noise" and k_post is not None:
-        for _ in range(n):  # at most one rejection per GCP; usually no iteration
-            zr = np.abs(np.where(used, b_roll, 0.0)
-                        - np.einsum("kni,ki->kn", vandermonde(tau, degree), cr))
-            zp = np.abs(np.where(used, b_pitch, 0.0)
-                        - np.einsum("kni,ki->kn", vandermonde(tau, degree), cp))
-            z = np.where(used, np.maximum(zr, zp) / sigma_urad, -np.inf)
+        # post-fit test: the worst normalised residual, against the larger of the
+        # a-priori sigma and a robust (MAD) estimate of the residual spread, so that a
+        # model error shared by all GCPs does not reject them; at most 20 % of the GCPs
+        n0 = used.sum(axis=1)
+        budget = np.maximum(1, (0.2 * n0).astype(int))
+        for _ in range(n):  # usually no iteration at all
+            V = vandermonde(tau, degree)
+            rr = np.abs(np.where(used, b_roll, 0.0) - np.einsum("kni,ki->kn", V, cr))
+            rp = np.abs(np.where(used, b_pitch, 0.0) - np.einsum("kni,ki->kn", V, cp))
+            r = np.where(used, np.maximum(rr, rp), np.nan)
+            nu = used.sum(axis=1)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                mad = 1.4826 * np.nanmedian(np.where(used, r, np.nan), axis=1) \
+                    * np.sqrt(nu / np.maximum(nu - degs - 1, 1))
+            scale = np.maximum(sigma_urad, np.nan_to_num(mad, nan=0.0)[:, None])
+            z = np.where(used, r / scale, -np.inf)
             worst = np.argmax(z, axis=1)
             zmax = z[np.arange(K), worst]
             redundant = n_distinct(tau, used) >= degs + 2
-            redo = np.flatnonzero((zmax > k_post) & redundant & (degs == degree))
+            redo = np.flatnonzero((zmax > k_post) & redundant & (degs == degree)
+                                  & (n0 - nu < budget))
             if redo.size == 0:
                 break
             used[redo, worst[redo]] = False
@@ -436,10 +447,13 @@ def refine_attitude(scene, gcps, eta_urad: float = 50.0, degree: int = 3,
         sel = used
         base = (roll_m[sel], pitch_m[sel], yaw_m[sel])
         args = (S[sel], P[sel], X[sel], s_all[sel], tau[sel], base)
-        fscale = 3.0 * max(gcp_sigma_m, gcp_sigma_px * float(np.median(rng_m))
-                           * ins.tan_per_pixel)
+        sig_g = float(np.hypot(gcp_sigma_m, gcp_sigma_px * float(np.median(rng_m))
+                               * ins.tan_per_pixel))
+        fscale = 3.0 * sig_g
+        prior = dict(prior_eta_urad=float(res["bound"]), prior_scale_m=max(sig_g, 1e-3))
         if method == "global":
-            gf = global_refine(*args, q_roll, q_pitch, loss=loss, f_scale=fscale, callback=cb)
+            gf = global_refine(*args, q_roll, q_pitch, loss=loss, f_scale=fscale, callback=cb,
+                               **prior)
             q_roll, q_pitch = gf.roll_urad, gf.pitch_urad
             nr = q_roll.size
             if np.all(np.isfinite(gf.covariance_urad2)):
@@ -457,7 +471,7 @@ def refine_attitude(scene, gcps, eta_urad: float = 50.0, degree: int = 3,
                             "roll, pitch and yaw coefficients)")
             else:
                 gf = global_refine(*args, q_roll, q_pitch, yaw_degree=dy, loss=loss,
-                                   f_scale=fscale, callback=cb)
+                                   f_scale=fscale, callback=cb, **prior)
                 q_roll, q_pitch, q_yaw = gf.roll_urad, gf.pitch_urad, gf.yaw_urad
                 nr = q_roll.size
                 C = gf.covariance_urad2

@@ -69,7 +69,8 @@ class GlobalFit:
 
 def global_refine(S, P, X, tan_look, tau, base_angles, roll0_urad, pitch0_urad, *,
                   yaw_degree: Optional[int] = None, loss: str = "linear",
-                  f_scale: float = 1.0, callback=None) -> GlobalFit:
+                  f_scale: float = 1.0, prior_eta_urad: Optional[float] = None,
+                  prior_scale_m: float = 1.0, callback=None) -> GlobalFit:
     """Minimise energy (21) over polynomial roll/pitch (and optionally yaw) corrections.
 
     Parameters
@@ -90,6 +91,14 @@ def global_refine(S, P, X, tan_look, tau, base_angles, roll0_urad, pitch0_urad, 
         ``least_squares`` loss (``"linear"``, ``"soft_l1"``, ``"huber"``, ``"cauchy"``...).
     f_scale : float
         Residual scale of a robust loss (m).
+    prior_eta_urad : float, optional
+        Soft version of the ball ``B(Phi, eta)`` of eq. (22): each correction
+        polynomial's values at ``d + 1`` equispaced nodes, divided by
+        ``prior_eta_urad`` and multiplied by ``prior_scale_m``, are added as residuals
+        (a Gaussian prior of standard deviation ``eta`` on the attitude error).  It keeps
+        unobservable combinations (typically the yaw with GCPs on a line) near zero.
+    prior_scale_m : float
+        Metres one ``eta`` of correction costs (the GCP accuracy on the ground).
     callback : callable, optional
         Called with no argument at every residual evaluation (progress/cancel hook).
 
@@ -116,10 +125,24 @@ def global_refine(S, P, X, tan_look, tau, base_angles, roll0_urad, pitch0_urad, 
         yaw = y0 + (Vy @ x[nr + npi:] if dy >= 0 else 0.0)
         return roll, pitch, yaw
 
+    nx = nr + npi + dy + 1
+    if prior_eta_urad is not None:
+        blocks = [vandermonde(np.linspace(0, 1, k) if k > 1 else np.zeros(1), k - 1)
+                  for k in (nr, npi, dy + 1) if k > 0]
+        Jp = np.zeros((sum(b.shape[0] for b in blocks), nx))
+        i = 0
+        for b in blocks:
+            Jp[i:i + b.shape[0], i:i + b.shape[1]] = b
+            i += b.shape[0]
+        Jp *= prior_scale_m / prior_eta_urad
+    else:
+        Jp = np.zeros((0, nx))
+
     def fun(x):
         if callback is not None:
             callback()
-        return ray_distance_residuals(S, P, X, tan_look, *angles(x)).ravel()
+        return np.concatenate([ray_distance_residuals(S, P, X, tan_look, *angles(x)).ravel(),
+                               Jp @ x])
 
     def jac(x):
         a = list(angles(x))
@@ -134,18 +157,20 @@ def global_refine(S, P, X, tan_look, tau, base_angles, roll0_urad, pitch0_urad, 
             dres = (ray_distance_residuals(S, P, X, tan_look, *hi)
                     - ray_distance_residuals(S, P, X, tan_look, *lo)) / (2 * _DELTA)
             cols.append((dres[:, :, None] * V[None]).reshape(2 * n, V.shape[1]))
-        return np.concatenate(cols, axis=1)
+        return np.concatenate([np.concatenate(cols, axis=1), Jp])
 
     x0 = np.concatenate([np.asarray(roll0_urad, float), np.asarray(pitch0_urad, float),
                          np.zeros(dy + 1)])
     res = least_squares(fun, x0, jac=jac, method="trf", loss=loss, f_scale=f_scale,
                         ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=200)
-    r = res.fun.reshape(2, n)
+    r = res.fun[:2 * n].reshape(2, n)
     J = res.jac
     dof = 2 * n - x0.size
     if dof > 0:
         s2 = float((r * r).sum()) / dof
         cov = s2 * np.linalg.pinv(J.T @ J)
+    elif Jp.shape[0]:
+        cov = prior_scale_m ** 2 * np.linalg.pinv(J.T @ J)
     else:
         cov = np.full((x0.size, x0.size), np.nan)
     x = res.x

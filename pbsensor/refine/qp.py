@@ -95,44 +95,42 @@ def osqp_available() -> bool:
 
 # -- the solvers ----------------------------------------------------------------
 
-def _kkt_solve(H, g, C, rhs):
-    """min 1/2 q'Hq + g'q s.t. C q = rhs: returns (q, lam) with Hq + g + C' lam = 0."""
-    n = H.shape[0]
-    k = C.shape[0]
-    K = np.zeros((n + k, n + k))
-    K[:n, :n] = H
-    K[:n, n:] = C.T
-    K[n:, :n] = C
-    sol = np.linalg.lstsq(K, np.concatenate([-g, rhs]), rcond=None)[0]
-    return sol[:n], sol[n:]
+def _kkt_solve(A, b, C, rhs):
+    """min ||A q - b||^2 s.t. C q = rhs (C full row rank): returns (q, lam), lam the
+    multipliers of ``A'(Aq - b) + C' lam = 0``."""
+    q0 = np.linalg.lstsq(C, rhs, rcond=None)[0]
+    _, sv, Vt = np.linalg.svd(C)
+    rank = int((sv > 1e-12 * sv[0]).sum())
+    Z = Vt[rank:].T
+    q = q0 + (Z @ np.linalg.lstsq(A @ Z, b - A @ q0, rcond=None)[0] if Z.shape[1] else 0.0)
+    lam = np.linalg.lstsq(C.T, -(A.T @ (A @ q - b)), rcond=None)[0]
+    return q, lam
 
 
-def _active_set(H, g, C, d, max_iter=500):
-    """Primal active-set method for min 1/2 q'Hq + g'q s.t. C q <= d, with d > 0 so
-    that q = 0 is feasible (Nocedal & Wright, Algorithm 16.3).  Steps are computed in
-    the null space of the working constraints (SVD), and a step is "zero" when it
-    changes the constrained values ``C q`` by less than ``1e-9 max(d)``."""
-    n = H.shape[0]
+def _active_set(A, b, C, d, max_iter=500):
+    """Primal active-set method for min ||A q - b||^2 s.t. C q <= d, with d > 0 so that
+    q = 0 is feasible (Nocedal & Wright, Algorithm 16.3).  Steps are least-squares
+    solutions in the null space of the working constraints (SVD; no normal equations),
+    and a step is "zero" when it changes ``C q`` by less than ``1e-9 max(d)``."""
+    n = A.shape[1]
     q = np.zeros(n)
     W: list = []
     tol_val = 1e-9 * float(np.abs(d).max())
     for _ in range(max_iter):
-        grad = H @ q + g
+        r = b - A @ q
         if W:
             _, sv, Vt = np.linalg.svd(C[W])
             rank = int((sv > 1e-12 * sv[0]).sum())
             Z = Vt[rank:].T
-            if Z.shape[1]:
-                p = Z @ np.linalg.solve(Z.T @ H @ Z, -(Z.T @ grad))
-            else:
-                p = np.zeros(n)
+            p = Z @ np.linalg.lstsq(A @ Z, r, rcond=None)[0] if Z.shape[1] else np.zeros(n)
         else:
-            p = np.linalg.solve(H, -grad)
+            p = np.linalg.lstsq(A, r, rcond=None)[0]
         Cp = C @ p
         if np.abs(Cp).max() <= tol_val:
             if not W:
                 return q + p, 0
-            lam = np.linalg.lstsq(C[W].T, -(grad + H @ p), rcond=None)[0]
+            grad = A.T @ (A @ (q + p) - b)
+            lam = np.linalg.lstsq(C[W].T, -grad, rcond=None)[0]
             if lam.min() >= -1e-12 * (1.0 + np.abs(lam).max()):
                 return q + p, len(W)
             W.pop(int(np.argmin(lam)))
@@ -156,10 +154,12 @@ def _active_set(H, g, C, d, max_iter=500):
     raise RuntimeError("active-set QP did not converge")  # pragma: no cover
 
 
-def _osqp(H, g, G, bound):
+def _osqp(A, b, G, bound):
     import osqp
     import scipy.sparse as sp
 
+    H = A.T @ A
+    g = -(A.T @ b)
     solver = osqp.OSQP()
     solver.setup(P=sp.csc_matrix(np.triu(H)), q=g, A=sp.csc_matrix(G),
                  l=np.full(G.shape[0], -bound), u=np.full(G.shape[0], bound),
@@ -174,7 +174,7 @@ def _osqp(H, g, G, bound):
     tol = 1e-7 * max(1.0, float(np.abs(y).max(initial=0.0)))
     act = np.flatnonzero(np.abs(y) > tol)
     if act.size == 0:
-        q = np.linalg.solve(H, -g)
+        q = np.linalg.lstsq(A, b, rcond=None)[0]
         if np.abs(G @ q).max() <= bound * (1 + 1e-12):
             return q, 0, True
         return x, 0, False
@@ -186,7 +186,7 @@ def _osqp(H, g, G, bound):
     diag = np.abs(np.diag(R)) if R.size else np.zeros(0)
     rank = int((diag > 1e-10 * max(1.0, diag.max(initial=0.0))).sum())
     keep = piv[:rank]
-    q, lam = _kkt_solve(H, g, C[keep], np.full(rank, bound))
+    q, lam = _kkt_solve(A, b, C[keep], np.full(rank, bound))
     if np.abs(G @ q).max() <= bound * (1 + 1e-10) and lam.min(initial=0.0) >= -1e-9 * (
             1.0 + np.abs(lam).max(initial=0.0)):
         return q, rank, True
@@ -224,16 +224,14 @@ def solve_bounded_lsq(A, b, G, bound, *, solver: str = "auto"):
     G = np.asarray(G, dtype=float)
     if not bound > 0:
         raise ValueError("bound must be positive")
-    H = A.T @ A
-    g = -(A.T @ b)
     if solver == "auto":
         solver = "osqp" if osqp_available() else "active-set"
     if solver == "osqp":
-        q, n_act, polished = _osqp(H, g, G, float(bound))
+        q, n_act, polished = _osqp(A, b, G, float(bound))
         return q, {"solver": "osqp", "n_active": n_act, "polished": polished}
     if solver == "active-set":
         C = np.vstack([G, -G])
-        q, n_act = _active_set(H, g, C, np.full(C.shape[0], float(bound)))
+        q, n_act = _active_set(A, b, C, np.full(C.shape[0], float(bound)))
         return q, {"solver": "active-set", "n_active": n_act, "polished": True}
     raise ValueError(f"unknown QP solver {solver!r}; expected auto, osqp or active-set")
 
@@ -310,7 +308,10 @@ def fit_bounded_batch(tau, values_urad, used, degree: int, bound_urad: float, *,
         A = vandermonde(np.where(used[rows], tau[rows], 0.0), int(d)) * w[rows][..., None]
         Q, R = np.linalg.qr(A)
         rhs = np.einsum("kni,kn->ki", Q, vals[rows])
-        q = np.linalg.solve(R, rhs[..., None])[..., 0]
+        try:
+            q = np.linalg.solve(R, rhs[..., None])[..., 0]
+        except np.linalg.LinAlgError:  # an exactly singular row: solve them one by one
+            q = np.stack([np.linalg.lstsq(Rk, rk, rcond=None)[0] for Rk, rk in zip(R, rhs)])
         G = constraint_matrix(int(d), n_constraints)
         viol = np.abs(q @ G.T).max(axis=-1) > bound_urad
         for j in np.flatnonzero(viol):  # only the rows whose bound is active
