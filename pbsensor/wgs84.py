@@ -8,7 +8,8 @@
   ``h != 0`` the offset surface is not an ellipsoid: we start from the ellipsoid of
   semi-axes ``(a + h, b + h)`` and Newton-iterate on the ray parameter with the exact
   derivative ``d h / d u = n . d`` (``n`` = geodetic normal) until the step is below
-  1e-6 m (the issue asks for 1e-4 m).
+  1e-4 m (quadratic convergence: the remaining error is then ~1e-12 m; usually two
+  iterations).
 * Geodetic conversion: :func:`geodetic_from_cartesian` (Bowring's start plus two
   fixed-point refinements) is exact to ~1e-14 degree against the closed-form forward
   conversion and agrees with pyproj (PROJ's ``cart`` inverse,
@@ -33,11 +34,12 @@ from .earth import Status
 __all__ = ["WGS84Earth", "geodetic_from_cartesian", "popescu_latitude_deg",
            "earth_from_dict"]
 
-_NEWTON_TOL_M = 1e-6
+_NEWTON_TOL_M = 1e-4  # last step; convergence is quadratic, so the error is ~1e-12 m
+_FAST_H_M = 1.0e4  # |h| up to which Bowring's formula alone is exact enough
 _NEWTON_MAX_ITER = 12
 
 
-def geodetic_from_cartesian(X, a, e2):
+def geodetic_from_cartesian(X, a, e2, n_refine: int = 2):
     """Exact geodetic (lon, lat) in radians and height (m) of Earth-fixed points.
 
     Bowring's (1976) formula gives the start; two refinements of
@@ -52,6 +54,10 @@ def geodetic_from_cartesian(X, a, e2):
         Semi-major axis (m).
     e2 : float
         First eccentricity squared.
+    n_refine : int
+        Fixed-point refinements after Bowring's formula (2: exact to ~1e-14 degree
+        anywhere above a few km from the centre; 0: Bowring alone, exact to < 1e-11
+        degree and < 1e-8 m for |h| <= 10 km, used by the hot path).
 
     Returns
     -------
@@ -75,7 +81,7 @@ def geodetic_from_cartesian(X, a, e2):
     u = np.arctan2(a * z, b * p)
     su, cu = np.sin(u), np.cos(u)
     lat = np.arctan2(z + ep2 * b * su ** 3, p - e2 * a * cu ** 3)
-    for _ in range(2):
+    for _ in range(n_refine):
         s = np.sin(lat)
         c = np.cos(lat)
         N = a / np.sqrt(1.0 - e2 * s * s)
@@ -254,9 +260,10 @@ class WGS84Earth:
             conv = np.zeros(idx.size, dtype=bool)
             act = np.arange(idx.size)
             e2 = self.e2
+            nref = 0 if np.abs(hi).max() <= _FAST_H_M else 2
             for _ in range(_NEWTON_MAX_ITER):
                 Xa = Si[:, act] + ui[act] * di[:, act]
-                lon, lat, hg = geodetic_from_cartesian(Xa, a, e2)
+                lon, lat, hg = geodetic_from_cartesian(Xa, a, e2, nref)
                 cl = np.cos(lat)
                 nd = (cl * np.cos(lon) * di[0, act] + cl * np.sin(lon) * di[1, act]
                       + np.sin(lat) * di[2, act])
@@ -293,7 +300,9 @@ class WGS84Earth:
         if np.all(np.asarray(h) == 0):
             lat = np.degrees(np.arctan2(X[2], (1.0 - self.e2) * np.hypot(X[0], X[1])))
         else:
-            lat = np.degrees(geodetic_from_cartesian(X, self.semi_major_axis_m, self.e2)[1])
+            nref = 0 if np.abs(h).max() <= _FAST_H_M else 2
+            lat = np.degrees(geodetic_from_cartesian(X, self.semi_major_axis_m, self.e2,
+                                                     nref)[1])
         if out is None:
             return lon, lat
         out[0][...] = lon
