@@ -306,8 +306,9 @@ def scene_from_dict(doc: dict, path=None) -> Scene:
     if att_model is not None:
         if not (isinstance(att_model, str) and
                 _registered("attitude", ATTITUDE_MODELS, att_model)):
+            known = sorted(set(ATTITUDE_MODELS) | set(_LAZY_LOADERS["attitude"]))
             ctx.fail("attitude.model", f"unknown attitude model {att_model!r}; expected one "
-                     f"of {', '.join(sorted(set(ATTITUDE_MODELS) | set(_LAZY_LOADERS['attitude'])))}")
+                     f"of {', '.join(known)}")
         attitude = ATTITUDE_MODELS[att_model](att_d, ctx)
     elif "guidance" in att_d:
         ctx.check_keys(att_d, ("guidance",), "attitude")
