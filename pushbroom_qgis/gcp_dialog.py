@@ -261,12 +261,15 @@ class GcpDialog(MessagesMixin, BASE, FORM):
         recs = self._safe_records()
         en = sum(1 for r in recs if r["enabled"])
         text = f"{n} GCPs, {en} enabled."
-        rb = [r["res_before_px"] for r in recs if r.get("res_before_px") is not None and r["enabled"]]
-        ra = [r["res_after_px"] for r in recs if r.get("res_after_px") is not None
-              and r["enabled"] and not r.get("rejected")]
+        refined = any(r.get("status") for r in recs)
+        used = [r for r in recs if (r.get("status") == "used" if refined else r["enabled"])]
+        rb = [r["res_before_px"] for r in used if r.get("res_before_px") is not None]
+        ra = [r["res_after_px"] for r in used if r.get("res_after_px") is not None]
         if rb and ra:
             rms = lambda v: math.sqrt(sum(x * x for x in v) / len(v))  # noqa: E731
-            text += f" RMS residual before {rms(rb):.3f} px, after {rms(ra):.3f} px."
+            rej = sum(1 for r in recs if r.get("rejected"))
+            text += (f" RMS image residual of the {len(used)} GCPs used: before {rms(rb):.3f} px,"
+                     f" after {rms(ra):.4f} px" + (f"; {rej} rejected." if rej else "."))
         self.summaryLabel.setText(text)
 
     # -- residuals -------------------------------------------------------------------

@@ -26,8 +26,16 @@ def _grab(dlg, path):
     _check_png(path)
 
 
-def test_dialog_and_map_screenshots(plugin, truth, tmp_path, docs_dir):
+def test_dialog_and_map_screenshots(plugin, truth, docs_dir):
+    import shutil
+    import tempfile
+    from pathlib import Path
+
     import pbsensor
+    # fixed paths (they show in the dialogs): the screenshots are reproducible
+    tmp_path = Path(tempfile.gettempdir()) / "pushbroom_demo"
+    shutil.rmtree(tmp_path, ignore_errors=True)
+    tmp_path.mkdir()
 
     # Scene… with the demo scene
     plugin.actions["scene"].trigger()
@@ -58,12 +66,14 @@ def test_dialog_and_map_screenshots(plugin, truth, tmp_path, docs_dir):
     plugin.actions["gcps"].trigger()
     gdlg = plugin.dialogs["gcps"]
     assert gdlg.load_file(write_csv(tmp_path / "g.csv", t))
+    gdlg.bar.clearWidgets()
     plugin.actions["refine"].trigger()
     fdlg2 = plugin.dialogs["refine"]
     _grab(fdlg2, docs_dir / "qgis_refine_dialog.png")
     fdlg2.buttonBox.button(QDialogButtonBox.Ok).click()
     wait_for(lambda: plugin.task is None)
-    gdlg.resize(1100, 560)
+    gdlg.bar.clearWidgets()
+    gdlg.resize(1250, 740)
     _grab(gdlg, docs_dir / "qgis_gcp_table.png")
     gcps = gdlg.add_layer()
 
