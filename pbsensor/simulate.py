@@ -244,6 +244,10 @@ def simulate(preset: str = "pleiades", view_deg: Sequence[float] = (5.0, 1.0, 19
         rows = np.broadcast_to(pts[:, 0], (K, n)).copy()
         cols = np.broadcast_to(pts[:, 1], (K, n)).copy()
         layout_name = "given"
+        if not (np.all((pts[:, 0] >= 0) & (pts[:, 0] <= n_rows - 1))
+                and np.all((pts[:, 1] >= 0) & (pts[:, 1] <= ins.n_cols - 1))):
+            raise ValueError(f"points must lie in the image (rows 0..{n_rows - 1}, "
+                             f"cols 0..{ins.n_cols - 1})")
     else:
         if n_gcp is None or n_gcp < 1:
             raise ValueError("give points or n_gcp >= 1")
