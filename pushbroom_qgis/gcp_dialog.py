@@ -93,11 +93,11 @@ class GcpDialog(MessagesMixin, BASE, FORM):
             self.show_error("Choose a point layer of the project.")
             return False
         try:
-            cols = read_point_layer(layer,
-                                    id_field if id_field is not None else self.idField.currentField(),
-                                    row_field if row_field is not None else self.rowField.currentField(),
-                                    col_field if col_field is not None else self.colField.currentField(),
-                                    h_field if h_field is not None else self.hField.currentField())
+            def pick(given, combo):
+                return given if given is not None else combo.currentField()
+            cols = read_point_layer(layer, pick(id_field, self.idField),
+                                    pick(row_field, self.rowField),
+                                    pick(col_field, self.colField), pick(h_field, self.hField))
             gcps = core.api("GcpSet").from_arrays(cols["id"], cols["row"], cols["col"],
                                                   cols["lon_deg"], cols["lat_deg"], cols["h"],
                                                   path=layer.name())

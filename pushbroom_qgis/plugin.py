@@ -85,7 +85,8 @@ class PushbroomPlugin:
                  "undo": self.undo_refinement, "rpc": self.open_rpc_dialog}
         parent = self.iface.mainWindow()
         for key, text, icon, tip in self.ACTIONS:
-            ic = QIcon(icon_path(icon)) if not icon.startswith("/") else QgsApplication.getThemeIcon(icon)
+            ic = (QgsApplication.getThemeIcon(icon) if icon.startswith("/")
+                  else QIcon(icon_path(icon)))
             action = QAction(ic, text, parent)
             action.setObjectName(f"pushbroom_{key}")
             action.setToolTip(tip)
@@ -385,7 +386,9 @@ class PushbroomPlugin:
         d = np.hypot(lon1 - lon0, lat1 - lat0)
         spread = max(float(np.ptp(lon0)), float(np.ptp(lat0)), 1e-6)
         dmax = float(np.nanmax(d)) if np.isfinite(d).any() else 0.0
-        k = 1.0 if dmax == 0 else max(1.0, float(10 ** np.floor(np.log10(max_fraction * spread / dmax))))
+        k = 1.0
+        if dmax > 0:
+            k = max(1.0, float(10 ** np.floor(np.log10(max_fraction * spread / dmax))))
         ok = np.isfinite(lon1) & np.isfinite(lat1)
         res = [r.get("res_after_px") if r.get("res_after_px") is not None else
                (r.get("res_before_px") or 0.0) for r in records]

@@ -51,7 +51,8 @@ class RpcDialog(MessagesMixin, BASE, FORM):
 
     def set_scene(self, scene):
         self.sceneLabel.setText(f"Fit a terrain-independent RPC00B to scene "
-                                f"'{scene.name or 'unnamed'}' ({scene.n_rows} × {scene.n_cols} px). "
+                                f"'{scene.name or 'unnamed'}' "
+                                f"({scene.n_rows} × {scene.n_cols} px). "
                                 "Choose the raster of this scene to write into it, or an "
                                 "_RPC.TXT file (named after the raster so GDAL finds it).")
 

@@ -11,13 +11,14 @@ from __future__ import annotations
 import copy
 import datetime as _dt
 
+from qgis.PyQt.QtCore import QTimer
+from qgis.PyQt.QtWidgets import QDialogButtonBox, QFileDialog
+
 import pbsensor
 from pbsensor.errors import PbsensorError
 from pbsensor.instrument import PRESETS, preset
 from pbsensor.orbit import sun_synchronous_inclination_deg
 from pbsensor.scene import scene_from_dict, scene_to_dict
-from qgis.PyQt.QtCore import QTimer
-from qgis.PyQt.QtWidgets import QDialogButtonBox, QFileDialog
 
 from .fields import ERROR_STYLE, OK_STYLE, CoefficientsField, NumberField
 from .ui import MessagesMixin, load_form
@@ -76,11 +77,11 @@ class SceneDialog(MessagesMixin, BASE, FORM):
         self._passthrough = {}  # parts of the document this dialog cannot edit
         self.fields = {}
         for group in (INSTRUMENT, ORBIT, EARTH, GUIDANCE, ACQUISITION):
-            for prefix, key, name, lo, hi, opts in group:
+            for prefix, _key, name, lo, hi, opts in group:
                 self.fields[prefix] = NumberField(
                     getattr(self, prefix + "Edit"), getattr(self, prefix + "Msg"), name,
                     lo, hi, on_change=self._changed, **opts)
-        for prefix, key, name in COEFFS:
+        for prefix, _key, name in COEFFS:
             self.fields[prefix] = CoefficientsField(getattr(self, prefix + "Edit"),
                                                     getattr(self, prefix + "Msg"), name,
                                                     on_change=self._changed)
@@ -109,7 +110,9 @@ class SceneDialog(MessagesMixin, BASE, FORM):
         self._timer.setInterval(250)
         self._timer.timeout.connect(self._update_summary)
 
-        self.set_document(scene_to_dict(scene if scene is not None else pbsensor.load_scene("demo")))
+        if scene is None:
+            scene = pbsensor.load_scene("demo")
+        self.set_document(scene_to_dict(scene))
 
     # -- document <-> widgets ---------------------------------------------------
     def set_document(self, doc: dict):

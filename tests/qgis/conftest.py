@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
+N = 14  # GCPs of the `truth` fixture
 PLUGIN = "pushbroom_qgis"
 
 
@@ -95,9 +96,9 @@ def installed(plugins_dir, qgis_iface, menus):
 @pytest.fixture
 def plugin(installed, qgis_new_project, qgis_iface):
     """The running plugin, reset to no scene / empty GCP table, in a new project."""
-    import pbsensor  # noqa: F401 - the vendored one (checked in test_install)
-
     import qgis.utils
+
+    import pbsensor  # noqa: F401 - the vendored one (checked in test_install)
 
     p = qgis.utils.plugins[PLUGIN]
     p.scene = None
@@ -176,6 +177,25 @@ def small_scene_doc():
             "attitude": {"guidance": {"roll_deg": 5.0, "pitch_deg": 1.0, "heading_deg": 192.0,
                                       "degree": 3}},
             "n_rows": 2000}
+
+
+@pytest.fixture
+def truth(small_scene_doc):
+    """GCPs of the small scene seen with a perturbed attitude (20/-10 µrad + drift)."""
+    import numpy as np
+
+    from pbsensor.scene import scene_from_dict
+    scene = scene_from_dict(small_scene_doc)
+    model = scene.model.replace(attitude=scene.model.attitude.corrected(
+        roll=[20e-6, 4e-6], pitch=[-10e-6]))
+    rng = np.random.default_rng(7)
+    row = np.round(rng.uniform(0, scene.n_rows - 1, N), 2)
+    col = np.round(rng.uniform(0, scene.n_cols - 1, N), 2)
+    h = np.round(rng.uniform(0, 800, N), 1)
+    lon, lat = model.localize(row, col, h)
+    ids = [f"P{k:02d}" for k in range(N)]
+    return {"scene": scene, "id": ids, "row": row, "col": col, "h": h, "lon": lon, "lat": lat}
+
 
 
 def importable_ext():

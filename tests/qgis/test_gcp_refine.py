@@ -2,35 +2,26 @@
 refinement task (same model as pbsensor/the CLI, residuals, rejection, undo, cancel)."""
 
 import csv
-import os
 import subprocess
-import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT, critical, process_events, wait_for
-from qgis.core import (Qgis, QgsCoordinateReferenceSystem, QgsCoordinateTransform, QgsFeature,
-                       QgsField, QgsGeometry, QgsPointXY, QgsProject, QgsVectorLayer)
+from conftest import ROOT, critical, wait_for
+from qgis.core import (
+    Qgis,
+    QgsCoordinateReferenceSystem,
+    QgsCoordinateTransform,
+    QgsFeature,
+    QgsField,
+    QgsGeometry,
+    QgsPointXY,
+    QgsProject,
+    QgsVectorLayer,
+)
 from qgis.PyQt.QtCore import QVariant
 from qgis.PyQt.QtWidgets import QDialogButtonBox
 
 N = 14
-
-
-@pytest.fixture
-def truth(small_scene_doc):
-    """GCPs of the small scene seen with a perturbed attitude (20/-10 µrad + drift)."""
-    from pbsensor.scene import scene_from_dict
-    scene = scene_from_dict(small_scene_doc)
-    model = scene.model.replace(attitude=scene.model.attitude.corrected(
-        roll=[20e-6, 4e-6], pitch=[-10e-6]))
-    rng = np.random.default_rng(7)
-    row = np.round(rng.uniform(0, scene.n_rows - 1, N), 2)
-    col = np.round(rng.uniform(0, scene.n_cols - 1, N), 2)
-    h = np.round(rng.uniform(0, 800, N), 1)
-    lon, lat = model.localize(row, col, h)
-    ids = [f"P{k:02d}" for k in range(N)]
-    return {"scene": scene, "id": ids, "row": row, "col": col, "h": h, "lon": lon, "lat": lat}
 
 
 def write_csv(path, t, *, extra=None):
@@ -210,17 +201,17 @@ def test_refine_gives_the_library_and_cli_model(plugin, truth, tmp_path, method,
                                   rep.image_residual_after_px)
     assert rep.rmse_image_after_px < 0.01 * rep.rmse_image_before_px
     assert all(r["status"] == "used" for r in recs)
-    # the CLI, when it has a refine command, writes the same scene
+    # the CLI (pbsensor refine) writes the same scene
     cli = ROOT / ".venv-qgis" / "bin" / "pbsensor"
     scene_file = tmp_path / "scene.json"
     pbsensor.save_scene(scene, scene_file)
     out = tmp_path / "refined.json"
-    if (ROOT / "pbsensor" / "cli" / "refine.py").exists():
-        res = subprocess.run([str(cli), "refine", "--scene", str(scene_file), "--gcps", gfile,
-                              "--method", method, "--eta-urad", "50", "--degree", "3",
-                              "-o", str(out)], capture_output=True, text=True)
-        assert res.returncode == 0, res.stderr
-        assert pbsensor.load_scene(out).model.attitude == plugin.scene.model.attitude
+    res = subprocess.run([str(cli), "refine", "--scene", str(scene_file), "--gcp", gfile,
+                          "--method", method, "--eta-urad", "50", "--degree", "3",
+                          "-o", str(out)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert pbsensor.load_scene(out).model.attitude == plugin.scene.model.attitude
+    assert scene_to_dict(pbsensor.load_scene(out)) == scene_to_dict(plugin.scene)
     # undo restores the previous scene
     plugin.actions["undo"].trigger()
     assert plugin.scene is scene and plugin.previous_scenes == []
@@ -303,8 +294,9 @@ def test_cancel_refinement(plugin, truth, tmp_path, bar):
     assert any("cancelled" in m for m in bar.get_messages(Qgis.Warning))
     assert critical(bar) == []
     # a task cancelled before it starts does nothing either
-    from pushbroom_qgis.tasks import RefineTask
     from qgis.core import QgsApplication
+
+    from pushbroom_qgis.tasks import RefineTask
     t2 = RefineTask(scene, dlg.gcp_set())
     t2.cancel()
     QgsApplication.taskManager().addTask(t2)

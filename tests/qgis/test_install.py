@@ -8,8 +8,6 @@ import sys
 import zipfile
 from urllib.parse import urlparse
 
-import pytest
-
 PLUGIN = "pushbroom_qgis"
 MENU = "&Pushbroom Sensor"
 ENTRIES = ["Scene…", "Footprint", "GCP table…", "Refine attitude", "Undo refinement",
@@ -56,6 +54,7 @@ def test_zip_passes_plugin_repository_rules(plugin_zip):
 
 def test_build_is_reproducible(plugin_zip, tmp_path):
     import subprocess
+
     from conftest import ROOT
     res = subprocess.run([sys.executable, str(ROOT / "scripts/build_plugin.py"), "-o",
                           str(tmp_path)], capture_output=True, text=True, check=True)

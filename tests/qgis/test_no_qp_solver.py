@@ -7,7 +7,7 @@ import json
 import subprocess
 import sys
 
-from test_gcp_refine import truth, write_csv  # noqa: F401 - fixture
+from test_gcp_refine import write_csv
 
 SCRIPT = r"""
 import json, os, sys
@@ -29,9 +29,11 @@ gcps = pbsensor.gcps.read_gcps(gcp_file)
 task = RefineTask(scene, gcps, method="pointwise", eta_urad=10.0, degree=3)
 ran = task.run()            # the task body, synchronously
 att = task.refinement.scene.model.attitude if ran else None
+rep = task.refinement.report if ran else None
 print(json.dumps({"ok": ok, "msg": msg, "ran": ran, "outcome": task.outcome,
-                  "error": task.error_message, "solver": task.refinement.report.solver if ran else None,
-                  "roll": list(att.roll) if ran else None, "pitch": list(att.pitch) if ran else None}))
+                  "error": task.error_message, "solver": rep.solver if ran else None,
+                  "roll": list(att.roll) if ran else None,
+                  "pitch": list(att.pitch) if ran else None}))
 sys.stdout.flush()
 os._exit(0)
 """

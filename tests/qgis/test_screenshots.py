@@ -1,14 +1,17 @@
 """Screenshots for the README: each dialog (QWidget.grab, offscreen) and a map with the
 footprint, the RPC-warped image and the GCP residuals (QgsMapRendererParallelJob)."""
 
-import numpy as np
 from conftest import process_events, wait_for
-from qgis.core import (QgsCoordinateReferenceSystem, QgsMapRendererParallelJob,
-                       QgsMapSettings, QgsProject)
+from qgis.core import (
+    QgsCoordinateReferenceSystem,
+    QgsMapRendererParallelJob,
+    QgsMapSettings,
+    QgsProject,
+)
 from qgis.PyQt.QtCore import QSize
 from qgis.PyQt.QtGui import QColor, QImage
 from qgis.PyQt.QtWidgets import QDialogButtonBox
-from test_gcp_refine import truth, write_csv  # noqa: F401 - fixture
+from test_gcp_refine import write_csv
 from test_rpc_export import make_raster
 
 
