@@ -105,3 +105,25 @@ def test_footprint_without_scene_is_a_message(plugin, bar):
     from qgis.core import Qgis
     assert any("No scene yet" in m for m in bar.get_messages(Qgis.Warning))
     assert critical(bar) == []
+
+
+def test_bad_outputs_are_message_bar_errors(small, tmp_path, bar, no_traceback_dialog):
+    before = len(QgsProject.instance().mapLayers())
+    # a GeoPackage in a folder that does not exist: QGIS's writer fails, one message
+    bad = tmp_path / "no" / "such" / "dir" / "fp.gpkg"
+
+    def setup(dlg):
+        dlg.gpkgRadio.setChecked(True)
+        dlg.gpkgFile.setFilePath(str(bad))
+    small.actions["footprint"].trigger()
+    dlg = small.dialogs["footprint"]
+    setup(dlg)
+    dlg.buttonBox.button(QDialogButtonBox.Ok).click()
+    process_events()
+    msgs = critical(bar)
+    assert len(msgs) == 1 and str(bad) in msgs[0] and "cannot write the GeoPackage" in msgs[0]
+    assert not bad.exists() and len(QgsProject.instance().mapLayers()) == before
+    # a DEM layer removed from the project meanwhile
+    assert small.add_footprint(dem_layer_id="gone") is None
+    assert "no longer in the project" in critical(bar)[-1]
+    assert no_traceback_dialog == []
