@@ -149,6 +149,7 @@ def build(output_dir: Path = ROOT / "dist") -> Path:
                 zi.compress_type = zipfile.ZIP_DEFLATED
                 zi.external_attr = 0o100644 << 16
                 zf.writestr(zi, data)
+        os.chmod(tmp, 0o644)  # mkstemp makes it private
         os.replace(tmp, target)
     except BaseException:
         try:
