@@ -30,6 +30,7 @@ class Status:
     OCCLUDED = 3  #: the point is hidden by the Earth (far side of the globe)
     NOT_CONVERGED = 4  #: the iterative projection did not reach the tolerance
     INVALID_INPUT = 5  #: NaN or infinite input coordinate
+    OUT_OF_RANGE = 6  #: the row's time is outside the platform's valid time range
 
     NAMES = {
         0: "ok",
@@ -38,6 +39,7 @@ class Status:
         3: "hidden by the Earth",
         4: "did not converge",
         5: "invalid input (NaN or inf)",
+        6: "outside the platform's time range (no extrapolation)",
     }
 
     @classmethod

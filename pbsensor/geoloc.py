@@ -15,8 +15,6 @@ interpolation is worst.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
@@ -25,6 +23,7 @@ from xml.sax.saxutils import escape
 import numpy as np
 
 from .errors import InputError, ProjectionError
+from .fileio import atomic_path, write_atomic
 from .rpc import image_size, reference_height
 
 __all__ = ["GeolocationGrid", "geolocation_grid", "write_geolocation"]
@@ -194,7 +193,6 @@ def write_geolocation(source, vrt_path, *, step: int = 32, h: Optional[float] = 
     """
     import rasterio
 
-    from .scene import write_atomic
     vrt = Path(vrt_path)
     if not vrt.parent.exists():
         raise InputError("output folder does not exist", path=vrt)
@@ -214,9 +212,7 @@ def write_geolocation(source, vrt_path, *, step: int = 32, h: Optional[float] = 
         image = Path(image).resolve()
     grid = geolocation_grid(source, step=step, h=h, check=check)
     tif = vrt.with_name(vrt.stem + "_lonlat.tif")
-    fd, tmp = tempfile.mkstemp(prefix=f".{tif.stem}.", suffix=".tif", dir=tif.parent)
-    os.close(fd)
-    try:
+    with atomic_path(tif) as tmp:
         ni, nj = grid.lon_deg.shape
         import warnings
         warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
@@ -226,12 +222,5 @@ def write_geolocation(source, vrt_path, *, step: int = 32, h: Optional[float] = 
             ds.write(grid.lat_deg, 2)
             ds.set_band_description(1, "longitude (deg)")
             ds.set_band_description(2, "latitude (deg)")
-        os.replace(tmp, tif)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
     write_atomic(vrt, _vrt_text(grid, str(tif.resolve()), image, bands, dtype))
     return grid

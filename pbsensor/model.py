@@ -184,15 +184,43 @@ class PushbroomModel:
         if tab is None:
             n = self.extent_rows
             margin = max(1024.0, 0.25 * n)
+            lo, hi = -margin, n - 1 + margin
+            valid = self.valid_rows
+            if valid is not None:  # never tabulate where the platform has no data
+                lo, hi = max(lo, valid[0]), min(hi, valid[1])
+                if not hi > lo:
+                    lo, hi = valid[0], max(valid[1], valid[0] + 1.0)
             step = 64.0
             for _ in range(12):
-                tab = _RowTable(self, -margin, n - 1 + margin, step)
+                tab = _RowTable(self, lo, hi, step)
                 pos_err, dir_err = tab.interpolation_error(self)
-                if pos_err <= _POS_TOL_M and dir_err <= _DIR_TOL:
-                    break
+                if not (pos_err > _POS_TOL_M or dir_err > _DIR_TOL):
+                    break  # within tolerance (or NaN: refining cannot help)
                 step /= 2.0
             self._cache["table"] = tab
         return tab
+
+    @property
+    def valid_rows(self):
+        """(first, last) row where the platform gives data, or None if unbounded.
+
+        A platform may define ``valid_time_range_s`` (e.g. sampled state vectors that
+        refuse to extrapolate); rows outside get ``Status.OUT_OF_RANGE``.
+        """
+        tr = getattr(self.orbit, "valid_time_range_s", None)
+        if tr is None:
+            return None
+        dt = self.instrument.dwell_time_s
+        return tr[0] / dt, tr[1] / dt
+
+    def _flag_out_of_range(self, rows, status):
+        """Set ``OUT_OF_RANGE`` where ``rows`` lie outside :attr:`valid_rows`."""
+        valid = self.valid_rows
+        if valid is None:
+            return
+        with np.errstate(invalid="ignore"):
+            out = ~((rows >= valid[0]) & (rows <= valid[1]))
+        status[out & (status != Status.INVALID_INPUT)] = Status.OUT_OF_RANGE
 
     def _cells(self, rows, cols):
         """Cell data for ``rows`` (1-D, finite): ``(cell, f, C0, C1, C2)`` for ``cols``.
@@ -357,6 +385,8 @@ class PushbroomModel:
             d[k] += V[6 + k]
         X, st = self.earth.intersect(S, d, h, out=S, work=V[6:9] + [s, work.f(12, n)])
         self.earth.surface_lonlat_deg(X, h, out=(lon_out, lat_out), work=work.f(0, n))
+        if st.any():
+            self._flag_out_of_range(r, st)
         st_out[:] = st
 
     def project(self, lon_deg, lat_deg, h=0.0, *, return_status: bool = False,
@@ -441,6 +471,7 @@ class PushbroomModel:
         st_out[:] = 0
         if not conv.all():
             st_out[~conv] = Status.NOT_CONVERGED
+            self._flag_out_of_range(row, st_out)
             row[~conv] = 0.0  # a finite placeholder for the evaluation below
         V = work.fs(6, 11, n)
         self._interp_into(row, _S + _EY + _EZ + (_QY, _QZ), V, work, n)
@@ -471,6 +502,7 @@ class PushbroomModel:
         if behind.any() or hidden.any() or not conv.all():
             st_out[hidden & conv] = Status.OCCLUDED
             st_out[behind & conv] = Status.BEHIND_SENSOR
+            self._flag_out_of_range(np.where(conv, row, np.nan), st_out)
             bad = st_out != 0
             row[bad] = np.nan
             col[bad] = np.nan

@@ -245,6 +245,12 @@ class StateVectorEphemeris(_FramedPlatform):
         """First and last sample time (s): the span evaluated without extrapolation."""
         return self.times[0], self.times[-1]
 
+    @property
+    def valid_time_range_s(self):
+        """Where :meth:`state` gives data: the sample span, or None when extrapolating
+        (the model flags rows outside it as ``Status.OUT_OF_RANGE``)."""
+        return None if self.extrapolate else self.time_range_s
+
     def covers(self, t_start: float, t_end: float) -> bool:
         """True if ``[t_start, t_end]`` lies within the samples."""
         return self.times[0] <= t_start and t_end <= self.times[-1]

@@ -17,15 +17,14 @@ GDAL and rasterio are imported only inside the raster functions.
 
 from __future__ import annotations
 
-import os
 import re
 import shutil
-import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Optional
 
 from .errors import RpcError
+from .fileio import atomic_path, write_atomic
 from .rpc import RPC
 
 __all__ = ["read_rpc", "write_rpc", "write_rpc_into_raster", "read_rpc_from_raster",
@@ -448,7 +447,6 @@ def write_rpc(rpc: RPC, path, *, fmt: Optional[str] = None) -> None:
     >>> rpc, _ = pbsensor.fit_rpc(pbsensor.load_scene("demo"))
     >>> write_rpc(rpc, os.path.join(tempfile.mkdtemp(), "scene.RPB"))
     """
-    from .scene import write_atomic
     p = Path(path)
     if fmt is None:
         fmt = "rpb" if p.suffix.lower() == ".rpb" else "txt"
@@ -490,18 +488,9 @@ def write_rpc_into_raster(rpc: RPC, raster, *, check_size: bool = True) -> None:
                            f"{rpc.n_rows} x {rpc.n_cols}; refusing to attach it",
                            path=p)
     md = rpc_to_gdal_metadata(rpc)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=p.suffix, dir=p.parent)
-    os.close(fd)
-    try:
+    with atomic_path(p) as tmp:
         shutil.copyfile(p, tmp)
         _set_rpc_metadata(tmp, md)
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def _set_rpc_metadata(path, md):

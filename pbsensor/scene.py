@@ -22,8 +22,6 @@ import dataclasses
 import datetime as _dt
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
@@ -31,6 +29,7 @@ from typing import Optional
 from .attitude import PolynomialAttitude
 from .earth import SphericalEarth
 from .errors import SceneError
+from .fileio import write_atomic
 from .guidance import guidance
 from .instrument import PRESETS, Instrument, preset
 from .model import PushbroomModel
@@ -383,22 +382,6 @@ def scene_to_dict(scene: Scene) -> dict:
     if scene.start_time is not None:
         doc["start_time"] = scene.start_time
     return doc
-
-
-def write_atomic(path, text: str):
-    """Write ``text`` to ``path`` through a temporary file in the same folder + rename."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def save_scene(scene: Scene, path) -> None:

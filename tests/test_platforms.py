@@ -261,3 +261,30 @@ def test_rpc_and_footprint_work_with_platforms():
     assert shapely.contains_xy(geom, lon, lat).all()
     feat = fp_mod.footprint_feature(MODELS["state_vectors-wgs84"], h=0.0)
     assert feat["geometry"]["type"] in ("Polygon", "MultiPolygon")
+
+
+def test_ephemeris_shorter_than_the_row_table_flags_out_of_range(demo):
+    """State vectors covering only part of the scene: the row table stays inside them
+    (fast), and rows outside give Status.OUT_OF_RANGE, not a misleading 'miss'."""
+    earth = demo.model.earth
+    orb = demo.model.orbit
+    t = np.linspace(0.5, 2.0, 16)
+    dt = 1e-3
+    S, _ = orb.state(t, earth)
+    V = (orb.state(t + dt, earth)[0] - orb.state(t - dt, earth)[0]) / (2 * dt)
+    eph = StateVectorEphemeris(t, S, V, frame="nadir", inertial_velocity=True)
+    m = demo.model.replace(orbit=eph)
+    lo, hi = m.valid_rows
+    assert lo == pytest.approx(0.5 / 0.07e-3) and hi == pytest.approx(2.0 / 0.07e-3)
+    tab = m.table
+    assert tab.lo >= lo and tab.hi <= hi + tab.step
+    assert tab.step >= 8  # no refinement chasing NaN outside the samples (was 64/4096)
+    rows = np.array([100.0, 20000.0, 34000.0])
+    lon, lat, st = m.localize(rows, 15000.0, 0.0, return_status=True)
+    assert list(st) == [pbsensor.Status.OUT_OF_RANGE, 0, pbsensor.Status.OUT_OF_RANGE]
+    lon_ok, lat_ok = demo.model.localize(20000.0, 15000.0)
+    assert lon[1] == pytest.approx(lon_ok, abs=1e-8)
+    lon_in, lat_in = demo.model.localize(rows, 15000.0)
+    r, c, st2 = m.project(lon_in, lat_in, 0.0, return_status=True)
+    assert st2[1] == 0 and abs(r[1] - 20000.0) < 1e-3
+    assert st2[0] == pbsensor.Status.OUT_OF_RANGE and st2[2] == pbsensor.Status.OUT_OF_RANGE
