@@ -29,6 +29,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Optional
 
+import warnings as _warnings
+
 import numpy as np
 
 from ..errors import GcpError, PbsensorError
@@ -151,22 +153,28 @@ def algorithm3(tau, b_roll, b_pitch, usable, sigma_urad, degree, eta_urad, *,
 
     cr, cp, degs, nact = fit(used)
     if rejection == "noise" and k_post is not None:
-        # post-fit test: the worst normalised residual, against the larger of the
-        # a-priori sigma and a robust (MAD) estimate of the residual spread, so that a
-        # model error shared by all GCPs does not reject them; at most 20 % of the GCPs
+        # post-fit test: the worst externally studentised residual, against the larger
+        # of the a-priori sigma and the spread of the other residuals (so that a model
+        # error shared by all GCPs does not reject them); at most 20 % of the GCPs
         n0 = used.sum(axis=1)
         budget = np.maximum(1, (0.2 * n0).astype(int))
         for _ in range(n):  # usually no iteration at all
             V = vandermonde(tau, degree)
-            rr = np.abs(np.where(used, b_roll, 0.0) - np.einsum("kni,ki->kn", V, cr))
-            rp = np.abs(np.where(used, b_pitch, 0.0) - np.einsum("kni,ki->kn", V, cp))
-            r = np.where(used, np.maximum(rr, rp), np.nan)
+            Qw = np.linalg.qr(V * used[..., None])[0]
+            lev = np.minimum((Qw * Qw).sum(axis=-1), 1.0 - 1e-9)
             nu = used.sum(axis=1)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                mad = 1.4826 * np.nanmedian(np.where(used, r, np.nan), axis=1) \
-                    * np.sqrt(nu / np.maximum(nu - degs - 1, 1))
-            scale = np.maximum(sigma_urad, np.nan_to_num(mad, nan=0.0)[:, None])
-            z = np.where(used, r / scale, -np.inf)
+            dof = (nu - degs - 1).astype(float)
+            z = np.full((K, n), -np.inf)
+            for b, c in ((b_roll, cr), (b_pitch, cp)):
+                e = np.where(used, b - np.einsum("kni,ki->kn", V, c), 0.0)
+                rss = (e * e).sum(axis=1, keepdims=True)
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    # externally studentised residuals: the spread of the *other*
+                    # samples, s_(i), floored by the a-priori sigma
+                    s_i = np.sqrt(np.maximum(rss - e * e / (1.0 - lev), 0.0)
+                                  / np.maximum(dof - 1.0, 1.0)[:, None])
+                    zi = np.abs(e) / (np.maximum(sigma_urad, s_i) * np.sqrt(1.0 - lev))
+                z = np.maximum(z, np.where(used, zi, -np.inf))
             worst = np.argmax(z, axis=1)
             zmax = z[np.arange(K), worst]
             redundant = n_distinct(tau, used) >= degs + 2

@@ -11,12 +11,14 @@ fitted to pointwise samples ``b_i`` by
 
 Two solvers give the same answer:
 
-* ``"osqp"`` — OSQP (ADMM) through qpsolvers' problem conventions, called directly so
-  that nothing is printed, with tolerances ``eps_abs = eps_rel = 1e-10`` on the scaled
+* ``"osqp"`` — OSQP (ADMM; the solver qpsolvers wraps), called directly so that
+  nothing is printed, with tolerances ``eps_abs = eps_rel = 1e-10`` on the scaled
   problem, followed by an exact polish on the detected active set (the KKT system is
   solved directly and the result kept only if it is feasible with non-negative
-  multipliers).  OSQP's own ``polish`` prints to the process's stdout when no
-  constraint is active, so it is replaced by this one.
+  multipliers; otherwise — ill-conditioned layouts — the active-set method below
+  finishes the job).  OSQP's own ``polish`` prints to the process's stdout when no
+  constraint is active (osqp 1.x, even with ``verbose=False``), so it is replaced by
+  this one.
 * ``"active-set"`` — a primal active-set method (Nocedal & Wright, Algorithm 16.3) in
   numpy only, exact in a finite number of steps; the fallback when qpsolvers/osqp are
   not importable (e.g. inside QGIS's Python).
@@ -27,6 +29,7 @@ Two solvers give the same answer:
 from __future__ import annotations
 
 from dataclasses import dataclass
+import warnings
 from functools import lru_cache
 
 import numpy as np
@@ -163,9 +166,10 @@ def _osqp(A, b, G, bound):
     solver = osqp.OSQP()
     solver.setup(P=sp.csc_matrix(np.triu(H)), q=g, A=sp.csc_matrix(G),
                  l=np.full(G.shape[0], -bound), u=np.full(G.shape[0], bound),
-                 verbose=False, polish=False, eps_abs=1e-10, eps_rel=1e-10,
-                 max_iter=200000)
-    res = solver.solve()
+                 verbose=False, eps_abs=1e-10, eps_rel=1e-10, max_iter=200000)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PendingDeprecationWarning)
+        res = solver.solve()
     x = np.asarray(res.x, dtype=float)
     y = np.asarray(res.y, dtype=float)
     if x.size != H.shape[0] or not np.all(np.isfinite(x)):
@@ -228,7 +232,13 @@ def solve_bounded_lsq(A, b, G, bound, *, solver: str = "auto"):
         solver = "osqp" if osqp_available() else "active-set"
     if solver == "osqp":
         q, n_act, polished = _osqp(A, b, G, float(bound))
-        return q, {"solver": "osqp", "n_active": n_act, "polished": polished}
+        if polished:
+            return q, {"solver": "osqp", "n_active": n_act, "polished": True}
+        # OSQP's active set did not give a KKT point (ill-conditioned problem): finish
+        # exactly with the active-set method
+        C = np.vstack([G, -G])
+        q, n_act = _active_set(A, b, C, np.full(C.shape[0], float(bound)))
+        return q, {"solver": "osqp+active-set", "n_active": n_act, "polished": True}
     if solver == "active-set":
         C = np.vstack([G, -G])
         q, n_act = _active_set(A, b, C, np.full(C.shape[0], float(bound)))
