@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import click
 
@@ -132,8 +133,7 @@ def simulate(preset, view_deg, points, n_gcp, layout, sigma_image_px, sigma_worl
 
 def _run_with_bar(run, preset, view, kwargs):
     if True:
-        with click.progressbar(length=1000, label="trials", file=click.get_text_stream(
-                "stderr")) as bar:
+        with click.progressbar(length=1000, label="trials", file=sys.stderr) as bar:
             state = {"done": 0}
 
             def progress(f):

@@ -1,0 +1,96 @@
+"""The §4 simulator (Algorithm 4): seeded statistical checks of §4.3 and exact metrics."""
+
+import numpy as np
+import pytest
+
+import pbsensor
+from pbsensor.refine.core import gram_rms
+from pbsensor.simulate import simulate
+
+
+@pytest.mark.parametrize("d", [0, 1, 2, 3])
+def test_d_plus_one_gcps_cut_localization_error_tenfold(d):
+    r = simulate(n_gcp=d + 1, degree=d, trials=150, seed=100 + d)
+    s = r.summary()
+    assert s["loc_rmse_after_m"]["median"] * 10 <= s["loc_rmse_before_m"]["median"]
+    assert s["loc_rmse_after_m"]["p90"] <= 3.0
+
+
+def test_clustered_rows_degrade():
+    reg = simulate(n_gcp=4, degree=3, trials=150, seed=5).summary()
+    clu = simulate(n_gcp=4, degree=3, trials=150, seed=5, layout="clustered").summary()
+    assert clu["loc_rmse_after_m"]["median"] > 5 * reg["loc_rmse_after_m"]["median"]
+
+
+def test_paper_rule_has_the_heavy_tail_ours_does_not():
+    ours = simulate(n_gcp=4, degree=3, trials=300, seed=6).summary()
+    paper = simulate(n_gcp=4, degree=3, trials=300, seed=6, rejection="paper",
+                     bound="uniform").summary()
+    assert paper["loc_rmse_after_m"]["p90"] > 5.0
+    assert ours["loc_rmse_after_m"]["p90"] <= 3.0
+
+
+def test_noiseless_is_exact():
+    r = simulate(n_gcp=4, degree=3, trials=20, seed=1, sigma_image_px=0, sigma_world_m=0)
+    assert r.loc_rmse_after_m.max() < 1e-3
+    assert r.roll_rmse_after_urad.max() < 1e-3
+
+
+def test_gram_rms_against_sampling():
+    rng = np.random.default_rng(0)
+    c = rng.normal(size=(5, 4))
+    tau = np.linspace(0, 1, 200001)
+    vals = np.polynomial.polynomial.polyval(tau, c.T)
+    np.testing.assert_allclose(gram_rms(c), np.sqrt(np.mean(vals ** 2, axis=1)), rtol=1e-5)
+
+
+def test_eq42_against_the_model_localize():
+    """Trial 0's localization error curve equals the distance between
+    PushbroomModel.localize at the principal column with the true and measured attitudes."""
+    r = simulate(n_gcp=2, degree=1, trials=1, seed=3)
+    ex = r.example
+    sc = pbsensor.load_scene("demo")  # same preset, view, lambda0, alpha0, duration
+    m = sc.model
+    T = m.n_rows * m.instrument.dwell_time_s
+    # measured error polynomial in tau (µrad) -> time coefficients (rad)
+    tau = np.linspace(0, 1, 5)
+    cr = np.polynomial.polynomial.polyfit(tau, np.interp(tau, ex["t_s"] / T,
+                                                        ex["roll_before_urad"]), 1)
+    cp = np.polynomial.polynomial.polyfit(tau, np.interp(tau, ex["t_s"] / T,
+                                                        ex["pitch_before_urad"]), 1)
+    meas = m.replace(attitude=m.attitude.corrected(roll=cr * 1e-6 / T ** np.arange(2),
+                                                  pitch=cp * 1e-6 / T ** np.arange(2)))
+    rows = ex["t_s"][::20] / m.instrument.dwell_time_s
+    h0 = r.config and None
+    # mean GCP height is not exported: recover it from the loc error at t = 0 by scanning
+    y0 = m.instrument.principal_point_col
+    best = None
+    for h in np.linspace(0, 1000, 201):
+        lon1, lat1 = m.localize(rows, y0, h)
+        lon2, lat2 = meas.localize(rows, y0, h)
+        d = m.earth.distance_m(lon1, lat1, lon2, lat2, h)
+        err = np.abs(d - ex["loc_before_m"][::20]).max()
+        best = err if best is None else min(best, err)
+    assert h0 is None and best < 0.02
+
+
+def test_json_document_and_chunking():
+    a = simulate(n_gcp=3, degree=2, trials=30, seed=4, chunk=7)
+    b = simulate(n_gcp=3, degree=2, trials=30, seed=4)
+    np.testing.assert_array_equal(a.loc_rmse_after_m, b.loc_rmse_after_m)
+    doc = a.to_json_dict()
+    for k in ("roll_rmse_before_urad", "roll_rmse_after_urad", "pitch_rmse_before_urad",
+              "pitch_rmse_after_urad", "loc_rmse_before_m", "loc_rmse_after_m"):
+        assert set(doc[k]) == {"median", "p90", "values"} and len(doc[k]["values"]) == 30
+        assert doc[k]["median"] == pytest.approx(np.median(doc[k]["values"]))
+
+
+def test_methods_noise_and_cancel():
+    g = simulate(n_gcp=6, degree=2, trials=5, seed=2, method="global", noise="sphere")
+    assert np.all(g.loc_rmse_after_m < g.loc_rmse_before_m)
+    seen = []
+    simulate(n_gcp=2, degree=1, trials=10, seed=0, chunk=3,
+             progress=lambda f: seen.append(f) or True)
+    assert seen[-1] == 1.0 and len(seen) == 5
+    with pytest.raises(pbsensor.refine.Cancelled):
+        simulate(n_gcp=2, degree=1, trials=10, seed=0, chunk=3, progress=lambda f: f < 0.2)
