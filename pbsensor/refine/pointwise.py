@@ -193,7 +193,7 @@ def pointwise_roll_pitch(model, row, col, lon_deg, lat_deg, h, *, return_status=
     >>> lon, lat = m.localize(1000.0, 2000.0, 50.0)
     >>> roll, pitch, ok = pointwise_roll_pitch(m, 1000.0, 2000.0, lon, lat, 50.0)
     >>> r0, p0, _ = m.attitude.angles(1000.0 * m.instrument.dwell_time_s)
-    >>> bool(ok), abs(roll - r0) < 1e-9, abs(pitch - p0) < 1e-9
+    >>> bool(ok), bool(abs(roll - r0) < 1e-9), bool(abs(pitch - p0) < 1e-9)
     (True, True, True)
     """
     arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float)

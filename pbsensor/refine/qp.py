@@ -221,7 +221,7 @@ def solve_bounded_lsq(A, b, G, bound, *, solver: str = "auto"):
     >>> A = vandermonde(np.array([0.1, 0.5, 0.9]), 1)
     >>> q, info = solve_bounded_lsq(A, np.array([1.0, 2.0, 3.0]), constraint_matrix(1), 10.0)
     >>> np.round(q, 9).tolist(), info["n_active"]
-    [[0.75, 2.5], 0]
+    ([0.75, 2.5], 0)
     """
     A = np.asarray(A, dtype=float)
     b = np.asarray(b, dtype=float)
