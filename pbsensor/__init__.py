@@ -12,37 +12,53 @@ and a GDAL-style :class:`Transformer`.
 from ._version import __version__
 from .attitude import PolynomialAttitude
 from .earth import SphericalEarth, Status
-from .errors import (GcpError, InputError, PbsensorError, ProjectionError, RpcError,
-                     SceneError)
+from .errors import GcpError, InputError, PbsensorError, ProjectionError, RpcError, SceneError
+from .footprint import footprint
+from .gcps import GcpSet, read_gcps
 from .guidance import guidance
 from .instrument import PRESETS, Instrument
+from .lookangles import OrbitAttitude
 from .model import PushbroomModel
 from .orbit import CircularOrbit
+from .platforms import PolynomialPlatform, StateVectorEphemeris, UCLKeplerPlatform
+from .refine import Refinement, refine_attitude
+from .rpc import RPC, FitReport, fit_rpc
 from .scene import Scene, load_scene, save_scene
 from .transformer import Transformer
-from .refine import refine_attitude  # noqa: E402  (issue 3)
-from .gcps import read_gcps  # noqa: E402  (issue 3)
-from .rpc import RPC, FitReport, fit_rpc
-from .footprint import footprint
+from .wgs84 import WGS84Earth
 
 __all__ = [
     "__version__",
+    # model components
     "SphericalEarth",
+    "WGS84Earth",
     "Status",
     "Instrument",
     "PRESETS",
     "CircularOrbit",
+    "StateVectorEphemeris",
+    "UCLKeplerPlatform",
+    "PolynomialPlatform",
     "PolynomialAttitude",
+    "OrbitAttitude",
     "guidance",
     "PushbroomModel",
     "Transformer",
+    # scenes
+    "Scene",
+    "load_scene",
+    "save_scene",
+    # products
     "RPC",
     "FitReport",
     "fit_rpc",
     "footprint",
-    "Scene",
-    "load_scene",
-    "save_scene",
+    # refinement
+    "GcpSet",
+    "read_gcps",
+    "refine_attitude",
+    "Refinement",
+    # errors
     "PbsensorError",
     "InputError",
     "SceneError",

@@ -349,7 +349,7 @@ def adjust(fun, x0, obs, sigma_obs, prior=None, sigma_prior=None, *, steps=None,
     steps = (1e-6 * (1.0 + np.abs(x))) if steps is None else np.asarray(steps, float)
     it = 0
     N = None
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007  (it is reported after the loop)
         F = np.asarray(fun(x), dtype=float)
         A = np.empty((n, u))
         for j in range(u):  # a loop over parameters, not points
@@ -791,9 +791,10 @@ def bundle_command(scene, gcp, check=None, output=None, report=None, gcp_crs=Non
     PbsensorError
         Bad scene, GCPs, sigmas, or an impossible adjustment (the CLI exits with 2).
     """
+    from .fileio import write_atomic
     from .gcps import read_gcps
     from .platforms import StateVectorEphemeris, UCLKeplerPlatform
-    from .scene import load_scene, save_scene, write_atomic
+    from .scene import load_scene, save_scene
     sc = load_scene(scene)
     model = sc.model
     note = ""

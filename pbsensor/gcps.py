@@ -282,7 +282,7 @@ def _read_csv(path: Path, crs):
         if len(rec) != len(header):
             raise GcpError(f"{len(rec)} values, expected {len(header)} (as in the header)",
                            path=p, record=k)
-        get = lambda c: rec[idx[c]]  # noqa: E731
+        get = lambda c: rec[idx[c]]  # noqa: E731, B023  (used in this iteration only)
         name = get("id").strip()
         if not name:
             raise GcpError("empty id", path=p, record=k, field="id")

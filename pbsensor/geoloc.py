@@ -7,9 +7,9 @@ pixel space (origin at the top-left *corner*) node (i, j) is at (pixel, line) =
 (0.5 + j * step, 0.5 + i * step), hence ``GEOREFERENCING_CONVENTION=TOP_LEFT_CORNER``
 (GDAL's default, understood by every GDAL version), ``PIXEL_OFFSET = LINE_OFFSET = 0.5``
 and ``PIXEL_STEP = LINE_STEP = step``.  (With ``PIXEL_CENTER`` GDAL 3.6 places node j at
-``PIXEL_OFFSET + (j + 0.5) * step``, i.e. half a *step* off — checked by the tests.)  The interpolation error of the grid is measured
-against exact ``localize`` at the centre of every grid cell, where bilinear
-interpolation is worst.
+``PIXEL_OFFSET + (j + 0.5) * step``, i.e. half a *step* off — checked by the tests.)
+The interpolation error of the grid is measured against exact ``localize`` at the
+centre of every grid cell, where bilinear interpolation is worst.
 """
 
 from __future__ import annotations

@@ -19,11 +19,14 @@ from .rotations import rot_x, rot_y, rot_z
 
 __all__ = ["CircularOrbit", "sun_synchronous_inclination_deg"]
 
+#: The paper's reference sphere (immutable), the default Earth of the helpers below.
+_SPHERE = SphericalEarth()
+
 #: Rate of the mean Sun in right ascension (rad/s): 2 pi per tropical year.
 SUN_RATE = 2.0 * np.pi / (365.2421897 * 86400.0)
 
 
-def sun_synchronous_inclination_deg(altitude_m: float, earth: SphericalEarth = SphericalEarth()):
+def sun_synchronous_inclination_deg(altitude_m: float, earth: SphericalEarth = _SPHERE):
     """Inclination making the J2 nodal precession of a circular orbit follow the Sun.
 
     ``dOmega/dt = -3/2 J2 (R/r)^2 n cos i`` set equal to 2 pi per tropical year.
@@ -90,7 +93,7 @@ class CircularOrbit:
     @classmethod
     def sun_synchronous(cls, altitude_m: float, node_lon_deg: float = 0.0,
                         initial_position_deg: float = 0.0,
-                        earth: SphericalEarth = SphericalEarth()) -> "CircularOrbit":
+                        earth: SphericalEarth = _SPHERE) -> "CircularOrbit":
         """Circular orbit whose inclination is derived from J2 (sun-synchronous)."""
         return cls(altitude_m, sun_synchronous_inclination_deg(altitude_m, earth),
                    node_lon_deg, initial_position_deg)

@@ -368,7 +368,7 @@ class RPC:
             if act.size == 0:
                 break
             La, Pa, Ha = L[act], P[act], H[act]
-            Ma, va = M[:, act], v[:, act]
+            va = v[:, act]
             dL, dP = _monomial_derivatives(La, Pa, Ha)
             dv_L = A @ dL
             dv_P = A @ dP
@@ -568,7 +568,7 @@ def _fit_ratio(M, y, lam, n_iter):
     D = np.ones(y.size)
     best = (np.inf, None, None)
     it = 0
-    for it in range(1, n_iter + 1):
+    for it in range(1, n_iter + 1):  # noqa: B007  (it is reported after the loop)
         num, den = _solve_ratio(M, y, 1.0 / D, lam)
         D = den @ M
         err = np.abs(num @ M / D - y).max()

@@ -253,9 +253,9 @@ def refine_rpc_command(*, rpc: str, gcp: str, model: str = "shift",
     """
     from pathlib import Path
 
+    from .fileio import write_atomic
     from .gcps import read_gcps
     from .rpc_io import read_rpc, write_rpc, write_rpc_into_raster
-    from .scene import write_atomic
 
     src = read_rpc(rpc)
     gcps = read_gcps(gcp, crs=gcp_crs)

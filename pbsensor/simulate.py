@@ -26,16 +26,14 @@ once.  The ``global`` method and yaw refinement loop over trials (scipy least_sq
 from __future__ import annotations
 
 import io
-import os
-import tempfile
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Callable, Optional, Sequence
 
 import numpy as np
 
 from .earth import SphericalEarth
+from .fileio import write_atomic
 from .guidance import guidance
 from .instrument import preset as _preset
 from .model import PushbroomModel
@@ -342,7 +340,7 @@ def simulate(preset: str = "pleiades", view_deg: Sequence[float] = (5.0, 1.0, 19
                     c_p[j, :dj + 1] = gf.pitch_urad
                     c_y[j, :gf.yaw_urad.size] = gf.yaw_urad
         m = max(degree, fd) + 1
-        pad = lambda a: np.pad(a, ((0, 0), (0, m - a.shape[1])))  # noqa: E731
+        pad = lambda a: np.pad(a, ((0, 0), (0, m - a.shape[1])))  # noqa: E731, B023
         err_r = pad(pert_r[sl]) + pad(c_r)
         err_p = pad(pert_p[sl]) + pad(c_p)
         out["roll_rmse_before_urad"][sl] = gram_rms(pert_r[sl])
@@ -393,21 +391,6 @@ def simulate(preset: str = "pleiades", view_deg: Sequence[float] = (5.0, 1.0, 19
                             elapsed_s=time.perf_counter() - t_start, **out)
 
 
-def _write_bytes_atomic(path, data: bytes):
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
 def plot_simulation(result: SimulationResult, path=None):
     """Figure 9 for trial 0: GCP layout, localization error vs time before/after, roll
     and pitch errors with the pointwise samples.  Returns PNG bytes; writes them
@@ -455,5 +438,5 @@ def plot_simulation(result: SimulationResult, path=None):
     fig.savefig(buf, format="png")
     data = buf.getvalue()
     if path is not None:
-        _write_bytes_atomic(path, data)
+        write_atomic(path, data)
     return data

@@ -9,8 +9,17 @@ import numpy as np
 import pytest
 
 import pbsensor
-from pbsensor.bundle import (BundleError, adjust, bundle_adjust, bundle_command,
-                             check_point_stats, chi2_test, parse_sigmas, rmse_lgs, z_score)
+from pbsensor.bundle import (
+    BundleError,
+    adjust,
+    bundle_adjust,
+    bundle_command,
+    check_point_stats,
+    chi2_test,
+    parse_sigmas,
+    rmse_lgs,
+    z_score,
+)
 from pbsensor.lookangles import OrbitAttitude
 from pbsensor.platforms import PolynomialPlatform, UCLKeplerPlatform
 from pbsensor.wgs84 import WGS84Earth

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from pbsensor.attitude import PolynomialAttitude
-from pbsensor.lookangles import (OrbitAttitude, euler_matrix, popescu_D,
-                                 popescu_line_of_sight)
+from pbsensor.lookangles import OrbitAttitude, euler_matrix, popescu_D, popescu_line_of_sight
 from pbsensor.platforms import orbital_frame
 from pbsensor.rotations import rot_x, rot_y, rot_z
 from pbsensor.wgs84 import WGS84Earth

@@ -8,8 +8,13 @@ from scipy.integrate import solve_ivp
 
 import pbsensor
 from pbsensor.lookangles import OrbitAttitude
-from pbsensor.platforms import (EphemerisError, PolynomialPlatform, StateVectorEphemeris,
-                                UCLKeplerPlatform, ucl_kepler_as_printed)
+from pbsensor.platforms import (
+    EphemerisError,
+    PolynomialPlatform,
+    StateVectorEphemeris,
+    UCLKeplerPlatform,
+    ucl_kepler_as_printed,
+)
 from pbsensor.wgs84 import WGS84Earth
 
 E = WGS84Earth(mu=3.986005e14)

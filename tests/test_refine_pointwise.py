@@ -5,8 +5,13 @@ import pytest
 from scipy.optimize import brentq
 
 import pbsensor
-from pbsensor.refine import (PointwiseStatus, lemma1_condition, pointwise_roll_pitch,
-                             roll_pitch_from_directions, solve_lemma1)
+from pbsensor.refine import (
+    PointwiseStatus,
+    lemma1_condition,
+    pointwise_roll_pitch,
+    roll_pitch_from_directions,
+    solve_lemma1,
+)
 from pbsensor.rotations import roll_pitch_yaw_matrix
 
 

@@ -10,8 +10,15 @@ from click.testing import CliRunner
 
 import pbsensor
 from pbsensor.rpc import fit_rpc
-from pbsensor.rpc_io import (format_rpb, format_rpc_txt, read_rpc, rpc_from_gdal_metadata,
-                             rpc_to_gdal_metadata, write_rpc, write_rpc_into_raster)
+from pbsensor.rpc_io import (
+    format_rpb,
+    format_rpc_txt,
+    read_rpc,
+    rpc_from_gdal_metadata,
+    rpc_to_gdal_metadata,
+    write_rpc,
+    write_rpc_into_raster,
+)
 
 gdal = pytest.importorskip("osgeo.gdal")
 gdal.UseExceptions()

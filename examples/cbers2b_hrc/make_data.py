@@ -35,8 +35,7 @@ sys.path.insert(0, str(HERE.parents[1]))
 
 from pbsensor import Instrument, PushbroomModel  # noqa: E402
 from pbsensor.lookangles import OrbitAttitude  # noqa: E402
-from pbsensor.platforms import (PolynomialPlatform, StateVectorEphemeris,  # noqa: E402
-                                UCLKeplerPlatform)
+from pbsensor.platforms import PolynomialPlatform, StateVectorEphemeris, UCLKeplerPlatform  # noqa: E402
 from pbsensor.scene import Scene, save_scene  # noqa: E402
 from pbsensor.wgs84 import WGS84Earth  # noqa: E402
 

@@ -28,7 +28,7 @@ def emit(text: str, output) -> None:
         sys.stdout.write(text)
         sys.stdout.flush()
         return
-    from ..scene import write_atomic
+    from ..fileio import write_atomic
     try:
         write_atomic(output, text)
     except OSError as exc:

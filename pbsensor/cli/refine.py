@@ -141,9 +141,9 @@ def refine(scene_path, gcp_path, gcp_crs, eta_urad, degree, method, refine_yaw, 
     if report_path:
         rep.to_csv(report_path)
     if png is not None:
-        from ..simulate import _write_bytes_atomic
+        from ..fileio import write_atomic
 
-        _write_bytes_atomic(plot_path, png)
+        write_atomic(plot_path, png)
     click.echo(rep.summary_table())
     click.echo(rep.gcp_table())
 

@@ -12,7 +12,8 @@ def _height_range(ctx, param, value):
     try:
         lo, hi = (float(v) for v in value.split(","))
     except ValueError:
-        raise click.BadParameter("expected two numbers LOW,HIGH (m), e.g. -500,9000")
+        raise click.BadParameter(
+            "expected two numbers LOW,HIGH (m), e.g. -500,9000") from None
     if not hi > lo:
         raise InputError(f"expected LOW < HIGH, got {value}", field="--height-range")
     return lo, hi

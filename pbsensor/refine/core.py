@@ -29,15 +29,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Optional
 
-import warnings as _warnings
-
 import numpy as np
 
 from ..errors import GcpError, PbsensorError
 from .global_ import ray_distance_residuals
 from .pointwise import PointwiseStatus, orbital_directions, roll_pitch_from_directions
-from .qp import (constraint_matrix, fit_bounded_batch, lebesgue_constant, n_distinct,
-                 osqp_available, solve_bounded_lsq, vandermonde)
+from .qp import (
+    constraint_matrix,
+    fit_bounded_batch,
+    lebesgue_constant,
+    n_distinct,
+    osqp_available,
+    solve_bounded_lsq,
+    vandermonde,
+)
 from .report import RefinementReport
 
 __all__ = ["refine_attitude", "Refinement", "Cancelled", "algorithm3",
@@ -355,7 +360,8 @@ def refine_attitude(scene, gcps, eta_urad: float = 50.0, degree: int = 3,
     >>> from pbsensor.gcps import GcpSet
     >>> s = pbsensor.load_scene("demo")
     >>> truth = s.model.replace(attitude=s.model.attitude.corrected(roll=[20e-6], pitch=[-10e-6]))
-    >>> r = np.array([4000.0, 13000.0, 22000.0, 31000.0]); c = np.array([3000, 11000, 19000, 27000.])
+    >>> r = np.array([4000.0, 13000.0, 22000.0, 31000.0])
+    >>> c = np.array([3000, 11000, 19000, 27000.])
     >>> lon, lat = truth.localize(r, c, 0.0)
     >>> ref = pbsensor.refine_attitude(s, GcpSet.from_arrays(list("abcd"), r, c, lon, lat, [0] * 4))
     >>> bool(ref.report.rmse_ground_after_m < 1e-3 < 1 < ref.report.rmse_ground_before_m)

@@ -28,8 +28,8 @@ Two solvers give the same answer:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import warnings
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np

@@ -158,7 +158,7 @@ class RefinementReport:
 
     def to_csv(self, path) -> None:
         """Write the per-GCP table as CSV (atomically: temporary file + rename)."""
-        from ..scene import write_atomic
+        from ..fileio import write_atomic
 
         write_atomic(path, self.csv_text())
 
@@ -170,7 +170,8 @@ class RefinementReport:
         >>> import pbsensor, numpy as np
         >>> from pbsensor.gcps import GcpSet
         >>> s = pbsensor.load_scene("demo")
-        >>> r = np.array([3000.0, 12000.0, 21000.0, 32000.0]); c = np.array([2000, 9000, 20000, 27000.])
+        >>> r = np.array([3000.0, 12000.0, 21000.0, 32000.0])
+        >>> c = np.array([2000, 9000, 20000, 27000.])
         >>> lon, lat = s.model.localize(r, c, 100.0)
         >>> g = GcpSet.from_arrays(list("abcd"), r, c, lon, lat, np.full(4, 100.0))
         >>> rep = pbsensor.refine_attitude(s, g).report
