@@ -172,6 +172,12 @@ def _polygon_from_ring(lon, lat):
         end = lon_u[-1] + closing
         xs += [end, end, lon_u[0]]
         ys += [lat[0], pole, pole]
+    if polar:
+        seam = _polar_polygon_at_antimeridian(lon, lat, pole)
+        if seam is not None:
+            bbox = ([-180.0, float(lat.min()), 180.0, 90.0] if pole > 0
+                    else [-180.0, -90.0, 180.0, float(lat.max())])
+            return orient(seam, 1.0), bbox, polar
     poly = Polygon(list(zip(xs, ys)))
     if not poly.is_valid:
         poly = poly.buffer(0)
@@ -207,6 +213,37 @@ def _polygon_from_ring(lon, lat):
             e = 180.0
         bbox = [w, float(lat.min()), e, float(lat.max())]
     return geom, bbox, polar
+
+
+def _polar_polygon_at_antimeridian(lon, lat, pole):
+    """The polygon of a ring that winds once around a pole, built with its seam on the
+    antimeridian: open the ring where it crosses ±180°, add the two crossing points and
+    close through the pole.  No cutting or union, so the result does not depend on
+    GEOS's handling of touching pieces.  None if the ring crosses the antimeridian more
+    than once (the caller then cuts and merges)."""
+    from shapely.geometry import Polygon
+
+    lon_w = _wrap(np.asarray(lon, dtype=float))
+    jumps = np.flatnonzero(np.abs(np.diff(np.append(lon_w, lon_w[0]))) > 180.0)
+    if jumps.size != 1:
+        return None
+    j = int(jumps[0])
+    order = np.roll(np.arange(lon_w.size), -(j + 1))  # start just after the crossing
+    x, y = lon_w[order], np.asarray(lat, dtype=float)[order]
+    # the crossing between the last point and the first, in unwrapped longitude
+    x_last = x[-1]
+    x_first = x_last + _wrap(x[0] - x_last)
+    edge = 180.0 if x_first > x_last else -180.0
+    if x_last < 0 and edge == -180.0 or x_last > 0 and edge == 180.0:
+        f = (edge - x_last) / (x_first - x_last)
+    else:
+        return None
+    y_cross = float(y[-1] + f * (y[0] - y[-1]))
+    start = -edge  # the first point sits just past the antimeridian, on the other side
+    ring = ([(start, y_cross)] + list(zip(x.tolist(), y.tolist()))
+            + [(edge, y_cross), (edge, pole), (start, pole)])
+    poly = Polygon(ring)
+    return poly if poly.is_valid and poly.area > 0 else None
 
 
 def _check_pole_on_border(model, n_rows, n_cols, h, lat):

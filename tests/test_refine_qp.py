@@ -75,10 +75,16 @@ def test_active_bound_closed_form_and_slsqp():
     b = np.array([60.0, 20.0, -10.0, 30.0, 95.0])
     G = constraint_matrix(2, 100)
     q, _ = solve_bounded_lsq(A, b, G, 50.0)
+    # SLSQP meets its constraints only to ~1e-9 (scipy 1.10) and buys a lower objective
+    # with that violation; solved with a bound tightened by 1e-6 its answer is strictly
+    # feasible for ours, so our optimum can be no worse than it.
+    tight = 50.0 - 1e-6
     ref = minimize(lambda x: np.sum((A @ x - b) ** 2), np.zeros(3), method="SLSQP",
-                   constraints=[{"type": "ineq", "fun": lambda x: 50.0 - G @ x},
-                                {"type": "ineq", "fun": lambda x: 50.0 + G @ x}],
+                   constraints=[{"type": "ineq", "fun": lambda x: tight - G @ x},
+                                {"type": "ineq", "fun": lambda x: tight + G @ x}],
                    options={"ftol": 1e-14, "maxiter": 500})
+    assert np.abs(G @ ref.x).max() <= 50.0
+    assert np.abs(G @ q).max() <= 50.0 + 1e-9
     assert np.abs(G @ (q - ref.x)).max() < 1e-3
     assert np.sum((A @ q - b) ** 2) <= ref.fun + 1e-8
 
