@@ -48,9 +48,10 @@ QGIS_ENV := QT_QPA_PLATFORM=offscreen
 # Extra arguments for every pytest run, e.g.  make test PYTEST_ARGS='-m "not slow"'
 PYTEST_ARGS ?=
 
-# Core tests that need no GDAL; they are also run in .venv-qgis to prove that
-# pbsensor works with numpy 1.24 / scipy >= 1.10 (the QGIS plugin imports pbsensor).
-CORE_COMPAT_TESTS ?= $(wildcard tests/test_model.py tests/test_components.py)
+# The library suite again in .venv-qgis, to prove that pbsensor works with numpy 1.24 /
+# scipy 1.10 / Debian's GDAL and pyproj: the plugin runs the whole core (refinement,
+# RPC, footprints) in QGIS's Python.
+CORE_COMPAT_TESTS ?= tests --ignore=tests/qgis
 
 # pytest-qgis settings for tests/qgis.  They are ini options, passed here with -o
 # so they apply without touching pyproject.toml (and without "unknown ini key"
@@ -168,7 +169,7 @@ ifneq ($(strip $(CORE_COMPAT_TESTS)),)
 	@echo ">> pytest (QGIS env $(QVENV), numpy 1.24 compat): $(CORE_COMPAT_TESTS)"
 	$(QGIS_ENV) $(QPY) -m pytest -q -p no:cacheprovider -p no:pytest_qgis $(CORE_COMPAT_TESTS) $(PYTEST_ARGS)
 else
-	@echo ">> numpy 1.24 compat suite skipped: none of tests/test_model.py tests/test_components.py exists"
+	@echo ">> numpy 1.24 compat suite skipped (CORE_COMPAT_TESTS is empty)"
 endif
 
 # QGIS suite: tests/qgis in .venv-qgis with pytest-qgis, if the folder exists.
