@@ -13,8 +13,9 @@ import pbsensor
 from pbsensor.footprint import footprint_feature, view_angles
 from pbsensor.rpc_io import read_rpc
 from pbsensor.scene import DEMO, scene_from_dict
+from _shared import VENDOR_DIR
 
-VENDOR = "/work/shared/data/vendor_rpc"
+VENDOR = VENDOR_DIR
 
 
 @pytest.fixture(scope="module")

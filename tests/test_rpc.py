@@ -10,11 +10,12 @@ import pytest
 import pbsensor
 from pbsensor.rpc import RPC, TERM_ORDER, fit_rpc, rpc_monomials
 from pbsensor.rpc_io import read_rpc, write_rpc, write_rpc_into_raster
+from _shared import VENDOR_DIR
 
 gdal = pytest.importorskip("osgeo.gdal")
 gdal.UseExceptions()
 
-VENDOR = "/work/shared/data/vendor_rpc"
+VENDOR = VENDOR_DIR
 VENDOR_FILES = ["rpc_PLEIADES.xml", "rpc_SPOT6.xml", "rpc_WV2.xml", "rpc_IKONOS.txt",
                 "rpc_PLANET_L1A.txt", "rpc_PLANET_L1B.txt",
                 "20191015_073816_ssc1d3_0011_basic_l1a_panchromatic_dn_RPC.TXT"]

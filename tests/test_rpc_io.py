@@ -19,11 +19,12 @@ from pbsensor.rpc_io import (
     write_rpc,
     write_rpc_into_raster,
 )
+from _shared import VENDOR_DIR
 
 gdal = pytest.importorskip("osgeo.gdal")
 gdal.UseExceptions()
 
-VENDOR = "/work/shared/data/vendor_rpc"
+VENDOR = VENDOR_DIR
 
 
 @pytest.fixture(scope="module")

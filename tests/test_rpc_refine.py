@@ -9,11 +9,12 @@ import pytest
 import pbsensor
 from pbsensor.rpc_io import read_rpc, write_rpc, write_rpc_into_raster
 from pbsensor.rpc_refine import CorrectedRPC, refine_rpc, refine_rpc_command
+from _shared import VENDOR_DIR
 
 gdal = pytest.importorskip("osgeo.gdal")
 gdal.UseExceptions()
 
-PLEIADES = "/work/shared/data/vendor_rpc/rpc_PLEIADES.xml"
+PLEIADES = VENDOR_DIR + "/rpc_PLEIADES.xml"
 
 
 @pytest.fixture(scope="module")
