@@ -9,7 +9,7 @@ import numpy as np
 
 from .rotations import roll_pitch_yaw_matrix
 
-__all__ = ["PolynomialAttitude"]
+__all__ = ["PolynomialAttitude", "add_polynomials"]
 
 
 def _coeffs(seq, name):
@@ -19,6 +19,14 @@ def _coeffs(seq, name):
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"PolynomialAttitude.{name} coefficients must be finite")
     return tuple(float(v) for v in arr)
+
+
+def add_polynomials(a, b) -> tuple:
+    """Sum of two coefficient sequences in increasing powers (any lengths)."""
+    out = np.zeros(max(len(a), len(b)))
+    out[: len(a)] += np.asarray(a, dtype=float)
+    out[: len(b)] += np.asarray(b, dtype=float)
+    return tuple(float(v) for v in out)
 
 
 @dataclass(frozen=True)
@@ -66,13 +74,9 @@ class PolynomialAttitude:
 
     def corrected(self, roll=(), pitch=(), yaw=()) -> "PolynomialAttitude":
         """A new attitude with the given polynomial corrections added (increasing powers)."""
-        def add(a, b):
-            n = max(len(a), len(b))
-            out = np.zeros(n)
-            out[: len(a)] += a
-            out[: len(b)] += np.asarray(b, dtype=float)
-            return tuple(out)
-        return PolynomialAttitude(add(self.roll, roll), add(self.pitch, pitch), add(self.yaw, yaw))
+        return PolynomialAttitude(add_polynomials(self.roll, roll),
+                                  add_polynomials(self.pitch, pitch),
+                                  add_polynomials(self.yaw, yaw))
 
     def to_dict(self) -> dict:
         return {"roll": list(self.roll), "pitch": list(self.pitch), "yaw": list(self.yaw)}

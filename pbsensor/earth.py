@@ -48,6 +48,20 @@ class Status:
         return cls.NAMES.get(int(code), f"unknown status {int(code)}")
 
 
+def enu_basis(lon_deg, lat_deg):
+    """East, North, Up unit vectors (each (3, ...)) at longitude/latitude (degrees;
+    geocentric on a sphere, geodetic on an ellipsoid)."""
+    lon = np.radians(lon_deg)
+    lat = np.radians(lat_deg)
+    sl, cl = np.sin(lon), np.cos(lon)
+    sp, cp = np.sin(lat), np.cos(lat)
+    z = np.zeros_like(sl * sp)
+    east = np.stack([-sl + z, cl + z, z])
+    north = np.stack([-sp * cl, -sp * sl, cp + z])
+    up = np.stack([cp * cl, cp * sl, sp + z])
+    return east, north, up
+
+
 @dataclass(frozen=True)
 class SphericalEarth:
     """A spherical, uniformly rotating Earth (IPOL paper, §2.3).
@@ -217,15 +231,7 @@ class SphericalEarth:
 
     def enu_basis(self, lon_deg, lat_deg):
         """East, North, Up unit vectors (each (3, ...)) at geographic positions."""
-        lon = np.radians(lon_deg)
-        lat = np.radians(lat_deg)
-        sl, cl = np.sin(lon), np.cos(lon)
-        sp, cp = np.sin(lat), np.cos(lat)
-        z = np.zeros_like(sl * sp)
-        east = np.stack([-sl + z, cl + z, z])
-        north = np.stack([-sp * cl, -sp * sl, cp + z])
-        up = np.stack([cp * cl, cp * sl, sp + z])
-        return east, north, up
+        return enu_basis(lon_deg, lat_deg)
 
     def distance_m(self, lon1_deg, lat1_deg, lon2_deg, lat2_deg, h=0.0):
         """Great-circle (geodesic on the sphere R_E + h) distance in metres."""

@@ -31,6 +31,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from .attitude import add_polynomials
 from .rotations import rot_x, rot_y, rot_z
 
 __all__ = ["OrbitAttitude", "euler_matrix", "popescu_line_of_sight", "popescu_D",
@@ -175,14 +176,9 @@ class OrbitAttitude:
 
     def corrected(self, roll=(), pitch=(), yaw=()) -> "OrbitAttitude":
         """A new attitude with polynomial corrections added (increasing powers)."""
-        def add(a, b):
-            n = max(len(a), len(b))
-            out = np.zeros(n)
-            out[: len(a)] += a
-            out[: len(b)] += np.asarray(b, dtype=float)
-            return tuple(out)
-        return dataclasses.replace(self, roll=add(self.roll, roll),
-                                   pitch=add(self.pitch, pitch), yaw=add(self.yaw, yaw))
+        return dataclasses.replace(self, roll=add_polynomials(self.roll, roll),
+                                   pitch=add_polynomials(self.pitch, pitch),
+                                   yaw=add_polynomials(self.yaw, yaw))
 
     def to_dict(self) -> dict:
         d = {"model": "orbit_attitude", "roll": list(self.roll), "pitch": list(self.pitch),

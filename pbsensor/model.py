@@ -18,9 +18,9 @@ from typing import Optional
 
 import numpy as np
 
+from ._batch import finish, flatten
 from .attitude import PolynomialAttitude
 from .earth import SphericalEarth, Status
-from .errors import ProjectionError
 from .instrument import Instrument
 
 __all__ = ["PushbroomModel", "Status"]
@@ -341,12 +341,8 @@ class PushbroomModel:
         lon_deg, lat_deg : float or ndarray
             NaN where the ray misses the Earth (status says why).
         """
-        arrays = [np.asarray(a, dtype=float) for a in (row, col, h)]
-        scalar = all(a.ndim == 0 for a in arrays)
-        b = np.broadcast(*arrays)
-        shape = b.shape
-        n = b.size
-        r, c, hh = (np.broadcast_to(a, shape).ravel() for a in arrays)
+        (r, c, hh), shape, scalar = flatten(row, col, h)
+        n = r.size
         lon = np.empty(n)
         lat = np.empty(n)
         status = np.zeros(n, dtype=np.int8)
@@ -354,7 +350,7 @@ class PushbroomModel:
         for lo in range(0, n, _CHUNK):
             sl = slice(lo, min(n, lo + _CHUNK))
             self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl], work)
-        return self._finish((lon, lat), status, shape, scalar, return_status, errcheck,
+        return finish((lon, lat), status, shape, scalar, return_status, errcheck,
                             "localize")
 
     def _localize_chunk(self, r, c, h, lon_out, lat_out, st_out, work):
@@ -418,12 +414,8 @@ class PushbroomModel:
             NaN where the point is behind the sensor, hidden by the Earth or did not
             converge (status says which).
         """
-        arrays = [np.asarray(a, dtype=float) for a in (lon_deg, lat_deg, h)]
-        scalar = all(a.ndim == 0 for a in arrays)
-        b = np.broadcast(*arrays)
-        shape = b.shape
-        n = b.size
-        lo_, la_, hh = (np.broadcast_to(a, shape).ravel() for a in arrays)
+        (lo_, la_, hh), shape, scalar = flatten(lon_deg, lat_deg, h)
+        n = lo_.size
         row = np.empty(n)
         col = np.empty(n)
         status = np.zeros(n, dtype=np.int8)
@@ -432,7 +424,7 @@ class PushbroomModel:
             sl = slice(lo, min(n, lo + _CHUNK))
             self._project_chunk(lo_[sl], la_[sl], hh[sl], row[sl], col[sl], status[sl],
                                 work, tol_px, max_iter)
-        return self._finish((row, col), status, shape, scalar, return_status, errcheck,
+        return finish((row, col), status, shape, scalar, return_status, errcheck,
                             "project")
 
     # -- P0, eq. (16)-(19) -------------------------------------------------
@@ -589,23 +581,6 @@ class PushbroomModel:
             if act.size == 0:
                 break
         return conv
-
-    # -- helpers -----------------------------------------------------------
-    @staticmethod
-    def _finish(values, status, shape, scalar, return_status, errcheck, what):
-        if errcheck and status.any():
-            bad = np.flatnonzero(status)
-            code = status[bad[0]]
-            raise ProjectionError(
-                f"{what}: {bad.size} of {status.size} points failed; first at index "
-                f"{int(bad[0])}: {Status.describe(code)}")
-        if scalar:
-            out = tuple(float(v[0]) for v in values)
-            st = int(status[0])
-        else:
-            out = tuple(v.reshape(shape) for v in values)
-            st = status.reshape(shape)
-        return out + (st,) if return_status else out
 
 
 class _InitialProjection:

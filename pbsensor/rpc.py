@@ -29,8 +29,9 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
+from ._batch import finish, flatten
 from .earth import Status
-from .errors import ProjectionError, RpcError
+from .errors import RpcError
 
 __all__ = ["RPC", "FitReport", "fit_rpc", "rpc_monomials", "TERM_ORDER", "image_size",
            "reference_height"]
@@ -267,10 +268,7 @@ class RPC:
         >>> rpc, _ = pbsensor.fit_rpc(pbsensor.load_scene("demo"))
         >>> row, col = rpc.project(rpc.long_off, rpc.lat_off, rpc.height_off)
         """
-        arrays = [np.asarray(a, dtype=float) for a in (lon_deg, lat_deg, h)]
-        scalar = all(a.ndim == 0 for a in arrays)
-        shape = np.broadcast(*arrays).shape
-        lo, la, hh = (np.broadcast_to(a, shape).ravel() for a in arrays)
+        (lo, la, hh), shape, scalar = flatten(lon_deg, lat_deg, h)
         n = lo.size
         row = np.empty(n)
         col = np.empty(n)
@@ -287,7 +285,7 @@ class RPC:
         status[bad_out] = Status.NOT_CONVERGED
         row[status != 0] = np.nan
         col[status != 0] = np.nan
-        return _finish((row, col), status, shape, scalar, return_status, errcheck,
+        return finish((row, col), status, shape, scalar, return_status, errcheck,
                        "RPC project")
 
     # -- image -> ground ------------------------------------------------------
@@ -324,10 +322,7 @@ class RPC:
         >>> rpc, _ = pbsensor.fit_rpc(pbsensor.load_scene("demo"))
         >>> lon, lat = rpc.localize(0.0, 0.0, 0.0)
         """
-        arrays = [np.asarray(a, dtype=float) for a in (row, col, h)]
-        scalar = all(a.ndim == 0 for a in arrays)
-        shape = np.broadcast(*arrays).shape
-        r, c, hh = (np.broadcast_to(a, shape).ravel() for a in arrays)
+        (r, c, hh), shape, scalar = flatten(row, col, h)
         n = r.size
         lon = np.full(n, np.nan)
         lat = np.full(n, np.nan)
@@ -336,7 +331,7 @@ class RPC:
             sl = slice(s, min(n, s + _CHUNK))
             self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl],
                                  tol_px, max_iter)
-        return _finish((lon, lat), status, shape, scalar, return_status, errcheck,
+        return finish((lon, lat), status, shape, scalar, return_status, errcheck,
                        "RPC localize")
 
     def _localize_chunk(self, r, c, h, lon_out, lat_out, st_out, tol_px, max_iter):
@@ -425,20 +420,6 @@ class RPC:
         """An RPC from a GDAL RPC metadata dict (raises :class:`RpcError` naming the key)."""
         from .rpc_io import rpc_from_gdal_metadata
         return rpc_from_gdal_metadata(metadata, path=path, **extra)
-
-
-def _finish(values, status, shape, scalar, return_status, errcheck, what):
-    if errcheck and status.any():
-        bad = np.flatnonzero(status)
-        raise ProjectionError(f"{what}: {bad.size} of {status.size} points failed; first "
-                              f"at index {int(bad[0])}: {Status.describe(status[bad[0]])}")
-    if scalar:
-        out = tuple(float(v[0]) for v in values)
-        st = int(status[0])
-    else:
-        out = tuple(v.reshape(shape) for v in values)
-        st = status.reshape(shape)
-    return out + (st,) if return_status else out
 
 
 # ---------------------------------------------------------------------------

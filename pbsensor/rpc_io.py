@@ -392,26 +392,8 @@ def _raster_rpc_metadata(path):
 
 def raster_size(path):
     """(n_rows, n_cols) of a raster (raises :class:`RpcError` if it cannot be opened)."""
-    try:
-        from osgeo import gdal
-    except ImportError:  # pragma: no cover
-        gdal = None
-    if gdal is not None:
-        with _gdal_errors(gdal):
-            try:
-                ds = gdal.Open(str(path))
-            except RuntimeError as exc:
-                raise RpcError(f"cannot open raster: {_first_line(exc)}",
-                               path=path) from None
-        if ds is None:
-            raise RpcError("cannot open raster", path=path)
-        return ds.RasterYSize, ds.RasterXSize
-    import rasterio
-    try:
-        with rasterio.open(str(path)) as ds:
-            return ds.height, ds.width
-    except rasterio.errors.RasterioIOError as exc:
-        raise RpcError(f"cannot open raster: {_first_line(exc)}", path=path) from None
+    _, (nx, ny) = _raster_rpc_metadata(path)
+    return ny, nx
 
 
 def _first_line(exc) -> str:

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .earth import Status
+from .earth import Status, enu_basis
 
 __all__ = ["WGS84Earth", "geodetic_from_cartesian", "popescu_latitude_deg",
            "earth_from_dict"]
@@ -352,15 +352,7 @@ class WGS84Earth:
 
     def enu_basis(self, lon_deg, lat_deg):
         """East, North, Up unit vectors (each (3, ...)) at geodetic positions."""
-        lon = np.radians(lon_deg)
-        lat = np.radians(lat_deg)
-        sl, cl = np.sin(lon), np.cos(lon)
-        sp, cp = np.sin(lat), np.cos(lat)
-        z = np.zeros_like(sl * sp)
-        east = np.stack([-sl + z, cl + z, z])
-        north = np.stack([-sp * cl, -sp * sl, cp + z])
-        up = np.stack([cp * cl, cp * sl, sp + z])
-        return east, north, up
+        return enu_basis(lon_deg, lat_deg)
 
     def distance_m(self, lon1_deg, lat1_deg, lon2_deg, lat2_deg, h=0.0):
         """Geodesic distance (pyproj.Geod) scaled to height ``h`` by the chord ratio."""
