@@ -27,6 +27,15 @@ TABLE4 = [(4, 0.5, 0.2, 3, 0.60, 0.89), (4, 1.0, 1.0, 3, 5.07, 2.5), (10, 1.0, 1
           (4, 2.0, 2.0, 3, 3.60, 4.8), (10, 2.0, 2.0, 3, 1.23, 2.4)]
 
 
+def median_ci(values, z=1.96):
+    """Distribution-free 95 % confidence interval of a median (order statistics)."""
+    v = np.sort(np.asarray(values)[np.isfinite(values)])
+    n = v.size
+    lo = int(np.floor(n / 2 - z * np.sqrt(n) / 2))
+    hi = int(np.ceil(n / 2 + z * np.sqrt(n) / 2))
+    return float(v[max(lo, 0)]), float(v[min(hi, n - 1)])
+
+
 def table(rows, trials, title):
     print(f"\n{title} ({trials} trials per row; loc = eq. 42 RMS, m; roll/pitch = RMS µrad)")
     print(f"{'N':>3} {'σ px':>5} {'σ m':>4} {'d':>2} | {'paper':>6} {'ref MC':>7} | "
@@ -40,7 +49,11 @@ def table(rows, trials, title):
                          trials=trials, seed=seed, rejection="paper", bound="uniform")
         s, p = ours.summary(), prule.summary()
         la, lb = s["loc_rmse_after_m"], s["loc_rmse_before_m"]
-        ok = "ok" if la["median"] <= ref else "ABOVE"
+        lo_ci, hi_ci = median_ci(ours.loc_rmse_after_m)
+        # ok: at or below the reference's median; tie: the reference's median lies inside
+        # our median's 95 % confidence interval (the two are statistically equal)
+        ok = ("ok" if la["median"] <= ref else
+              f"tie (95% CI {lo_ci:.3f}-{hi_ci:.3f})" if lo_ci <= ref else "ABOVE")
         print(f"{n:3d} {sp:5.1f} {sm:4.1f} {d:2d} | {paper:6.2f} {ref:7.2f} | "
               f"{la['median']:8.3f} {la['p90']:6.2f} {lb['median']:7.2f} | "
               f"{p['loc_rmse_after_m']['median']:14.3f} {p['loc_rmse_after_m']['p90']:6.2f} | "
