@@ -521,8 +521,14 @@ def _solve_ratio(M, y, w, lam):
     return x[:20], np.concatenate([[1.0], x[20:]])
 
 
-def _gauss_newton(M, y, num, den, lam, n_iter=3):
-    """Polish (num, den) on the true residual num.M/den.M - y."""
+def _pole_free(den, *Ms, margin=0.1):
+    """True if the denominator stays above ``margin`` on every given design matrix."""
+    return all((den @ M).min() > margin for M in Ms)
+
+
+def _gauss_newton(M, y, num, den, lam, guard, n_iter=3):
+    """Polish (num, den) on the true residual num.M/den.M - y, never accepting a step
+    that puts a pole (denominator <= 0.1) on the fit grid or the guard grid."""
     for _ in range(n_iter):
         N = num @ M
         D = den @ M
@@ -538,6 +544,8 @@ def _gauss_newton(M, y, num, den, lam, n_iter=3):
         dx, *_ = np.linalg.lstsq(J2, r2, rcond=None)
         cand_num = num + dx[:20]
         cand_den = den + np.concatenate([[0.0], dx[20:]])
+        if not _pole_free(cand_den, M, guard):
+            break
         new = np.abs(cand_num @ M / (cand_den @ M) - y).max()
         if not new < np.abs(res).max():
             break
@@ -545,20 +553,30 @@ def _gauss_newton(M, y, num, den, lam, n_iter=3):
     return num, den
 
 
-def _fit_ratio(M, y, lam, n_iter):
+def _fit_ratio(M, y, lam, n_iter, guard):
+    """Rational fit num.M / den.M ~ y: the cubic polynomial first (den = 1), then the
+    denominator reweighting of Tao & Hu (2001); a rational iterate is kept only if it
+    is better and has no pole (denominator <= 0.1) on the fit grid or on ``guard``, a
+    denser grid between the fit nodes.  Data a cubic cannot follow (e.g. interpolated
+    noisy state vectors) would otherwise drive the free denominator through zero."""
+    den = np.zeros(20)
+    den[0] = 1.0
+    num, *_ = np.linalg.lstsq(
+        np.concatenate([M.T, np.sqrt(lam) * np.eye(20)]) if lam > 0 else M.T,
+        np.concatenate([y, np.zeros(20)]) if lam > 0 else y, rcond=None)
+    best = (np.abs(num @ M - y).max(), num, den)
     D = np.ones(y.size)
-    best = (np.inf, None, None)
     it = 0
     for it in range(1, n_iter + 1):  # noqa: B007  (it is reported after the loop)
         num, den = _solve_ratio(M, y, 1.0 / D, lam)
+        if not _pole_free(den, M, guard):
+            break
         D = den @ M
         err = np.abs(num @ M / D - y).max()
         if err < best[0]:
             best = (err, num, den)
-        if not (np.all(D > 0.1)):  # guard against poles inside the domain
-            break
     _, num, den = best
-    num, den = _gauss_newton(M, y, num, den, lam)
+    num, den = _gauss_newton(M, y, num, den, lam, guard)
     return num, den, it
 
 
@@ -657,8 +675,13 @@ def fit_rpc(source, *, height_range: Sequence[float] = (-500.0, 9000.0),
     M = rpc_monomials(L, P, H)
     yr = (R - line_off) / line_scale
     yc = (C - samp_off) / samp_scale
-    ln, ld, it1 = _fit_ratio(M, yr, regularization, n_iter)
-    sn, sd, it2 = _fit_ratio(M, yc, regularization, n_iter)
+    # guard grid for poles: a third of a step inside every cell of the fit grid
+    gl = np.linspace(-1.0, 1.0, 3 * (max(gr, gc) - 1) + 1)
+    gh = np.linspace(-1.0, 1.0, 3 * (n_layers - 1) + 1)
+    GL, GP, GH = (a.ravel() for a in np.meshgrid(gl, gl, gh, indexing="ij"))
+    guard = rpc_monomials(GL, GP, GH)
+    ln, ld, it1 = _fit_ratio(M, yr, regularization, n_iter, guard)
+    sn, sd, it2 = _fit_ratio(M, yc, regularization, n_iter, guard)
     fit_err = max(np.abs(ln @ M / (ld @ M) - yr).max() * line_scale,
                   np.abs(sn @ M / (sd @ M) - yc).max() * samp_scale)
 

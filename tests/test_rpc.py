@@ -298,3 +298,19 @@ def test_worldview_rpc_corner_near_the_imd_corner():
     lon, lat = rpc.localize(0.0, 0.0, 77.1)
     # IMD upper-left corner: -0.38829375, 45.69999975 (0.5 m GSD, ~1e-5 deg)
     assert abs(lon - -0.38829375) < 5e-5 and abs(lat - 45.69999975) < 5e-5
+
+
+def test_fit_never_puts_a_pole_in_the_scene():
+    """A physical model a cubic cannot follow exactly (Hermite-interpolated noisy state
+    vectors of the CBERS-2B example) once drove the free denominator through zero
+    (783 px errors).  The fit now keeps the polynomial or a pole-free rational."""
+    from pathlib import Path
+
+    scene = pbsensor.load_scene(Path(__file__).resolve().parent.parent / "examples" /
+                                "cbers2b_hrc" / "scene_state_vectors.json")
+    rpc, rep = fit_rpc(scene)
+    assert rep.g2i_max_px < 10 and rep.i2g_max_px < 10
+    L, P, H = (a.ravel() for a in np.meshgrid(*[np.linspace(-1, 1, 41)] * 3, indexing="ij"))
+    M = rpc_monomials(L, P, H)
+    for den in (rpc.line_den, rpc.samp_den):
+        assert (np.asarray(den) @ M).min() > 0.1
