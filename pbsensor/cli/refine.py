@@ -136,7 +136,8 @@ def refine(scene_path, gcp_path, gcp_crs, eta_urad, degree, method, refine_yaw, 
                              refine_yaw=refine_yaw, rejection=rejection, bound=bound,
                              gcp_sigma_px=gcp_sigma_px, gcp_sigma_m=gcp_sigma_m, loss=loss)
     rep = result.report
-    png = _residual_plot(rep) if plot_path else None
+    png = (_residual_plot(rep, scene.model.instrument.dwell_time_s, scene.n_rows)
+           if plot_path else None)
     save_scene(result.scene, output)
     if report_path:
         rep.to_csv(report_path)
@@ -148,8 +149,9 @@ def refine(scene_path, gcp_path, gcp_crs, eta_urad, degree, method, refine_yaw, 
     click.echo(rep.gcp_table())
 
 
-def _residual_plot(rep) -> bytes:
-    """Image residuals before/after per GCP (bar chart) and the pointwise samples."""
+def _residual_plot(rep, dwell_time_s, n_rows) -> bytes:
+    """Image residuals before/after per GCP (bar chart), and the pointwise samples with
+    the fitted roll and pitch corrections over the scene."""
     import io
 
     import numpy as np
@@ -171,6 +173,13 @@ def _residual_plot(rep) -> bytes:
     a2.plot(rep.row[u], rep.pitch_sample_urad[u], "s", label="pitch samples")
     if (~u).any():
         a2.plot(rep.row[~u], rep.roll_sample_urad[~u], "x", color="k", label="not used")
+    rows = np.linspace(0, n_rows - 1, 200)
+    t = rows * dwell_time_s
+    for coef, color, name in ((rep.roll_correction, "tab:blue", "roll"),
+                              (rep.pitch_correction, "tab:orange", "pitch")):
+        if len(coef):
+            a2.plot(rows, 1e6 * np.polynomial.polynomial.polyval(t, coef), "-", color=color,
+                    label=f"fitted {name} correction")
     a2.set_xlabel("row")
     a2.set_ylabel("pointwise - measured (µrad)")
     a2.legend()
