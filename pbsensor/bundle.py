@@ -257,6 +257,10 @@ class Adjustment:
         ``omega / sigma0_prior^2`` and its 95 % one-sided critical value (001 Table 8).
     chi2_accepted : bool
     iterations : int
+    chi2_lower_critical : float
+        The lower (1 - confidence) / 2 quantile: a chi2 below it means the residuals
+        are far smaller than the observations' accuracy — the GCPs do not determine the
+        solution (too few of them for the free parameters), see :attr:`too_small`.
     """
 
     x: np.ndarray
@@ -272,6 +276,12 @@ class Adjustment:
     iterations: int
     n_obs: int
     n_constraints: int
+    chi2_lower_critical: float = float("nan")
+
+    @property
+    def too_small(self) -> bool:
+        """True if sigma0_hat^2 is implausibly small (chi2 below the lower quantile)."""
+        return bool(self.chi2 < self.chi2_lower_critical)
 
     @property
     def std(self) -> np.ndarray:
@@ -377,7 +387,9 @@ def adjust(fun, x0, obs, sigma_obs, prior=None, sigma_prior=None, *, steps=None,
     cov = (s02 if dof > 0 else sigma0_prior_sq) * Ninv
     calc, crit, ok = chi2_test(omega, dof, sigma0_prior_sq, confidence) if dof > 0 else \
         (omega, float("nan"), False)
-    return Adjustment(x, cov, v, vx, omega, dof, s02, calc, crit, ok, it, n, n_con)
+    from scipy.stats import chi2 as _chi2
+    lower = float(_chi2.ppf((1.0 - confidence) / 2.0, dof)) if dof > 0 else float("nan")
+    return Adjustment(x, cov, v, vx, omega, dof, s02, calc, crit, ok, it, n, n_con, lower)
 
 
 def _solve_normal(N, rhs, names):
@@ -461,6 +473,8 @@ class BundleResult:
             "n_constraints": a.n_constraints, "n_unknowns": len(self.names),
             "degrees_of_freedom": a.dof, "sigma0_sq": a.sigma0_sq, "chi2": a.chi2,
             "chi2_critical_95": a.chi2_critical, "chi2_accepted": a.chi2_accepted,
+            "chi2_lower_critical_2_5": a.chi2_lower_critical,
+            "sigma0_sq_too_small": a.too_small,
             "iterations": a.iterations, "sigma_image_px": self.sigma_image_px,
             "rmse_vx_mm": self.rmse_x_mm, "rmse_vy_mm": self.rmse_y_mm,
             "rmse_vx_px": self.rmse_x_px, "rmse_vy_px": self.rmse_y_px,
@@ -728,6 +742,15 @@ def format_tables(results: Dict[str, BundleResult],
     lines.append(row("RMSE Vxc / Vyc (px)",
                      lambda r: f"{r.rmse_x_px:.3f} / {r.rmse_y_px:.3f}"))
     lines.append("")
+    for label, r in results.items():
+        a = r.adjustment
+        if a.too_small:
+            lines.append(f"WARNING ({label}): sigma0^2 = {a.sigma0_sq:.4g} is far below its "
+                         f"a-priori value (chi2 {a.chi2:.4g} < {a.chi2_lower_critical:.4g}, "
+                         "the 2.5 % quantile): the GCPs do not determine the free "
+                         "parameters and the adjusted values are not meaningful; add GCPs "
+                         "or constrain the free parameters (--sigmas).")
+            lines.append("")
     if checks:
         cl = [s for s in labels if s in checks]
         lines.append("Table 9 - planimetric accuracy at the check points (LGS)")
@@ -775,9 +798,9 @@ def bundle_command(scene, gcp, check=None, output=None, report=None, gcp_crs=Non
         Where to write the JSON report (atomically).
     gcp_crs : str, optional
         CRS of the GCP/check-point coordinates (default WGS 84 lon/lat).
-    sigmas : dict, optional
-        A-priori standard deviations (see :func:`validate_sigma`; e.g. the parsed
-        ``--sigma`` option, :func:`parse_sigmas`).
+    sigmas : dict or str, optional
+        A-priori standard deviations (see :func:`validate_sigma`), or the CLI's
+        ``--sigmas`` text (``"position_m=3000,image_px=3"``, see :func:`parse_sigmas`).
     fixed : sequence of str
         Parameters to keep fixed.
 
@@ -803,17 +826,22 @@ def bundle_command(scene, gcp, check=None, output=None, report=None, gcp_crs=Non
         model = model.replace(orbit=k)
         note = (f"(state vectors replaced by the Modified UCL Kepler platform of the sample "
                 f"at t = {k.t0:g} s)\n")
-    if sigmas is not None:
+    if isinstance(sigmas, str):
+        sigmas = parse_sigmas(sigmas)  # the CLI's --sigmas text
+    elif sigmas is not None:
         sigmas = validate_sigma(sigmas, _raise_sigma)
     g = read_gcps(gcp, crs=gcp_crs)
+    cp = None
+    if check is not None:  # read and validate everything before adjusting anything
+        cp = read_gcps(check, crs=gcp_crs)
+        _check_gcps_in_scene(model, *_gcp_arrays(cp), cp.path)
     r, c, lo, la, hh, ids = _gcp_arrays(g)
     res = bundle_adjust(model, r, c, lo, la, hh, ids=ids, sigmas=sigmas, fixed=fixed,
                         path=g.path)
     label = "Modified UCL Kepler" if isinstance(model.orbit, UCLKeplerPlatform) else \
         "Polynomial"
     checks = None
-    if check is not None:
-        cp = read_gcps(check, crs=gcp_crs)
+    if cp is not None:
         r, c, lo, la, hh, ids = _gcp_arrays(cp)
         checks = {label: check_point_stats(res.model, r, c, lo, la, hh, ids=ids,
                                            path=cp.path)}

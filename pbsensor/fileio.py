@@ -12,7 +12,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Union
 
-__all__ = ["atomic_path", "write_atomic"]
+from .errors import InputError
+
+__all__ = ["atomic_path", "write_atomic", "check_writable"]
 
 
 def _umask() -> int:
@@ -44,9 +46,13 @@ def atomic_path(path, *, suffix=None):
     'hello'
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.",
-                               suffix=path.suffix if suffix is None else suffix,
-                               dir=str(path.parent) if str(path.parent) else ".")
+    check_writable(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.",
+                                   suffix=path.suffix if suffix is None else suffix,
+                                   dir=str(path.parent) if str(path.parent) else ".")
+    except OSError as exc:
+        raise InputError(f"cannot write: {exc.strerror or exc}", path=path) from None
     os.close(fd)
     tmp = Path(tmp)
     try:
@@ -59,6 +65,25 @@ def atomic_path(path, *, suffix=None):
         except OSError:
             pass
         raise
+
+
+def check_writable(*paths) -> None:
+    """Raise :class:`InputError` naming the first of ``paths`` that cannot be written
+    (missing or read-only folder, a folder in the way).  ``None`` and ``"-"`` (standard
+    output) are skipped.  Commands call it before writing anything, so that a bad last
+    output does not leave the first ones written."""
+    for p in paths:
+        if p is None or str(p) == "-":
+            continue
+        p = Path(p)
+        folder = p.parent if str(p.parent) else Path(".")
+        if p.is_dir():
+            raise InputError("is a folder; expected a file name", path=p)
+        if not folder.is_dir():
+            raise InputError(f"cannot write: folder {str(folder)!r} does not exist", path=p)
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise InputError(f"cannot write: no permission to write in {str(folder)!r}",
+                             path=p)
 
 
 def write_atomic(path, data: Union[str, bytes]) -> None:

@@ -127,7 +127,8 @@ class _FramedPlatform:
 def _vec3(v, name):
     arr = np.asarray(v, dtype=float)
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise EphemerisError(f"{name} must be three finite numbers, got {v!r}")
+        raise EphemerisError(f"{name} must be three finite numbers, got "
+                             f"{np.asarray(v).tolist()!r}")
     return tuple(float(x) for x in arr)
 
 
@@ -224,8 +225,8 @@ class StateVectorEphemeris(_FramedPlatform):
         if np.any(dt <= 0):
             k = int(np.argmax(dt <= 0))
             raise EphemerisError(f"times must be strictly increasing: sample {k + 2} "
-                                 f"(t = {t[k + 1]!r} s) does not follow sample {k + 1} "
-                                 f"(t = {t[k]!r} s)", field="times", record=k + 2)
+                                 f"(t = {float(t[k + 1]):g} s) does not follow sample {k + 1} "
+                                 f"(t = {float(t[k]):g} s)", field="times", record=k + 2)
         rad = np.linalg.norm(p, axis=1)
         if np.any(rad < 1.0e6):
             k = int(np.argmax(rad < 1.0e6))

@@ -653,7 +653,14 @@ def fit_rpc(source, *, height_range: Sequence[float] = (-500.0, 9000.0),
     R, C, Hh = np.meshgrid(rows, cols, hs, indexing="ij")
     R, C, Hh = R.ravel(), C.ravel(), Hh.ravel()
     lon, lat, st = model.localize(R, C, Hh, return_status=True)
-    ok = np.asarray(st) == 0
+    st = np.asarray(st)
+    out = st == Status.OUT_OF_RANGE
+    if out.any():
+        raise RpcError(f"the platform has no data for rows {R[out].min():.0f} .. "
+                       f"{R[out].max():.0f} of the scene (outside its time range, e.g. the "
+                       "state vectors): an RPC there would be an extrapolation; give state "
+                       "vectors covering the whole acquisition")
+    ok = st == 0
     if ok.sum() < 60:
         raise RpcError(f"only {int(ok.sum())} of {ok.size} fit grid points could be "
                        "localized (the rays miss the Earth?)")

@@ -243,3 +243,85 @@ def test_example_runs_and_both_platforms_agree():
           for x in line.split()[3:]]
     assert len(rm) == 4 and abs(rm[0] - rm[1]) < 0.1 and abs(rm[2] - rm[3]) < 0.1
     assert all(5.0 < x < 20.0 for x in rm)
+
+
+# -- the real command line (no stand-in for bundle_command) ----------------------
+def _cli(*args):
+    from click.testing import CliRunner
+
+    from pbsensor.cli.main import cli
+    return CliRunner().invoke(cli, list(args))
+
+
+def test_cli_bundle_reports_without_output_and_takes_sigmas_text():
+    base = ["refine", "--method", "bundle", "--scene", str(EX / "scene_kepler.json"),
+            "--gcp", str(EX / "gcp70.csv"), "--check", str(EX / "check43.csv")]
+    r3 = _cli(*base, "--sigmas", "image_px=3")
+    assert r3.exit_code == 0, r3.output
+    assert "Table 8" in r3.stdout and "Table 10" in r3.stdout
+    r1 = _cli(*base, "--sigmas", "image_px=1")
+    assert r1.exit_code == 0
+
+    def s0(out):
+        line = next(ln for ln in out.splitlines() if ln.strip().startswith("sigma0^2 a post"))
+        return float(line.split()[-1])
+    # 3 px of image noise: sigma0^2 ~ 1 with image_px=3, ~ 9 with image_px=1
+    assert 0.5 < s0(r3.stdout) < 1.5 and 6 < s0(r1.stdout) < 12
+    bad = _cli(*base, "--sigmas", "image_px=abc")
+    assert bad.exit_code == 2 and "sigma" in bad.stderr and bad.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize("extra", [["--plot", "p.png"], ["--degree", "2"], ["--refine-yaw"],
+                                   ["--gcp-sigma-px", "3"]])
+def test_cli_bundle_refuses_options_that_do_not_apply(extra, tmp_path):
+    r = _cli("refine", "--method", "bundle", "--scene", str(EX / "scene_kepler.json"),
+             "--gcp", str(EX / "gcp35.csv"), *extra)
+    assert r.exit_code == 2 and "not used by --method bundle" in r.stderr
+    assert extra[0] in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_cli_bundle_check_point_far_outside_is_refused(tmp_path):
+    chk = tmp_path / "chk.csv"
+    chk.write_text((EX / "check43.csv").read_text() + "X1,500,500,-40.0,-15.4,1000\n")
+    rep = tmp_path / "rep.json"
+    r = _cli("refine", "--method", "bundle", "--scene", str(EX / "scene_kepler.json"),
+             "--gcp", str(EX / "gcp70.csv"), "--check", str(chk), "--report", str(rep))
+    assert r.exit_code == 2 and "record id X1" in r.stderr and "far outside" in r.stderr
+    assert not rep.exists()
+
+
+def test_cli_bundle_warns_when_the_gcps_do_not_determine_the_solution(tmp_path):
+    few = tmp_path / "two.csv"
+    few.write_text("".join((EX / "gcp70.csv").read_text().splitlines(True)[:3]))
+    r = _cli("refine", "--method", "bundle", "--scene", str(EX / "scene_kepler.json"),
+             "--gcp", str(few), "--check", str(EX / "check43.csv"))
+    assert r.exit_code == 0
+    assert "WARNING" in r.stdout and "do not determine" in r.stdout
+    # the well-determined case has no such warning
+    r70 = _cli("refine", "--method", "bundle", "--scene", str(EX / "scene_kepler.json"),
+               "--gcp", str(EX / "gcp70.csv"))
+    assert "WARNING" not in r70.stdout
+
+
+def test_cli_refine_checks_every_output_before_writing(tmp_path):
+    out = tmp_path / "refined.json"
+    r = _cli("refine", "--scene", "demo", "--gcp",
+             str(ROOT / "tests" / "data" / "gcps" / "demo_gcps.csv"), "-o", str(out),
+             "--report", str(tmp_path / "nodir" / "r.csv"))
+    assert r.exit_code == 2 and "folder" in r.stderr and "does not exist" in r.stderr
+    assert r.stderr.count("\n") == 1 and not out.exists()
+
+
+def test_rpc_fit_refuses_to_extrapolate_state_vectors(tmp_path):
+    d = json.loads((EX / "scene_state_vectors.json").read_text())
+    o = d["orbit"]
+    keep = [i for i, t in enumerate(o["times_s"]) if t <= 1.7]
+    for k in ("times_s", "positions_m", "velocities_m_s"):
+        o[k] = [o[k][i] for i in keep]
+    sc = tmp_path / "short.json"
+    sc.write_text(json.dumps(d))
+    with pytest.raises(pbsensor.RpcError, match="no data for rows"):
+        pbsensor.fit_rpc(pbsensor.load_scene(sc))
+    out = tmp_path / "x_RPC.TXT"
+    r = _cli("rpc", "--scene", str(sc), "-o", str(out))
+    assert r.exit_code == 2 and "extrapolation" in r.stderr and not out.exists()

@@ -30,6 +30,7 @@ from __future__ import annotations
 import importlib
 
 import click
+from click.core import ParameterSource
 
 from ..errors import PbsensorError
 
@@ -81,10 +82,11 @@ def _dispatch(module: str, func: str, what: str):
               help="Check points (with --method bundle).")
 @click.option("--sigmas", default=None, metavar="TEXT",
               help="A-priori sigmas (with --method bundle).")
-@click.option("-o", "--output", required=True, metavar="FILE",
-              help="Refined scene (JSON) or refined RPC.")
+@click.option("-o", "--output", default=None, metavar="FILE",
+              help="Refined scene (JSON) or refined RPC (required except with --method "
+                   "bundle, whose tables are the product).")
 @click.option("--report", "report_path", default=None, metavar="FILE",
-              help="Per-GCP report (CSV).")
+              help="Per-GCP report (CSV; JSON with --method bundle).")
 @click.option("--plot", "plot_path", default=None, metavar="FILE",
               help="Residual plot (PNG; needs matplotlib).")
 def refine(scene_path, gcp_path, gcp_crs, eta_urad, degree, method, refine_yaw, rejection,
@@ -100,6 +102,8 @@ def refine(scene_path, gcp_path, gcp_crs, eta_urad, degree, method, refine_yaw, 
       pbsensor refine --rpc image.tif --gcp gcps.csv --model affine -o image_rpc.txt
       pbsensor refine --method bundle --scene s.json --gcp g.csv --check c.csv -o b.json
     """
+    from ..fileio import check_writable
+    check_writable(output, report_path, plot_path)  # before anything is computed or written
     if rpc_path is not None:
         if scene_path is not None or method != "pointwise" or check_path or refine_yaw:
             raise UsageError("--rpc cannot be combined with --scene, --method, --check or "
@@ -113,6 +117,16 @@ def refine(scene_path, gcp_path, gcp_crs, eta_urad, degree, method, refine_yaw, 
     if scene_path is None:
         raise UsageError("give --scene (or --rpc)")
     if method == "bundle":
+        ctx = click.get_current_context()
+        given = [f"--{p.replace('_', '-')}" for p in
+                 ("eta_urad", "degree", "refine_yaw", "rejection", "bound", "gcp_sigma_px",
+                  "gcp_sigma_m", "loss", "plot_path")
+                 if ctx.get_parameter_source(p) == ParameterSource.COMMANDLINE]
+        if given:
+            raise UsageError("not used by --method bundle: "
+                             f"{', '.join(g.replace('-path', '') for g in given)} (its "
+                             "a-priori accuracies come from --sigmas, e.g. "
+                             "image_px=3,attitude_deg=4)")
         fn = _dispatch("pbsensor.bundle", "bundle_command", "bundle adjustment (--method "
                        "bundle)")
         click.echo(fn(scene=scene_path, gcp=gcp_path, check=check_path, output=output,
@@ -120,6 +134,8 @@ def refine(scene_path, gcp_path, gcp_crs, eta_urad, degree, method, refine_yaw, 
         return
     if check_path is not None or sigmas is not None:
         raise UsageError("--check and --sigmas apply to --method bundle only")
+    if output is None:
+        raise UsageError("give -o/--output for the refined scene")
     for name, v in (("--eta-urad", eta_urad), ("--gcp-sigma-px", gcp_sigma_px),
                     ("--gcp-sigma-m", gcp_sigma_m)):
         if not v > 0:
