@@ -18,6 +18,13 @@ Readers (:func:`read_gcps`, chosen by the file extension):
   first layer, Point (or PointZ) geometries, fields as for GeoJSON, the CRS read from
   the file (``crs=`` overrides it; a file without a CRS needs ``crs=``).
 
+CRS rules (field ``crs`` of the error when broken): CSV ``lon,lat`` columns hold degrees,
+so their CRS (``crs=``; default WGS 84) must be geographic; ``x,y`` columns, GeoJSON and
+OGR geometries need a geographic or projected CRS (of a compound CRS, the horizontal
+part is used).  Geocentric, vertical and engineering (local) CRSs, and CRSs pyproj
+cannot convert to WGS 84, are refused.  Heights are taken as given (metres above the
+Earth model of the scene).
+
 Every bad input raises :class:`~pbsensor.errors.GcpError` naming the file, the record
 (1-based data record, or the GCP id) and the field.  GDAL/OGR and pyproj are imported
 only when needed.
@@ -30,11 +37,16 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
+from typing import TYPE_CHECKING, Optional, Union
 
 import numpy as np
 
 from .errors import GcpError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import os
+
+    import pyproj
 
 __all__ = ["GcpSet", "read_gcps"]
 
@@ -193,8 +205,21 @@ def _flag(value, path, record):
                    record=record, field="enabled")
 
 
-def _crs_transformer(crs, path):
-    """pyproj transformer from ``crs`` to WGS 84 lon/lat, or a GcpError."""
+def _crs_label(crs, src=None) -> str:
+    if src is not None and src.name and src.name != "unknown":
+        return repr(src.name[:60])
+    return repr(str(crs)[:60])
+
+
+def _horizontal_crs(crs, path, *, columns: str):
+    """The horizontal 2-D CRS of ``crs`` (a pyproj CRS), or a GcpError (field 'crs').
+
+    ``columns`` is ``"lon,lat"`` (CSV longitude/latitude columns: a geographic CRS is
+    required) or ``"x,y"`` (CSV x,y columns, GeoJSON or OGR geometries: a geographic or
+    projected CRS).  Geocentric, vertical, engineering (local) CRSs and compound CRSs
+    without a horizontal component are refused: their coordinates are not a position
+    on the Earth's surface that can be converted to WGS 84 longitude/latitude.
+    """
     import pyproj
 
     try:
@@ -202,21 +227,65 @@ def _crs_transformer(crs, path):
     except (pyproj.exceptions.CRSError, TypeError, ValueError) as exc:
         raise GcpError(f"unknown CRS {str(crs)[:80]!r} ({str(exc).splitlines()[0][:100]})",
                        path=path, field="crs") from None
-    dst = pyproj.CRS.from_epsg(4326)
-    return src, pyproj.Transformer.from_crs(src, dst, always_xy=True)
+    label = _crs_label(crs, src)
+    if src.is_compound:
+        horiz = [c for c in src.sub_crs_list if c.is_geographic or c.is_projected]
+        if not horiz:
+            raise GcpError(f"compound CRS {label} has no horizontal (geographic or "
+                           "projected) component", path=path, field="crs")
+        src = horiz[0]
+        label = _crs_label(crs, src)
+    if src.is_geocentric:
+        raise GcpError(f"CRS {label} is geocentric (Earth-centred X, Y, Z); give the GCPs "
+                       "in a geographic (lon/lat) or projected (x/y) CRS", path=path,
+                       field="crs")
+    if src.is_vertical:
+        raise GcpError(f"CRS {label} is a vertical CRS (heights only); give a geographic "
+                       "or projected CRS for the GCP positions", path=path, field="crs")
+    if not (src.is_geographic or src.is_projected):
+        raise GcpError(f"CRS {label} ({src.type_name}) is neither geographic nor projected: "
+                       "it cannot be converted to WGS 84", path=path, field="crs")
+    if columns == "lon,lat" and not src.is_geographic:
+        raise GcpError(f"columns lon,lat hold degrees but CRS {label} is projected; name "
+                       "the columns x,y for projected coordinates, or give a geographic "
+                       "CRS", path=path, field="crs")
+    return src
 
 
-def _to_lonlat(x, y, crs, path, records):
-    src, tr = _crs_transformer(crs, path)
+def _crs_transformer(crs, path, *, columns: str = "x,y"):
+    """pyproj transformer from ``crs`` to WGS 84 lon/lat, or a GcpError naming the
+    file and field 'crs' (unknown CRS, wrong kind of CRS, or no transformation)."""
+    import pyproj
+
+    src = _horizontal_crs(crs, path, columns=columns)
+    try:
+        tr = pyproj.Transformer.from_crs(src, _wgs84(), always_xy=True)
+    except (pyproj.exceptions.ProjError, pyproj.exceptions.CRSError) as exc:
+        raise GcpError(f"cannot convert from CRS {_crs_label(crs, src)} to WGS 84 "
+                       f"({str(exc).splitlines()[0][:100]})", path=path,
+                       field="crs") from None
+    return src, tr
+
+
+def _to_lonlat(x, y, crs, path, records, *, columns: str = "x,y"):
+    import pyproj
+
+    src, tr = _crs_transformer(crs, path, columns=columns)
     if src.is_geographic and src.equals(_wgs84(), ignore_axis_order=True):
         return np.asarray(x, float), np.asarray(y, float)
-    lon, lat = tr.transform(np.asarray(x, float), np.asarray(y, float))
+    try:
+        lon, lat = tr.transform(np.asarray(x, float), np.asarray(y, float))
+    except pyproj.exceptions.ProjError as exc:
+        raise GcpError(f"cannot convert from CRS {_crs_label(crs, src)} to WGS 84 "
+                       f"({str(exc).splitlines()[0][:100]})", path=path,
+                       field="crs") from None
     lon = np.asarray(lon, float)
     lat = np.asarray(lat, float)
     bad = np.flatnonzero(~(np.isfinite(lon) & np.isfinite(lat)))
     if bad.size:
+        fx, fy = columns.split(",")
         raise GcpError(f"cannot reproject ({x[bad[0]]}, {y[bad[0]]}) from {src.name} to "
-                       "WGS 84", path=path, record=records[bad[0]], field="x")
+                       "WGS 84", path=path, record=records[bad[0]], field=fx)
     return lon, lat
 
 
@@ -226,11 +295,11 @@ def _wgs84():
     return pyproj.CRS.from_epsg(4326)
 
 
-def _finish(path, ids, rows, cols, xs, ys, hs, enabled, records, crs):
+def _finish(path, ids, rows, cols, xs, ys, hs, enabled, records, crs, columns="x,y"):
     if not ids:
         raise GcpError("no GCP records in the file", path=path)
     if crs is not None:
-        lon, lat = _to_lonlat(xs, ys, crs, path, records)
+        lon, lat = _to_lonlat(xs, ys, crs, path, records, columns=columns)
     else:
         lon, lat = np.asarray(xs, float), np.asarray(ys, float)
     g = GcpSet(ids, rows, cols, lon, lat, hs, path=path, enabled=enabled, record=records)
@@ -294,7 +363,8 @@ def _read_csv(path: Path, crs):
         hs.append(_number(get("h"), p, k, "h"))
         en.append(_flag(get("enabled"), p, k) if "enabled" in idx else True)
         recs.append(k)
-    return _finish(p, ids, rows, cols, xs, ys, hs, en, recs, crs)
+    return _finish(p, ids, rows, cols, xs, ys, hs, en, recs, crs,
+                   columns=f"{xk},{yk}")
 
 
 # -- GeoJSON -------------------------------------------------------------------
@@ -417,7 +487,8 @@ _READERS = {".csv": _read_csv, ".txt": _read_csv, ".geojson": _read_geojson,
             ".json": _read_geojson, ".shp": _read_ogr, ".gpkg": _read_ogr}
 
 
-def read_gcps(path, crs=None) -> GcpSet:
+def read_gcps(path: Union[str, "os.PathLike[str]"],
+              crs: Union[str, "pyproj.CRS", None] = None) -> GcpSet:
     """Read ground control points from CSV, GeoJSON, Shapefile or GeoPackage.
 
     Parameters
@@ -426,7 +497,9 @@ def read_gcps(path, crs=None) -> GcpSet:
         The file; its extension picks the reader (see the module docstring).
     crs : str or pyproj.CRS, optional
         CRS of the coordinates (``"EPSG:32631"``, WKT, PROJ string ...).  Required for
-        CSV ``x,y`` columns; overrides the CRS of a GeoJSON/Shapefile/GeoPackage.
+        CSV ``x,y`` columns; overrides the CRS of a GeoJSON/Shapefile/GeoPackage.  Must
+        be geographic for CSV ``lon,lat`` columns, geographic or projected otherwise
+        (see the module docstring).
 
     Returns
     -------

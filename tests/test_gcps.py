@@ -130,3 +130,82 @@ def test_bad_files(tmp_path):
          "properties": {"row": 1, "col": 2, "h": 0}}]}))
     with pytest.raises(GcpError, match=r"record 1, field 'geometry'.*Point"):
         read_gcps(p)
+
+
+XY = "id,row,col,x,y,h\nA,1,2,500000,4000000,0\n"
+LONLAT = "id,row,col,lon,lat,h\nA,1,2,30,45,0\n"
+
+
+@pytest.mark.parametrize("text, crs, match", [
+    # parsed by pyproj, but not convertible to WGS 84: refused, not a ProjError traceback
+    (XY, 'LOCAL_CS["a",UNIT["metre",1]]', r"field 'crs'.*Engineering CRS.*cannot be "
+                                            r"converted to WGS 84"),
+    (XY, "IAU_2015:49900", r"field 'crs'.*cannot convert from CRS .*Mars.* to WGS 84"),
+    # the wrong kind of CRS for the columns
+    (LONLAT, "EPSG:32705", r"field 'crs'.*columns lon,lat hold degrees.*projected"),
+    (XY, "EPSG:4978", r"field 'crs'.*geocentric"),
+    (LONLAT, "EPSG:4978", r"field 'crs'.*geocentric"),
+    (XY, "EPSG:5703", r"field 'crs'.*vertical CRS"),
+    (XY, 'COMPD_CS["v",LOCAL_CS["a",UNIT["metre",1]],VERT_CS["NAVD88 height",VERT_DATUM['
+         '"North American Vertical Datum 1988",2005],UNIT["metre",1]]]',
+     r"field 'crs'.*compound CRS 'v' has no horizontal"),
+])
+def test_crs_that_cannot_give_wgs84_lonlat(tmp_path, text, crs, match):
+    p = _csv(tmp_path, text)
+    with pytest.raises(GcpError, match=match) as exc:
+        read_gcps(p, crs=crs)
+    msg = str(exc.value)
+    assert msg.startswith(str(p)) and "\n" not in msg and len(msg) < 400
+
+
+def test_crs_kinds_that_are_accepted(tmp_path):
+    # ETRS89 (geographic, not WGS 84) for lon/lat columns; geographic 3-D; a compound
+    # CRS whose horizontal part is a UTM projection (x,y columns)
+    assert read_gcps(_csv(tmp_path, LONLAT), crs="EPSG:4258").lat_deg[0] == pytest.approx(
+        45.0, abs=1e-6)
+    assert read_gcps(_csv(tmp_path, LONLAT), crs="EPSG:4979").lon_deg[0] == 30.0
+    tr = pyproj.Transformer.from_crs(25832, 4326, always_xy=True)
+    lon, lat = tr.transform(500000.0, 4000000.0)
+    g = read_gcps(_csv(tmp_path, XY), crs="EPSG:5972")  # ETRS89 / UTM 32N + NN2000 height
+    assert g.lon_deg[0] == pytest.approx(lon, abs=1e-7) and g.h[0] == 0.0
+    assert g.lat_deg[0] == pytest.approx(lat, abs=1e-7)
+
+
+def test_coordinates_outside_the_projection_named(tmp_path):
+    p = _csv(tmp_path, "id,row,col,x,y,h\nA,1,2,500000,4000000,0\nB,1,2,1e30,1e30,0\n")
+    with pytest.raises(GcpError, match=r"record 2, field 'x'.*cannot reproject"):
+        read_gcps(p, crs="EPSG:32631")
+
+
+def _ogr_with_srs(path, driver, wkt):
+    from osgeo import ogr, osr
+    ogr.UseExceptions()
+    ds = ogr.GetDriverByName(driver).CreateDataSource(str(path))
+    srs = osr.SpatialReference()
+    srs.ImportFromWkt(wkt)
+    lyr = ds.CreateLayer("g", srs, ogr.wkbPoint)
+    for name in ("row", "col", "h"):
+        lyr.CreateField(ogr.FieldDefn(name, ogr.OFTReal))
+    f = ogr.Feature(lyr.GetLayerDefn())
+    for name in ("row", "col", "h"):
+        f.SetField(name, 1.0)
+    f.SetGeometry(ogr.CreateGeometryFromWkt("POINT (30 45)"))
+    lyr.CreateFeature(f)
+    ds = None
+    return str(path)
+
+
+@pytest.mark.parametrize("driver, ext", [("ESRI Shapefile", ".shp"), ("GPKG", ".gpkg")])
+def test_ogr_file_with_a_local_crs(tmp_path, driver, ext):
+    path = _ogr_with_srs(tmp_path / ("g" + ext), driver, 'LOCAL_CS["a",UNIT["metre",1]]')
+    with pytest.raises(GcpError, match=r"field 'crs'.*cannot be converted to WGS 84") as exc:
+        read_gcps(path)
+    assert str(exc.value).startswith(path)
+
+
+def test_geopackage_with_a_geocentric_crs(tmp_path):
+    # (a shapefile's .prj cannot hold a geocentric CRS: GDAL refuses to write it)
+    geocentric = pyproj.CRS.from_epsg(4978).to_wkt("WKT1_GDAL")
+    path = _ogr_with_srs(tmp_path / "c.gpkg", "GPKG", geocentric)
+    with pytest.raises(GcpError, match=r"field 'crs'.*geocentric"):
+        read_gcps(path)
