@@ -86,7 +86,7 @@ def _dispatch(module: str, func: str, what: str):
               help="Refined scene (JSON) or refined RPC (required except with --method "
                    "bundle, whose tables are the product).")
 @click.option("--report", "report_path", default=None, metavar="FILE",
-              help="Per-GCP report (CSV; JSON with --method bundle).")
+              help="Per-GCP report (CSV; JSON with --method bundle and with --rpc).")
 @click.option("--plot", "plot_path", default=None, metavar="FILE",
               help="Residual plot (PNG; needs matplotlib).")
 def refine(scene_path, gcp_path, gcp_crs, eta_urad, degree, method, refine_yaw, rejection,
@@ -108,6 +108,8 @@ def refine(scene_path, gcp_path, gcp_crs, eta_urad, degree, method, refine_yaw, 
         if scene_path is not None or method != "pointwise" or check_path or refine_yaw:
             raise UsageError("--rpc cannot be combined with --scene, --method, --check or "
                              "--refine-yaw")
+        _refuse_unused(("eta_urad", "degree", "rejection", "bound", "gcp_sigma_px",
+                        "gcp_sigma_m", "loss", "plot_path", "sigmas"), "--rpc")
         fn = _dispatch("pbsensor.rpc_refine", "refine_rpc_command", "RPC refinement (--rpc)")
         click.echo(fn(rpc=rpc_path, gcp=gcp_path, model=rpc_model or "shift", output=output,
                       report=report_path, gcp_crs=gcp_crs))
@@ -117,16 +119,10 @@ def refine(scene_path, gcp_path, gcp_crs, eta_urad, degree, method, refine_yaw, 
     if scene_path is None:
         raise UsageError("give --scene (or --rpc)")
     if method == "bundle":
-        ctx = click.get_current_context()
-        given = [f"--{p.replace('_', '-')}" for p in
-                 ("eta_urad", "degree", "refine_yaw", "rejection", "bound", "gcp_sigma_px",
-                  "gcp_sigma_m", "loss", "plot_path")
-                 if ctx.get_parameter_source(p) == ParameterSource.COMMANDLINE]
-        if given:
-            raise UsageError("not used by --method bundle: "
-                             f"{', '.join(g.replace('-path', '') for g in given)} (its "
-                             "a-priori accuracies come from --sigmas, e.g. "
-                             "image_px=3,attitude_deg=4)")
+        _refuse_unused(("eta_urad", "degree", "refine_yaw", "rejection", "bound",
+                        "gcp_sigma_px", "gcp_sigma_m", "loss", "plot_path"), "--method bundle",
+                       " (its a-priori accuracies come from --sigmas, e.g. "
+                       "image_px=3,attitude_deg=4)")
         fn = _dispatch("pbsensor.bundle", "bundle_command", "bundle adjustment (--method "
                        "bundle)")
         click.echo(fn(scene=scene_path, gcp=gcp_path, check=check_path, output=output,
@@ -163,6 +159,16 @@ def refine(scene_path, gcp_path, gcp_crs, eta_urad, degree, method, refine_yaw, 
         write_atomic(plot_path, png)
     click.echo(rep.summary_table())
     click.echo(rep.gcp_table())
+
+
+def _refuse_unused(params, mode, hint=""):
+    """A UsageError listing the options given on the command line that ``mode`` ignores
+    (an option silently ignored is a wrong answer the user does not see)."""
+    ctx = click.get_current_context()
+    given = [f"--{p.replace('_path', '').replace('_', '-')}" for p in params
+             if ctx.get_parameter_source(p) == ParameterSource.COMMANDLINE]
+    if given:
+        raise UsageError(f"not used by {mode}: {', '.join(given)}{hint}")
 
 
 def _residual_plot(rep, dwell_time_s, n_rows) -> bytes:
