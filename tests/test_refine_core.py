@@ -191,3 +191,116 @@ def test_progress_and_cancel(scene):
     with pytest.raises(Cancelled):
         refine_attitude(scene, gcps, progress=lambda f: f < 0.5)
     assert issubclass(Cancelled, pbsensor.PbsensorError)
+
+
+@pytest.mark.parametrize("n", [12, 1000])
+def test_no_usable_gcp_message_stays_short(scene, n):
+    """The error groups the GCPs by reason (numbers only for the first of each group):
+    one short line whatever the number of GCPs."""
+    truth = scene.model.replace(attitude=scene.model.attitude.corrected(pitch=[0.7]))
+    gcps, _ = _gcps(scene, n=n, truth=truth)
+    gcps = GcpSet.from_arrays([f"G{k + 1}" for k in range(n)], gcps.row, gcps.col,
+                              gcps.lon_deg, gcps.lat_deg, gcps.h, path="g.csv")
+    with pytest.raises(GcpError) as exc:
+        refine_attitude(scene, gcps)
+    msg = str(exc.value)
+    assert msg.startswith(f"g.csv: no usable GCP among {n}: {n} GCPs rejected: "
+                          "|pitch - measured| above the bound (first: G1, ")
+    assert "\n" not in msg and len(msg) < 300
+    # a mix of reasons: disabled and rejected, each counted once
+    en = np.ones(n, bool)
+    en[: n // 3] = False
+    mixed = GcpSet.from_arrays(gcps.id, gcps.row, gcps.col, gcps.lon_deg, gcps.lat_deg,
+                               gcps.h, path="g.csv", enabled=en)
+    with pytest.raises(GcpError) as exc:
+        refine_attitude(scene, mixed)
+    msg = str(exc.value)
+    assert f"{n - n // 3} GCPs rejected" in msg and f"{n // 3} GCPs disabled (first: G1)" in msg
+    assert len(msg) < 300
+
+
+def _noisy_random_gcps(scene, truth, n, sigma_px, sigma_m, seed):
+    rng = np.random.default_rng(seed)
+    r = rng.uniform(0, scene.n_rows - 1, n)
+    c = rng.uniform(0, scene.n_cols - 1, n)
+    h = rng.uniform(0, 1000, n)
+    lon, lat = truth.localize(r, c, h)
+    lat = lat + rng.normal(0, sigma_m / 111.2e3, n)
+    lon = lon + rng.normal(0, sigma_m / 111.2e3 / np.cos(np.radians(lat)), n)
+    return GcpSet.from_arrays(np.arange(n), r + rng.normal(0, sigma_px, n),
+                              c + rng.normal(0, sigma_px, n), lon, lat, h)
+
+
+def test_yaw_refinement_that_adds_error_is_flagged(scene):
+    """12 random GCPs at 0.5 px / 0.5 m and no yaw error: the yaw fit only adds error,
+    and the report says so, with a 1-sigma that covers the error it added."""
+    truth = scene.model.replace(attitude=scene.model.attitude.corrected(roll=ROLL,
+                                                                       pitch=PITCH))
+    t = np.linspace(0, scene.duration_s, 201)
+    for seed in (1, 2, 3):
+        g = _noisy_random_gcps(scene, truth, 12, 0.5, 0.5, seed)
+        ref = refine_attitude(scene, g, refine_yaw=True, gcp_sigma_px=0.5, gcp_sigma_m=0.5)
+        rep = ref.report
+        added = 1e6 * np.sqrt(np.mean((ref.attitude.angles(t)[2]
+                                       - truth.attitude.angles(t)[2]) ** 2))
+        assert added > 5.0  # µrad: the yaw fit made the yaw worse
+        assert any("yaw is poorly determined" in w and "do not refine it" in w
+                   for w in rep.warnings)
+        assert rep.sigma_yaw_urad > 0.5 * added
+        text = rep.summary_table()
+        assert f"yaw   1-sigma (RMS over the scene) {rep.sigma_yaw_urad:8.3g} µrad" in text
+        assert rep.cov_yaw.shape == (len(rep.yaw_correction),) * 2
+
+
+def test_well_determined_yaw_is_not_flagged(scene):
+    truth = scene.model.replace(attitude=scene.model.attitude.corrected(
+        roll=ROLL, pitch=PITCH, yaw=[40e-6, -10e-6]))
+    g = _noisy_random_gcps(scene, truth, 20, 0.01, 0.01, 4)
+    rep = refine_attitude(scene, g, refine_yaw=True, gcp_sigma_px=0.01,
+                          gcp_sigma_m=0.01).report
+    assert not any("yaw" in w for w in rep.warnings)
+    assert rep.sigma_yaw_urad < 5.0
+
+
+def test_summary_shows_every_coefficient_with_its_sigma(scene, tmp_path):
+    gcps, _ = _gcps(scene, n=8)
+    rep = refine_attitude(scene, gcps).report
+    text = rep.summary_table()
+    T = rep.duration_s
+    assert T == pytest.approx(scene.n_rows * scene.model.instrument.dwell_time_s)
+    for angle, cov in (("roll", rep.cov_roll), ("pitch", rep.cov_pitch)):
+        coef, sig = rep.coefficients_urad(angle)
+        # tau-basis µrad coefficients: the polynomial values agree with the time basis
+        tau = np.linspace(0, 1, 7)
+        np.testing.assert_allclose(np.polynomial.polynomial.polyval(tau, coef),
+                                   1e6 * np.polynomial.polynomial.polyval(
+                                       tau * T, getattr(rep, f"{angle}_correction")),
+                                   atol=1e-9)
+        np.testing.assert_allclose(sig, 1e6 * np.sqrt(np.diag(cov)) * T ** np.arange(4))
+        line = [ln for ln in text.splitlines() if ln.startswith(f"  {angle} ")][0]
+        assert line.count("±") == 4 and f"{coef[1]:+.3f} ± {sig[1]:.3g}" in line
+    # sigma RMS over the scene = sqrt(mean over tau of v' C v)
+    tau = np.linspace(0, 1, 200001)
+    V = tau[:, None] ** np.arange(4)
+    c_tau = rep.cov_roll * np.outer(T ** np.arange(4), T ** np.arange(4)) * 1e12
+    assert rep.sigma_roll_urad == pytest.approx(
+        np.sqrt(np.mean(np.einsum("ni,ij,nj->n", V, c_tau, V))), rel=1e-6)
+    # the CSV stays a plain table; the covariance goes to the JSON beside it
+    p = tmp_path / "r.csv"
+    rep.to_csv(p)
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["r.csv", "r.summary.json"]
+    assert len(list(csv.DictReader(open(p)))) == 8
+    import json
+    doc = json.load(open(tmp_path / "r.summary.json"))
+    np.testing.assert_allclose(doc["corrections"]["pitch"]["covariance_rad2_per_s_jk"],
+                               rep.cov_pitch)
+    assert doc["corrections"]["roll"]["sigma_rms_urad"] == pytest.approx(rep.sigma_roll_urad)
+    assert "yaw" not in doc["corrections"] and doc["n_used"] == 8
+    assert doc["solver"] == rep.solver == "osqp (qpsolvers) + active-set polish"
+
+
+def test_report_names_the_solver_that_produced_the_answer(scene):
+    gcps, _ = _gcps(scene, n=6)
+    assert refine_attitude(scene, gcps, solver="active-set").report.solver == "active-set"
+    assert refine_attitude(scene, gcps, method="global").report.solver == (
+        "least_squares (from osqp (qpsolvers) + active-set polish)")

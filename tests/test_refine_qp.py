@@ -37,21 +37,38 @@ def test_osqp_equals_least_squares_when_no_bound_is_active():
     assert n_free > 50
 
 
-def test_raw_osqp_tolerances_are_tight_enough():
-    """Even before the exact polish, OSQP's ADMM answer (eps 1e-10 on the µrad-scaled
-    problem) is within 1e-6 µrad of least squares when no bound is active."""
-    import osqp
-    import scipy.sparse as sp
+def test_raw_osqp_tolerances_are_tight_enough(capfd):
+    """Even before the exact polish, OSQP's ADMM answer through qpsolvers (eps 1e-10 on
+    the µrad-scaled problem, OSQP's polish off) is within 1e-6 µrad of least squares
+    when no bound is active, and nothing is printed on the process's stdout."""
     tau = np.array([0.125, 0.375, 0.625, 0.875])
     A = vandermonde(tau, 3)
     b = np.array([10.0, -2.0, 3.0, 5.0])
     G = constraint_matrix(3, 100)
-    s = osqp.OSQP()
-    s.setup(P=sp.csc_matrix(np.triu(A.T @ A)), q=-A.T @ b, A=sp.csc_matrix(G),
-            l=np.full(101, -81.0), u=np.full(101, 81.0), verbose=False, polish=False,
-            eps_abs=1e-10, eps_rel=1e-10, max_iter=200000)
-    x = s.solve().x
+    x, y, found = qp._osqp_admm(A, b, G, 81.0)
+    assert found and np.abs(y).max() < 1e-6  # no multiplier: no active bound
     assert np.abs(G @ (x - np.linalg.solve(A, b))).max() <= 1e-6
+    assert capfd.readouterr().out == ""
+
+
+def test_osqp_goes_through_qpsolvers(monkeypatch):
+    import qpsolvers
+    calls = []
+    real = qpsolvers.solve_problem
+
+    def spy(problem, solver, **kw):
+        calls.append((solver, kw))
+        return real(problem, solver, **kw)
+
+    monkeypatch.setattr(qpsolvers, "solve_problem", spy)
+    A = vandermonde(np.array([0.1, 0.5, 0.9]), 1)
+    q, info = solve_bounded_lsq(A, np.array([80.0, 90.0, 100.0]), constraint_matrix(1), 50.0,
+                                solver="osqp")
+    assert len(calls) == 1 and calls[0][0] == "osqp"
+    kw = calls[0][1]
+    assert kw["eps_abs"] == kw["eps_rel"] == 1e-10 and kw["polish"] is False
+    assert info["solver"] == "osqp (qpsolvers) + active-set polish" and info["n_active"] >= 1
+    assert np.abs(constraint_matrix(1) @ q).max() == pytest.approx(50.0, abs=1e-9)
 
 
 def test_active_set_fallback_agrees_with_osqp():
@@ -94,6 +111,19 @@ def test_fallback_used_when_osqp_missing(monkeypatch):
     A = vandermonde(np.array([0.1, 0.5, 0.9]), 1)
     _, info = solve_bounded_lsq(A, np.array([1.0, 2.0, 3.0]), constraint_matrix(1), 10.0)
     assert info["solver"] == "active-set"
+
+
+def test_solver_names_the_fallback_when_osqp_fails(monkeypatch):
+    """When OSQP's answer is unusable, the active-set method finishes and says so."""
+    monkeypatch.setattr(qp, "_osqp_admm", lambda A, b, G, bound: (
+        np.full(A.shape[1], np.nan), np.zeros(G.shape[0]), False))
+    A = vandermonde(np.array([0.1, 0.5, 0.9]), 1)
+    q, info = solve_bounded_lsq(A, np.array([80.0, 90.0, 100.0]), constraint_matrix(1), 50.0,
+                                solver="osqp")
+    assert info["solver"] == "active-set (after osqp)"
+    ref, _ = solve_bounded_lsq(A, np.array([80.0, 90.0, 100.0]), constraint_matrix(1), 50.0,
+                               solver="active-set")
+    np.testing.assert_allclose(q, ref, atol=1e-9)
 
 
 def test_lebesgue_constants():

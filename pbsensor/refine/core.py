@@ -39,7 +39,6 @@ from .qp import (
     fit_bounded_batch,
     lebesgue_constant,
     n_distinct,
-    osqp_available,
     solve_bounded_lsq,
     vandermonde,
 )
@@ -142,11 +141,17 @@ def algorithm3(tau, b_roll, b_pitch, usable, sigma_urad, degree, eta_urad, *,
     reason[out] = REJECTED_BOUND
     used = reason == USED
 
+    solvers_used: set = set()
+
     def fit(rows_used, rows=None):
         if force_qp:
-            return _fit_each(tau if rows is None else tau[rows], b_roll if rows is None
-                             else b_roll[rows], b_pitch if rows is None else b_pitch[rows],
-                             rows_used, degree, bnd, n_constraints, solver)
+            cr, cp, dg, na, names = _fit_each(
+                tau if rows is None else tau[rows], b_roll if rows is None
+                else b_roll[rows], b_pitch if rows is None else b_pitch[rows],
+                rows_used, degree, bnd, n_constraints, solver)
+            solvers_used.clear()  # the last fit is the answer
+            solvers_used.update(names)
+            return cr, cp, dg, na
         tr = tau if rows is None else tau[rows]
         br = b_roll if rows is None else b_roll[rows]
         bp = b_pitch if rows is None else b_pitch[rows]
@@ -192,7 +197,9 @@ def algorithm3(tau, b_roll, b_pitch, usable, sigma_urad, degree, eta_urad, *,
             r2, p2, d2, a2 = fit(used[redo], redo)
             cr[redo], cp[redo], degs[redo], nact[redo] = r2, p2, d2, a2
     return {"roll": cr, "pitch": cp, "degree": degs, "reason": reason, "threshold": thr,
-            "bound": bnd, "n_active": nact, "used": used}
+            "bound": bnd, "n_active": nact, "used": used,
+            "solver": " / ".join(sorted(solvers_used)) if force_qp else
+            "least squares; bounded rows: " + (solver if solver != "auto" else "auto")}
 
 
 def _fit_each(tau, b_roll, b_pitch, used, degree, bnd, m, solver):
@@ -201,6 +208,7 @@ def _fit_each(tau, b_roll, b_pitch, used, degree, bnd, m, solver):
     cp = np.zeros((K, degree + 1))
     degs = np.minimum(degree, n_distinct(tau, used) - 1)
     nact = np.zeros(K, int)
+    names = set()
     for k in range(K):  # K == 1 in refine_attitude
         d = int(degs[k])
         if d < 0:
@@ -208,13 +216,12 @@ def _fit_each(tau, b_roll, b_pitch, used, degree, bnd, m, solver):
         sel = used[k]
         A = vandermonde(tau[k, sel], d)
         G = constraint_matrix(d, m)
-        q, info = solve_bounded_lsq(A, b_roll[k, sel], G, bnd, solver=solver)
-        cr[k, :d + 1] = q
-        nact[k] += info["n_active"]
-        q, info = solve_bounded_lsq(A, b_pitch[k, sel], G, bnd, solver=solver)
-        cp[k, :d + 1] = q
-        nact[k] += info["n_active"]
-    return cr, cp, degs, nact
+        for b, c in ((b_roll, cr), (b_pitch, cp)):
+            q, info = solve_bounded_lsq(A, b[k, sel], G, bnd, solver=solver)
+            c[k, :d + 1] = q
+            nact[k] += info["n_active"]
+            names.add(info["solver"])
+    return cr, cp, degs, nact, names
 
 
 # -- exact localization / projection at a few points ---------------------------------
@@ -418,13 +425,8 @@ def refine_attitude(scene, gcps, eta_urad: float = 50.0, degree: int = 3,
     thr = res["threshold"][0]
     n_used = int(used.sum())
     if n_used == 0:
-        why = {}
-        for k in range(n_all):
-            why.setdefault(_status_text(reason[k], pstat[k], b_roll[k], b_pitch[k], thr[k]),
-                           []).append(gcps.id[k])
-        detail = "; ".join(f"{w} ({', '.join(ids[:5])}{'...' if len(ids) > 5 else ''})"
-                           for w, ids in why.items())
-        raise GcpError(f"no usable GCP among {n_all}: {detail}", path=gcps.path)
+        raise GcpError(_no_usable_message(gcps, reason, pstat, b_roll, b_pitch, thr),
+                       path=gcps.path)
     d_eff = int(res["degree"][0])
     q_roll = res["roll"][0][: d_eff + 1]
     q_pitch = res["pitch"][0][: d_eff + 1]
@@ -450,7 +452,7 @@ def refine_attitude(scene, gcps, eta_urad: float = 50.0, degree: int = 3,
     energy_before = float((ray_distance_residuals(S, P, X, s_all, roll_m, pitch_m, yaw_m)
                            [:, used] ** 2).sum(axis=0).mean())
     energy_after = float("nan")
-    solver_name = ("osqp" if osqp_available() else "active-set") if solver == "auto" else solver
+    solver_name = res["solver"]  # what produced the roll/pitch fits
 
     if method == "global" or refine_yaw:
         from .global_ import global_refine
@@ -474,7 +476,7 @@ def refine_attitude(scene, gcps, eta_urad: float = 50.0, degree: int = 3,
                 cov_r, cov_p = gf.covariance_urad2[:nr, :nr], gf.covariance_urad2[nr:, nr:]
                 src = "residuals"
             energy_after = gf.energy_m2
-            solver_name = "least_squares"
+            solver_name = f"least_squares (from {solver_name})"
             if not gf.success:
                 warn.append(f"global fit: {gf.message}")
         if refine_yaw:
@@ -487,6 +489,8 @@ def refine_attitude(scene, gcps, eta_urad: float = 50.0, degree: int = 3,
                 gf = global_refine(*args, q_roll, q_pitch, yaw_degree=dy, loss=loss,
                                    f_scale=fscale, callback=cb, **prior)
                 q_roll, q_pitch, q_yaw = gf.roll_urad, gf.pitch_urad, gf.yaw_urad
+                if method != "global":
+                    solver_name = f"least_squares (from {solver_name})"
                 nr = q_roll.size
                 C = gf.covariance_urad2
                 cov_y = C[2 * nr:, 2 * nr:]
@@ -525,11 +529,20 @@ def refine_attitude(scene, gcps, eta_urad: float = 50.0, degree: int = 3,
     img_a, gnd_a = _residuals(new_model, gcps, X)
     status = np.array([_status_text(reason[k], pstat[k], b_roll[k], b_pitch[k], thr[k])
                        for k in range(n_all)], dtype=object)
-    Gq = vandermonde(np.linspace(0, 1, 201), d_eff)
-    sig_r = float(np.sqrt(np.mean(np.einsum("ni,ij,nj->n", Gq, cov_r[:d_eff + 1, :d_eff + 1],
-                                            Gq)))) if cov_r.size else float("nan")
-    sig_p = float(np.sqrt(np.mean(np.einsum("ni,ij,nj->n", Gq, cov_p[:d_eff + 1, :d_eff + 1],
-                                            Gq)))) if cov_p.size else float("nan")
+    sig_r = _sigma_rms_urad(cov_r)
+    sig_p = _sigma_rms_urad(cov_p)
+    sig_y = _sigma_rms_urad(cov_y)
+    if q_yaw.size:
+        change_y = float(gram_rms(q_yaw))
+        if not (sig_y <= 0.5 * change_y and sig_y <= eta_urad):
+            warn.append(f"yaw is poorly determined by these GCPs: the fitted yaw correction "
+                        f"(RMS {change_y:.3g} µrad over the scene) has a 1-sigma of "
+                        f"{sig_y:.3g} µrad" + (f", more than eta ({eta_urad:g} µrad)"
+                                               if sig_y > eta_urad else
+                                               ", not significant at 2 sigma")
+                        + "; refining the yaw may add error: do not refine it (drop "
+                        "--refine-yaw / refine_yaw) unless more or more accurate GCPs, "
+                        "spread across the columns, are available")
     report = RefinementReport(
         id=gcps.id, row=gcps.row, col=gcps.col, status=status.astype(str), used=used,
         roll_rad=roll_pw, pitch_rad=pitch_pw, roll_sample_urad=b_roll,
@@ -544,11 +557,61 @@ def refine_attitude(scene, gcps, eta_urad: float = 50.0, degree: int = 3,
         yaw_correction=tuple(_coef_to_time(q_yaw, T)),
         cov_roll=_cov_to_time(cov_r, T), cov_pitch=_cov_to_time(cov_p, T),
         cov_yaw=_cov_to_time(cov_y, T), covariance_source=src,
-        sigma_roll_urad=sig_r, sigma_pitch_urad=sig_p, solver=solver_name,
+        sigma_roll_urad=sig_r, sigma_pitch_urad=sig_p, sigma_yaw_urad=sig_y,
+        duration_s=float(T), solver=solver_name,
         n_active=int(res["n_active"][0]), energy_before_m2=energy_before,
         energy_after_m2=energy_after, warnings=tuple(warn))
     _tick(progress, 1.0)
     return Refinement(new_scene, report)
+
+
+def _sigma_rms_urad(cov_urad2) -> float:
+    """RMS over ``tau`` in [0, 1] of the 1-sigma of a fitted correction polynomial,
+    ``sqrt(mean_tau v(tau)' C v(tau))`` = ``sqrt(trace(C H))``, ``H`` the Gram matrix of
+    the monomials (µrad; NaN without coefficients)."""
+    c = np.asarray(cov_urad2, dtype=float)
+    if c.size == 0:
+        return float("nan")
+    k = np.arange(c.shape[0])
+    H = 1.0 / (k[:, None] + k[None, :] + 1.0)
+    return float(np.sqrt(max(float(np.sum(c * H)), 0.0)))
+
+
+def _category(reason, pstat, br, bp, thr):
+    """(category text without numbers, detail of this GCP) of a GCP not used."""
+    if reason == DISABLED:
+        return "disabled", ""
+    if reason == UNUSABLE:
+        if pstat == PointwiseStatus.PITCH_CONDITION:
+            return "unusable: Result 4 fails for the pitch", ""
+        if pstat == PointwiseStatus.ROLL_CONDITION:
+            return "unusable: Result 4 fails for the roll", ""
+        return "unusable: " + PointwiseStatus.describe(pstat).replace("unusable: ", ""), ""
+    if reason == REJECTED_BOUND:
+        which = "roll" if abs(br) >= abs(bp) else "pitch"
+        return (f"rejected: |{which} - measured| above the bound",
+                f", {max(abs(br), abs(bp)):.0f} µrad > {thr:.0f}")
+    return "rejected: post-fit residual above the noise level", ""
+
+
+def _no_usable_message(gcps, reason, pstat, b_roll, b_pitch, thr, max_groups=3) -> str:
+    """One short line (its length does not grow with the number of GCPs): the GCPs
+    grouped by why they are not used, the largest groups first, with the first GCP of
+    each group."""
+    groups = {}
+    for k in range(len(gcps)):  # builds the message of a failed run only
+        cat, detail = _category(reason[k], pstat[k], b_roll[k], b_pitch[k], thr[k])
+        if cat not in groups:
+            name = str(gcps.id[k])
+            groups[cat] = [0, (name if len(name) <= 20 else name[:19] + "…") + detail]
+        groups[cat][0] += 1
+    order = sorted(groups.items(), key=lambda kv: -kv[1][0])
+    parts = [f"{n} GCP{'s' if n > 1 else ''} {cat} (first: {first})"
+             for cat, (n, first) in order[:max_groups]]
+    rest = sum(n for _, (n, _) in order[max_groups:])
+    if rest:
+        parts.append(f"{rest} more for other reasons")
+    return f"no usable GCP among {len(gcps)}: " + "; ".join(parts)
 
 
 def _status_text(reason, pstat, br, bp, thr):

@@ -11,14 +11,14 @@ fitted to pointwise samples ``b_i`` by
 
 Two solvers give the same answer:
 
-* ``"osqp"`` — OSQP (ADMM; the solver qpsolvers wraps), called directly so that
-  nothing is printed, with tolerances ``eps_abs = eps_rel = 1e-10`` on the scaled
-  problem, followed by an exact polish on the detected active set (the KKT system is
-  solved directly and the result kept only if it is feasible with non-negative
-  multipliers; otherwise — ill-conditioned layouts — the active-set method below
-  finishes the job).  OSQP's own ``polish`` prints to the process's stdout when no
-  constraint is active (osqp 1.x, even with ``verbose=False``), so it is replaced by
-  this one.
+* ``"osqp"`` — the QP through qpsolvers with ``solver="osqp"`` (ADMM), tolerances
+  ``eps_abs = eps_rel = 1e-10`` on the scaled problem and OSQP's own ``polish`` off
+  (in osqp 1.x it prints to the process's stdout when no constraint is active, even
+  with ``verbose=False``), followed by an exact polish on the active set OSQP
+  detected (the KKT system is solved directly and the result kept only if it is
+  feasible with non-negative multipliers; otherwise — ill-conditioned layouts — the
+  active-set method below finishes the job).  ``info["solver"]`` says which:
+  ``"osqp (qpsolvers) + active-set polish"`` or ``"active-set (after osqp)"``.
 * ``"active-set"`` — a primal active-set method (Nocedal & Wright, Algorithm 16.3) in
   numpy only, exact in a finite number of steps; the fallback when qpsolvers/osqp are
   not importable (e.g. inside QGIS's Python).
@@ -157,23 +157,57 @@ def _active_set(A, b, C, d, max_iter=500):
     raise RuntimeError("active-set QP did not converge")  # pragma: no cover
 
 
-def _osqp(A, b, G, bound):
-    import osqp
+#: what produced the answer (``info["solver"]`` and ``RefinementReport.solver``)
+SOLVER_OSQP = "osqp (qpsolvers) + active-set polish"
+SOLVER_OSQP_FALLBACK = "active-set (after osqp)"
+SOLVER_ACTIVE_SET = "active-set"
+
+#: OSQP settings: tight tolerances on the scaled problem; at most 20000 ADMM iterations
+#: (the median problem needs ~400; the rare slow ones are finished exactly by the
+#: polish or the active-set method instead of running for a second)
+_OSQP_SETTINGS = dict(eps_abs=1e-10, eps_rel=1e-10, max_iter=20000, polish=False,
+                      raise_error=False)
+
+
+def _osqp_admm(A, b, G, bound):
+    """OSQP's ADMM answer through qpsolvers: ``(x, y, found)``, ``y`` the multipliers of
+    ``-bound <= G q <= bound`` (positive: upper bound active, negative: lower).
+
+    The problem goes to qpsolvers in its standard form (``P = A'A``, ``q = -A'b``,
+    ``[G; -G] x <= bound``) with ``solver="osqp"``; :func:`qpsolvers.solve_problem` is
+    the form of :func:`qpsolvers.solve_qp` that also returns the multipliers, which
+    the exact polish needs.  OSQP's own ``polish`` is off: in osqp 1.x it prints to the
+    process's stdout (even with ``verbose=False``), and the polish below is exact.
+    """
+    import qpsolvers
     import scipy.sparse as sp
 
-    H = A.T @ A
-    g = -(A.T @ b)
-    solver = osqp.OSQP()
-    solver.setup(P=sp.csc_matrix(np.triu(H)), q=g, A=sp.csc_matrix(G),
-                 l=np.full(G.shape[0], -bound), u=np.full(G.shape[0], bound),
-                 verbose=False, eps_abs=1e-10, eps_rel=1e-10, max_iter=200000)
+    m = G.shape[0]
+    problem = qpsolvers.Problem(sp.csc_matrix(A.T @ A), -(A.T @ b),
+                                sp.csc_matrix(np.vstack([G, -G])), np.full(2 * m, bound))
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", PendingDeprecationWarning)
-        res = solver.solve()
-    x = np.asarray(res.x, dtype=float)
-    y = np.asarray(res.y, dtype=float)
-    if x.size != H.shape[0] or not np.all(np.isfinite(x)):
-        raise RuntimeError(f"OSQP failed: {res.info.status}")
+        # osqp 1.x: PendingDeprecationWarning about raise_error; qpsolvers: "OSQP exited
+        # with status ..." (reported through ``found`` instead)
+        warnings.simplefilter("ignore")
+        sol = qpsolvers.solve_problem(problem, solver="osqp", verbose=False,
+                                      **_OSQP_SETTINGS)
+    x = np.asarray(sol.x, dtype=float) if sol.x is not None else np.full(A.shape[1], np.nan)
+    z = np.asarray(sol.z, dtype=float) if sol.z is not None else np.zeros(2 * m)
+    found = bool(sol.found)
+    if x.size != A.shape[1] or not np.all(np.isfinite(x)) or not np.all(np.isfinite(z)):
+        return np.full(A.shape[1], np.nan), np.zeros(m), False
+    return x, z[:m] - z[m:], found
+
+
+def _osqp(A, b, G, bound):
+    """OSQP (through qpsolvers), then an exact polish on the active set it detected:
+    ``(q, n_active, polished)``; ``polished`` is False when that active set does not
+    give a KKT point (the caller then finishes with :func:`_active_set`)."""
+    x, y, _ = _osqp_admm(A, b, G, bound)
+    if not np.all(np.isfinite(x)):
+        return x, 0, False
+    # (an iterate stopped at max_iter still usually shows the active set: the polish
+    # below is verified, so it is tried in every case)
     # exact polish on the active set OSQP detected
     tol = 1e-7 * max(1.0, float(np.abs(y).max(initial=0.0)))
     act = np.flatnonzero(np.abs(y) > tol)
@@ -209,12 +243,15 @@ def solve_bounded_lsq(A, b, G, bound, *, solver: str = "auto"):
     bound : float
         Positive.
     solver : {"auto", "osqp", "active-set"}
+        ``auto``: OSQP (through qpsolvers) when importable, else the active-set method.
 
     Returns
     -------
     q : ndarray, shape (k,)
     info : dict
-        ``solver``, ``n_active`` (constraints active at the solution), ``polished``.
+        ``solver`` (what produced ``q``: ``"osqp (qpsolvers) + active-set polish"``,
+        ``"active-set (after osqp)"`` or ``"active-set"``), ``n_active`` (constraints
+        active at the solution), ``polished``.
 
     Examples
     --------
@@ -233,16 +270,16 @@ def solve_bounded_lsq(A, b, G, bound, *, solver: str = "auto"):
     if solver == "osqp":
         q, n_act, polished = _osqp(A, b, G, float(bound))
         if polished:
-            return q, {"solver": "osqp", "n_active": n_act, "polished": True}
-        # OSQP's active set did not give a KKT point (ill-conditioned problem): finish
-        # exactly with the active-set method
+            return q, {"solver": SOLVER_OSQP, "n_active": n_act, "polished": True}
+        # OSQP's active set did not give a KKT point (ill-conditioned problem) or OSQP
+        # did not converge: finish exactly with the active-set method
         C = np.vstack([G, -G])
         q, n_act = _active_set(A, b, C, np.full(C.shape[0], float(bound)))
-        return q, {"solver": "osqp+active-set", "n_active": n_act, "polished": True}
+        return q, {"solver": SOLVER_OSQP_FALLBACK, "n_active": n_act, "polished": True}
     if solver == "active-set":
         C = np.vstack([G, -G])
         q, n_act = _active_set(A, b, C, np.full(C.shape[0], float(bound)))
-        return q, {"solver": "active-set", "n_active": n_act, "polished": True}
+        return q, {"solver": SOLVER_ACTIVE_SET, "n_active": n_act, "polished": True}
     raise ValueError(f"unknown QP solver {solver!r}; expected auto, osqp or active-set")
 
 

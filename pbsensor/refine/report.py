@@ -2,7 +2,8 @@
 
 A plain dataclass of numpy arrays and numbers, so that the CLI, a notebook and the QGIS
 plugin can read it without knowing how it was computed.  ``to_csv`` writes the per-GCP
-table (atomically); ``summary_table`` and ``gcp_table`` render text.
+table and, beside it, the summary with the covariance information as JSON
+(atomically); ``summary_table`` and ``gcp_table`` render text.
 """
 
 from __future__ import annotations
@@ -66,8 +67,14 @@ class RefinementReport:
     covariance_source : str
         ``"residuals"`` (sigma estimated from the fit residuals) or ``"a priori"``
         (no redundancy: the stated GCP accuracy is propagated).
-    sigma_roll_urad, sigma_pitch_urad : float
-        1-sigma of the fitted correction, RMS over [0, T] (µrad).
+    sigma_roll_urad, sigma_pitch_urad, sigma_yaw_urad : float
+        1-sigma of the fitted correction, RMS over [0, T] (µrad; yaw NaN when the yaw
+        was not refined).
+    duration_s : float
+        ``T``, the scene duration the corrections are normalised by.
+    solver : str
+        What produced the final coefficients (e.g. ``"osqp (qpsolvers) + active-set
+        polish"``, ``"active-set"``, ``"least_squares (from ...)"``).
     warnings : tuple of str
     """
 
@@ -103,6 +110,8 @@ class RefinementReport:
     covariance_source: str = "residuals"
     sigma_roll_urad: float = float("nan")
     sigma_pitch_urad: float = float("nan")
+    sigma_yaw_urad: float = float("nan")
+    duration_s: float = float("nan")
     solver: str = ""
     n_active: int = 0
     energy_before_m2: float = float("nan")
@@ -156,14 +165,105 @@ class RefinementReport:
                         (f"{v:.10g}" if isinstance(v, float) else v) for v in rec.values()])
         return buf.getvalue()
 
+    def coefficients_urad(self, angle: str) -> Tuple[np.ndarray, np.ndarray]:
+        """Fitted correction of ``angle`` (``"roll"``, ``"pitch"``, ``"yaw"``) as
+        coefficients of powers of ``tau = t / T`` in µrad, and their 1-sigmas (µrad).
+
+        Examples
+        --------
+        >>> rep = RefinementReport(*([np.zeros(0)] * 14), roll_correction=(1e-5, 2e-6),
+        ...                        cov_roll=np.diag([1e-14, 4e-14]), duration_s=2.0)
+        >>> [np.round(a, 6).tolist() for a in rep.coefficients_urad("roll")]
+        [[10.0, 4.0], [0.1, 0.4]]
+        """
+        coef = np.asarray(getattr(self, f"{angle}_correction"), dtype=float)
+        cov = getattr(self, f"cov_{angle}")
+        scale = 1e6 * float(self.duration_s) ** np.arange(coef.size)
+        if cov is None or np.shape(cov) != (coef.size, coef.size):
+            sig = np.full(coef.size, np.nan)
+        else:
+            sig = np.sqrt(np.maximum(np.diag(np.asarray(cov, float)), 0.0)) * scale
+        return coef * scale, sig
+
+    def summary_dict(self) -> dict:
+        """The summary (everything but the per-GCP table) as a JSON-ready dict:
+        RMSE before/after, conditioning, the fitted coefficients with their 1-sigmas
+        and covariance matrices, the solver and the warnings."""
+        def num(v):
+            v = float(v)
+            return v if np.isfinite(v) else None
+
+        doc = {"method": self.method, "degree": self.degree,
+               "degree_requested": self.degree_requested, "n_gcp": len(self),
+               "n_used": self.n_used, "eta_urad": num(self.eta_urad),
+               "bound_urad": num(self.bound_urad),
+               "rmse_image_before_px": num(self.rmse_image_before_px),
+               "rmse_image_after_px": num(self.rmse_image_after_px),
+               "rmse_ground_before_m": num(self.rmse_ground_before_m),
+               "rmse_ground_after_m": num(self.rmse_ground_after_m),
+               "condition_number": num(self.condition_number),
+               "condition_ratio": num(self.condition_ratio),
+               "ill_conditioned": bool(self.ill_conditioned), "solver": self.solver,
+               "n_active": int(self.n_active), "duration_s": num(self.duration_s),
+               "covariance_source": self.covariance_source, "corrections": {},
+               "warnings": list(self.warnings)}
+        for angle in ("roll", "pitch", "yaw"):
+            coef, sig = self.coefficients_urad(angle)
+            if not coef.size:
+                continue
+            cov = getattr(self, f"cov_{angle}")
+            doc["corrections"][angle] = {
+                "coef_rad_per_s_k": [float(c) for c in getattr(self, f"{angle}_correction")],
+                "coef_tau_urad": [num(c) for c in coef],
+                "sigma_tau_urad": [num(c) for c in sig],
+                "covariance_rad2_per_s_jk": (None if cov is None else
+                                             [[num(v) for v in r] for r in np.asarray(cov)]),
+                "sigma_rms_urad": num(getattr(self, f"sigma_{angle}_urad")),
+            }
+        return doc
+
     def to_csv(self, path) -> None:
-        """Write the per-GCP table as CSV (atomically: temporary file + rename)."""
+        """Write the per-GCP table as CSV, and the summary (:meth:`summary_dict`: RMSE,
+        coefficients, their 1-sigmas and covariance, warnings) as JSON beside it in
+        ``<name>.summary.json`` (``r.csv`` -> ``r.summary.json``), so that the CSV stays
+        a plain table.  Both atomically (temporary file + rename).
+
+        Examples
+        --------
+        >>> import json, os, tempfile, pbsensor
+        >>> from pbsensor.gcps import GcpSet
+        >>> s = pbsensor.load_scene("demo")
+        >>> r, c = np.array([3000.0, 12000, 21000, 32000]), np.array([2000.0, 9000, 20000, 27000])
+        >>> lon, lat = s.model.localize(r, c, 0.0)
+        >>> rep = pbsensor.refine_attitude(s, GcpSet.from_arrays(list("abcd"), r, c, lon, lat,
+        ...                                                      [0] * 4)).report
+        >>> d = tempfile.mkdtemp()
+        >>> rep.to_csv(os.path.join(d, "r.csv"))
+        >>> sorted(os.listdir(d))
+        ['r.csv', 'r.summary.json']
+        >>> doc = json.load(open(os.path.join(d, "r.summary.json")))
+        >>> len(doc["corrections"]["roll"]["sigma_tau_urad"])
+        4
+        """
+        import json
+
         from ..fileio import write_atomic
 
+        write_atomic(self.summary_path(path), json.dumps(self.summary_dict(), indent=1) + "\n")
         write_atomic(path, self.csv_text())
 
+    @staticmethod
+    def summary_path(path) -> str:
+        """The sidecar of :meth:`to_csv`: ``r.csv`` -> ``r.summary.json``."""
+        from pathlib import Path
+
+        p = Path(path)
+        stem = p.name[: -len(p.suffix)] if p.suffix.lower() == ".csv" else p.name
+        return str(p.with_name(stem + ".summary.json"))
+
     def summary_table(self) -> str:
-        """Before/after RMSE table and the warnings, as text.
+        """Before/after RMSE table, the fitted corrections with their 1-sigmas (from
+        the covariance), and the warnings, as text.
 
         Examples
         --------
@@ -188,9 +288,17 @@ class RefinementReport:
         lines.append(f"{'ground RMSE (m)':22s}{self.rmse_ground_before_m:12.4f}"
                      f"{self.rmse_ground_after_m:12.4f}")
         lines.append(f"condition number {self.condition_number:.3g} "
-                     f"({self.condition_ratio:.3g} x a regular layout); "
-                     f"1-sigma roll {self.sigma_roll_urad:.3g} µrad, "
-                     f"pitch {self.sigma_pitch_urad:.3g} µrad ({self.covariance_source})")
+                     f"({self.condition_ratio:.3g} x a regular layout); solver: {self.solver}")
+        lines.append(f"fitted corrections (µrad; coefficients of (t/T)^k, T = "
+                     f"{self.duration_s:g} s, ± 1-sigma from the {self.covariance_source}):")
+        for angle in ("roll", "pitch", "yaw"):
+            coef, sig = self.coefficients_urad(angle)
+            if not coef.size:
+                continue
+            terms = ", ".join(f"{c:+.3f} ± {e:.3g}" for c, e in zip(coef, sig))
+            lines.append(f"  {angle:5s} 1-sigma (RMS over the scene) "
+                         f"{getattr(self, f'sigma_{angle}_urad'):8.3g} µrad; "
+                         f"coefficients {terms}")
         for w in self.warnings:
             lines.append(f"warning: {w}")
         return "\n".join(lines)
