@@ -133,6 +133,34 @@ def _vec3(v, name):
 
 
 # ---------------------------------------------------------------------- ephemeris
+def _check_kinematics(t, p, v, mu=3.986004418e14, omega=7.292115e-5):
+    """Refuse velocities that do not belong to the positions (wrong units, another
+    frame, zeros): between consecutive samples the displacement must match the
+    velocities, ``p2 - p1 = (v1 + v2) dt / 2 - (a2 - a1) dt^2 / 12 + O(dt^5)`` with the
+    Earth-fixed two-body acceleration (gravity, centrifugal, Coriolis).  The tolerance
+    (50 m + 0.5 % of the displacement) passes metre-level noise and real perturbations
+    (J2, drag) and catches velocities off by more than a few per cent."""
+    def acc(r, u):
+        g = -mu * r / np.linalg.norm(r, axis=1)[:, None] ** 3
+        g[:, 0] += omega ** 2 * r[:, 0] + 2 * omega * u[:, 1]
+        g[:, 1] += omega ** 2 * r[:, 1] - 2 * omega * u[:, 0]
+        return g
+    dt = np.diff(t)[:, None]
+    a = acc(p, v)
+    pred = 0.5 * (v[1:] + v[:-1]) * dt - (a[1:] - a[:-1]) * dt ** 2 / 12.0
+    disp = p[1:] - p[:-1]
+    err = np.linalg.norm(disp - pred, axis=1)
+    tol = 50.0 + 5e-3 * np.linalg.norm(disp, axis=1)
+    if np.any(err > tol):
+        k = int(np.argmax(err > tol))
+        raise EphemerisError(
+            f"velocities do not match the positions between samples {k + 1} and {k + 2}: "
+            f"the satellite moved {np.linalg.norm(disp[k]):.1f} m but the velocities give "
+            f"{np.linalg.norm(pred[k]):.1f} m (mismatch {err[k]:.1f} m); velocities must be "
+            "m/s in the same Earth-fixed frame as the positions", field="velocities",
+            record=k + 2)
+
+
 @dataclass(frozen=True)
 class StateVectorEphemeris(_FramedPlatform):
     """Sampled state vectors, interpolated by Hermite (default) or Lagrange polynomials.
@@ -233,6 +261,7 @@ class StateVectorEphemeris(_FramedPlatform):
             raise EphemerisError(f"sample {k + 1} is {rad[k]:.6g} m from the Earth's centre: "
                                  "positions must be Earth-fixed metres", field="positions",
                                  record=k + 1)
+        _check_kinematics(t, p, v)
         object.__setattr__(self, "times", tuple(float(x) for x in t))
         object.__setattr__(self, "positions", tuple(tuple(float(x) for x in r) for r in p))
         object.__setattr__(self, "velocities", tuple(tuple(float(x) for x in r) for r in v))

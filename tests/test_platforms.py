@@ -293,3 +293,20 @@ def test_ephemeris_shorter_than_the_row_table_flags_out_of_range(demo):
     r, c, st2 = m.project(lon_in, lat_in, 0.0, return_status=True)
     assert st2[1] == 0 and abs(r[1] - 20000.0) < 1e-3
     assert st2[0] == pbsensor.Status.OUT_OF_RANGE and st2[2] == pbsensor.Status.OUT_OF_RANGE
+
+
+def test_velocities_must_belong_to_the_positions():
+    """Zero, km/s or foreign-frame velocities are refused; real 30 s samples pass."""
+    earth = pbsensor.SphericalEarth()
+    orb = pbsensor.CircularOrbit(694e3, 98.2, 30.0, 180.0)
+    t = np.arange(0.0, 300.0, 30.0)  # vendors sample every 1-30 s
+    S, _ = orb.state(t, earth)
+    d = 1e-3
+    V = (orb.state(t + d, earth)[0] - orb.state(t - d, earth)[0]) / (2 * d)
+    StateVectorEphemeris(t, S, V)  # consistent: accepted
+    rng = np.random.default_rng(3)
+    StateVectorEphemeris(t, S + rng.normal(0, 1.0, S.shape),
+                         V + rng.normal(0, 0.01, V.shape))  # metre / cm/s noise: accepted
+    for bad in (0 * V, V / 1000.0, V + np.cross([0, 0, 7.292115e-5], S)):  # zeros, km/s, ECI
+        with pytest.raises(EphemerisError, match="velocities do not match the positions"):
+            StateVectorEphemeris(t, S, bad)
