@@ -116,16 +116,18 @@ def test_boresight_eq1():
 
 
 def test_popescu_printed_M_entry_is_misprinted():
-    K, F, O = 0.3, 0.2, 0.1
-    M = rot_z(K) @ rot_y(F) @ rot_x(O)
-    printed_12 = np.cos(K) * np.sin(F) - np.sin(K) * np.cos(O)
-    fixed_12 = np.cos(K) * np.sin(F) * np.sin(O) - np.sin(K) * np.cos(O)
+    K, F, Om = 0.3, 0.2, 0.1
+    M = rot_z(K) @ rot_y(F) @ rot_x(Om)
+    printed_12 = np.cos(K) * np.sin(F) - np.sin(K) * np.cos(Om)
+    fixed_12 = np.cos(K) * np.sin(F) * np.sin(Om) - np.sin(K) * np.cos(Om)
     assert M[0, 1] == pytest.approx(fixed_12, abs=1e-15)
     assert abs(M[0, 1] - printed_12) > 1e-2
     # R_Phi as printed (a 1 in the bottom row's middle entry) is not a rotation
     RF = rot_y(F).copy()
     RF[2, 1] = 1.0
-    assert abs(np.linalg.det(RF @ RF.T) - 1) > 1e-3 or not np.allclose(RF @ RF.T, np.eye(3))
+    assert np.linalg.norm(RF[:, 1]) == pytest.approx(np.sqrt(2.0))  # its Y column: (0, 1, 1)
+    assert not np.allclose(RF @ RF.T, np.eye(3))
+    np.testing.assert_allclose(rot_y(F) @ rot_y(F).T, np.eye(3), atol=1e-15)  # the fix is
 
 
 def test_popescu_line_of_sight_is_the_model_ray():
