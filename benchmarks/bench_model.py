@@ -74,6 +74,24 @@ def main():
     print(f"  row table vs exact rotations: position {np.abs(S1 - S2).max():.1e} m, "
           f"direction {np.abs(u1 - u2).max():.1e} rad")
 
+    # real-orbit platforms on the WGS84 ellipsoid (CBERS-2B HRC example scenes)
+    ex = HERE.parent / "examples" / "cbers2b_hrc"
+    for name in ("scene_kepler.json", "scene_state_vectors.json"):
+        sc = pbsensor.load_scene(ex / name)
+        mm = sc.model
+        rr = rng.uniform(0, sc.n_rows - 1, N)
+        cc = rng.uniform(0, sc.n_cols - 1, N)
+        hh = rng.uniform(-500, 9000, N)
+        mm.localize(rr[:1], cc[:1], hh[:1])
+        mm.project(*mm.localize(rr[:1], cc[:1], hh[:1]), hh[:1])
+        (lo, la), t_l, _ = timed(lambda: mm.localize(rr, cc, hh), repeat=3)
+        (r3, c3), t_p, _ = timed(lambda: mm.project(lo, la, hh), repeat=3)
+        (lo0, la0), t_l0, _ = timed(lambda: mm.localize(rr, cc, 0.0), repeat=3)
+        e3 = np.nanmax(np.hypot(r3 - rr, c3 - cc))
+        print(f"CBERS-2B {name} ({type(mm.orbit).__name__}, {type(mm.earth).__name__}): "
+              f"localize {N / t_l:.3e} points/s (h = 0: {N / t_l0:.3e}), project "
+              f"{N / t_p:.3e} points/s, round trip max {e3:.1e} px")
+
     try:
         from rasterio.rpc import RPC as RioRPC
         from rasterio.transform import RPCTransformer

@@ -190,15 +190,46 @@ class PushbroomModel:
                 lo, hi = max(lo, valid[0]), min(hi, valid[1])
                 if not hi > lo:
                     lo, hi = valid[0], max(valid[1], valid[0] + 1.0)
+            grid = self._breakpoint_grid()
             step = 64.0
+            best, best_err, stalls = None, np.inf, 0
             for _ in range(12):
-                tab = _RowTable(self, lo, hi, step)
+                if grid is not None:  # cells fit between the platform's breakpoints
+                    anchor, spacing = grid
+                    eff = spacing / np.ceil(spacing / step)
+                    start = anchor - np.ceil((anchor - lo) / eff) * eff
+                    tab = _RowTable(self, start, hi, eff)
+                else:
+                    tab = _RowTable(self, lo, hi, step)
                 pos_err, dir_err = tab.interpolation_error(self)
                 if not (pos_err > _POS_TOL_M or dir_err > _DIR_TOL):
+                    best = tab
                     break  # within tolerance (or NaN: refining cannot help)
+                err = max(pos_err / _POS_TOL_M, dir_err / _DIR_TOL)
+                # a smooth quantity's error falls 4x per halving; one that does not fall
+                # is a discontinuity of the platform itself, which no step can follow
+                stalls = stalls + 1 if err > 0.5 * best_err else 0
+                if err < best_err:
+                    best, best_err = tab, err
+                if stalls >= 2:
+                    break
                 step /= 2.0
-            self._cache["table"] = tab
+            self._cache["table"] = best
+            tab = best
         return tab
+
+    def _breakpoint_grid(self):
+        """(anchor row, spacing in rows) when the platform is piecewise smooth with
+        evenly spaced breakpoints (``breakpoints_s``, e.g. the sample times of an
+        interpolated ephemeris), so that table cells never straddle one; else None."""
+        bp = getattr(self.orbit, "breakpoints_s", None)
+        if bp is None or len(bp) < 2:
+            return None
+        rows = np.asarray(bp, dtype=float) / self.instrument.dwell_time_s
+        d = np.diff(rows)
+        if not (d.min() > 0 and d.max() - d.min() <= 1e-9 * d.max()):
+            return None
+        return float(rows[0]), float(d.mean())
 
     @property
     def valid_rows(self):

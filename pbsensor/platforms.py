@@ -276,6 +276,12 @@ class StateVectorEphemeris(_FramedPlatform):
         return self.times[0], self.times[-1]
 
     @property
+    def breakpoints_s(self):
+        """Times where the interpolant switches windows (the sample times): S and V are
+        smooth between them only, so the model's row table puts cell edges there."""
+        return self.times
+
+    @property
     def valid_time_range_s(self):
         """Where :meth:`state` gives data: the sample span, or None when extrapolating
         (the model flags rows outside it as ``Status.OUT_OF_RANGE``)."""

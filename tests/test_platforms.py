@@ -310,3 +310,26 @@ def test_velocities_must_belong_to_the_positions():
     for bad in (0 * V, V / 1000.0, V + np.cross([0, 0, 7.292115e-5], S)):  # zeros, km/s, ECI
         with pytest.raises(EphemerisError, match="velocities do not match the positions"):
             StateVectorEphemeris(t, S, bad)
+
+
+def test_row_table_cells_respect_the_ephemeris_breakpoints():
+    """Interpolated state vectors are smooth between samples only (the Hermite window
+    switches there): the row table puts cell edges on the sample times, stays coarse,
+    and matches exact evaluation everywhere, next to the samples too."""
+    from pathlib import Path
+    scene = pbsensor.load_scene(Path(__file__).resolve().parent.parent / "examples" /
+                                "cbers2b_hrc" / "scene_state_vectors.json")
+    m = scene.model
+    tab = m.table
+    dt = m.instrument.dwell_time_s
+    rows_bp = np.asarray(m.orbit.times) / dt
+    inside = rows_bp[(rows_bp > tab.lo) & (rows_bp < tab.hi)]
+    k = (inside - tab.lo) / tab.step
+    assert np.abs(k - np.round(k)).max() < 1e-6  # every sample time is a cell edge
+    assert tab.step >= 2.0 and tab.n_cells < 20000
+    r = np.concatenate([inside[:, None] + np.array([-0.3, -0.01, 0.01, 0.3])]).ravel()
+    r = np.concatenate([r, np.linspace(0, scene.n_rows - 1, 2001)])
+    c = np.full_like(r, 100.0)
+    S1, u1 = m.ray(r, c)
+    S2, u2 = m.ray(r, c, exact=True)
+    assert np.abs(S1 - S2).max() < 1e-6 and np.abs(u1 - u2).max() < 1e-12
