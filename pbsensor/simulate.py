@@ -28,9 +28,14 @@ from __future__ import annotations
 import io
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Optional, Sequence
+from typing import TYPE_CHECKING, Callable, Optional, Sequence, Union
 
 import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from os import PathLike
+
+    from numpy.typing import ArrayLike
 
 from .earth import SphericalEarth
 from .fileio import write_atomic
@@ -43,7 +48,7 @@ from .refine.pointwise import orbital_directions, roll_pitch_from_directions
 from .refine.qp import vandermonde
 
 __all__ = ["simulate", "SimulationResult", "plot_simulation", "regular_points",
-           "METRICS", "Cancelled"]
+           "validate_simulation", "METRICS", "Cancelled"]
 
 METRICS = ("roll_rmse_before_urad", "roll_rmse_after_urad", "pitch_rmse_before_urad",
            "pitch_rmse_after_urad", "loc_rmse_before_m", "loc_rmse_after_m")
@@ -153,15 +158,134 @@ def _loc_error(S, P, roll_true, pitch_true, roll, pitch, earth, h0):
     return earth.distance_m(lt, bt, lm, bm, hh).reshape(roll.shape)
 
 
+def _finite(name, value, *, low=None, low_open=False, integer=False):
+    """Check one scalar option; ValueError naming it (``name: ...``)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number, got {value!r}") from None
+    if not np.isfinite(v):
+        raise ValueError(f"{name}: expected a finite number, got {value!r}")
+    if integer and v != int(v):
+        raise ValueError(f"{name}: expected an integer, got {value!r}")
+    if low is not None and (v <= low if low_open else v < low):
+        raise ValueError(f"{name}: must be {'>' if low_open else '>='} {low:g}, got {value!r}")
+    return v
+
+
+def validate_simulation(preset: str = "pleiades",
+                        view_deg: Sequence[float] = (5.0, 1.0, 192.0), *,
+                        points: Optional[ArrayLike] = None, n_gcp: Optional[int] = None,
+                        layout: str = "regular", sigma_image_px: float = 0.5,
+                        sigma_world_m: float = 0.2, degree: int = 3,
+                        fit_degree: Optional[int] = None, eta_urad: float = 50.0,
+                        yaw_eta_urad: float = 0.0, trials: int = 100, seed: int = 0,
+                        method: str = "pointwise", refine_yaw: bool = False,
+                        noise: str = "gaussian", rejection: str = "noise",
+                        bound: str = "nodes", duration_s: float = 2.5,
+                        node_lon_deg: float = 30.0, initial_position_deg: float = 180.0,
+                        n_eval: int = 201, n_constraints: int = 100,
+                        chunk: Optional[int] = None, solver: str = "auto",
+                        progress: Optional[Callable] = None) -> None:
+    """Check every input of :func:`simulate` without running it.
+
+    Takes the arguments of :func:`simulate`.  Raises ``ValueError`` whose message starts
+    with the name of the bad argument (``"points: point 2 (90000, 1) is outside the
+    image ..."``), so that a front end can check everything before it starts (and map
+    the name to its own option).
+
+    Examples
+    --------
+    >>> validate_simulation(n_gcp=4)
+    >>> try:
+    ...     validate_simulation(points=[(100, 200), (90000, 1)])
+    ... except ValueError as exc:
+    ...     print(exc)
+    points: point 2 (90000, 1) is outside the image (rows 0 .. 35713, cols 0 .. 29999)
+    """
+    from .refine.core import BOUNDS, METHODS, REJECTIONS
+
+    for name, value, allowed in (("layout", layout, LAYOUTS), ("noise", noise, NOISES),
+                                 ("method", method, METHODS),
+                                 ("rejection", rejection, REJECTIONS),
+                                 ("bound", bound, BOUNDS),
+                                 ("solver", solver, ("auto", "osqp", "active-set"))):
+        if value not in allowed:
+            raise ValueError(f"{name}: unknown value {value!r}; expected one of "
+                             f"{', '.join(allowed)}")
+    try:
+        pe = _preset(preset)
+    except KeyError as exc:
+        raise ValueError(f"preset: {str(exc).strip(chr(34) + chr(39))}") from None
+    view = list(view_deg) if not isinstance(view_deg, str) else [view_deg]
+    if len(view) != 3:
+        raise ValueError(f"view_deg: expected 3 numbers (roll, pitch, heading), got {view_deg!r}")
+    for label, v in zip(("roll", "pitch", "heading"), view):
+        _finite(f"view_deg: {label}", v)
+    if not all(-45.0 < float(v) < 45.0 for v in view[:2]):
+        raise ValueError(f"view_deg: roll and pitch must be in (-45, 45) degrees, got "
+                         f"{float(view[0]):g}, {float(view[1]):g}")
+    _finite("trials", trials, low=1, integer=True)
+    _finite("seed", seed, low=0, integer=True)
+    _finite("degree", degree, low=0, integer=True)
+    if fit_degree is not None:
+        _finite("fit_degree", fit_degree, low=0, integer=True)
+    _finite("eta_urad", eta_urad, low=0, low_open=True)
+    _finite("yaw_eta_urad", yaw_eta_urad, low=0)
+    _finite("sigma_image_px", sigma_image_px, low=0)
+    _finite("sigma_world_m", sigma_world_m, low=0)
+    _finite("duration_s", duration_s, low=0, low_open=True)
+    _finite("node_lon_deg", node_lon_deg)
+    _finite("initial_position_deg", initial_position_deg)
+    _finite("n_eval", n_eval, low=2, integer=True)
+    _finite("n_constraints", n_constraints, low=50, integer=True)
+    if chunk is not None:
+        _finite("chunk", chunk, low=1, integer=True)
+    if progress is not None and not callable(progress):
+        raise ValueError("progress: expected a callable")
+    n_rows = _n_rows(pe["instrument"], duration_s)
+    n_cols = pe["instrument"].n_cols
+    if points is not None:
+        if n_gcp is not None:
+            raise ValueError("points: give points or n_gcp, not both")
+        try:
+            pts = np.asarray(points, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError("points: expected (row, col) pairs of numbers") from None
+        if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 1:
+            raise ValueError(f"points: expected (row, col) pairs, got shape {pts.shape}")
+        inside = (np.isfinite(pts).all(axis=1) & (pts[:, 0] >= 0) & (pts[:, 0] <= n_rows - 1)
+                  & (pts[:, 1] >= 0) & (pts[:, 1] <= n_cols - 1))
+        if not inside.all():
+            k = int(np.flatnonzero(~inside)[0])
+            raise ValueError(f"points: point {k + 1} ({pts[k, 0]:g}, {pts[k, 1]:g}) is outside "
+                             f"the image (rows 0 .. {n_rows - 1}, cols 0 .. {n_cols - 1})")
+    else:
+        if n_gcp is None:
+            raise ValueError("n_gcp: give points or n_gcp")
+        _finite("n_gcp", n_gcp, low=1, integer=True)
+
+
+def _n_rows(instrument, duration_s) -> int:
+    return max(1, int(round(float(duration_s) / instrument.dwell_time_s)))
+
+
+def _auto_chunk(trials: int) -> int:
+    """Trials per vectorized chunk: at least 25 progress ticks per run, at most 250
+    trials per chunk (bounded memory; a chunk costs ~1 ms of overhead)."""
+    return int(min(250, max(1, int(trials) // 25)))
+
+
 def simulate(preset: str = "pleiades", view_deg: Sequence[float] = (5.0, 1.0, 192.0), *,
-             points=None, n_gcp: Optional[int] = None, layout: str = "regular",
+             points: Optional[ArrayLike] = None, n_gcp: Optional[int] = None,
+             layout: str = "regular",
              sigma_image_px: float = 0.5, sigma_world_m: float = 0.2, degree: int = 3,
              fit_degree: Optional[int] = None, eta_urad: float = 50.0,
              yaw_eta_urad: float = 0.0, trials: int = 100, seed: int = 0,
              method: str = "pointwise", refine_yaw: bool = False, noise: str = "gaussian",
              rejection: str = "noise", bound: str = "nodes", duration_s: float = 2.5,
              node_lon_deg: float = 30.0, initial_position_deg: float = 180.0,
-             n_eval: int = 201, n_constraints: int = 100, chunk: int = 250,
+             n_eval: int = 201, n_constraints: int = 100, chunk: Optional[int] = None,
              solver: str = "auto", progress: Optional[Callable] = None) -> SimulationResult:
     """Run Algorithm 4 for ``trials`` seeded trials (vectorized).
 
@@ -194,8 +318,21 @@ def simulate(preset: str = "pleiades", view_deg: Sequence[float] = (5.0, 1.0, 19
         Scene duration, lambda_0, alpha_0.
     n_eval : int
         Times at which eq. (42) is evaluated.
+    n_constraints : int
+        ``m`` of eq. (38).
+    chunk : int, optional
+        Trials per vectorized chunk (default: at least 25 chunks, at most 250 trials
+        each); the results do not depend on it.
+    solver : {"auto", "osqp", "active-set"}
+        QP solver of the bounded fits.
     progress : callable, optional
-        Fraction in [0, 1]; returning ``False`` cancels (:class:`Cancelled`).
+        Fraction in [0, 1], called after every chunk (and every trial of the
+        ``global``/yaw methods); returning ``False`` cancels (:class:`Cancelled`).
+
+    Raises
+    ------
+    ValueError
+        A bad input, named first in the message (:func:`validate_simulation`).
 
     Returns
     -------
@@ -208,18 +345,19 @@ def simulate(preset: str = "pleiades", view_deg: Sequence[float] = (5.0, 1.0, 19
     >>> s["loc_rmse_after_m"]["median"] < 0.2 * s["loc_rmse_before_m"]["median"]
     True
     """
-    from .refine.core import BOUNDS, METHODS, REJECTIONS, USED
+    from .refine.core import USED
 
-    if layout not in LAYOUTS:
-        raise ValueError(f"unknown layout {layout!r}; expected one of {', '.join(LAYOUTS)}")
-    if noise not in NOISES:
-        raise ValueError(f"unknown noise {noise!r}; expected gaussian or sphere")
-    if method not in METHODS or rejection not in REJECTIONS or bound not in BOUNDS:
-        raise ValueError("unknown method, rejection or bound")
-    if trials < 1 or degree < 0 or eta_urad <= 0 or n_eval < 2:
-        raise ValueError("trials >= 1, degree >= 0, eta_urad > 0 and n_eval >= 2 required")
-    if sigma_image_px < 0 or sigma_world_m < 0:
-        raise ValueError("noise levels must be non-negative")
+    validate_simulation(preset, view_deg, points=points, n_gcp=n_gcp, layout=layout,
+                        sigma_image_px=sigma_image_px, sigma_world_m=sigma_world_m,
+                        degree=degree, fit_degree=fit_degree, eta_urad=eta_urad,
+                        yaw_eta_urad=yaw_eta_urad, trials=trials, seed=seed, method=method,
+                        refine_yaw=refine_yaw, noise=noise, rejection=rejection,
+                        bound=bound, duration_s=duration_s, node_lon_deg=node_lon_deg,
+                        initial_position_deg=initial_position_deg, n_eval=n_eval,
+                        n_constraints=n_constraints, chunk=chunk, solver=solver,
+                        progress=progress)
+    degree = int(degree)
+    chunk = _auto_chunk(trials) if chunk is None else int(chunk)
     t_start = time.perf_counter()
     pe = _preset(preset)
     ins = pe["instrument"]
@@ -227,7 +365,7 @@ def simulate(preset: str = "pleiades", view_deg: Sequence[float] = (5.0, 1.0, 19
     orbit = CircularOrbit(pe["altitude_m"], pe["inclination_deg"], node_lon_deg,
                           initial_position_deg)
     dt = ins.dwell_time_s
-    n_rows = max(1, int(round(duration_s / dt)))
+    n_rows = _n_rows(ins, duration_s)
     T = n_rows * dt
     roll_deg, pitch_deg, heading_deg = (float(v) for v in view_deg)
     att = guidance(ins, orbit, earth, roll_deg, pitch_deg, heading_deg, T, 3)
@@ -242,13 +380,7 @@ def simulate(preset: str = "pleiades", view_deg: Sequence[float] = (5.0, 1.0, 19
         rows = np.broadcast_to(pts[:, 0], (K, n)).copy()
         cols = np.broadcast_to(pts[:, 1], (K, n)).copy()
         layout_name = "given"
-        if not (np.all((pts[:, 0] >= 0) & (pts[:, 0] <= n_rows - 1))
-                and np.all((pts[:, 1] >= 0) & (pts[:, 1] <= ins.n_cols - 1))):
-            raise ValueError(f"points must lie in the image (rows 0..{n_rows - 1}, "
-                             f"cols 0..{ins.n_cols - 1})")
     else:
-        if n_gcp is None or n_gcp < 1:
-            raise ValueError("give points or n_gcp >= 1")
         n = int(n_gcp)
         layout_name = layout
         if layout == "regular":
@@ -321,6 +453,8 @@ def simulate(preset: str = "pleiades", view_deg: Sequence[float] = (5.0, 1.0, 19
 
             c_y = np.zeros((k, fd + 1))
             for j in range(k):  # least_squares per trial (not the default method)
+                if j:
+                    _tick(progress, (sl.start + j) / K)
                 sel = used[j]
                 dj = int(res["degree"][j])
                 if dj < 0:
@@ -372,6 +506,7 @@ def simulate(preset: str = "pleiades", view_deg: Sequence[float] = (5.0, 1.0, 19
                 "roll_sample_urad": (rh[0] - rt[0]) * 1e6,
                 "pitch_sample_urad": (ph[0] - pt[0]) * 1e6,
                 "rows": rows[0], "cols": cols[0], "n_rows": n_rows, "n_cols": ins.n_cols,
+                "h_mean_m": float(h0[0]),
             }
         _tick(progress, sl.stop / K)
     config = {"preset": preset, "view_deg": [roll_deg, pitch_deg, heading_deg],
@@ -391,13 +526,33 @@ def simulate(preset: str = "pleiades", view_deg: Sequence[float] = (5.0, 1.0, 19
                             elapsed_s=time.perf_counter() - t_start, **out)
 
 
-def plot_simulation(result: SimulationResult, path=None):
-    """Figure 9 for trial 0: GCP layout, localization error vs time before/after, roll
-    and pitch errors with the pointwise samples.  Returns PNG bytes; writes them
-    (atomically) to ``path`` if given."""
-    import matplotlib
+def plot_simulation(result: SimulationResult,
+                    path: Union[str, "PathLike[str]", None] = None) -> bytes:
+    """Figure 9 of the paper for trial 0 of a simulation.
 
-    matplotlib.use("Agg", force=False)
+    Four panels: the GCP image points, the localization error (eq. 42) over time before
+    and after the refinement, and the roll and pitch errors over time with the
+    pointwise samples (used: dots, rejected: crosses).  Needs matplotlib (imported
+    here; the pyplot state and backend are not touched).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        From :func:`simulate` (its ``example``).
+    path : str or path-like, optional
+        Also write the PNG there (atomically: temporary file + rename).
+
+    Returns
+    -------
+    bytes
+        The PNG image.
+
+    Examples
+    --------
+    >>> png = plot_simulation(simulate(n_gcp=4, degree=3, trials=3, seed=1))
+    >>> png[:4] == b"\\x89PNG"
+    True
+    """
     from matplotlib.figure import Figure
 
     ex = result.example

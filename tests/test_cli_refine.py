@@ -1,7 +1,9 @@
 """CLI: pbsensor refine / pbsensor simulate on real files (click's CliRunner)."""
 
 import csv
+import io
 import json
+import re
 import sys
 import types
 from pathlib import Path
@@ -47,10 +49,17 @@ def test_refine_writes_scene_report_plot(tmp_path):
     row, col = sc.model.project(g.lon_deg, g.lat_deg, g.h)
     assert np.hypot(row - g.row, col - g.col).max() < 1e-3
     assert len(list(csv.DictReader(open(rep)))) == 8
+    summary = json.loads((tmp_path / "r.summary.json").read_text())
+    assert len(summary["corrections"]["roll"]["sigma_tau_urad"]) == 4
     assert png.read_bytes()[:4] == b"\x89PNG"
     r = run(["refine", "--scene", "demo", "--gcp", str(DATA / "demo_gcps.csv"), "-o", str(out),
              "--method", "global", "--refine-yaw"])
-    assert r.exit_code == 0, r.output and "global+yaw" in r.output
+    assert r.exit_code == 0, r.output
+    assert "global+yaw refinement" in r.output
+    # the covariance information, per angle, for the CLI user
+    for angle in ("roll", "pitch", "yaw"):
+        assert re.search(rf"^  {angle} +1-sigma \(RMS over the scene\) +[0-9.e+-]+ µrad; "
+                         r"coefficients ", r.output, re.M), r.output
 
 
 BAD = {
@@ -120,7 +129,207 @@ def test_simulate_cli_json_and_plot(tmp_path):
     assert png.read_bytes()[:4] == b"\x89PNG"
     r = run(["simulate", "--points", "100,200;30000,25000", "-d", "1", "--trials", "5"])
     assert r.exit_code == 0 and "loc. (m)" in r.output
-    for bad in (["--points", "1,a"], ["--n-gcp", "3", "--view-deg", "5,1"],
-                ["--points", "100,200;90000,1"], []):
-        r = run(["simulate", *bad, "--trials", "2"])
-        assert r.exit_code == 2 and r.output.strip().splitlines()[-1].startswith("Error: ")
+
+
+def _one_error_line(r, *needles):
+    assert r.exit_code == 2, r.output
+    assert r.stdout == "" and "Traceback" not in r.output
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("Error: "), r.stderr
+    for n in needles:
+        assert n in lines[0], lines[0]
+    return lines[0]
+
+
+@pytest.mark.parametrize("bad, needles", [
+    (["--points", "1,a"], ["--points", "point 1"]),
+    (["--points", "100,200;90000,1"], ["--points: point 2 (90000, 1) is outside the image",
+                                        "rows 0 .. 35713"]),
+    (["--n-gcp", "3", "--view-deg", "5,1"], ["--view-deg"]),
+    (["--n-gcp", "3", "--view-deg", "5,1,nan"], ["--view-deg", "finite"]),
+    (["--n-gcp", "3", "--view-deg", "60,1,192"], ["--view-deg", "(-45, 45)"]),
+    (["--n-gcp", "3", "--node-lon-deg", "nan"], ["--node-lon-deg", "finite"]),
+    (["--n-gcp", "3", "--sigma-world-m", "-1"], ["--sigma-world-m", ">= 0"]),
+    (["--n-gcp", "3", "--eta-urad", "inf"], ["--eta-urad", "finite"]),
+    (["--n-gcp", "3", "--preset", "nope"], ["--preset", "unknown sensor preset"]),
+    (["--n-gcp", "3", "--trials", "0"], ["--trials", ">= 1"]),
+    ([], ["--points or --n-gcp"]),
+])
+def test_simulate_bad_options_one_line_nothing_written(tmp_path, bad, needles):
+    png = tmp_path / "f.png"
+    args = ["simulate", *bad, "--plot", str(png)]
+    if "--trials" not in bad:
+        args += ["--trials", "2"]
+    _one_error_line(run(args), *needles)
+    assert not png.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_simulate_help_gives_every_option_a_text():
+    from pbsensor.cli.simulate import simulate
+    for p in simulate.params:
+        assert p.help and len(p.help) > 10, p.name
+    text = run(["simulate", "--help"]).output
+    for unit in ("(degrees)", "(pixels", "(metres)", "(µrad)", "(seconds)"):
+        assert unit in text
+
+
+class _Terminal(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_simulate_progress_bar_only_on_a_terminal_and_fine_grained():
+    from pbsensor.cli.simulate import _run_with_bar
+    from pbsensor.simulate import simulate
+    tty = _Terminal()
+    kwargs = dict(n_gcp=3, degree=2, trials=200, seed=0)
+    res = _run_with_bar(simulate, "pleiades", (5, 1, 192), kwargs, tty)
+    frames = [f for f in tty.getvalue().split("\r") if "trials" in f]
+    assert len(frames) >= 21 and "100%" in frames[-1]
+    assert res.trials == 200
+    # stderr is not a terminal under CliRunner: no bar, the table only
+    r = run(["simulate", "--n-gcp", "3", "-d", "2", "--trials", "50"])
+    assert r.exit_code == 0 and r.stderr == "" and "loc. (m)" in r.stdout
+
+
+# -- bad GCP files of every format through the CLI ----------------------------------
+
+LOCAL_CS = 'LOCAL_CS["a",UNIT["metre",1]]'
+
+
+def _feature(geom, props, fid=None):
+    f = {"type": "Feature", "geometry": geom, "properties": props}
+    if fid is not None:
+        f["id"] = fid
+    return f
+
+
+def _pt(x=30.0, y=45.0, z=None):
+    return {"type": "Point", "coordinates": [x, y] if z is None else [x, y, z]}
+
+
+GEOJSON_BAD = {
+    "not_json": ("{not json", ["not valid GeoJSON"]),
+    "linestring": ({"type": "FeatureCollection", "features": [_feature(
+        {"type": "LineString", "coordinates": [[0, 0], [1, 1]]}, {"row": 1, "col": 2, "h": 0})]},
+        ["record 1", "field 'geometry'", "Point"]),
+    "missing_row": ({"type": "FeatureCollection", "features": [_feature(_pt(), {"col": 2,
+                                                                               "h": 0})]},
+                    ["record 1", "field 'properties.row'", "missing"]),
+    "non_numeric": ({"type": "FeatureCollection", "features": [
+        _feature(_pt(), {"row": 1, "col": 2, "h": 0}),
+        _feature(_pt(), {"row": 1, "col": "two", "h": 0})]},
+        ["record 2", "field 'properties.col'", "'two'"]),
+    "no_height": ({"type": "FeatureCollection", "features": [_feature(_pt(), {"row": 1,
+                                                                             "col": 2})]},
+                  ["record 1", "field 'properties.h'"]),
+    "duplicate": ({"type": "FeatureCollection", "features": [
+        _feature(_pt(), {"id": "A", "row": 1, "col": 2, "h": 0}),
+        _feature(_pt(), {"id": "A", "row": 3, "col": 4, "h": 0})]},
+        ["record 2 (id A)", "field 'id'", "duplicate"]),
+    "outside": ({"type": "FeatureCollection", "features": [
+        _feature(_pt(), {"id": "A", "row": 99999, "col": 2, "h": 0})]},
+        ["record 1 (id A)", "field 'row'", "outside the image"]),
+    "geocentric_crs_member": ({"type": "FeatureCollection", "crs": {
+        "type": "name", "properties": {"name": "urn:ogc:def:crs:EPSG::4978"}},
+        "features": [_feature(_pt(), {"row": 1, "col": 2, "h": 0})]},
+        ["field 'crs'", "geocentric"]),
+}
+
+
+def _check_refine_fails(tmp_path, gcp, needles, extra=()):
+    before = sorted(tmp_path.iterdir())
+    out, rep = tmp_path / "out.json", tmp_path / "rep.csv"
+    r = run(["refine", "--scene", "demo", "--gcp", str(gcp), "-o", str(out), "--report",
+             str(rep), *extra])
+    line = _one_error_line(r, str(gcp), *needles)
+    assert sorted(tmp_path.iterdir()) == before  # nothing written
+    return line
+
+
+@pytest.mark.parametrize("case", sorted(GEOJSON_BAD))
+def test_bad_geojson_gcp_files(tmp_path, case):
+    doc, needles = GEOJSON_BAD[case]
+    g = tmp_path / "g.geojson"
+    g.write_text(doc if isinstance(doc, str) else json.dumps(doc))
+    _check_refine_fails(tmp_path, g, needles)
+
+
+def _ogr(path, driver, *, wkt="EPSG:4326", fields=("row", "col", "h"), geom="POINT (30 45)",
+         values=None):
+    from osgeo import ogr, osr
+    ogr.UseExceptions()
+    ds = ogr.GetDriverByName(driver).CreateDataSource(str(path))
+    srs = None
+    if wkt is not None:
+        srs = osr.SpatialReference()
+        srs.SetFromUserInput(wkt)
+    lyr = ds.CreateLayer("gcps", srs, ogr.wkbUnknown)
+    for name in fields:
+        lyr.CreateField(ogr.FieldDefn(name, ogr.OFTReal))
+    for vals, g in (values or [({n: 1.0 for n in fields}, geom)]):
+        f = ogr.Feature(lyr.GetLayerDefn())
+        for name, v in vals.items():
+            f.SetField(name, v)
+        f.SetGeometry(ogr.CreateGeometryFromWkt(g))
+        lyr.CreateFeature(f)
+    ds = None
+    return path
+
+
+OGR_BAD = {
+    "missing_col": (dict(fields=("row", "h")), ["field 'col'", "missing field"]),
+    "linestring": (dict(geom="LINESTRING (30 45, 31 46)"),
+                   ["record 1", "field 'geometry'", "Point"]),
+    "outside": (dict(values=[({"row": 1.0, "col": 2.0, "h": 0.0}, "POINT (30 45)"),
+                             ({"row": 1.0, "col": 99999.0, "h": 0.0}, "POINT (30 45)")]),
+                ["record 2", "field 'col'", "outside the image"]),
+    "no_height": (dict(fields=("row", "col")), ["record 1", "field 'h'", "no height"]),
+    "local_crs": (dict(wkt=LOCAL_CS), ["field 'crs'", "cannot be converted to WGS 84"]),
+}
+
+
+@pytest.mark.parametrize("driver, ext", [("ESRI Shapefile", ".shp"), ("GPKG", ".gpkg")])
+@pytest.mark.parametrize("case", sorted(OGR_BAD))
+def test_bad_shapefile_and_geopackage_gcp_files(tmp_path, driver, ext, case):
+    kw, needles = OGR_BAD[case]
+    g = _ogr(tmp_path / ("g" + ext), driver, **kw)
+    _check_refine_fails(tmp_path, g, needles)
+
+
+def test_shapefile_without_crs_and_bad_gcp_crs_override(tmp_path):
+    g = _ogr(tmp_path / "g.shp", "ESRI Shapefile", wkt=None)
+    _check_refine_fails(tmp_path, g, ["field 'crs'", "no CRS"])
+    _check_refine_fails(tmp_path, g, ["field 'crs'", "vertical CRS"],
+                        ["--gcp-crs", "EPSG:5703"])
+
+
+@pytest.mark.parametrize("text, crs, needles", [
+    ("id,row,col,x,y,h\nA,1,2,3,4,0\n", LOCAL_CS,
+     ["field 'crs'", "cannot be converted to WGS 84"]),
+    ("id,row,col,x,y,h\nA,1,2,3,4,0\n", "IAU_2015:49900",
+     ["field 'crs'", "cannot convert from CRS"]),
+    ("id,row,col,lon,lat,h\nA,1,2,30,45,0\n", "EPSG:32705",
+     ["field 'crs'", "columns lon,lat hold degrees", "projected"]),
+    ("id,row,col,x,y,h\nA,1,2,3,4,0\n", "EPSG:4978", ["field 'crs'", "geocentric"]),
+    ("id,row,col,x,y,h\nA,1,2,3,4,0\n", "EPSG:5703", ["field 'crs'", "vertical CRS"]),
+])
+def test_csv_with_a_crs_that_cannot_give_wgs84(tmp_path, text, crs, needles):
+    g = tmp_path / "g.csv"
+    g.write_text(text)
+    _check_refine_fails(tmp_path, g, needles, ["--gcp-crs", crs])
+
+
+def test_no_usable_gcp_line_is_short_for_many_gcps(tmp_path):
+    s = pbsensor.load_scene("demo")
+    n = 500
+    rows = np.linspace(100, s.n_rows - 100, n)
+    cols = np.linspace(100, s.n_cols - 100, n)
+    truth = s.model.replace(attitude=s.model.attitude.corrected(pitch=[0.7]))
+    lon, lat = truth.localize(rows, cols, 0.0)
+    g = tmp_path / "g.csv"
+    g.write_text("id,row,col,lon,lat,h\n" + "".join(
+        f"G{k + 1},{rows[k]},{cols[k]},{lon[k]:.12f},{lat[k]:.12f},0\n" for k in range(n)))
+    line = _check_refine_fails(tmp_path, g, [f"no usable GCP among {n}: {n} GCPs rejected",
+                                             "(first: G1, "])
+    assert len(line) - len(str(g)) < 300

@@ -61,17 +61,15 @@ def test_eq42_against_the_model_localize():
     meas = m.replace(attitude=m.attitude.corrected(roll=cr * 1e-6 / T ** np.arange(2),
                                                   pitch=cp * 1e-6 / T ** np.arange(2)))
     rows = ex["t_s"][::20] / m.instrument.dwell_time_s
-    h0 = r.config and None
-    # mean GCP height is not exported: recover it from the loc error at t = 0 by scanning
+    # eq. (42) is evaluated at the mean GCP height of the trial, which the example holds
+    h0 = ex["h_mean_m"]
+    assert 0.0 < h0 < 1000.0
     y0 = m.instrument.principal_point_col
-    best = None
-    for h in np.linspace(0, 1000, 201):
-        lon1, lat1 = m.localize(rows, y0, h)
-        lon2, lat2 = meas.localize(rows, y0, h)
-        d = m.earth.distance_m(lon1, lat1, lon2, lat2, h)
-        err = np.abs(d - ex["loc_before_m"][::20]).max()
-        best = err if best is None else min(best, err)
-    assert h0 is None and best < 0.02
+    lon1, lat1 = m.localize(rows, y0, h0)
+    lon2, lat2 = meas.localize(rows, y0, h0)
+    d = m.earth.distance_m(lon1, lat1, lon2, lat2, h0)
+    assert d.max() > 5.0  # a real error to compare
+    np.testing.assert_allclose(d, ex["loc_before_m"][::20], atol=1e-3)
 
 
 def test_json_document_and_chunking():
@@ -94,3 +92,40 @@ def test_methods_noise_and_cancel():
     assert seen[-1] == 1.0 and len(seen) == 5
     with pytest.raises(pbsensor.refine.Cancelled):
         simulate(n_gcp=2, degree=1, trials=10, seed=0, chunk=3, progress=lambda f: f < 0.2)
+
+
+@pytest.mark.parametrize("trials", [30, 100, 600])
+def test_progress_is_fine_grained_by_default(trials):
+    seen = []
+    simulate(n_gcp=3, degree=2, trials=trials, seed=0, progress=lambda f: seen.append(f) or True)
+    assert len(seen) >= 21 and seen == sorted(seen) and seen[0] == 0.0 and seen[-1] == 1.0
+    assert np.diff(seen).max() <= 1 / 20 + 1e-12  # no step above 5 % of the run
+
+
+def test_progress_per_trial_for_the_global_method():
+    seen = []
+    simulate(n_gcp=4, degree=1, trials=6, seed=0, chunk=6, method="global",
+             progress=lambda f: seen.append(f) or True)
+    assert len(seen) >= 7 and seen[-1] == 1.0
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(points=[(100, 200), (90000, 1)]), r"^points: point 2 \(90000, 1\) is outside the "
+                                            r"image \(rows 0 \.\. 35713, cols 0 \.\. 29999\)$"),
+    (dict(points=[(100, float("nan"))]), r"^points: point 1 \(100, nan\) is outside"),
+    (dict(n_gcp=3, view_deg=(5, 1, float("nan"))), r"^view_deg: heading: expected a finite"),
+    (dict(n_gcp=3, view_deg=(5, 1)), r"^view_deg: expected 3 numbers"),
+    (dict(n_gcp=3, node_lon_deg=float("inf")), r"^node_lon_deg: expected a finite number"),
+    (dict(n_gcp=3, trials=0), r"^trials: must be >= 1"),
+    (dict(n_gcp=3, eta_urad=0), r"^eta_urad: must be > 0"),
+    (dict(n_gcp=0), r"^n_gcp: must be >= 1"),
+    (dict(), r"^n_gcp: give points or n_gcp"),
+    (dict(n_gcp=3, preset="nope"), r"^preset: unknown sensor preset 'nope'"),
+    (dict(n_gcp=3, layout="spiral"), r"^layout: unknown value 'spiral'"),
+])
+def test_bad_inputs_are_named_before_anything_runs(kwargs, match):
+    seen = []
+    with pytest.raises(ValueError, match=match):
+        simulate(trials=kwargs.pop("trials", 5), progress=lambda f: seen.append(f) or True,
+                 **kwargs)
+    assert seen == []  # refused before the first progress tick

@@ -1,8 +1,14 @@
-"""``pbsensor simulate``: the IPOL §4 Monte Carlo (Algorithm 4) of the refinement."""
+"""``pbsensor simulate``: the IPOL §4 Monte Carlo (Algorithm 4) of the refinement.
+
+Every option is checked (:func:`pbsensor.simulate.validate_simulation`) before anything
+runs, so a bad value is one ``Error:`` line on stderr and exit status 2; the progress
+bar is drawn on stderr only when stderr is a terminal.
+"""
 
 from __future__ import annotations
 
 import json
+import math
 import sys
 
 import click
@@ -14,6 +20,15 @@ class SimulateOptionError(PbsensorError):
     """A bad ``simulate`` option value."""
 
 
+#: library argument name -> command-line option (for the messages)
+_OPTION = {"view_deg": "--view-deg", "points": "--points", "n_gcp": "--n-gcp",
+           "sigma_image_px": "--sigma-image-px", "sigma_world_m": "--sigma-world-m",
+           "degree": "--degree", "fit_degree": "--fit-degree", "eta_urad": "--eta-urad",
+           "yaw_eta_urad": "--yaw-eta-urad", "trials": "--trials", "seed": "--seed",
+           "duration_s": "--duration-s", "node_lon_deg": "--node-lon-deg",
+           "initial_position_deg": "--initial-position-deg", "preset": "--preset"}
+
+
 def _floats(text, n, name):
     try:
         vals = [float(v) for v in text.split(",")]
@@ -22,6 +37,9 @@ def _floats(text, n, name):
                                   f"got {text!r}") from None
     if len(vals) != n:
         raise SimulateOptionError(f"{name}: expected {n} comma-separated numbers, got {text!r}")
+    bad = [v for v in vals if not math.isfinite(v)]
+    if bad:
+        raise SimulateOptionError(f"{name}: expected finite numbers, got {text!r}")
     return vals
 
 
@@ -33,6 +51,8 @@ def _points(text):
         except ValueError:
             raise SimulateOptionError(f"--points: point {k + 1} {item!r} is not 'row,col'") \
                 from None
+        if not (math.isfinite(r) and math.isfinite(c)):
+            raise SimulateOptionError(f"--points: point {k + 1} {item!r} is not finite")
         pts.append((r, c))
     if not pts:
         raise SimulateOptionError("--points: no point given (expected 'r,c;r,c;...')")
@@ -40,45 +60,68 @@ def _points(text):
 
 
 @click.command("simulate")
-@click.option("--preset", default="pleiades", show_default=True, help="Sensor preset.")
+@click.option("--preset", default="pleiades", show_default=True, metavar="NAME",
+              help="Sensor and orbit preset: pleiades, worldview2 or cbers2b_hrc.")
 @click.option("--view-deg", default="5,1,192", show_default=True, metavar="R,P,H",
-              help="Guidance: initial roll, pitch and ground heading (degrees).")
-@click.option("--points", default=None, metavar="'r,c;r,c;...'", help="True image points.")
-@click.option("--n-gcp", type=int, default=None, help="Number of GCPs (with --layout).")
+              help="Guidance: initial roll and pitch, and ground heading (degrees).")
+@click.option("--points", default=None, metavar="'r,c;r,c;...'",
+              help="True GCP image points: row,col pairs (pixels) separated by ';'.")
+@click.option("--n-gcp", type=int, default=None, metavar="N",
+              help="Number of GCPs placed by --layout (instead of --points).")
 @click.option("--layout", type=click.Choice(["regular", "random", "clustered"]),
-              default="regular", show_default=True)
-@click.option("--sigma-image-px", type=float, default=0.5, show_default=True)
-@click.option("--sigma-world-m", type=float, default=0.2, show_default=True)
+              default="regular", show_default=True,
+              help="GCP layout for --n-gcp: the benchmark diagonal, uniform random per "
+                   "trial, or rows within 2 % of the image height.")
+@click.option("--sigma-image-px", type=float, default=0.5, show_default=True,
+              help="Noise on the GCP row and col (pixels; Gaussian sigma or sphere "
+                   "radius).")
+@click.option("--sigma-world-m", type=float, default=0.2, show_default=True,
+              help="Noise on each ground coordinate of the GCPs (metres).")
 @click.option("--degree", "-d", type=int, default=3, show_default=True,
-              help="Degree of the roll/pitch perturbation (and of the fit).")
-@click.option("--fit-degree", type=int, default=None, help="Degree of the fit if different.")
-@click.option("--eta-urad", type=float, default=50.0, show_default=True)
+              help="Degree of the roll/pitch perturbation polynomial (and of the fit).")
+@click.option("--fit-degree", type=int, default=None,
+              help="Degree of the fitted correction, if not --degree.")
+@click.option("--eta-urad", type=float, default=50.0, show_default=True,
+              help="Perturbation amplitude and refinement eta (µrad).")
 @click.option("--yaw-eta-urad", type=float, default=0.0, show_default=True,
-              help="Also perturb the yaw (amplitude, µrad).")
-@click.option("--trials", type=int, default=100, show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True)
+              help="Amplitude of a yaw perturbation of the same kind (µrad; 0: none).")
+@click.option("--trials", type=int, default=100, show_default=True,
+              help="Number of seeded Monte Carlo trials.")
+@click.option("--seed", type=int, default=0, show_default=True,
+              help="Seed of the random generator (non-negative integer).")
 @click.option("--method", type=click.Choice(["pointwise", "global"]), default="pointwise",
-              show_default=True)
-@click.option("--refine-yaw", is_flag=True)
+              show_default=True,
+              help="Algorithm 3, or energy (21) minimised from its solution.")
+@click.option("--refine-yaw", is_flag=True,
+              help="Also refine the yaw (energy 21 over roll, pitch and yaw).")
 @click.option("--noise", type=click.Choice(["gaussian", "sphere"]), default="gaussian",
-              show_default=True)
+              show_default=True,
+              help="Gaussian noise, or uniform on the circle/sphere of radius sigma.")
 @click.option("--rejection", type=click.Choice(["noise", "paper"]), default="noise",
-              show_default=True)
+              show_default=True,
+              help="Outlier rule: bound + noise-aware test, or the paper's |sample| > eta.")
 @click.option("--bound", type=click.Choice(["nodes", "uniform"]), default="nodes",
-              show_default=True)
-@click.option("--duration-s", type=float, default=2.5, show_default=True)
+              show_default=True,
+              help="Bound of the correction: Lambda_d eta (nodes) or eta (the paper's).")
+@click.option("--duration-s", type=float, default=2.5, show_default=True,
+              help="Scene duration (seconds).")
 @click.option("--node-lon-deg", type=float, default=30.0, show_default=True,
-              help="lambda_0 of the orbit.")
+              help="lambda_0 of the orbit: longitude of the ascending node (degrees).")
 @click.option("--initial-position-deg", type=float, default=180.0, show_default=True,
-              help="alpha_0 of the orbit.")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+              help="alpha_0 of the orbit: initial position on the orbit (degrees).")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print one JSON object (median, p90 and values of every metric).")
 @click.option("--plot", "plot_path", default=None, metavar="FILE",
-              help="Figure 9 for the first trial (PNG).")
+              help="Write Figure 9 for the first trial (PNG).")
 def simulate(preset, view_deg, points, n_gcp, layout, sigma_image_px, sigma_world_m, degree,
              fit_degree, eta_urad, yaw_eta_urad, trials, seed, method, refine_yaw, noise,
              rejection, bound, duration_s, node_lon_deg, initial_position_deg, as_json,
              plot_path):
     """Monte Carlo of the roll/pitch refinement (IPOL Algorithm 4, Tables 2-4).
+
+    Prints the median and 90th percentile, before and after the refinement, of the
+    roll and pitch errors (RMS over the scene, µrad) and of the localization error
+    (eq. 42, m).
 
     \b
     Examples:
@@ -86,43 +129,31 @@ def simulate(preset, view_deg, points, n_gcp, layout, sigma_image_px, sigma_worl
       pbsensor simulate --points "1000,2000;30000,25000" --degree 1 --json
       pbsensor simulate --n-gcp 10 --sigma-image-px 2 --sigma-world-m 2 --plot fig9.png
     """
-    from ..instrument import preset as get_preset
-    from ..simulate import plot_simulation
+    from ..simulate import plot_simulation, validate_simulation
     from ..simulate import simulate as run
 
-    try:
-        get_preset(preset)
-    except KeyError as exc:
-        raise SimulateOptionError(str(exc).strip("'\"")) from None
     view = _floats(view_deg, 3, "--view-deg")
     pts = _points(points) if points else None
     if pts is None and n_gcp is None:
         raise SimulateOptionError("give --points or --n-gcp")
     if pts is not None and n_gcp is not None:
         raise SimulateOptionError("give --points or --n-gcp, not both")
-    checks = [("--trials", trials >= 1), ("--degree", degree >= 0),
-              ("--eta-urad", eta_urad > 0), ("--sigma-image-px", sigma_image_px >= 0),
-              ("--sigma-world-m", sigma_world_m >= 0), ("--duration-s", duration_s > 0),
-              ("--n-gcp", n_gcp is None or n_gcp >= 1), ("--yaw-eta-urad", yaw_eta_urad >= 0),
-              ("--fit-degree", fit_degree is None or fit_degree >= 0)]
-    for name, ok in checks:
-        if not ok:
-            raise SimulateOptionError(f"{name}: out of range")
-    if not (-45 < view[0] < 45 and -45 < view[1] < 45):
-        raise SimulateOptionError("--view-deg: roll and pitch must be in (-45, 45) degrees")
     kwargs = dict(points=pts, n_gcp=n_gcp, layout=layout, sigma_image_px=sigma_image_px,
                   sigma_world_m=sigma_world_m, degree=degree, fit_degree=fit_degree,
                   eta_urad=eta_urad, yaw_eta_urad=yaw_eta_urad, trials=trials, seed=seed,
                   method=method, refine_yaw=refine_yaw, noise=noise, rejection=rejection,
                   bound=bound, duration_s=duration_s, node_lon_deg=node_lon_deg,
                   initial_position_deg=initial_position_deg)
-    try:
-        if as_json:
-            result = run(preset, view, **kwargs)
-        else:
-            result = _run_with_bar(run, preset, view, kwargs)
+    try:  # every input, before the progress bar starts
+        validate_simulation(preset, view, **kwargs)
     except ValueError as exc:
-        raise SimulateOptionError(str(exc)) from None
+        raise SimulateOptionError(_as_option(str(exc))) from None
+    if plot_path:
+        from ..fileio import check_writable
+
+        check_writable(plot_path)
+    stream = sys.stderr if _isatty(sys.stderr) else None
+    result = _run_with_bar(run, preset, view, kwargs, stream)
     if plot_path:
         plot_simulation(result, plot_path)
     if as_json:
@@ -131,15 +162,33 @@ def simulate(preset, view_deg, points, n_gcp, layout, sigma_image_px, sigma_worl
         click.echo(result.table())
 
 
-def _run_with_bar(run, preset, view, kwargs):
-    if True:
-        with click.progressbar(length=1000, label="trials", file=sys.stderr) as bar:
-            state = {"done": 0}
+def _isatty(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):
+        return False
 
-            def progress(f):
-                n = int(1000 * f)
+
+def _as_option(message: str) -> str:
+    """``"points: ..."`` -> ``"--points: ..."`` (library argument -> CLI option)."""
+    name, sep, rest = message.partition(":")
+    return f"{_OPTION[name]}:{rest}" if sep and name in _OPTION else message
+
+
+def _run_with_bar(run, preset, view, kwargs, stream, steps: int = 1000):
+    """Run the simulation; with a ``stream`` (a terminal), draw a progress bar on it,
+    updated at every progress tick of :func:`pbsensor.simulate.simulate` (at least 25
+    per run)."""
+    if stream is None:
+        return run(preset, view, **kwargs)
+    with click.progressbar(length=steps, label="trials", file=stream) as bar:
+        state = {"done": 0}
+
+        def progress(fraction):
+            n = int(steps * fraction)
+            if n > state["done"]:
                 bar.update(n - state["done"])
                 state["done"] = n
-                return True
+            return True
 
-            return run(preset, view, progress=progress, **kwargs)
+        return run(preset, view, progress=progress, **kwargs)
