@@ -6,6 +6,7 @@ import os
 
 import numpy as np
 import pytest
+from _shared import VENDOR_DIR
 from click.testing import CliRunner
 from shapely.geometry import Point, shape
 
@@ -13,7 +14,6 @@ import pbsensor
 from pbsensor.footprint import footprint_feature, view_angles
 from pbsensor.rpc_io import read_rpc
 from pbsensor.scene import DEMO, scene_from_dict
-from _shared import VENDOR_DIR
 
 VENDOR = VENDOR_DIR
 
@@ -130,29 +130,95 @@ def test_antimeridian_split(feat):
     assert f["properties"]["crosses_antimeridian"]
 
 
-def _polar_scene(initial_position_deg):
+def _polar_scene(initial_position_deg, attitude=None, inclination_deg=90.0):
     d = copy.deepcopy(DEMO)
-    d["orbit"]["inclination_deg"] = 90.0
+    d["orbit"]["inclination_deg"] = inclination_deg
     d["orbit"]["initial_position_deg"] = initial_position_deg
-    d["attitude"] = {"roll": [0.0], "pitch": [0.0], "yaw": [0.0]}
+    d["attitude"] = attitude or {"roll": [0.0], "pitch": [0.0], "yaw": [0.0]}
     return scene_from_dict(d)
 
 
-def test_footprint_around_the_pole_is_correct():
-    s = _polar_scene(89.93)
-    f = footprint_feature(s)
+def _guidance_scene(initial_position_deg, heading_deg=None):
+    """A scene as ``pbsensor scene --inclination-deg 90 --initial-position-deg ...``
+    writes it (guidance attitude)."""
+    from click.testing import CliRunner as _R
+
+    from pbsensor.cli.scene import scene as scene_cmd
+    args = ["--inclination-deg", "90", "--initial-position-deg", str(initial_position_deg)]
+    if heading_deg is not None:
+        args += ["--heading-deg", str(heading_deg)]
+    res = _R().invoke(scene_cmd, args)
+    assert res.exit_code == 0, res.output
+    return scene_from_dict(json.loads(res.output))
+
+
+def _assert_correct_footprint(s, f, tol_px=0.05):
+    """Valid; random interior pixels inside; pixels one pixel outside every side
+    outside; every point of every border segment (21 per segment, seam and pole edges
+    excepted) within 0.1 px of the border; the reported deviation within tolerance."""
+    from shapely import contains_xy
     g = shape(f["geometry"])
-    assert g.is_valid and f["properties"]["contains_pole"]
-    assert f["bbox"][0] == -180 and f["bbox"][2] == 180 and f["bbox"][3] == 90
+    assert g.is_valid
+    p = f["properties"]
+    assert p["border_max_deviation_px"] <= tol_px
+    m, nr, nc = s.model, s.n_rows, s.n_cols
+    rng = np.random.default_rng(7)
+    r, c = rng.uniform(0, nr - 1, 2000), rng.uniform(0, nc - 1, 2000)
+    assert contains_xy(g, *m.localize(r, c, 0.0)).all()
+    t = rng.uniform(0, 1, 300)
+    for rr, cc in [(np.full(300, -1.0), t * (nc - 1)), (np.full(300, nr + 0.0), t * (nc - 1)),
+                   (t * (nr - 1), np.full(300, -1.0)), (t * (nr - 1), np.full(300, nc + 0.0))]:
+        assert not contains_xy(g, *m.localize(rr, cc, 0.0)).any()
+    d = []
+    for poly in _rings(g):
+        x = np.array(poly.exterior.coords)
+        a, b = x[:-1], x[1:]
+        keep = ~((np.abs(a[:, 0]) == 180) | (np.abs(b[:, 0]) == 180)
+                 | (np.abs(a[:, 1]) == 90) | (np.abs(b[:, 1]) == 90))
+        pts = (a[keep] + np.linspace(0, 1, 21)[:, None, None] * (b[keep] - a[keep]))
+        d.append(_border_distance_px(m, nr, nc, pts[..., 0].ravel(), pts[..., 1].ravel(),
+                                     0.0))
+    d = np.concatenate(d)
+    assert d.size > 1000 and np.isfinite(d).all() and d.max() <= 0.1
+
+
+@pytest.mark.parametrize("ip,attitude", [
+    (89.93, None), (89.97, None), (269.95, None),
+    (89.95, {"roll": [0.002], "pitch": [0.001], "yaw": [0.0]}),
+    (89.96, {"roll": [0.0, 0.001], "pitch": [0.0], "yaw": [0.3, 0.01]}),
+])
+def test_footprint_around_the_pole_is_correct(ip, attitude):
+    s = _polar_scene(ip, attitude)
+    f = footprint_feature(s)
+    assert f["properties"]["contains_pole"]
+    assert f["bbox"][0] == -180 and f["bbox"][2] == 180
+    assert f["bbox"][3] == 90 if ip < 180 else f["bbox"][1] == -90
+    _assert_correct_footprint(s, f)
     m = s.model
-    for r, c in [(s.n_rows / 2, 15000.0), (100.0, 100.0), (s.n_rows - 100.0, 29000.0)]:
-        assert g.contains(Point(*m.localize(r, c, 0.0)))
-    assert not g.contains(Point(*m.localize(-50.0, 15000.0, 0.0)))
-    # the sampled border still meets the 0.1 px tolerance (densified near the pole)
-    ext = np.array(g.exterior.coords)
-    ext = ext[np.abs(ext[:, 1]) < 89.99999]
-    d = _border_distance_px(m, s.n_rows, s.n_cols, ext[:, 0], ext[:, 1], 0.0)
-    assert np.nanmin(d) < 0.01
+    assert not shape(f["geometry"]).contains(Point(*m.localize(-50.0, 15000.0, 0.0)))
+
+
+@pytest.mark.parametrize("ip,heading", [(89.97, 180), (90.05, 180), (89.9, 90)])
+def test_guidance_scenes_near_the_pole_are_correct(ip, heading):
+    s = _guidance_scene(ip, heading)
+    _assert_correct_footprint(s, footprint_feature(s))
+
+
+@pytest.mark.parametrize("ip", [89.9, 89.97])
+def test_folded_guidance_scene_is_a_clear_error(ip):
+    """The audit's case: ``pbsensor scene --inclination-deg 90 --initial-position-deg
+    89.9``: the scan crosses the pole and comes back over it (two pixels see the same
+    ground point), so no polygon is right; it used to give an invalid MultiPolygon with
+    65536 vertices and an infinite deviation, exit 0."""
+    s = _guidance_scene(ip)
+    with pytest.raises(pbsensor.ProjectionError, match="folds over itself"):
+        footprint_feature(s)
+
+
+def test_tolerance_not_met_is_an_error_not_a_polygon():
+    s = _polar_scene(89.95)
+    with pytest.raises(pbsensor.ProjectionError, match="cannot be drawn within"):
+        footprint_feature(s, max_vertices=500)
 
 
 def test_border_through_the_pole_is_a_clear_error():
@@ -207,6 +273,42 @@ def test_dem_sloped_in_a_projected_crs(tmp_path, demo_scene, feat):
     assert d < 0.05
 
 
+def _dem_heights(path):
+    """An independent bilinear sampler of a lon/lat DEM (scipy on pixel centres)."""
+    import rasterio
+    from scipy.interpolate import RegularGridInterpolator
+    with rasterio.open(path) as ds:
+        z = ds.read(1).astype(float)
+        tr = ds.transform
+    xs = tr.c + tr.a * (np.arange(z.shape[1]) + 0.5)
+    ys = tr.f + tr.e * (np.arange(z.shape[0]) + 0.5)
+    f = RegularGridInterpolator((ys[::-1], xs), z[::-1], bounds_error=False)
+    return lambda lon, lat: f(np.c_[lat, lon])
+
+
+def test_dem_border_tolerance_rechecked_at_dem_heights(tmp_path, demo_scene, feat):
+    """Rough terrain (±300 m, 1 km wavelength): the polygon must follow the border at
+    the DEM's heights within 0.1 px everywhere, not only at its vertices (the vertex
+    density of the constant-height outline is far too coarse for it)."""
+    w, s, e, n = feat["bbox"]
+    _write_dem(tmp_path / "rough.tif", (w - 0.02, s - 0.02, e + 0.02, n + 0.02),
+               lambda x, y: 500.0 + 300.0 * np.sin(2 * np.pi * x / 0.01)
+               * np.cos(2 * np.pi * y / 0.013), n=400)
+    f = footprint_feature(demo_scene, dem=tmp_path / "rough.tif")
+    p = f["properties"]
+    assert p["border_max_deviation_px"] <= 0.05
+    assert p["vertices"] > 10 * feat["properties"]["vertices"]
+    height = _dem_heights(tmp_path / "rough.tif")
+    x = np.array(f["geometry"]["coordinates"][0])
+    a, b = x[:-1], x[1:]
+    pts = (a + np.linspace(0, 1, 11)[:, None, None] * (b - a)).reshape(-1, 2)
+    d = _border_distance_px(demo_scene.model, demo_scene.n_rows, demo_scene.n_cols,
+                            pts[:, 0], pts[:, 1], height(pts[:, 0], pts[:, 1]))
+    assert d.max() <= 0.1
+    lo, hi = p["dem_height_range_m"]
+    assert 200 - 1 <= lo < hi <= 800 + 1
+
+
 def test_dem_not_covering_the_scene(tmp_path, demo_scene, feat):
     w, s, e, n = feat["bbox"]
     _write_dem(tmp_path / "small.tif", (w, s, 0.5 * (w + e), n), lambda x, y: 0 * x)
@@ -257,3 +359,50 @@ def test_view_angles_of_an_rpc_are_plausible():
     # the IMD says mean satellite elevation 52.6 deg (incidence ~37.4), azimuth 172.7
     assert inc == pytest.approx(90 - 52.6, abs=1.0)
     assert az == pytest.approx(172.7, abs=2.0)
+
+
+def test_cli_folded_scene_is_one_line_exit_2(tmp_path):
+    from pbsensor.cli.scene import scene as scene_cmd
+    p = tmp_path / "p.json"
+    res = CliRunner().invoke(scene_cmd, ["--inclination-deg", "90",
+                                         "--initial-position-deg", "89.9", "-o", str(p)])
+    assert res.exit_code == 0, res.output
+    out = tmp_path / "fp.geojson"
+    res = CliRunner().invoke(_cli(), ["footprint", "--scene", str(p),
+                                                      "-o", str(out)])
+    assert res.exit_code == 2 and not out.exists()
+    assert res.stdout == "" and len(res.stderr.strip().splitlines()) == 1
+    assert "folds over itself" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_rpc_size_guessed_is_said_and_size_option(tmp_path, demo_scene):
+    from pbsensor.rpc_io import write_rpc
+    rpc, _ = pbsensor.fit_rpc(demo_scene)
+    bare = rpc.replace(n_rows=None, n_cols=None)
+    write_rpc(bare, tmp_path / "x_RPC.TXT")
+    with pytest.warns(UserWarning, match="does not give the image size"):
+        f = footprint_feature(bare)
+    assert f["properties"]["size_guessed"] is True
+    assert (f["properties"]["rows"], f["properties"]["cols"]) == (35714, 30000)   # 2*OFF+1
+    runner = CliRunner()
+    res = runner.invoke(_cli(), ["footprint", "--rpc", str(tmp_path / "x_RPC.TXT")])
+    assert res.exit_code == 0, res.stderr
+    assert res.stderr.startswith("Warning: the RPC does not give the image size")
+    assert json.loads(res.stdout)["features"][0]["properties"]["size_guessed"] is True
+    assert shape(f["geometry"]).hausdorff_distance(pbsensor.footprint(demo_scene)) < 1e-6
+    res = runner.invoke(_cli(), ["footprint", "--rpc", str(tmp_path / "x_RPC.TXT"),
+                                 "--size", "20000x30000"])
+    assert res.exit_code == 0 and res.stderr == ""
+    p = json.loads(res.stdout)["features"][0]
+    assert (p["properties"]["rows"], p["properties"]["cols"]) == (20000, 30000)
+    assert p["properties"]["size_guessed"] is False
+    part = shape(p["geometry"])
+    assert part.area == pytest.approx(20000 / 35714 * pbsensor.footprint(demo_scene).area,
+                                      rel=0.01)
+    assert part.contains(Point(*demo_scene.model.localize(19990.0, 100.0, rpc.height_off)))
+    assert not part.contains(Point(*demo_scene.model.localize(20010.0, 100.0,
+                                                               rpc.height_off)))
+    for args, msg in [(["--rpc", str(tmp_path / "x_RPC.TXT"), "--size", "12x"], "ROWSxCOLS"),
+                      (["--scene", "demo", "--size", "10x10"], "--rpc only")]:
+        res = runner.invoke(_cli(), ["footprint", *args])
+        assert res.exit_code == 2 and msg in res.stderr, res.stderr

@@ -101,7 +101,7 @@ def test_cli_and_bad_inputs(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["g.vrt", "g_lonlat.tif"]
     import rasterio
     with rasterio.open(tmp_path / "wrong.tif", "w", driver="GTiff", width=10, height=10,
-                       count=1, dtype="uint8") as ds:
+                       count=1, dtype="uint8"):
         pass
     for args, msg in [(["--image", str(tmp_path / "wrong.tif")], "rows x"),
                       (["--step", "0"], "positive step"),

@@ -6,11 +6,11 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
+from _shared import VENDOR_DIR
 
 import pbsensor
 from pbsensor.rpc import RPC, TERM_ORDER, fit_rpc, rpc_monomials
 from pbsensor.rpc_io import read_rpc, write_rpc, write_rpc_into_raster
-from _shared import VENDOR_DIR
 
 gdal = pytest.importorskip("osgeo.gdal")
 gdal.UseExceptions()
@@ -40,7 +40,7 @@ def _random_image_points(n_rows, n_cols, n, seed=1, h_lo=-500.0, h_hi=9000.0):
 def _sparse_tif(path, n_rows, n_cols):
     ds = gdal.GetDriverByName("GTiff").Create(str(path), n_cols, n_rows, 1, gdal.GDT_Byte,
                                               options=["TILED=YES", "SPARSE_OK=TRUE"])
-    ds = None
+    del ds  # closes (writes) the file
 
 
 def _gdal_transformer(ds):

@@ -6,6 +6,7 @@ import shutil
 
 import numpy as np
 import pytest
+from _shared import VENDOR_DIR
 from click.testing import CliRunner
 
 import pbsensor
@@ -19,7 +20,6 @@ from pbsensor.rpc_io import (
     write_rpc,
     write_rpc_into_raster,
 )
-from _shared import VENDOR_DIR
 
 gdal = pytest.importorskip("osgeo.gdal")
 gdal.UseExceptions()
@@ -40,7 +40,7 @@ def rpc(demo_scene):
 def _sparse_tif(path, n_rows, n_cols):
     ds = gdal.GetDriverByName("GTiff").Create(str(path), n_cols, n_rows, 1, gdal.GDT_Byte,
                                               options=["TILED=YES", "SPARSE_OK=TRUE"])
-    ds = None
+    del ds  # closes (writes) the file
 
 
 def test_metadata_values_are_g15(rpc):
@@ -119,8 +119,8 @@ def test_worldview_xml_matches_its_numbers():
 # -- bad input ---------------------------------------------------------------------
 
 def test_missing_key_is_named(tmp_path, rpc):
-    text = "\n".join(l for l in format_rpc_txt(rpc).splitlines()
-                     if not l.startswith("LAT_SCALE"))
+    text = "\n".join(ln for ln in format_rpc_txt(rpc).splitlines()
+                     if not ln.startswith("LAT_SCALE"))
     p = tmp_path / "bad_RPC.TXT"
     p.write_text(text)
     with pytest.raises(pbsensor.RpcError) as exc:
@@ -129,8 +129,8 @@ def test_missing_key_is_named(tmp_path, rpc):
 
 
 def test_missing_coefficient_is_named(tmp_path, rpc):
-    text = "\n".join(l for l in format_rpc_txt(rpc).splitlines()
-                     if not l.startswith("SAMP_DEN_COEFF_7:"))
+    text = "\n".join(ln for ln in format_rpc_txt(rpc).splitlines()
+                     if not ln.startswith("SAMP_DEN_COEFF_7:"))
     p = tmp_path / "bad_RPC.TXT"
     p.write_text(text)
     with pytest.raises(pbsensor.RpcError, match="SAMP_DEN_COEFF_7"):

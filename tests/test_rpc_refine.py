@@ -5,11 +5,11 @@ import os
 
 import numpy as np
 import pytest
+from _shared import VENDOR_DIR
 
 import pbsensor
 from pbsensor.rpc_io import read_rpc, write_rpc, write_rpc_into_raster
 from pbsensor.rpc_refine import CorrectedRPC, refine_rpc, refine_rpc_command
-from _shared import VENDOR_DIR
 
 gdal = pytest.importorskip("osgeo.gdal")
 gdal.UseExceptions()
@@ -95,7 +95,7 @@ def test_command_into_a_geotiff_and_report(tmp_path, vendor):
     ds = gdal.GetDriverByName("GTiff").Create(str(tif), vendor.n_cols, vendor.n_rows, 1,
                                               gdal.GDT_Byte,
                                               options=["TILED=YES", "SPARSE_OK=TRUE"])
-    ds = None
+    del ds  # closes (writes) the file
     write_rpc_into_raster(vendor, tif)
     truth = CorrectedRPC(vendor, (1.5, 0.5), ((0.0, 0.0), (0.0, 0.0)))
     r, c, lon, lat, h = (np.asarray(a, float) for a in _gcps(vendor, truth, 5, seed=4))

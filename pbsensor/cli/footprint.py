@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from ..fileio import check_writable
 from .options import emit, output_option
 
 
@@ -20,8 +21,12 @@ from .options import emit, output_option
               help="Iterate every border vertex to the height of this DEM.")
 @click.option("--tolerance-px", "tol_px", type=float, default=0.05, show_default=True,
               help="Largest distance (px) between the polygon and the true border.")
+@click.option("--size", "size", default=None, metavar="ROWSxCOLS",
+              help="Image size for --rpc when the RPC does not carry it (a bare _RPC.TXT "
+                   "or .RPB); otherwise it is guessed as 2*LINE_OFF+1 x 2*SAMP_OFF+1, "
+                   "with a warning.")
 @output_option
-def footprint(scene_path, rpc_path, height_m, dem, tol_px, output):
+def footprint(scene_path, rpc_path, height_m, dem, tol_px, size, output):
     """Write the footprint of a scene or an RPC as GeoJSON.
 
     The outline follows the outer edges of the border pixels, densified until the
@@ -30,11 +35,18 @@ def footprint(scene_path, rpc_path, height_m, dem, tol_px, output):
     decimals, a bbox.  Properties: sensor, start/end time, rows, cols, height,
     GSD, incidence and azimuth at the scene centre.
 
+    A scene whose image folds over itself (e.g. a scan across a pole), a border
+    through a pole, or a tolerance that cannot be met is an error, never a wrong
+    polygon.
+
     \b
     Examples:
       pbsensor footprint --scene demo -o demo.geojson
       pbsensor footprint --rpc image.tif --dem dem.tif
+      pbsensor footprint --rpc image_RPC.TXT --size 35714x30000
     """
+    import warnings
+
     from ..errors import InputError
     from ..footprint import footprint_geojson
 
@@ -44,10 +56,34 @@ def footprint(scene_path, rpc_path, height_m, dem, tol_px, output):
         raise InputError("give --height or --dem, not both")
     if not tol_px > 0:
         raise InputError(f"expected a positive tolerance, got {tol_px}", field="--tolerance-px")
+    if size is not None:
+        if rpc_path is None:
+            raise InputError("--size applies to --rpc only (a scene knows its size)",
+                             field="--size")
+        size = _parse_size(size)
+    check_writable(output)
     if scene_path is not None:
         from ..scene import load_scene
         source = load_scene(scene_path)
     else:
         from ..rpc_io import read_rpc
         source = read_rpc(rpc_path)
-    emit(footprint_geojson(source, h=height_m, dem=dem, tol_px=tol_px), output)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        text = footprint_geojson(source, h=height_m, dem=dem, tol_px=tol_px, size=size)
+    for w in caught:
+        click.echo(f"Warning: {w.message}", err=True)
+    emit(text, output)
+
+
+def _parse_size(text):
+    from ..errors import InputError
+    parts = text.lower().replace(",", "x").split("x")
+    try:
+        rows, cols = (int(p) for p in parts)
+    except ValueError:
+        rows = cols = 0
+    if len(parts) != 2 or rows < 1 or cols < 1:
+        raise InputError(f"expected ROWSxCOLS (two positive integers, e.g. 35714x30000), "
+                         f"got {text!r}", field="--size")
+    return rows, cols
