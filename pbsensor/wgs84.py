@@ -93,6 +93,31 @@ def geodetic_from_cartesian(X, a, e2, n_refine: int = 2):
     return lon, lat, h
 
 
+def _bowring_sin_cos(X, a, e2):
+    """Bowring's (1976) geodetic latitude without trigonometric functions.
+
+    Returns ``(p, num, den, h)`` with ``p = hypot(x, y)``, ``lat = arctan2(num, den)``
+    and the height ``h``; ``sin(lat) = num / hypot(num, den)`` and the geodetic normal is
+    ``(cos(lat) x / p, cos(lat) y / p, sin(lat))``.  The same numbers as
+    :func:`geodetic_from_cartesian` with ``n_refine=0`` (sin and cos of Bowring's
+    parametric latitude come from its tangent), at a fraction of the cost: the hot path
+    of :meth:`WGS84Earth.intersect` needs only the height and the normal.
+    """
+    x, y, z = X[0], X[1], X[2]
+    b = a * np.sqrt(1.0 - e2)
+    ep2 = e2 / (1.0 - e2)
+    p = np.sqrt(x * x + y * y)  # (hypot is 2.5x slower; no overflow at Earth scales)
+    az, bp = a * z, b * p
+    t = np.sqrt(az * az + bp * bp)
+    su, cu = az / t, bp / t
+    num = z + ep2 * b * su * su * su
+    den = p - e2 * a * cu * cu * cu
+    r = np.sqrt(num * num + den * den)
+    sl, cl = num / r, den / r
+    h = p * cl + z * sl - a * np.sqrt(1.0 - e2 * sl * sl)
+    return p, num, den, h
+
+
 def popescu_latitude_deg(X, e2=None):
     """Popescu's printed closing formula ``B = (1 - e^2)^-1 arctan(Z / U)`` (degrees).
 
@@ -199,6 +224,11 @@ class WGS84Earth:
         return self.semi_major_axis_m
 
     # -- geometry (component-first arrays) -------------------------------------
+    @property
+    def _r_min(self) -> float:
+        """Smallest radius of curvature of the ellipsoid (meridian, at the equator)."""
+        return self.semi_major_axis_m * (1.0 - self.e2)
+
     def _quadratic(self, S, d, A, B):
         """Smallest root of |(S + u d) / (A, A, B)| = 1 and its discriminant."""
         ia2 = 1.0 / (A * A)
@@ -254,25 +284,53 @@ class WGS84Earth:
         status[(disc >= 0) & ~(u > 0)] = Status.BEHIND_SENSOR
         nz = (h != 0) & (status == 0)
         if nz.any():
+            everyone = bool(nz.all())
             idx = np.flatnonzero(nz)
-            Si, di, hi, ui = S[:, idx], d[:, idx], h[idx], u[idx]
+            if everyone:  # the usual case: no copies
+                Si, di, hi, ui = S, d, h, u
+            else:
+                Si, di, hi, ui = S[:, idx], d[:, idx], h[idx], u[idx]
             dn = np.sqrt((di * di).sum(axis=0))
             conv = np.zeros(idx.size, dtype=bool)
-            act = np.arange(idx.size)
+            act = None  # None: all points still iterate
             e2 = self.e2
-            nref = 0 if np.abs(hi).max() <= _FAST_H_M else 2
+            exact = np.abs(hi).max() > _FAST_H_M  # far from the surface: refined latitude
             for _ in range(_NEWTON_MAX_ITER):
-                Xa = Si[:, act] + ui[act] * di[:, act]
-                lon, lat, hg = geodetic_from_cartesian(Xa, a, e2, nref)
-                cl = np.cos(lat)
-                nd = (cl * np.cos(lon) * di[0, act] + cl * np.sin(lon) * di[1, act]
-                      + np.sin(lat) * di[2, act])
+                if act is None:
+                    Sa, da, ha, ua, dna = Si, di, hi, ui, dn
+                else:
+                    Sa, da, ha, ua, dna = Si[:, act], di[:, act], hi[act], ui[act], dn[act]
+                Xa = Sa + ua * da
+                if exact:
+                    lon, lat, hg = geodetic_from_cartesian(Xa, a, e2, 2)
+                    cl = np.cos(lat)
+                    nd = (cl * np.cos(lon) * da[0] + cl * np.sin(lon) * da[1]
+                          + np.sin(lat) * da[2])
+                else:  # the height and the normal need no trigonometry
+                    p, num, den, hg = _bowring_sin_cos(Xa, a, e2)
+                    r = np.sqrt(num * num + den * den)
+                    nd = ((den / (r * p)) * (Xa[0] * da[0] + Xa[1] * da[1])
+                          + (num / r) * da[2])
                 with np.errstate(divide="ignore", invalid="ignore"):
-                    step = (hg - hi[act]) / nd
-                ui[act] = ui[act] - step
-                done = np.abs(step) * dn[act] < _NEWTON_TOL_M
-                conv[act[done]] = True
-                act = act[~done & np.isfinite(step)]
+                    step = (hg - ha) / nd
+                ua = ua - step
+                # Newton's error after this step is at most h''/(2 h') step^2, and along a
+                # ray h'' <= |d|^2 / R_min while h' = n.d: stop when that bound (or the
+                # step itself) is below the tolerance -- one evaluation fewer
+                moved = np.abs(step) * dna
+                cos_inc = np.abs(nd) / dna
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    bound = moved * moved / (2.0 * self._r_min * cos_inc)
+                done = (moved < _NEWTON_TOL_M) | (bound < 0.1 * _NEWTON_TOL_M)
+                keep = ~done & np.isfinite(step)
+                if act is None:
+                    ui = ua
+                    conv[done] = True
+                    act = np.flatnonzero(keep)
+                else:
+                    ui[act] = ua
+                    conv[act[done]] = True
+                    act = act[keep]
                 if act.size == 0:
                     break
             u[idx] = ui
@@ -299,10 +357,12 @@ class WGS84Earth:
         lon = np.degrees(np.arctan2(X[1], X[0]))
         if np.all(np.asarray(h) == 0):
             lat = np.degrees(np.arctan2(X[2], (1.0 - self.e2) * np.hypot(X[0], X[1])))
+        elif np.abs(h).max() <= _FAST_H_M:
+            _, num, den, _ = _bowring_sin_cos(X, self.semi_major_axis_m, self.e2)
+            lat = np.degrees(np.arctan2(num, den))
         else:
-            nref = 0 if np.abs(h).max() <= _FAST_H_M else 2
             lat = np.degrees(geodetic_from_cartesian(X, self.semi_major_axis_m, self.e2,
-                                                     nref)[1])
+                                                     2)[1])
         if out is None:
             return lon, lat
         out[0][...] = lon
