@@ -144,6 +144,15 @@ def refine_rpc(rpc: RPC, row, col, lon_deg, lat_deg, h, model: str = "shift", *,
         Refitted RPC whose coefficients include the correction.
     report : RefineReport
 
+    Raises
+    ------
+    GcpError
+        Naming the GCP file, record and field, for a GCP outside the RPC's domain
+        (image coordinates more than 10 % of the image size outside it; lon/lat more
+        than 10 % of the domain's span outside MIN/MAX_LONG/LAT, or LONG/LAT_OFF ±
+        SCALE; a height far outside HEIGHT_OFF ± HEIGHT_SCALE), and for a correction
+        larger than half the image.
+
     Examples
     --------
     >>> import numpy as np, pbsensor
@@ -166,11 +175,21 @@ def refine_rpc(rpc: RPC, row, col, lon_deg, lat_deg, h, model: str = "shift", *,
     if n < need:
         raise GcpError(f"the {model} correction needs at least {need} GCP"
                        f"{'s' if need > 1 else ''}, got {n}", path=path)
-    rp, cp, st = rpc.project(lon, lat, hh, return_status=True)
+    _check_in_domain(rpc, row, col, lon, lat, hh, ids, path)
+    with np.errstate(all="ignore"):
+        rp, cp, st = rpc.project(lon, lat, hh, return_status=True)
     if np.any(st):
         k = int(np.flatnonzero(st)[0])
         raise GcpError("the RPC cannot project this ground point", path=path,
-                       record=ids[k], field="lon/lat/h")
+                       record=f"id {ids[k]}", field="lon/lat/h")
+    n_rows, n_cols = rpc.extent_rows, rpc.extent_cols
+    far = ((rp < -0.5 - MARGIN * n_rows) | (rp > n_rows - 0.5 + MARGIN * n_rows)
+           | (cp < -0.5 - MARGIN * n_cols) | (cp > n_cols - 0.5 + MARGIN * n_cols))
+    if far.any():
+        k = int(np.flatnonzero(far)[0])
+        raise GcpError(f"the RPC projects this ground point to row {rp[k]:.1f}, col "
+                       f"{cp[k]:.1f}, far outside the image ({n_rows} x {n_cols})",
+                       path=path, record=f"id {ids[k]}", field="lon/lat/h")
     dr, dc = row - rp, col - cp
     before = np.stack([dr, dc], axis=1)
     if model == "shift":
@@ -194,6 +213,7 @@ def refine_rpc(rpc: RPC, row, col, lon_deg, lat_deg, h, model: str = "shift", *,
         t, A = (float(a0), float(b0)), ((float(a1), float(a2)), (float(b1), float(b2)))
         params = {"a0_px": t[0], "a1": A[0][0], "a2": A[0][1],
                   "b0_px": t[1], "b1": A[1][0], "b2": A[1][1]}
+    _check_correction(rpc, t, A, path)
     corrected = CorrectedRPC(rpc, t, A)
     r2, c2 = corrected.project(lon, lat, hh)
     after = np.stack([row - r2, col - c2], axis=1)
@@ -209,6 +229,83 @@ def refine_rpc(rpc: RPC, row, col, lon_deg, lat_deg, h, model: str = "shift", *,
     r3, c3 = new.project(lon, lat, hh)
     after_refit = np.stack([row - r3, col - c3], axis=1)
     return new, RefineReport(model, ids, before, after, after_refit, params, refit)
+
+
+#: how far (fraction of the image size, or of the RPC's ground scales) a GCP may lie
+#: outside the image / the RPC's domain before it is refused
+MARGIN = 0.1
+
+
+def _check_in_domain(rpc, row, col, lon, lat, h, ids, path):
+    """Refuse GCPs the RPC cannot describe: image coordinates more than 10 % of the
+    image size outside it, ground coordinates outside the RPC's validity domain
+    (MIN/MAX_LONG/LAT when known, else LONG/LAT_OFF ± SCALE) by more than 10 % of its
+    span, heights far outside HEIGHT_OFF ± HEIGHT_SCALE.  An RPC is a cubic fitted to
+    its domain: far outside it, its values (and a correction fitted to them) are
+    garbage."""
+    n_rows, n_cols = rpc.extent_rows, rpc.extent_cols
+    for name, a, n in (("row", row, n_rows), ("col", col, n_cols)):
+        bad = np.flatnonzero(~((a >= -0.5 - MARGIN * n) & (a <= n - 0.5 + MARGIN * n)))
+        if bad.size:
+            k = int(bad[0])
+            raise GcpError(f"{name} {a[k]:g} is far outside the image (0 .. {n - 1})",
+                           path=path, record=f"id {ids[k]}", field=name)
+    bad = np.flatnonzero(~((lon >= -180.0) & (lon <= 360.0)))
+    if bad.size:
+        k = int(bad[0])
+        raise GcpError(f"lon {lon[k]:g} is not a longitude (-180 .. 360 degrees)",
+                       path=path, record=f"id {ids[k]}", field="lon")
+    dlon = (lon - rpc.long_off + 180.0) % 360.0 - 180.0
+    if rpc.min_long is not None and rpc.max_long is not None:
+        lo = (rpc.min_long - rpc.long_off + 180.0) % 360.0 - 180.0
+        hi = (rpc.max_long - rpc.long_off + 180.0) % 360.0 - 180.0
+    else:
+        lo, hi = -abs(rpc.long_scale), abs(rpc.long_scale)
+    if rpc.min_lat is not None and rpc.max_lat is not None:
+        lat_lo, lat_hi = rpc.min_lat, rpc.max_lat
+    else:
+        lat_lo = rpc.lat_off - abs(rpc.lat_scale)
+        lat_hi = rpc.lat_off + abs(rpc.lat_scale)
+    m_lon, m_lat = MARGIN * (hi - lo), MARGIN * (lat_hi - lat_lo)
+    checks = (("lon", lon, dlon, lo - m_lon, hi + m_lon, rpc.long_off),
+              ("lat", lat, lat, lat_lo - m_lat, lat_hi + m_lat, 0.0))
+    for name, raw, v, a, b, off in checks:
+        bad = np.flatnonzero(~((v >= a) & (v <= b)))
+        if bad.size:
+            k = int(bad[0])
+            raise GcpError(f"{name} {raw[k]:g} is outside the RPC's domain ({name} "
+                           f"{a + off:.6f} .. {b + off:.6f}, 10 % margin included)",
+                           path=path, record=f"id {ids[k]}", field=name)
+    dh = max(3.0 * abs(rpc.height_scale), 2000.0)
+    bad = np.flatnonzero(~(np.abs(h - rpc.height_off) <= dh))
+    if bad.size:
+        k = int(bad[0])
+        raise GcpError(f"h {h[k]:g} m is far outside the RPC's height range "
+                       f"(HEIGHT_OFF {rpc.height_off:g} ± HEIGHT_SCALE "
+                       f"{rpc.height_scale:g} m)", path=path, record=f"id {ids[k]}",
+                       field="h")
+
+
+def _check_correction(rpc, t, A, path):
+    """Refuse an image correction that moves a corner of the image by more than half
+    the image's size (vendor RPC biases are pixels to tens of pixels: GCPs asking for
+    more do not belong to this RPC), or that is not invertible."""
+    n_rows, n_cols = rpc.extent_rows, rpc.extent_cols
+    r = np.array([-0.5, -0.5, n_rows - 0.5, n_rows - 0.5])
+    c = np.array([-0.5, n_cols - 0.5, -0.5, n_cols - 0.5])
+    dr = t[0] + A[0][0] * r + A[0][1] * c
+    dc = t[1] + A[1][0] * r + A[1][1] * c
+    det = (1 + A[0][0]) * (1 + A[1][1]) - A[0][1] * A[1][0]
+    if not (np.all(np.isfinite(dr)) and np.all(np.isfinite(dc))) or not det > 0.5:
+        raise GcpError("the fitted correction is degenerate (it folds or collapses the "
+                       "image); check the GCPs", path=path)
+    big_r, big_c = float(np.abs(dr).max()), float(np.abs(dc).max())
+    if big_r > 0.5 * n_rows or big_c > 0.5 * n_cols:
+        raise GcpError(f"the fitted correction moves the image by up to {big_r:.0f} rows "
+                       f"and {big_c:.0f} cols, more than half the image ({n_rows} x "
+                       f"{n_cols}): "
+                       "these GCPs do not belong to this RPC (wrong image, CRS or lon/lat "
+                       "order?)", path=path)
 
 
 def refine_rpc_command(*, rpc: str, gcp: str, model: str = "shift",

@@ -127,3 +127,74 @@ def test_command_to_sidecar_and_bad_output(tmp_path, vendor):
         refine_rpc_command(rpc=str(src), gcp=str(tmp_path / "g.csv"),
                            output=str(tmp_path / "no" / "x_RPC.TXT"))
     assert sorted(os.listdir(tmp_path)) == before
+
+
+# -- GCPs the RPC cannot describe (the audit: lon 500 or lon 10 for the demo RPC gave a
+# 510143 px "correction", exit 0, numpy overflow warnings) ----------------------------
+
+@pytest.fixture(scope="module")
+def demo_rpc():
+    return pbsensor.fit_rpc(pbsensor.load_scene("demo"))[0]
+
+
+def _good_gcps(rpc):
+    r = np.array([100.0, 20000.0, 30000.0])
+    c = np.array([300.0, 15000.0, 2000.0])
+    lon, lat = rpc.localize(r, c, 0.0)
+    return r + 1.0, c - 2.0, lon, lat, np.zeros(3)
+
+
+@pytest.mark.parametrize("change,field,msg", [
+    (("lon", 1, 500.0), "lon", "not a longitude"),
+    (("lon", 1, 10.0), "lon", "outside the RPC's domain"),
+    (("lat", 2, 5.0), "lat", "outside the RPC's domain"),
+    (("row", 0, -9000.0), "row", "far outside the image"),
+    (("col", 2, 1e6), "col", "far outside the image"),
+    (("h", 1, 60000.0), "h", "height range"),
+])
+def test_far_out_gcps_are_refused_by_record_and_field(tmp_path, demo_rpc, change, field,
+                                                      msg):
+    import warnings
+    r, c, lon, lat, h = (a.copy() for a in _good_gcps(demo_rpc))
+    arrays = {"row": r, "col": c, "lon": lon, "lat": lat, "h": h}
+    name, k, value = change
+    arrays[name][k] = value
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")           # no overflow warnings either
+        with pytest.raises(pbsensor.GcpError) as exc:
+            refine_rpc(demo_rpc, r, c, lon, lat, h, ids=["a", "b", "c"], path="g.csv")
+    assert exc.value.field == field and exc.value.record == f"id {'abc'[k]}"
+    assert msg in str(exc.value) and "g.csv" in str(exc.value)
+
+
+def test_absurd_correction_is_refused(demo_rpc):
+    """Every GCP inside the image and the domain, but measured 0.6 image heights away
+    from where the RPC puts it: no vendor bias is that large."""
+    r = np.array([100.0, 500.0, 1000.0])
+    c = np.array([300.0, 1500.0, 2000.0])
+    lon, lat = demo_rpc.localize(r, c, 0.0)
+    with pytest.raises(pbsensor.GcpError, match="more than half the image"):
+        refine_rpc(demo_rpc, r + 0.6 * 35714, c, lon, lat, 0.0)
+    with pytest.raises(pbsensor.GcpError, match="more than half the image"):
+        refine_rpc(demo_rpc, r, c + 0.6 * 30000, lon, lat, 0.0, "shift")
+    new, rep = refine_rpc(demo_rpc, r + 0.4 * 35714, c, lon, lat, 0.0)   # large but allowed
+    assert rep.params["row_shift_px"] == pytest.approx(0.4 * 35714, abs=1e-3)
+
+
+def test_cli_far_out_gcp_exit_2_one_line_nothing_written(tmp_path, demo_rpc):
+    from click.testing import CliRunner
+
+    from pbsensor.cli.main import cli
+    write_rpc(demo_rpc, tmp_path / "demo_RPC.TXT")
+    r, c, lon, lat, h = (a.copy() for a in _good_gcps(demo_rpc))
+    for bad_lon, msg in ((500.0, "not a longitude"), (10.0, "outside the RPC's domain")):
+        lon2 = lon.copy()
+        lon2[1] = bad_lon
+        _write_csv(tmp_path / "g.csv", r, c, lon2, lat, h)
+        out = tmp_path / "y_RPC.TXT"
+        res = CliRunner().invoke(cli, ["refine", "--rpc", str(tmp_path / "demo_RPC.TXT"),
+                                       "--gcp", str(tmp_path / "g.csv"), "-o", str(out)])
+        assert res.exit_code == 2 and not out.exists()
+        err = res.stderr.strip().splitlines()
+        assert len(err) == 1 and msg in err[0], res.stderr
+        assert "g.csv" in err[0] and "record id g1" in err[0] and "field 'lon'" in err[0]
