@@ -176,3 +176,25 @@ def test_geodetic_helper_doc():
     X = E.to_cartesian(10.0, 45.0, 1000.0)
     lon, lat, h = geodetic_from_cartesian(X, E.semi_major_axis_m, E.e2)
     assert np.degrees(lat) == pytest.approx(45.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("h, tilt_sigma", [(3000.0, 0.6), (-450.0, 0.8), (2.0e4, 0.4),
+                                           (9000.0, 1.2)])
+def test_intersect_oblique_rays_and_high_surfaces(h, tilt_sigma):
+    """Oblique rays (up to ~70° incidence) and a surface 20 km up (the refined-latitude
+    path): the Newton stop by its quadratic error bound still lands within 1e-4 m."""
+    rng = np.random.default_rng(11)
+    n = 2000
+    lon = rng.uniform(-180, 180, n)
+    lat = rng.uniform(-85, 85, n)
+    target = E.to_cartesian(lon, lat, h)
+    up = E.up(target)
+    tilt = rng.normal(0, tilt_sigma, (3, n))
+    dirs = up + tilt - (tilt * up).sum(0) * up
+    dirs /= np.linalg.norm(dirs, axis=0)
+    keep = (dirs * up).sum(0) > np.cos(np.radians(70.0))
+    S = target[:, keep] + 7.0e5 * dirs[:, keep]
+    X, st = E.intersect(S, _rays_to(target[:, keep], S), h)
+    assert (st == Status.OK).all()
+    assert np.linalg.norm(X - target[:, keep], axis=0).max() < 1e-4
+    assert np.abs(E.to_geodetic_pyproj(X)[2] - h).max() < 1e-4
