@@ -6,7 +6,12 @@ per row.  Prints medians and 90th percentiles next to the paper's single-run fig
 the reference-code Monte Carlo medians (the targets), for our default rule and for the
 paper's rule (rejection |sample| > η, bound η).
 
-Run:  .venv/bin/python benchmarks/bench_refine.py [--trials 500]
+Then compares the methods (issue 3, part 4) on the same simulated trials: pointwise
+(Algorithm 3), global (energy 21 from Algorithm 3's solution) and global + yaw
+refinement, without and with a yaw perturbation of the same kind as the roll/pitch one
+(amplitude η), for 4 and 10 GCPs at σ = (0.5 px, 0.2 m) and (1 px, 1 m), d = 3.
+
+Run:  .venv/bin/python benchmarks/bench_refine.py [--trials 500] [--compare-trials 500]
 """
 
 from __future__ import annotations
@@ -62,6 +67,51 @@ def table(rows, trials, title):
               f"{1e3 * ours.elapsed_s / trials:.3f}  {ok}")
 
 
+# (n_gcp, sigma_px, sigma_m) of the method comparison (d = 3)
+COMPARE = [(4, 0.5, 0.2), (10, 0.5, 0.2), (4, 1.0, 1.0), (10, 1.0, 1.0)]
+METHODS = [("pointwise", dict(method="pointwise")), ("global", dict(method="global")),
+           ("global+yaw", dict(method="global", refine_yaw=True))]
+
+
+def compare_methods(trials):
+    """Median / p90 of the after-refinement errors of every method, same seeds."""
+    print(f"\nMethod comparison (d = 3, {trials} trials per cell, same seeds per row; "
+          "loc = eq. 42 RMS (m), roll/pitch/yaw = RMS error over the scene (µrad); "
+          "median / p90)")
+    print(f"{'N':>3} {'σ px':>5} {'σ m':>4} {'yaw pert.':>9} {'method':>11} | "
+          f"{'loc':>13} {'roll':>13} {'pitch':>13} {'yaw':>13} | ms/trial")
+    for k, (n, sp, sm) in enumerate(COMPARE):
+        for yaw_eta in (0.0, 50.0):
+            seed = 5000 + 10 * k
+            before = None
+            for name, kw in METHODS:
+                r = simulate(n_gcp=n, degree=3, sigma_image_px=sp, sigma_world_m=sm,
+                             trials=trials, seed=seed, yaw_eta_urad=yaw_eta, **kw)
+                s = r.summary()
+                if before is None:
+                    before = s
+                    yb = s.get("yaw_rmse_before_urad", {"median": 0.0, "p90": 0.0})
+                    print(f"{n:3d} {sp:5.1f} {sm:4.1f} {yaw_eta:6.0f} µr {'(before)':>11} | "
+                          f"{s['loc_rmse_before_m']['median']:6.2f}/"
+                          f"{s['loc_rmse_before_m']['p90']:6.2f} "
+                          f"{s['roll_rmse_before_urad']['median']:6.1f}/"
+                          f"{s['roll_rmse_before_urad']['p90']:6.1f} "
+                          f"{s['pitch_rmse_before_urad']['median']:6.1f}/"
+                          f"{s['pitch_rmse_before_urad']['p90']:6.1f} "
+                          f"{yb['median']:6.1f}/{yb['p90']:6.1f} |")
+                ya = s.get("yaw_rmse_after_urad", {"median": 0.0, "p90": 0.0})
+                print(f"{'':3s} {'':5s} {'':4s} {'':9s} {name:>11} | "
+                      f"{s['loc_rmse_after_m']['median']:6.2f}/{s['loc_rmse_after_m']['p90']:6.2f} "
+                      f"{s['roll_rmse_after_urad']['median']:6.2f}/"
+                      f"{s['roll_rmse_after_urad']['p90']:6.2f} "
+                      f"{s['pitch_rmse_after_urad']['median']:6.2f}/"
+                      f"{s['pitch_rmse_after_urad']['p90']:6.2f} "
+                      f"{ya['median']:6.1f}/{ya['p90']:6.1f} | "
+                      f"{1e3 * r.elapsed_s / trials:.2f}")
+    print("  (global+yaw with 4 GCPs: 2 n = 8 equations cannot carry 4 + 4 + yaw "
+          "coefficients, so the yaw is left as measured)")
+
+
 def time_refinement(n, repeat=20):
     s = pbsensor.load_scene("demo")
     truth = s.model.replace(attitude=s.model.attitude.corrected(roll=[20e-6, 3e-6],
@@ -84,9 +134,12 @@ def time_refinement(n, repeat=20):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", type=int, default=500)
+    ap.add_argument("--compare-trials", type=int, default=500)
     args = ap.parse_args()
+    t_start = time.perf_counter()
     table(TABLE2, args.trials, "Table 2: d + 1 GCPs, σ = (0.5 px, 0.2 m)")
     table(TABLE4, args.trials, "Table 4: d = 3")
+    compare_methods(args.compare_trials)
     print("\nTiming (median / best of 20, ms; full refine_attitude incl. report):")
     for n in (10, 1000):
         med, best = time_refinement(n)
@@ -100,6 +153,7 @@ def main():
         print(f"  one Monte Carlo trial ({n} GCPs, 1000 trials): {1e3 * dt / 1000:.3f} ms"
               f"   (target <= 5 ms; reference 130 ms)")
         del r
+    print(f"\nwhole benchmark: {time.perf_counter() - t_start:.0f} s")
 
 
 if __name__ == "__main__":
