@@ -10,6 +10,10 @@ and ``PIXEL_STEP = LINE_STEP = step``.  (With ``PIXEL_CENTER`` GDAL 3.6 places n
 ``PIXEL_OFFSET + (j + 0.5) * step``, i.e. half a *step* off — checked by the tests.)
 The interpolation error of the grid is measured against exact ``localize`` at the
 centre of every grid cell, where bilinear interpolation is worst.
+
+Longitudes are continuous: a scene across the antimeridian gets them in 0 .. 360°
+(GDAL's geolocation transformer interpolates them as given; with a jump from +180 to
+-180 inside a cell ``gdalwarp -geoloc`` cannot even compute the output bounds).
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from xml.sax.saxutils import escape
 import numpy as np
 
 from .errors import InputError, ProjectionError
-from .fileio import atomic_path, write_atomic
+from .fileio import atomic_path, check_writable
 from .rpc import image_size, reference_height
 
 __all__ = ["GeolocationGrid", "geolocation_grid", "write_geolocation"]
@@ -36,7 +40,8 @@ class GeolocationGrid:
     Attributes
     ----------
     lon_deg, lat_deg : ndarray, shape (n_i, n_j)
-        Node coordinates (node (i, j) is image row ``i * step``, col ``j * step``).
+        Node coordinates (node (i, j) is image row ``i * step``, col ``j * step``);
+        longitudes continuous (0 .. 360° for a grid across the antimeridian).
     step : int
     height_m : float
     n_rows, n_cols : int
@@ -104,12 +109,33 @@ def geolocation_grid(source, *, step: int = 32, h: Optional[float] = None,
     if st.any():
         raise ProjectionError(f"geolocation grid: {int((st != 0).sum())} nodes cannot be "
                               "localized (rays miss the Earth)")
-    lon = np.asarray(lon)
+    lon = _continuous_longitudes(np.asarray(lon, dtype=float))
     lat = np.asarray(lat)
     err = (float("nan"),) * 3
     if check:
         err = _interpolation_error(model, rows, cols, lon, lat, hh)
     return GeolocationGrid(lon, lat, step, hh, n_rows, n_cols, *err)
+
+
+def _continuous_longitudes(lon):
+    """Longitudes without a jump: a grid across the antimeridian is given in 0 .. 360°
+    (e.g. 179.9 .. 180.2), so that GDAL's geolocation transformer and ``gdalwarp
+    -geoloc`` interpolate across it instead of between +180 and -180.  Grids that do
+    not cross it keep -180 .. 180."""
+    w = (lon + 180.0) % 360.0 - 180.0
+    if w.size < 2:
+        return w
+    jumps = max(np.abs(np.diff(w, axis=0)).max(initial=0.0),
+                np.abs(np.diff(w, axis=1)).max(initial=0.0))
+    if jumps <= 180.0:
+        return w
+    e = w % 360.0
+    ej = max(np.abs(np.diff(e, axis=0)).max(initial=0.0),
+             np.abs(np.diff(e, axis=1)).max(initial=0.0))
+    if ej > 180.0:
+        raise ProjectionError("geolocation grid: the longitudes jump both at ±180° and at "
+                              "0° (a scene around a pole?); no continuous grid exists")
+    return e
 
 
 def _interpolation_error(model, rows, cols, lon, lat, h):
@@ -179,8 +205,10 @@ def write_geolocation(source, vrt_path, *, step: int = 32, h: Optional[float] = 
     Float64) and a VRT of the image's size carrying GDAL's GEOLOCATION metadata.
 
     ``image`` (optional) is a raster of the scene's size whose bands the VRT exposes,
-    so ``gdalwarp -geoloc out.vrt ortho.tif`` orthorectifies it.  Both files are written
-    through temporary files and renamed.
+    so ``gdalwarp -geoloc out.vrt ortho.tif`` orthorectifies it.  Without ``image`` the
+    VRT carries the geolocation only (one empty band): ``gdalwarp`` on it gives an
+    empty raster.  Both files are checked writable first, then written through
+    temporary files and renamed.
 
     Examples
     --------
@@ -191,17 +219,21 @@ def write_geolocation(source, vrt_path, *, step: int = 32, h: Optional[float] = 
     >>> sorted(os.listdir(d))
     ['g.vrt', 'g_lonlat.tif']
     """
+    import warnings
+
     import rasterio
 
     vrt = Path(vrt_path)
-    if not vrt.parent.exists():
-        raise InputError("output folder does not exist", path=vrt)
+    tif = vrt.with_name(vrt.stem + "_lonlat.tif")
+    check_writable(vrt, tif)  # both outputs, before anything is computed or written
     bands, dtype = None, "Byte"
     model_size = image_size(source)
     if image is not None:
         try:
-            with rasterio.open(str(image)) as ds:
-                size, bands, dt = (ds.height, ds.width), ds.count, ds.dtypes[0]
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
+                with rasterio.open(str(image)) as ds:
+                    size, bands, dt = (ds.height, ds.width), ds.count, ds.dtypes[0]
         except rasterio.errors.RasterioIOError as exc:
             raise InputError(f"cannot open raster: {str(exc).splitlines()[0]}",
                              path=image) from None
@@ -211,16 +243,18 @@ def write_geolocation(source, vrt_path, *, step: int = 32, h: Optional[float] = 
         dtype = _GDAL_TYPES.get(dt, "Float64")
         image = Path(image).resolve()
     grid = geolocation_grid(source, step=step, h=h, check=check)
-    tif = vrt.with_name(vrt.stem + "_lonlat.tif")
-    with atomic_path(tif) as tmp:
-        ni, nj = grid.lon_deg.shape
-        import warnings
-        warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
-        with rasterio.open(tmp, "w", driver="GTiff", width=nj, height=ni, count=2,
-                           dtype="float64") as ds:
-            ds.write(grid.lon_deg, 1)
-            ds.write(grid.lat_deg, 2)
-            ds.set_band_description(1, "longitude (deg)")
-            ds.set_band_description(2, "latitude (deg)")
-    write_atomic(vrt, _vrt_text(grid, str(tif.resolve()), image, bands, dtype))
+    ni, nj = grid.lon_deg.shape
+    # both files through temporary names; the VRT is renamed first, the grid last, and
+    # a failure on either removes both temporaries
+    with atomic_path(tif) as tmp_tif, atomic_path(vrt, suffix=".tmp") as tmp_vrt:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
+            with rasterio.open(tmp_tif, "w", driver="GTiff", width=nj, height=ni, count=2,
+                               dtype="float64") as ds:
+                ds.write(grid.lon_deg, 1)
+                ds.write(grid.lat_deg, 2)
+                ds.set_band_description(1, "longitude (deg)")
+                ds.set_band_description(2, "latitude (deg)")
+        tmp_vrt.write_text(_vrt_text(grid, str(tif.resolve()), image, bands, dtype),
+                           encoding="utf-8")
     return grid

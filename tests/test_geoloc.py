@@ -93,20 +93,73 @@ def test_gdalwarp_geoloc_accepts_the_vrt(tmp_path, demo_scene):
 
 
 def test_cli_and_bad_inputs(tmp_path):
+    import warnings
+
+    import rasterio
+
     from pbsensor.cli.main import cli
+    filters = list(warnings.filters)
     res = CliRunner().invoke(cli, ["geoloc", "--scene", "demo", "--step", "512", "-o",
                                    str(tmp_path / "g.vrt")])
     assert res.exit_code == 0, res.output
-    assert "interpolation error" in res.output
+    assert "interpolation error" in res.output and "no --image given" in res.output
     assert sorted(os.listdir(tmp_path)) == ["g.vrt", "g_lonlat.tif"]
-    import rasterio
+    assert warnings.filters == filters            # no global warning filter installed
     with rasterio.open(tmp_path / "wrong.tif", "w", driver="GTiff", width=10, height=10,
                        count=1, dtype="uint8"):
         pass
-    for args, msg in [(["--image", str(tmp_path / "wrong.tif")], "rows x"),
-                      (["--step", "0"], "positive step"),
-                      (["--image", str(tmp_path / "none.tif")], "cannot open raster")]:
+    (tmp_path / "adir").mkdir()
+    before = sorted(os.listdir(tmp_path))
+    for args, out, msg in [
+            (["--image", str(tmp_path / "wrong.tif")], "h.vrt", "rows x"),
+            (["--step", "0"], "h.vrt", "positive step"),
+            (["--image", str(tmp_path / "none.tif")], "h.vrt", "cannot open raster"),
+            ([], "adir", "is a folder"),
+            ([], "nodir/h.vrt", "does not exist")]:
         res = CliRunner().invoke(cli, ["geoloc", "--scene", "demo", *args, "-o",
-                                       str(tmp_path / "h.vrt")])
-        assert res.exit_code == 2 and msg in res.output, res.output
-    assert not (tmp_path / "h.vrt").exists() and not (tmp_path / "h_lonlat.tif").exists()
+                                       str(tmp_path / out)])
+        assert res.exit_code == 2 and msg in res.stderr, res.output
+        assert len(res.stderr.strip().splitlines()) == 1, res.stderr   # no warning lines
+        assert str(tmp_path / out.split("/")[0]) in res.stderr or "none.tif" in res.stderr \
+            or "wrong.tif" in res.stderr or "step" in res.stderr
+    assert sorted(os.listdir(tmp_path)) == before   # nothing written (adir_lonlat.tif…)
+    assert os.listdir(tmp_path / "adir") == []
+    assert "--image image.tif" in CliRunner().invoke(cli, ["geoloc", "--help"]).output
+
+
+def test_antimeridian_grid_is_continuous_and_gdalwarp_warps_it(tmp_path):
+    """A scene across 180°: longitudes in 0..360 without a jump, read by GDAL's
+    geolocation transformer, and ``gdalwarp -geoloc`` fills the footprint (with
+    -180/+180 in one grid it could not even compute the output bounds)."""
+    import json
+
+    import rasterio
+
+    from pbsensor.cli.scene import scene as scene_cmd
+    res = CliRunner().invoke(scene_cmd, ["--node-lon-deg", "0", "--duration-s", "0.07"])
+    s = pbsensor.scene.scene_from_dict(json.loads(res.output))
+    fp = pbsensor.footprint(s)
+    assert fp.geom_type == "MultiPolygon"              # it does cross the antimeridian
+    img = tmp_path / "img.tif"
+    with rasterio.open(img, "w", driver="GTiff", width=s.n_cols, height=s.n_rows,
+                       count=1, dtype="uint8") as ds:
+        ds.write(np.full((s.n_rows, s.n_cols), 7, np.uint8), 1)
+    g = write_geolocation(s, tmp_path / "g.vrt", step=100, image=img)
+    assert g.lon_deg.min() < 180.0 < g.lon_deg.max() and g.lon_deg.min() > 179.0
+    assert np.abs(np.diff(g.lon_deg, axis=1)).max() < 0.01
+    assert g.max_error_px < 1e-3
+    tr = gdal.Transformer(gdal.Open(str(tmp_path / "g.vrt")), None, ["METHOD=GEOLOC_ARRAY"])
+    rng = np.random.default_rng(5)
+    r, c = rng.uniform(0, s.n_rows - 1, 100), rng.uniform(0, s.n_cols - 1, 100)
+    out, ok = tr.TransformPoints(0, np.c_[c + 0.5, r + 0.5, 0 * r].tolist())
+    out = np.array(out)
+    rr, cc = s.model.project(out[:, 0], out[:, 1], 0.0)
+    assert np.all(ok) and np.hypot(rr - r, cc - c).max() < 1e-3
+    ortho = tmp_path / "ortho.tif"
+    subprocess.run(["gdalwarp", "-q", "-geoloc", "-t_srs", "EPSG:4326", "-tr", "1e-4",
+                    "1e-4", str(tmp_path / "g.vrt"), str(ortho)], check=True)
+    with rasterio.open(ortho) as ds:
+        a = ds.read(1)
+        b = ds.bounds
+    assert b.left < 180.0 < b.right and b.right - b.left < 0.3
+    assert (a == 7).sum() * 1e-8 == pytest.approx(fp.area, rel=0.05)
