@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Optional, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import GcpError
 
@@ -104,8 +105,9 @@ class GcpSet:
         object.__setattr__(self, "record", rec.reshape(n))
 
     @classmethod
-    def from_arrays(cls, id, row, col, lon_deg, lat_deg, h, *, path=None,
-                    enabled=None) -> "GcpSet":
+    def from_arrays(cls, id: ArrayLike, row: ArrayLike, col: ArrayLike, lon_deg: ArrayLike,
+                    lat_deg: ArrayLike, h: ArrayLike, *, path: Optional[str] = None,
+                    enabled: Optional[ArrayLike] = None) -> "GcpSet":
         """Build a GCP set from arrays, checking values (raises :class:`GcpError`)."""
         g = cls(id, row, col, lon_deg, lat_deg, h, path=path, enabled=enabled)
         g.validate()
@@ -114,7 +116,7 @@ class GcpSet:
     def __len__(self) -> int:
         return int(self.id.size)
 
-    def subset(self, mask) -> "GcpSet":
+    def subset(self, mask: ArrayLike) -> "GcpSet":
         """The GCPs where ``mask`` is true (or at the given indices)."""
         m = np.asarray(mask)
         return GcpSet(self.id[m], self.row[m], self.col[m], self.lon_deg[m], self.lat_deg[m],

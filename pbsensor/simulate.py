@@ -56,9 +56,15 @@ LAYOUTS = ("regular", "random", "clustered")
 NOISES = ("gaussian", "sphere")
 
 
-def regular_points(n: int, n_rows: int, n_cols: int):
+def regular_points(n: int, n_rows: int, n_cols: int) -> np.ndarray:
     """The benchmark layout: GCP k at row ``(k + 1/2) / n * n_rows``, col
-    ``(k + 1/2) / n * n_cols`` (shape ``(n, 2)``)."""
+    ``(k + 1/2) / n * n_cols`` (shape ``(n, 2)``).
+
+    Examples
+    --------
+    >>> regular_points(2, 100, 40).tolist()
+    [[25.0, 10.0], [75.0, 30.0]]
+    """
     f = (np.arange(n) + 0.5) / n
     return np.stack([f * n_rows, f * n_cols], axis=-1)
 

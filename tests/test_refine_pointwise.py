@@ -35,7 +35,7 @@ def test_lemma1_matches_bisection_and_eq35():
     assert np.all(np.abs(x) <= np.pi / 4)
     np.testing.assert_allclose(a * np.cos(x) + b * np.sin(x) + c, 0, atol=1e-14)
     for k in range(0, 500, 25):
-        f = lambda t: a[k] * np.cos(t) + b[k] * np.sin(t) + c[k]  # noqa: E731
+        f = lambda t, k=k: a[k] * np.cos(t) + b[k] * np.sin(t) + c[k]  # noqa: E731
         ref = brentq(f, -np.pi / 4, np.pi / 4, xtol=1e-15)
         assert abs(x[k] - ref) < 1e-12
         assert abs(x[k] - _eq35_root(a[k], b[k], c[k])) < 1e-7

@@ -27,9 +27,10 @@ redundancy, the GCP with the largest normalised residual is rejected if it excee
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import TYPE_CHECKING, Callable, Optional, Tuple, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import GcpError, PbsensorError
 from .global_ import ray_distance_residuals
@@ -43,6 +44,15 @@ from .qp import (
     vandermonde,
 )
 from .report import RefinementReport
+
+if TYPE_CHECKING:  # pragma: no cover
+    import os
+
+    from ..attitude import PolynomialAttitude
+    from ..gcps import GcpSet
+    from ..instrument import Instrument
+    from ..model import PushbroomModel
+    from ..scene import Scene
 
 __all__ = ["refine_attitude", "Refinement", "Cancelled", "algorithm3",
            "exact_localize", "exact_project", "gram_rms", "regular_condition_number"]
@@ -68,23 +78,31 @@ def _tick(progress: Optional[Callable], fraction: float):
 class Refinement:
     """Result of :func:`refine_attitude`: the refined scene and the report."""
 
-    scene: object
+    scene: "Scene"
     report: RefinementReport
 
     @property
-    def model(self):
+    def model(self) -> "PushbroomModel":
+        """The refined model (``scene.model``)."""
         return self.scene.model
 
     @property
-    def attitude(self):
+    def attitude(self) -> "PolynomialAttitude":
+        """The refined attitude."""
         return self.scene.model.attitude
 
 
 # -- helpers shared with the simulator --------------------------------------------
 
-def gram_rms(coef):
+def gram_rms(coef: ArrayLike) -> np.ndarray:
     """RMS over ``tau`` in [0, 1] of polynomials ``sum_k c_k tau^k`` (last axis), exact:
-    ``sqrt(c^T H c)`` with ``H_jk = 1 / (j + k + 1)``."""
+    ``sqrt(c^T H c)`` with ``H_jk = 1 / (j + k + 1)``.
+
+    Examples
+    --------
+    >>> float(gram_rms([0.0, 1.0]) ** 2)  # mean of tau^2 over [0, 1]
+    0.3333333333333333
+    """
     c = np.asarray(coef, dtype=float)
     k = np.arange(c.shape[-1])
     H = 1.0 / (k[:, None] + k[None, :] + 1.0)
@@ -93,21 +111,44 @@ def gram_rms(coef):
 
 def regular_condition_number(n: int, degree: int) -> float:
     """Condition number of the Vandermonde matrix of ``n`` regularly spaced rows
-    ``tau = (k + 1/2) / n`` (the reference for the ill-conditioning warning)."""
+    ``tau = (k + 1/2) / n`` (the reference for the ill-conditioning warning).
+
+    Examples
+    --------
+    Rows ``[1, 1/4]`` and ``[1, 3/4]``: ``A'A = [[2, 1], [1, 5/8]]`` has eigenvalues
+    ``(21 ± sqrt(377)) / 16``, so the condition number is
+    ``sqrt((21 + sqrt 377) / (21 - sqrt 377))``:
+
+    >>> bool(np.isclose(regular_condition_number(2, 1),
+    ...                 np.sqrt((21 + np.sqrt(377)) / (21 - np.sqrt(377)))))
+    True
+    """
     if n < 1 or degree < 0:
         return float("nan")
     return float(np.linalg.cond(vandermonde((np.arange(n) + 0.5) / n, degree)))
 
 
-def sample_sigma_urad(instrument, rng_m, sigma_px, sigma_m):
-    """A-priori noise (µrad) of a pointwise roll/pitch sample."""
+def sample_sigma_urad(instrument: "Instrument", rng_m: ArrayLike, sigma_px: float,
+                      sigma_m: float) -> np.ndarray:
+    """A-priori noise (µrad) of a pointwise roll/pitch sample:
+    ``sqrt((sigma_px w / f)^2 + (sigma_m / range)^2)``.
+
+    Examples
+    --------
+    >>> import pbsensor
+    >>> ins = pbsensor.Instrument.from_preset("pleiades")
+    >>> float(np.round(sample_sigma_urad(ins, 7e5, 0.0, 0.7), 6))  # 0.7 m at 700 km
+    1.0
+    """
     return 1e6 * np.sqrt((sigma_px * instrument.tan_per_pixel) ** 2
                          + (sigma_m / np.asarray(rng_m, dtype=float)) ** 2)
 
 
-def algorithm3(tau, b_roll, b_pitch, usable, sigma_urad, degree, eta_urad, *,
-               rejection="noise", bound="nodes", k_sigma=3.0, k_post=4.0,
-               n_constraints=100, solver="auto", force_qp=False):
+def algorithm3(tau: ArrayLike, b_roll: ArrayLike, b_pitch: ArrayLike, usable: ArrayLike,
+               sigma_urad: ArrayLike, degree: int, eta_urad: float, *,
+               rejection: str = "noise", bound: str = "nodes", k_sigma: float = 3.0,
+               k_post: Optional[float] = 4.0, n_constraints: int = 100,
+               solver: str = "auto", force_qp: bool = False) -> dict:
     """Rejection + bounded fits of Algorithm 3, batched over leading rows (trials).
 
     Parameters
@@ -125,7 +166,21 @@ def algorithm3(tau, b_roll, b_pitch, usable, sigma_urad, degree, eta_urad, *,
     -------
     dict with ``roll``, ``pitch`` (K, degree+1) µrad coefficients in ``tau``,
     ``degree`` (K,), ``reason`` (K, n) codes, ``threshold`` (K, n), ``bound`` (float),
-    ``n_active`` (K,).
+    ``n_active`` (K,), ``used`` (K, n) and ``solver`` (what produced the fits).
+
+    Examples
+    --------
+    One trial, five samples of a linear roll error and a constant pitch error, the
+    fourth roll sample an outlier far beyond the bound:
+
+    >>> tau = np.array([[0.1, 0.3, 0.5, 0.7, 0.9]])
+    >>> roll = 10 + 20 * tau; roll[0, 3] = 400.0
+    >>> res = algorithm3(tau, roll, np.full((1, 5), -5.0), np.ones((1, 5), bool),
+    ...                  np.full((1, 5), 1.0), 1, 50.0)
+    >>> res["reason"].tolist()  # 2: rejected beyond the bound
+    [[0, 0, 0, 2, 0]]
+    >>> (np.round(res["roll"], 6) + 0.0).tolist(), (np.round(res["pitch"], 6) + 0.0).tolist()
+    ([[10.0, 20.0]], [[-5.0, 0.0]])
     """
     tau = np.asarray(tau, dtype=float)
     K, n = tau.shape
@@ -226,9 +281,20 @@ def _fit_each(tau, b_roll, b_pitch, used, degree, bnd, m, solver):
 
 # -- exact localization / projection at a few points ---------------------------------
 
-def exact_localize(model, row, col, h):
+def exact_localize(model: "PushbroomModel", row: ArrayLike, col: ArrayLike, h: ArrayLike
+                   ) -> Tuple[np.ndarray, np.ndarray]:
     """``L(row, col, h)`` with exact frames at each point's time: Earth-fixed points
-    ``(n, 3)`` and status (no row table is built)."""
+    ``(n, 3)`` and status (no row table is built).
+
+    Examples
+    --------
+    >>> import pbsensor
+    >>> m = pbsensor.load_scene("demo").model
+    >>> X, st = exact_localize(m, np.array([100.0]), np.array([200.0]), np.array([50.0]))
+    >>> lon, lat = m.localize(100.0, 200.0, 50.0)
+    >>> bool(np.abs(X - m.earth.to_cartesian(lon, lat, 50.0).T).max() < 1e-3), st.tolist()
+    (True, [0])
+    """
     row = np.asarray(row, dtype=float)
     t = row * model.instrument.dwell_time_s
     S, P, R = model.frames(t)
@@ -239,9 +305,20 @@ def exact_localize(model, row, col, h):
     return X.T, st
 
 
-def exact_project(model, X, row0, *, max_iter=8, tol_px=1e-9):
+def exact_project(model: "PushbroomModel", X: np.ndarray, row0: ArrayLike, *,
+                  max_iter: int = 8, tol_px: float = 1e-9) -> Tuple[np.ndarray, np.ndarray]:
     """``P(X)`` by the secant method on ``e_x(t) . (X - S(t)) = 0`` with exact frames,
-    started at ``row0`` (a few rows away at most).  Returns row, col (NaN if behind)."""
+    started at ``row0`` (a few rows away at most).  Returns row, col (NaN if behind).
+
+    Examples
+    --------
+    >>> import pbsensor
+    >>> m = pbsensor.load_scene("demo").model
+    >>> X, _ = exact_localize(m, np.array([1234.0]), np.array([5678.0]), np.array([0.0]))
+    >>> row, col = exact_project(m, X, np.array([1230.0]))
+    >>> np.round(row, 6).tolist(), np.round(col, 6).tolist()
+    ([1234.0], [5678.0])
+    """
     X = np.asarray(X, dtype=float)
     dt = model.instrument.dwell_time_s
 
@@ -306,7 +383,9 @@ def _fit_covariance(A, resid, sigma_prior):
     return np.linalg.pinv(A.T @ (A * W[:, None])), "a priori"
 
 
-def refine_attitude(scene, gcps, eta_urad: float = 50.0, degree: int = 3,
+def refine_attitude(scene: Union["Scene", str, "os.PathLike[str]"],
+                    gcps: Union["GcpSet", str, "os.PathLike[str]"],
+                    eta_urad: float = 50.0, degree: int = 3,
                     method: str = "pointwise", *, refine_yaw: bool = False,
                     yaw_degree: Optional[int] = None, rejection: str = "noise",
                     bound: str = "nodes", gcp_sigma_px: float = 1.0,

@@ -17,9 +17,10 @@ perpendicular from ``X`` to the ray are ``Xc_x`` and
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Callable, Optional, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..rotations import roll_pitch_yaw_matrix
 from .qp import vandermonde
@@ -29,7 +30,8 @@ __all__ = ["ray_distance_residuals", "global_refine", "GlobalFit"]
 _DELTA = 1e-7  # rad, central-difference step of the per-GCP angle derivatives
 
 
-def ray_distance_residuals(S, P, X, tan_look, roll, pitch, yaw):
+def ray_distance_residuals(S: np.ndarray, P: np.ndarray, X: np.ndarray, tan_look: ArrayLike,
+                           roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> np.ndarray:
     """Perpendicular components (m) from ground points to their rays, shape ``(2, n)``.
 
     Examples
@@ -67,10 +69,12 @@ class GlobalFit:
     nfev: int
 
 
-def global_refine(S, P, X, tan_look, tau, base_angles, roll0_urad, pitch0_urad, *,
-                  yaw_degree: Optional[int] = None, loss: str = "linear",
-                  f_scale: float = 1.0, prior_eta_urad: Optional[float] = None,
-                  prior_scale_m: float = 1.0, callback=None) -> GlobalFit:
+def global_refine(S: np.ndarray, P: np.ndarray, X: np.ndarray, tan_look: ArrayLike,
+                  tau: ArrayLike, base_angles: Sequence[ArrayLike], roll0_urad: ArrayLike,
+                  pitch0_urad: ArrayLike, *, yaw_degree: Optional[int] = None,
+                  loss: str = "linear", f_scale: float = 1.0,
+                  prior_eta_urad: Optional[float] = None, prior_scale_m: float = 1.0,
+                  callback: Optional[Callable[[], object]] = None) -> GlobalFit:
     """Minimise energy (21) over polynomial roll/pitch (and optionally yaw) corrections.
 
     Parameters
@@ -105,6 +109,29 @@ def global_refine(S, P, X, tan_look, tau, base_angles, roll0_urad, pitch0_urad, 
     Returns
     -------
     GlobalFit
+        ``covariance_urad2`` is ``s^2 (J'J)^-1`` at the solution (``s^2`` from the
+        residuals when ``2 n`` exceeds the unknowns; with the prior rows in ``J``, so
+        that it is the posterior covariance of a Gaussian prior of sigma ``eta``).
+
+    Examples
+    --------
+    Four noiseless GCPs of a scene whose true roll and pitch are off by constants:
+
+    >>> import pbsensor
+    >>> sc = pbsensor.load_scene("demo"); m = sc.model
+    >>> rows = np.array([3000.0, 12000, 21000, 32000])
+    >>> cols = np.array([2000.0, 9000, 20000, 27000])
+    >>> truth = m.replace(attitude=m.attitude.corrected(roll=[20e-6], pitch=[-10e-6]))
+    >>> lon, lat = truth.localize(rows, cols, 0.0)
+    >>> t = rows * m.instrument.dwell_time_s
+    >>> S, P = m.orbit.state(t, m.earth)
+    >>> X = m.earth.to_cartesian(lon, lat, 0.0).T
+    >>> fit = global_refine(S, P, X, m.instrument.tan_look(cols), t / sc.duration_s,
+    ...                     m.attitude.angles(t), np.zeros(1), np.zeros(1))
+    >>> np.round(fit.roll_urad, 4).tolist(), np.round(fit.pitch_urad, 4).tolist()
+    ([20.0], [-10.0])
+    >>> bool(fit.energy_m2 < 1e-8)
+    True
     """
     from scipy.optimize import least_squares
 

@@ -21,7 +21,13 @@ simulator).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Tuple, Union
+
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..model import PushbroomModel
 
 __all__ = ["solve_lemma1", "lemma1_condition", "roll_pitch_from_directions",
            "orbital_directions", "pointwise_roll_pitch", "PointwiseStatus"]
@@ -45,17 +51,23 @@ class PointwiseStatus:
     }
 
     @classmethod
-    def describe(cls, code) -> str:
+    def describe(cls, code: int) -> str:
         return cls.NAMES.get(int(code), f"unknown status {int(code)}")
 
 
-def lemma1_condition(a, b, c):
-    """Lemma 1's hypothesis ``|a| + |c| sqrt 2 < b`` (elementwise)."""
+def lemma1_condition(a: ArrayLike, b: ArrayLike, c: ArrayLike) -> np.ndarray:
+    """Lemma 1's hypothesis ``|a| + |c| sqrt 2 < b`` (elementwise).
+
+    Examples
+    --------
+    >>> lemma1_condition([0.3, 0.3], 2.0, [-0.5, -1.5]).tolist()
+    [True, False]
+    """
     a, b, c = (np.asarray(v, dtype=float) for v in (a, b, c))
     return np.abs(a) + np.abs(c) * _SQRT2 < b
 
 
-def solve_lemma1(a, b, c):
+def solve_lemma1(a: ArrayLike, b: ArrayLike, c: ArrayLike) -> np.ndarray:
     """The unique root on ``[-pi/4, pi/4]`` of ``a cos x + b sin x + c = 0`` (Lemma 1).
 
     Parameters
@@ -80,8 +92,8 @@ def solve_lemma1(a, b, c):
     Examples
     --------
     >>> x = solve_lemma1(0.3, 2.0, -0.5)
-    >>> round(float(0.3 * np.cos(x) + 2.0 * np.sin(x) - 0.5), 12)
-    0.0
+    >>> bool(abs(0.3 * np.cos(x) + 2.0 * np.sin(x) - 0.5) < 1e-12)
+    True
     """
     a, b, c = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (a, b, c)))
     ok = lemma1_condition(a, b, c)
@@ -91,7 +103,8 @@ def solve_lemma1(a, b, c):
     return np.where(ok, x, np.nan)
 
 
-def roll_pitch_from_directions(u, v):
+def roll_pitch_from_directions(u: ArrayLike, v: ArrayLike
+                               ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Solve ``R(phi, psi, 0) u = v`` for unit vectors (Result 4).
 
     Parameters
@@ -132,7 +145,8 @@ def roll_pitch_from_directions(u, v):
     return np.where(bad, np.nan, roll), np.where(bad, np.nan, pitch), status
 
 
-def orbital_directions(S, P, X, tan_look, yaw):
+def orbital_directions(S: np.ndarray, P: np.ndarray, X: np.ndarray, tan_look: ArrayLike,
+                       yaw: ArrayLike) -> Tuple[np.ndarray, np.ndarray]:
     """The two unit vectors of Algorithm 2 (lines 1–4).
 
     Parameters
@@ -151,6 +165,16 @@ def orbital_directions(S, P, X, tan_look, yaw):
     Returns
     -------
     u, v : ndarray, shape ``(..., 3)``
+
+    Examples
+    --------
+    A point straight below the satellite, seen by the central column, is along the
+    orbital Z axis in both directions:
+
+    >>> S = np.array([[0.0, 0.0, 7e6]]); P = np.diag([1.0, 1.0, -1.0])[None]
+    >>> u, v = orbital_directions(S, P, np.array([[0.0, 0.0, 6.4e6]]), np.zeros(1), np.zeros(1))
+    >>> bool(np.allclose(u, [[0, 0, 1]]) and np.allclose(v, [[0, 0, 1]]))
+    True
     """
     d = X - S
     v = np.einsum("...ji,...j->...i", P, d)
@@ -162,7 +186,12 @@ def orbital_directions(S, P, X, tan_look, yaw):
     return u, v
 
 
-def pointwise_roll_pitch(model, row, col, lon_deg, lat_deg, h, *, return_status=False):
+def pointwise_roll_pitch(model: "PushbroomModel", row: ArrayLike, col: ArrayLike,
+                         lon_deg: ArrayLike, lat_deg: ArrayLike, h: ArrayLike, *,
+                         return_status: bool = False
+                         ) -> Union[Tuple[np.ndarray, np.ndarray, np.ndarray],
+                                    Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+                                    Tuple[float, float, bool], Tuple[float, float, bool, int]]:
     """Instantaneous roll and pitch that make each GCP's ray hit its ground point.
 
     Algorithm 2 of the IPOL paper, vectorized over GCPs.  The yaw comes from

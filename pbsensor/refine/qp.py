@@ -31,15 +31,23 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["vandermonde", "constraint_matrix", "lebesgue_constant", "solve_bounded_lsq",
            "fit_bounded_polynomial", "fit_bounded_batch", "osqp_available", "PolyFit"]
 
 
-def vandermonde(tau, degree: int):
-    """``[1, tau, tau^2, ..., tau^degree]`` along a new last axis."""
+def vandermonde(tau: ArrayLike, degree: int) -> np.ndarray:
+    """``[1, tau, tau^2, ..., tau^degree]`` along a new last axis.
+
+    Examples
+    --------
+    >>> vandermonde([0.5, 2.0], 2).tolist()
+    [[1.0, 0.5, 0.25], [1.0, 2.0, 4.0]]
+    """
     tau = np.asarray(tau, dtype=float)
     return tau[..., None] ** np.arange(degree + 1)
 
@@ -51,8 +59,15 @@ def _constraint_matrix(degree: int, m: int):
     return G
 
 
-def constraint_matrix(degree: int, m: int = 100):
-    """``G`` of eq. (40) in normalised time: rows ``[1, k/m, (k/m)^2, ...]``."""
+def constraint_matrix(degree: int, m: int = 100) -> np.ndarray:
+    """``G`` of eq. (40) in normalised time: rows ``[1, k/m, (k/m)^2, ...]``, ``k = 0..m``
+    (read-only, cached).
+
+    Examples
+    --------
+    >>> constraint_matrix(1, 2).tolist()
+    [[1.0, 0.0], [1.0, 0.5], [1.0, 1.0]]
+    """
     if m < 1:
         raise ValueError("the constraint sampling needs m >= 1")
     return _constraint_matrix(int(degree), int(m))
@@ -87,7 +102,13 @@ def lebesgue_constant(degree: int) -> float:
 
 
 def osqp_available() -> bool:
-    """True when qpsolvers and OSQP are importable."""
+    """True when qpsolvers and OSQP are importable.
+
+    Examples
+    --------
+    >>> isinstance(osqp_available(), bool)
+    True
+    """
     try:
         import osqp  # noqa: F401
         import qpsolvers  # noqa: F401
@@ -231,7 +252,8 @@ def _osqp(A, b, G, bound):
     return x, rank, False
 
 
-def solve_bounded_lsq(A, b, G, bound, *, solver: str = "auto"):
+def solve_bounded_lsq(A: ArrayLike, b: ArrayLike, G: ArrayLike, bound: float, *,
+                      solver: str = "auto") -> Tuple[np.ndarray, dict]:
     """``argmin ||A q - b||^2`` subject to ``-bound <= G q <= bound`` (eq. 41).
 
     Parameters
@@ -293,7 +315,8 @@ class PolyFit:
     solver: str
 
 
-def fit_bounded_polynomial(tau, values_urad, degree: int, bound_urad: float, *,
+def fit_bounded_polynomial(tau: ArrayLike, values_urad: ArrayLike, degree: int,
+                           bound_urad: float, *,
                            n_constraints: int = 100, solver: str = "auto") -> PolyFit:
     """Fit a degree-``degree`` polynomial in ``tau`` bounded by ``bound_urad`` on [0, 1].
 
@@ -311,8 +334,14 @@ def fit_bounded_polynomial(tau, values_urad, degree: int, bound_urad: float, *,
     return PolyFit(q, degree, info["n_active"], info["solver"])
 
 
-def n_distinct(tau, used, resolution=1e-9):
-    """Number of distinct sample times among the used samples (per leading row)."""
+def n_distinct(tau: ArrayLike, used: ArrayLike, resolution: float = 1e-9) -> np.ndarray:
+    """Number of distinct sample times among the used samples (per leading row).
+
+    Examples
+    --------
+    >>> n_distinct([[0.1, 0.1, 0.5, 0.9]], [[True, True, True, False]]).tolist()
+    [2]
+    """
     tau = np.where(used, np.round(np.asarray(tau) / resolution), np.nan)
     s = np.sort(tau, axis=-1)
     fin = np.isfinite(s)
@@ -321,8 +350,9 @@ def n_distinct(tau, used, resolution=1e-9):
     return (new & fin).sum(axis=-1)
 
 
-def fit_bounded_batch(tau, values_urad, used, degree: int, bound_urad: float, *,
-                      n_constraints: int = 100, solver: str = "auto"):
+def fit_bounded_batch(tau: ArrayLike, values_urad: ArrayLike, used: ArrayLike, degree: int,
+                      bound_urad: float, *, n_constraints: int = 100, solver: str = "auto"
+                      ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Many independent bounded fits at once (the simulator's trials).
 
     Each row ``k`` of ``tau``/``values_urad``/``used`` (shape ``(K, n)``) is one problem.
@@ -340,6 +370,16 @@ def fit_bounded_batch(tau, values_urad, used, degree: int, bound_urad: float, *,
         Degree used (-1 for rows without any usable sample).
     active : ndarray of bool, shape (K,)
         The bound was active (the QP solver was called).
+
+    Examples
+    --------
+    Two problems: a line well inside the bound, and samples beyond it (clipped):
+
+    >>> tau = np.array([[0.2, 0.8], [0.2, 0.8]])
+    >>> coef, degs, active = fit_bounded_batch(tau, [[1.0, 4.0], [90.0, 90.0]],
+    ...                                        np.ones((2, 2), bool), 1, 50.0)
+    >>> (np.round(coef, 9) + 0.0).tolist(), degs.tolist(), active.tolist()
+    ([[0.0, 5.0], [50.0, 0.0]], [1, 1], [False, True])
     """
     tau = np.asarray(tau, dtype=float)
     vals = np.where(used, values_urad, 0.0)

@@ -11,9 +11,12 @@ from __future__ import annotations
 import csv
 import io
 from dataclasses import dataclass, field
-from typing import Optional, Tuple
+from typing import TYPE_CHECKING, List, Optional, Tuple, Union
 
 import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    import os
 
 __all__ = ["RefinementReport"]
 
@@ -139,7 +142,7 @@ class RefinementReport:
         return int(self.id.size)
 
     # -- output --------------------------------------------------------------
-    def to_rows(self):
+    def to_rows(self) -> List[dict]:
         """Per-GCP records as a list of dicts (CSV column order)."""
         out = []
         for k in range(len(self)):
@@ -222,7 +225,7 @@ class RefinementReport:
             }
         return doc
 
-    def to_csv(self, path) -> None:
+    def to_csv(self, path: Union[str, "os.PathLike[str]"]) -> None:
         """Write the per-GCP table as CSV, and the summary (:meth:`summary_dict`: RMSE,
         coefficients, their 1-sigmas and covariance, warnings) as JSON beside it in
         ``<name>.summary.json`` (``r.csv`` -> ``r.summary.json``), so that the CSV stays
@@ -253,7 +256,7 @@ class RefinementReport:
         write_atomic(path, self.csv_text())
 
     @staticmethod
-    def summary_path(path) -> str:
+    def summary_path(path: Union[str, "os.PathLike[str]"]) -> str:
         """The sidecar of :meth:`to_csv`: ``r.csv`` -> ``r.summary.json``."""
         from pathlib import Path
 
