@@ -304,3 +304,12 @@ def test_report_names_the_solver_that_produced_the_answer(scene):
     assert refine_attitude(scene, gcps, solver="active-set").report.solver == "active-set"
     assert refine_attitude(scene, gcps, method="global").report.solver == (
         "least_squares (from osqp (qpsolvers) + active-set polish)")
+
+
+def test_negligible_yaw_uncertainty_is_not_flagged(scene):
+    """Noiseless GCPs, no yaw error: the (insignificant) yaw fit has a 1-sigma whose
+    ground effect at the image edges is far below the GCP accuracy: no warning."""
+    gcps, _ = _gcps(scene, n=8)
+    rep = refine_attitude(scene, gcps, refine_yaw=True).report
+    assert np.isfinite(rep.sigma_yaw_urad) and rep.sigma_yaw_urad < 5.0
+    assert not any("yaw" in w for w in rep.warnings), rep.warnings

@@ -612,13 +612,19 @@ def refine_attitude(scene: Union["Scene", str, "os.PathLike[str]"],
     sig_p = _sigma_rms_urad(cov_p)
     sig_y = _sigma_rms_urad(cov_y)
     if q_yaw.size:
+        # a yaw error d_omega moves the ground point of a column of look tangent s by
+        # about range * s * d_omega: its 1-sigma at the image edges, in metres
         change_y = float(gram_rms(q_yaw))
-        if not (sig_y <= 0.5 * change_y and sig_y <= eta_urad):
+        edge = float(np.abs(ins.tan_look(np.array([0.0, scene.n_cols - 1.0]))).max())
+        sig_y_m = 1e-6 * sig_y * float(np.median(rng_m)) * edge
+        too_big = not sig_y <= eta_urad
+        insignificant = not sig_y <= 0.5 * change_y
+        if too_big or (insignificant and not sig_y_m <= 0.1 * gcp_sigma_m):
             warn.append(f"yaw is poorly determined by these GCPs: the fitted yaw correction "
                         f"(RMS {change_y:.3g} µrad over the scene) has a 1-sigma of "
-                        f"{sig_y:.3g} µrad" + (f", more than eta ({eta_urad:g} µrad)"
-                                               if sig_y > eta_urad else
-                                               ", not significant at 2 sigma")
+                        f"{sig_y:.3g} µrad (~{sig_y_m:.2g} m at the image edges)"
+                        + (f", more than eta ({eta_urad:g} µrad)" if too_big else
+                           ", not significant at 2 sigma")
                         + "; refining the yaw may add error: do not refine it (drop "
                         "--refine-yaw / refine_yaw) unless more or more accurate GCPs, "
                         "spread across the columns, are available")
