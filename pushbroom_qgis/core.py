@@ -10,10 +10,28 @@ from __future__ import annotations
 import importlib
 import importlib.util
 
-#: Core dependencies of pbsensor (the plugin cannot work without them).
-REQUIRED_MODULES = ("numpy", "scipy", "pyproj", "shapely")
+#: Core dependencies of pbsensor, checked at plugin load (numpy and pyproj come with
+#: QGIS; scipy and shapely do not on Debian: see :data:`ACTION_MODULES`).
+REQUIRED_MODULES = ("numpy", "pyproj", "scipy", "shapely")
 #: Optional: the OSQP solver behind the attitude QP (a scipy fallback exists).
 QP_MODULES = ("qpsolvers", "osqp")
+#: What each action needs beyond numpy (checked at load and before each action).
+ACTION_MODULES = {
+    "footprint": ("shapely",),          # pbsensor.footprint builds the polygon with shapely
+    "footprint_dem": ("shapely", "rasterio"),  # pbsensor reads the DEM file with rasterio
+    "refine_global": ("scipy",),        # scipy.optimize.least_squares
+    "refine_bundle": ("scipy",),        # scipy.stats.chi2 (the chi-square test)
+}
+#: Oldest version pbsensor supports, where it matters.
+MIN_VERSIONS = {"shapely": (2, 0), "scipy": (1, 10)}
+#: Debian/Ubuntu packages: module -> (package, first Debian / Ubuntu release whose
+#: package is recent enough for pbsensor).  qpsolvers and osqp are not in Debian.
+APT_PACKAGES = {"scipy": ("python3-scipy", 12, 23.04),
+                "shapely": ("python3-shapely", 13, 24.04),   # Debian 12 has 1.8.5
+                "rasterio": ("python3-rasterio", 12, 22.04),
+                "pyproj": ("python3-pyproj", 11, 20.04)}
+#: pip requirement of a module (with its version floor).
+PIP_NAMES = {"shapely": "shapely>=2", "scipy": "scipy>=1.10"}
 
 #: public name -> modules to look in (first the package namespace).
 _API = {
@@ -62,12 +80,114 @@ def module(name: str):
     return importlib.import_module(full)
 
 
-def install_hint(packages) -> str:
-    """How a QGIS user installs ``packages`` into the Python that QGIS runs."""
-    pk = " ".join(packages)
-    return (f"Install {pk} into the Python that QGIS uses, then restart QGIS: on Windows "
-            f"open the OSGeo4W Shell and run 'python -m pip install {pk}'; on Linux or "
-            f"macOS run 'python3 -m pip install --user {pk}' (the python3 QGIS runs).")
+def _version_tuple(text):
+    out = []
+    for part in str(text).split(".")[:2]:
+        digits = "".join(ch for ch in part if ch.isdigit())
+        out.append(int(digits) if digits else 0)
+    return tuple(out)
+
+
+def module_problem(name: str):
+    """Why ``name`` cannot be used (not found / too old), or None when it is usable."""
+    if not module_available(name):
+        return "not found"
+    floor = MIN_VERSIONS.get(name)
+    if floor is None:
+        return None
+    try:
+        from importlib.metadata import PackageNotFoundError, version
+        have = version(name)
+    except (ImportError, PackageNotFoundError):  # no metadata: trust the import
+        return None
+    if _version_tuple(have) < floor:
+        return f"version {have} found, pbsensor needs >= {'.'.join(map(str, floor))}"
+    return None
+
+
+def unusable_modules(names) -> dict:
+    """module -> problem, for the modules of ``names`` that cannot be used."""
+    out = {}
+    for n in names:
+        p = module_problem(n)
+        if p is not None:
+            out[n] = p
+    return out
+
+
+def os_release(path="/etc/os-release") -> dict:
+    """``/etc/os-release`` as a dict (empty when there is none)."""
+    out = {}
+    try:
+        with open(path, encoding="utf-8") as fh:
+            for line in fh:
+                k, sep, v = line.strip().partition("=")
+                if sep:
+                    out[k] = v.strip().strip('"')
+    except OSError:
+        pass
+    return out
+
+
+def _release_number(text):
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return 0.0
+
+
+def install_hint(packages, system=None, release=None) -> str:
+    """How a QGIS user installs ``packages`` into the Python that QGIS runs, for this
+    platform (``system``: ``sys.platform`` value; ``release``: ``/etc/os-release``)."""
+    import sys
+
+    system = sys.platform if system is None else system
+    pkgs = list(dict.fromkeys(packages))
+    optional = [p for p in pkgs if p in QP_MODULES]
+    tail = (" (optional: without them the built-in solver is used)"
+            if optional and len(optional) == len(pkgs) else "")
+    pip = " ".join(f'"{PIP_NAMES[p]}"' if p in PIP_NAMES else p for p in pkgs)
+    if system.startswith("win"):
+        return (f"Install: in the OSGeo4W Shell run: python -m pip install {pip}{tail}; "
+                "then restart QGIS.")
+    if system == "darwin":
+        return ("Install: in Terminal run: /Applications/QGIS.app/Contents/MacOS/bin/python3 -m "
+                f"pip install --user {pip}{tail}; then restart QGIS.")
+    rel = os_release() if release is None else release
+    ids = {rel.get("ID", "")} | set(rel.get("ID_LIKE", "").split())
+    if ids & {"debian", "ubuntu"}:
+        dist = "ubuntu" if "ubuntu" in ids else "debian"
+        num = _release_number(rel.get("VERSION_ID"))
+        apt, piped = [], []
+        for p in pkgs:
+            entry = APT_PACKAGES.get(p)
+            ok = entry is not None and num >= (entry[1] if dist == "debian" else entry[2])
+            (apt if ok else piped).append(p)
+        parts = []
+        debs = [APT_PACKAGES[p][0] for p in apt]
+        if piped and not module_available("pip"):
+            debs.append("python3-pip")
+        if debs:
+            parts.append("sudo apt install " + " ".join(debs))
+        if piped:
+            names = " ".join(f'"{PIP_NAMES[p]}"' if p in PIP_NAMES else p for p in piped)
+            why = [p for p in piped if p in APT_PACKAGES]
+            note = (f" ({', '.join(why)}: the {rel.get('PRETTY_NAME', dist)} package is too old)"
+                    if why else "")
+            parts.append("python3 -m pip install --user --break-system-packages "
+                         f"{names}{note}")
+        return "Install: " + "; ".join(parts) + f"{tail}; then restart QGIS."
+    return (f"Install: python3 -m pip install --user {pip} (with the python3 that QGIS "
+            f"runs){tail}; then restart QGIS.")
+
+
+def action_problem(key: str):
+    """Why an action cannot run here (one line with the install hint), or None."""
+    bad = unusable_modules(ACTION_MODULES.get(key, ()))
+    if not bad:
+        return None
+    what = ", ".join(f"{m} ({p})" for m, p in bad.items())
+    return f"needs {what}. " + install_hint(list(bad))
 
 
 def qp_status() -> tuple:
@@ -75,13 +195,40 @@ def qp_status() -> tuple:
     miss = missing_modules(QP_MODULES)
     if not miss:
         return True, "QP solver: OSQP (via qpsolvers)."
-    return False, ("QP solver: qpsolvers/OSQP not found, the pointwise refinement uses the "
-                   "scipy fallback. " + install_hint(miss))
+    return False, ("QP solver: qpsolvers/OSQP not found, the built-in (scipy fallback) "
+                   "solver is used. " + install_hint(miss))
 
 
 def methods() -> list:
-    """Refinement methods available in this pbsensor (subset of pointwise/global/bundle)."""
-    if api("refine_attitude") is None:
-        return []
-    mod = module("refine.core")
-    return list(getattr(mod, "METHODS", ("pointwise", "global")))
+    """Refinement methods this pbsensor has (subset of pointwise/global/bundle; the
+    modules they need are checked by :func:`method_problem`)."""
+    out = []
+    if api("refine_attitude") is not None:
+        mod = module("refine.core")
+        out += list(getattr(mod, "METHODS", ("pointwise", "global")))
+    bundle = module("bundle")
+    if bundle is not None and hasattr(bundle, "bundle_adjust"):
+        out.append("bundle")
+    return out
+
+
+def method_problem(method: str):
+    """Why a refinement method cannot run in this Python (with the hint), or None."""
+    return action_problem(f"refine_{method}")
+
+
+def bundle_platform_problem(scene):
+    """Why the bundle adjustment cannot adjust ``scene``'s platform, or None.
+
+    Supported: Modified UCL Kepler and polynomial platforms, and state vectors (replaced
+    by the Kepler platform of the sample at or before row 0, as ``pbsensor refine
+    --method bundle`` does)."""
+    from pbsensor.platforms import PolynomialPlatform, StateVectorEphemeris, UCLKeplerPlatform
+    orbit = scene.model.orbit
+    if isinstance(orbit, (UCLKeplerPlatform, PolynomialPlatform, StateVectorEphemeris)):
+        if not all(hasattr(scene.model.attitude, k) for k in ("roll", "pitch", "yaw")):
+            return "the attitude model has no roll/pitch/yaw polynomials to adjust"
+        return None
+    return (f"the scene's platform is a {type(orbit).__name__}: the bundle adjustment "
+            "(Rodrigues & Machado 2019) needs a UCL Kepler, polynomial or state-vector "
+            "platform (load such a scene, e.g. examples/cbers2b_hrc/scene_kepler.json)")

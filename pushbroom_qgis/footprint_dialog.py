@@ -1,4 +1,5 @@
-"""Footprint dialog: a constant height or a DEM layer, memory or GeoPackage output.
+"""Footprint dialog: a constant height (default: the scene's reference height, its
+guidance h0) or a DEM layer, the border tolerance (px), memory or GeoPackage output.
 
 Returns plain values (:meth:`FootprintDialog.values`); the plugin computes the polygon
 with ``pbsensor.footprint`` and adds the layer.
@@ -11,7 +12,7 @@ from qgis.gui import QgsFileWidget
 from qgis.PyQt.QtWidgets import QDialogButtonBox
 
 from .fields import NumberField
-from .ui import MessagesMixin, load_form
+from .ui import MessagesMixin, guarded_slot, load_form
 
 FORM, BASE = load_form("footprint_dialog")
 
@@ -20,9 +21,15 @@ class FootprintDialog(MessagesMixin, BASE, FORM):
     def __init__(self, parent=None):
         super().__init__(parent)
         self.setupUi(self)
+        self._scene_h0 = None
+        self._dem_problem = None
+        self._ready = False
         self.height = NumberField(self.heightEdit, self.heightMsg, "Height", -1000, 10_000,
                                   on_change=self._changed)
+        self.tol = NumberField(self.tolEdit, self.tolMsg, "Tolerance", 0.001, 10.0,
+                               on_change=self._changed)
         self.height.set_value(0.0)
+        self.tol.set_value(0.05)
         self.demCombo.setFilters(QgsMapLayerProxyModel.RasterLayer)
         self.demCombo.setAllowEmptyLayer(True)
         self.gpkgFile.setStorageMode(QgsFileWidget.SaveFile)
@@ -32,16 +39,43 @@ class FootprintDialog(MessagesMixin, BASE, FORM):
         self.gpkgFile.fileChanged.connect(self._changed)
         self.demCombo.layerChanged.connect(self._changed)
         self.buttonBox.accepted.connect(self.accept)
+        self.demMsg.setVisible(False)
+        self._ready = True
         self._changed()
 
     def set_scene_text(self, scene):
+        """Show the scene; the height field follows the scene's reference height (its
+        guidance h0, else 0) unless the user typed another height."""
         self.sceneLabel.setText(f"Scene '{scene.name or 'unnamed'}': {scene.n_rows} rows × "
                                 f"{scene.n_cols} columns.")
-        if scene.guidance and not self.height.text():
-            self.height.set_value(scene.guidance.get("h0", 0.0))
+        h0 = float((scene.guidance or {}).get("h0", 0.0))
+        untouched = (not self.height.text() or self._scene_h0 is None
+                     or (self.height.error() is None and self.height.value() == self._scene_h0))
+        if untouched:
+            self.height.set_value(h0)
+        self._scene_h0 = h0
+
+    def set_dem_problem(self, problem):
+        """Disable the DEM option with the reason (a missing module and its install hint),
+        or enable it (``problem`` None)."""
+        self._dem_problem = problem
+        if problem:
+            self.demRadio.setEnabled(False)
+            self.demCombo.setEnabled(False)
+            self.heightRadio.setChecked(True)
+            self.demMsg.setText(f"A DEM footprint {problem}")
+            self.demMsg.setStyleSheet("color: #a05a00;")
+        else:
+            self.demRadio.setEnabled(True)
+            self.demMsg.setText("")
+        self.demMsg.setVisible(bool(problem))
+        self._changed()
 
     def _problems(self):
         out = []
+        err = self.tol.error()
+        if err:
+            out.append(err)
         if self.heightRadio.isChecked():
             err = self.height.error()
             if err:
@@ -55,9 +89,11 @@ class FootprintDialog(MessagesMixin, BASE, FORM):
         return out
 
     def _changed(self, *_):
+        if not self._ready:
+            return
         self.heightEdit.setEnabled(self.heightRadio.isChecked())
         self.height.validate()
-        self.demCombo.setEnabled(self.demRadio.isChecked())
+        self.demCombo.setEnabled(self.demRadio.isChecked() and not self._dem_problem)
         self.gpkgFile.setEnabled(self.gpkgRadio.isChecked())
         self.buttonBox.button(QDialogButtonBox.Ok).setEnabled(not self._problems())
 
@@ -72,8 +108,9 @@ class FootprintDialog(MessagesMixin, BASE, FORM):
                 "output_path": path or None,
                 "name": self.layerNameEdit.text().strip(),
                 "zoom": self.zoomCheck.isChecked(),
-                "tol_px": 0.05}
+                "tol_px": self.tol.value()}
 
+    @guarded_slot
     def accept(self):
         problems = self._problems()
         if problems:

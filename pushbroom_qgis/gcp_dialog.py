@@ -17,7 +17,7 @@ from qgis.PyQt.QtCore import Qt
 from qgis.PyQt.QtWidgets import QFileDialog, QHeaderView, QTableWidgetItem
 
 from . import core
-from .ui import MessagesMixin, load_form
+from .ui import MessagesMixin, guarded_slot, load_form
 
 FORM, BASE = load_form("gcp_dialog")
 
@@ -47,25 +47,27 @@ class GcpDialog(MessagesMixin, BASE, FORM):
         self.table.setHorizontalHeaderLabels(HEADERS)
         self.table.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeToContents)
         self.layerCombo.setFilters(QgsMapLayerProxyModel.PointLayer)
-        self.layerCombo.layerChanged.connect(self._layer_changed)
+        self.layerCombo.layerChanged.connect(lambda lyr: self._layer_changed(lyr))
         self.hField.setAllowEmptyFieldName(True)
         self.idField.setAllowEmptyFieldName(True)
         self.gcpFile.setStorageMode(QgsFileWidget.GetFile)
         self.gcpFile.setFilter(FILE_FILTER)
         self.loadLayerButton.clicked.connect(lambda: self.load_layer())
         self.loadFileButton.clicked.connect(lambda: self.load_file())
-        self.addRowButton.clicked.connect(self.add_row)
-        self.removeRowButton.clicked.connect(self.remove_selected)
+        self.addRowButton.clicked.connect(lambda: self.add_row())
+        self.removeRowButton.clicked.connect(lambda: self.remove_selected())
         self.exportCsvButton.clicked.connect(lambda: self.export_csv())
         self.exportGpkgButton.clicked.connect(lambda: self.export_gpkg())
         self.addLayerButton.clicked.connect(lambda: self.add_layer())
         self.buttonBox.rejected.connect(self.hide)
-        self.table.itemChanged.connect(self._edited)
-        self._layer_changed(self.layerCombo.currentLayer())
+        self.table.itemChanged.connect(lambda item: self._edited(item))
         self._residuals = False
+        self._report_rmse = None  # the RMSE figures of the last refinement's report
+        self._layer_changed(self.layerCombo.currentLayer())
         self._update_summary()
 
     # -- loading ---------------------------------------------------------------------
+    @guarded_slot
     def _layer_changed(self, layer):
         for combo in (self.idField, self.rowField, self.colField, self.hField):
             combo.setLayer(layer)
@@ -82,6 +84,7 @@ class GcpDialog(MessagesMixin, BASE, FORM):
             else:
                 combo.setField("")
 
+    @guarded_slot
     def load_layer(self, layer=None, *, id_field=None, row_field=None, col_field=None,
                    h_field=None) -> bool:
         """Load the GCPs of a project point layer (defaults: the combo boxes)."""
@@ -109,6 +112,7 @@ class GcpDialog(MessagesMixin, BASE, FORM):
                        f"({layer.crs().authid() or 'custom CRS'} → WGS 84).")
         return True
 
+    @guarded_slot
     def load_file(self, path=None) -> bool:
         """Load a CSV / Shapefile / GeoPackage / GeoJSON GCP file with pbsensor."""
         from pbsensor.errors import PbsensorError
@@ -217,6 +221,7 @@ class GcpDialog(MessagesMixin, BASE, FORM):
             return None
         return g
 
+    @guarded_slot
     def add_row(self):
         recs = self._safe_records()
         n = len(recs) + 1
@@ -239,6 +244,7 @@ class GcpDialog(MessagesMixin, BASE, FORM):
         self.table.blockSignals(False)
         self._update_summary()
 
+    @guarded_slot
     def remove_selected(self):
         rows = sorted({i.row() for i in self.table.selectedItems()}, reverse=True)
         for r in rows:
@@ -251,6 +257,7 @@ class GcpDialog(MessagesMixin, BASE, FORM):
         except Exception:  # noqa: BLE001 - only for the summary line
             return []
 
+    @guarded_slot
     def _edited(self, item):
         if item.column() < EDITABLE and self._residuals:
             self.clear_residuals()
@@ -261,30 +268,29 @@ class GcpDialog(MessagesMixin, BASE, FORM):
         recs = self._safe_records()
         en = sum(1 for r in recs if r["enabled"])
         text = f"{n} GCPs, {en} enabled."
-        refined = any(r.get("status") for r in recs)
-        used = [r for r in recs if (r.get("status") == "used" if refined else r["enabled"])]
-        rb = [r["res_before_px"] for r in used if r.get("res_before_px") is not None]
-        ra = [r["res_after_px"] for r in used if r.get("res_after_px") is not None]
-        if rb and ra:
-            rms = lambda v: math.sqrt(sum(x * x for x in v) / len(v))  # noqa: E731
-            rej = sum(1 for r in recs if r.get("rejected"))
-            text += (f" RMS image residual of the {len(used)} GCPs used: before {rms(rb):.3f} px,"
-                     f" after {rms(ra):.4f} px" + (f"; {rej} rejected." if rej else "."))
+        if self._residuals and self._report_rmse is not None:
+            text += " " + self._report_rmse["text"]
         self.summaryLabel.setText(text)
 
     # -- residuals -------------------------------------------------------------------
     def show_refinement(self, refinement, gcps):
         """Show the per-GCP residuals of a pbsensor refinement."""
-        from .results import per_gcp
+        from .results import per_gcp, rmse_figures
         recs = self._safe_records()
         by_id = per_gcp(refinement, gcps)
         for rec in recs:
             res = by_id.get(rec["id"])
             if res is not None:
                 rec.update(res)
+        self._report_rmse = rmse_figures(refinement)
         self.set_records(recs)
 
+    def report_rmse(self):
+        """The RMSE figures of the refinement shown (``results.rmse_figures``), or None."""
+        return self._report_rmse if self._residuals else None
+
     def clear_residuals(self):
+        self._report_rmse = None
         recs = self._safe_records()
         for rec in recs:
             rec["res_before_px"] = rec["res_after_px"] = None
@@ -293,6 +299,7 @@ class GcpDialog(MessagesMixin, BASE, FORM):
         self.set_records(recs)
 
     # -- export / layer ------------------------------------------------------------------
+    @guarded_slot
     def export_csv(self, path=None) -> bool:
         from pbsensor.errors import PbsensorError
         from pbsensor.scene import write_atomic
@@ -327,6 +334,7 @@ class GcpDialog(MessagesMixin, BASE, FORM):
             r["rejected"] = bool(r.get("rejected")) if r.get("status") else None
         return recs
 
+    @guarded_slot
     def export_gpkg(self, path=None) -> bool:
         from pbsensor.errors import PbsensorError
 
@@ -343,6 +351,7 @@ class GcpDialog(MessagesMixin, BASE, FORM):
         self.show_info(f"GCPs written to {path}.")
         return True
 
+    @guarded_slot
     def add_layer(self, name="GCPs"):
         """Add the GCPs as a point layer styled by residual (and residual vectors)."""
         from pbsensor.errors import PbsensorError

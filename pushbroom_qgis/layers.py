@@ -3,11 +3,13 @@ read from a project layer, and rasters warped on the fly with their RPC."""
 
 from __future__ import annotations
 
+import math
 import os
 
 from qgis.core import (
     QgsCoordinateReferenceSystem,
     QgsCoordinateTransform,
+    QgsCsException,
     QgsFeature,
     QgsField,
     QgsFields,
@@ -152,8 +154,19 @@ def read_point_layer(layer, id_field, row_field, col_field, h_field=None):
         pt = geom.vertexAt(0)
         x, y = pt.x(), pt.y()
         if tr is not None:
-            p = tr.transform(QgsPointXY(x, y))
+            try:
+                p = tr.transform(QgsPointXY(x, y))
+            except QgsCsException as exc:
+                raise GcpError(f"point ({x:g}, {y:g}) cannot be transformed from "
+                               f"{layer.crs().authid() or 'the layer CRS'} to WGS 84: "
+                               f"{str(exc).strip().splitlines()[0] if str(exc).strip() else exc}",
+                               path=src, record=f"feature {feat.id()}", field="geometry") from None
             x, y = p.x(), p.y()
+        if not (math.isfinite(x) and math.isfinite(y) and -180.0 <= x <= 180.0
+                and -90.0 <= y <= 90.0):
+            raise GcpError(f"point ({pt.x():g}, {pt.y():g}) is not a valid position "
+                           f"(lon {x:g}, lat {y:g} in WGS 84)", path=src,
+                           record=f"feature {feat.id()}", field="geometry")
         out["lon_deg"].append(x)
         out["lat_deg"].append(y)
         out["id"].append(str(feat[id_field]) if id_field and id_field in names
@@ -235,27 +248,77 @@ def write_gcp_gpkg(layer, path):
     return _write_gpkg(layer, path, "gcps")
 
 
-def residual_vector_layer(segments, *, name="GCP residuals"):
-    """Lines from each GCP's ground point to where the model places its image point.
+def ground_residuals_m(model, row, col, lon_deg, lat_deg, h):
+    """Where ``model`` localizes each GCP's image point (at the GCP height), as the
+    local East/North offset (m) from the GCP's ground point: ``(dE, dN, lon1, lat1)``.
 
-    ``segments``: iterable of ``(id, lon0, lat0, lon1, lat1, residual_px)``."""
+    Computed by pbsensor (``localize``, the Earth model's ``to_cartesian`` and
+    ``enu_basis``): metres in the local tangent plane, not degrees."""
+    import numpy as np
+
+    lon1, lat1 = model.localize(row, col, h)
+    earth = model.earth
+    X0 = earth.to_cartesian(lon_deg, lat_deg, h)
+    X1 = earth.to_cartesian(lon1, lat1, h)
+    E, N, _U = earth.enu_basis(lon_deg, lat_deg)
+    d = X1 - X0
+    return (np.einsum("i...,i...->...", E, d), np.einsum("i...,i...->...", N, d),
+            np.asarray(lon1, float), np.asarray(lat1, float))
+
+
+def offset_lonlat(earth, lon_deg, lat_deg, h, dE_m, dN_m):
+    """The point ``dE_m`` east and ``dN_m`` north of (lon, lat, h) in the local tangent
+    plane, back to lon/lat (exact in metres, through the Earth model)."""
+    import numpy as np
+
+    X0 = earth.to_cartesian(lon_deg, lat_deg, h)
+    E, N, _U = earth.enu_basis(lon_deg, lat_deg)
+    lon, lat, _h = earth.to_geodetic(X0 + E * dE_m + N * dN_m)
+    return np.asarray(lon, float), np.asarray(lat, float)
+
+
+#: residual vector kinds: value, label, colour, pen style
+RESIDUAL_KINDS = (("before", "before refinement", "#f57900", "dash"),
+                  ("after", "after refinement", "#5c3566", "solid"),
+                  ("current", "current scene", "#5c3566", "solid"))
+
+
+def residual_vector_layer(segments, *, name="GCP residuals", scale=1.0):
+    """Lines from each GCP's ground point to where the model places its image point
+    (residual in local East/North metres, drawn ``scale`` times longer).
+
+    ``segments``: iterable of ``(id, kind, lon0, lat0, lon1, lat1, dE_m, dN_m,
+    residual_px)`` with ``kind`` one of ``before``/``after``/``current``; categorized
+    style with one legend entry per kind."""
+    from qgis.core import QgsCategorizedSymbolRenderer, QgsLineSymbol, QgsRendererCategory
+
     layer = QgsVectorLayer("LineString?crs=EPSG:4326", name, "memory")
     pr = layer.dataProvider()
-    pr.addAttributes([QgsField("id", QVariant.String), QgsField("res_px", QVariant.Double)])
+    pr.addAttributes([QgsField("id", QVariant.String), QgsField("kind", QVariant.String),
+                      QgsField("res_e_m", QVariant.Double), QgsField("res_n_m", QVariant.Double),
+                      QgsField("res_m", QVariant.Double), QgsField("res_px", QVariant.Double),
+                      QgsField("scale", QVariant.Double)])
     layer.updateFields()
     feats = []
-    for gid, lon0, lat0, lon1, lat1, r in segments:
+    kinds = set()
+    for gid, kind, lon0, lat0, lon1, lat1, de, dn, r in segments:
         f = QgsFeature(layer.fields())
         f.setGeometry(QgsGeometry.fromPolylineXY([QgsPointXY(lon0, lat0),
                                                   QgsPointXY(lon1, lat1)]))
-        f.setAttributes([gid, float(r)])
+        f.setAttributes([gid, kind, float(de), float(dn), float(math.hypot(de, dn)),
+                         None if r is None else float(r), float(scale)])
         feats.append(f)
+        kinds.add(kind)
     pr.addFeatures(feats)
     layer.updateExtents()
-    sym = QgsSymbol.defaultSymbol(layer.geometryType())
-    sym.setColor(sym.color().fromRgb(204, 0, 0))
-    sym.setWidth(0.5)
-    layer.renderer().setSymbol(sym)
+    cats = []
+    for value, label, color, style in RESIDUAL_KINDS:
+        if value not in kinds:
+            continue
+        sym = QgsLineSymbol.createSimple({"line_color": color, "line_width": "0.6",
+                                          "line_style": style})
+        cats.append(QgsRendererCategory(value, sym, f"residual {label} (×{scale:g})"))
+    layer.setRenderer(QgsCategorizedSymbolRenderer("kind", cats))
     return layer
 
 

@@ -4,6 +4,15 @@ glue between the dialogs, QGIS layers and pbsensor.
 Every user action runs through :func:`guarded`: an error caused by bad input
 (``pbsensor.PbsensorError``) or an unexpected failure becomes one message-bar line
 (details in the log panel), never a Python traceback dialog.
+
+Dependencies: at load the plugin checks the modules pbsensor's actions need
+(:data:`core.ACTION_MODULES`: shapely for footprints, rasterio for DEM footprints, scipy
+for the global refinement and the bundle adjustment), says once what is missing with an
+install hint for this platform, and checks again before each action.
+
+Undo: every change of the current scene (a refinement, a bundle adjustment, an edit in
+Scene…) pushes the previous scene on an undo stack; accepting Scene… unchanged keeps the
+scene and the stack.
 """
 
 from __future__ import annotations
@@ -35,13 +44,9 @@ def guarded(fn):
         try:
             return fn(self, *args, **kwargs)
         except Exception as exc:  # noqa: BLE001 - the UI boundary
-            from pbsensor.errors import PbsensorError
-            if isinstance(exc, PbsensorError):
-                self.error(str(exc))
-            else:
-                log(traceback.format_exc(), Qgis.Critical)
-                self.error(f"{type(exc).__name__}: {exc} (details in the log panel, "
-                           f"tab '{LOG_TAG}')")
+            from .ui import log_exception, one_line
+            log_exception(exc)
+            self.error(one_line(exc))
             return None
     return wrapper
 
@@ -58,8 +63,8 @@ class PushbroomPlugin:
          "Ground control points: load, edit, residuals, export"),
         ("refine", "Refine attitude", "/mActionReload.svg",
          "Refine the attitude of the current scene from the enabled GCPs"),
-        ("undo", "Undo refinement", "/mActionUndo.svg",
-         "Restore the scene as it was before the last refinement"),
+        ("undo", "Undo scene change", "/mActionUndo.svg",
+         "Restore the scene as it was before the last refinement or Scene… edit"),
         ("rpc", "Export RPC…", "/mActionFileSave.svg",
          "Fit an RPC to the current scene and write it into a raster or an _RPC.TXT file"),
     )
@@ -75,6 +80,9 @@ class PushbroomPlugin:
         self.task = None
         self.layers = {}  # kind -> layer id of the last layer added
         self.last_summary = None
+        self.result_item = None  # the message bar item with the Undo button
+        self.before_refinement = None  # scene the current refinement started from
+        self.dependency_message = None
 
     # -- QGIS plugin interface --------------------------------------------------------
     def initGui(self):  # noqa: N802
@@ -97,6 +105,22 @@ class PushbroomPlugin:
                 self.toolbar.addAction(action)
             self.actions[key] = action
         self.update_actions()
+        self.check_dependencies()
+
+    def check_dependencies(self):
+        """Say once (message bar + log) which actions miss a module, with the hint."""
+        problems = core.unusable_modules(sorted({m for mods in core.ACTION_MODULES.values()
+                                                 for m in mods}))
+        if not problems:
+            self.dependency_message = None
+            return None
+        uses = {"shapely": "Footprint", "rasterio": "footprints on a DEM",
+                "scipy": "global refinement and bundle adjustment"}
+        what = "; ".join(f"{m} {p}: {uses.get(m, m)} unavailable" for m, p in problems.items())
+        text = f"{what}. " + core.install_hint(list(problems))
+        self.dependency_message = text
+        self.warning(text)
+        return text
 
     def unload(self):
         if self.task is not None:
@@ -132,7 +156,9 @@ class PushbroomPlugin:
 
     # -- state ----------------------------------------------------------------------
     def features(self) -> dict:
-        """Which actions this pbsensor supports (key -> reason it is missing, or None)."""
+        """Which actions this pbsensor supports (key -> reason it is missing, or None).
+        Missing Python modules do not disable an action (its tooltip and a click say
+        what to install): see :meth:`module_problems`."""
         need = {"footprint": ("footprint",), "refine": ("refine_attitude", "GcpSet"),
                 "undo": ("refine_attitude",), "rpc": ("fit_rpc",),
                 "gcps": ("read_gcps", "GcpSet")}
@@ -153,12 +179,25 @@ class PushbroomPlugin:
             if key == "undo":
                 enabled = enabled and bool(self.previous_scenes)
             action.setEnabled(enabled)
+            mod = self.module_problems().get(key)
+            if reason is None and mod:
+                reason = mod
             action.setToolTip(tip if reason is None else f"{tip} — {reason}")
+
+    def module_problems(self) -> dict:
+        """action key -> what it needs that this Python lacks (with the hint)."""
+        out = {}
+        fp = core.action_problem("footprint")
+        if fp:
+            out["footprint"] = f"Footprint {fp}"
+        return out
 
     def set_scene(self, scene, *, keep_previous=False):
         """Make ``scene`` current (``keep_previous``: push the old one on the undo stack)."""
         if keep_previous and self.scene is not None:
             self.previous_scenes.append(self.scene)
+        if scene is not self.scene:
+            self._drop_result_message()
         self.scene = scene
         self.update_actions()
 
@@ -197,25 +236,38 @@ class PushbroomPlugin:
         scene = dlg.scene()
         if scene is None:
             return
-        self.previous_scenes.clear()
-        self.set_scene(scene)
+        if scene is self.scene:
+            self.info("Scene unchanged.", Qgis.Info, 5)
+            return
+        self.set_scene(scene, keep_previous=True)
+        self.before_refinement = None
+        undo = " (Undo scene change restores the previous one)" if self.previous_scenes else ""
         self.info(f"Scene '{scene.name or 'unnamed'}': {scene.n_rows} × {scene.n_cols} px, "
-                  f"{scene.duration_s:g} s.")
+                  f"{scene.duration_s:g} s{undo}.")
 
     # -- Footprint -------------------------------------------------------------------
     @guarded
     def open_footprint_dialog(self, *_):
         if not self.require_scene():
             return None
+        problem = core.action_problem("footprint")
+        if problem:
+            self.error(f"Footprint {problem}")
+            return None
         from .footprint_dialog import FootprintDialog
 
         def make():
             dlg = FootprintDialog(parent=self.iface.mainWindow())
-            dlg.accepted.connect(lambda: self.add_footprint(**dlg.values()))
+            dlg.accepted.connect(lambda: self._footprint_accepted(dlg))
             return dlg
         dlg = self._show("footprint", make)
+        dlg.set_dem_problem(core.action_problem("footprint_dem"))
         dlg.set_scene_text(self.scene)
         return dlg
+
+    @guarded
+    def _footprint_accepted(self, dlg):
+        return self.add_footprint(**dlg.values())
 
     @guarded
     def add_footprint(self, *, h=None, dem_layer_id=None, output_path=None,
@@ -225,6 +277,10 @@ class PushbroomPlugin:
             return None
         from .layers import footprint_layer, zoom_to_layer
 
+        problem = core.action_problem("footprint_dem" if dem_layer_id else "footprint")
+        if problem:
+            self.error(("A DEM footprint " if dem_layer_id else "Footprint ") + problem)
+            return None
         dem = None
         if dem_layer_id:
             layer = QgsProject.instance().mapLayer(dem_layer_id)
@@ -234,10 +290,6 @@ class PushbroomPlugin:
             dem = layer.source().split("|")[0]
             if not os.path.exists(dem):
                 self.error(f"DEM layer '{layer.name()}' is not a local raster file ({dem}).")
-                return None
-            if core.missing_modules(("rasterio",)):
-                self.error("Footprints on a DEM need rasterio in QGIS's Python. "
-                           + core.install_hint(["rasterio"]))
                 return None
         geom = core.api("footprint")(self.scene, h=h, dem=dem, tol_px=tol_px)
         layer = footprint_layer(geom, self.scene, name=name, h=h, dem=dem,
@@ -278,9 +330,13 @@ class PushbroomPlugin:
         if old is not None:
             old.close()
             old.deleteLater()
-        dlg = RefineDialog(len(gcps), parent=self.iface.mainWindow())
-        dlg.accepted.connect(lambda: self.refine(**dlg.values()))
+        dlg = RefineDialog(len(gcps), scene=self.scene, parent=self.iface.mainWindow())
+        dlg.accepted.connect(lambda: self._refine_accepted(dlg))
         return self._show("refine", lambda: dlg)
+
+    @guarded
+    def _refine_accepted(self, dlg):
+        return self.refine(**dlg.values())
 
     @guarded
     def refine(self, *, method="pointwise", eta_urad=50.0, degree=3, wait=False):
@@ -298,10 +354,19 @@ class PushbroomPlugin:
             return None
         from .tasks import RefineTask
 
+        problem = core.method_problem(method)
+        if problem:
+            self.error(f"The {method} refinement {problem}")
+            return None
+        if method == "bundle":
+            why = core.bundle_platform_problem(self.scene)
+            if why:
+                self.error(f"Bundle adjustment not possible: {why}.")
+                return None
         ok, qp_msg = core.qp_status()
-        if not ok and method != "pointwise":
+        if not ok and method == "global":
             self.warning(qp_msg)
-        elif not ok:
+        elif not ok and method == "pointwise":
             log(qp_msg, Qgis.Warning)
         task = RefineTask(self.scene, gcps, method=method, eta_urad=eta_urad, degree=degree)
         task.done.connect(self._refine_done)
@@ -314,7 +379,9 @@ class PushbroomPlugin:
         from qgis.PyQt.QtWidgets import QProgressBar
 
         bar = self.iface.messageBar()
-        item = bar.createMessage(TITLE, "Refining the attitude…")
+        what = ("Bundle adjustment…" if task.options["method"] == "bundle"
+                else "Refining the attitude…")
+        item = bar.createMessage(TITLE, what)
         progress = QProgressBar(item)
         progress.setRange(0, 100)
         cancel = QPushButton("Cancel", item)
@@ -348,9 +415,13 @@ class PushbroomPlugin:
         if task.outcome == "error":
             self.error(task.error_message)
             return
+        if task.scene is not self.scene:  # the scene changed while the task ran
+            self.warning("Refinement discarded: the scene was changed while it ran.")
+            return
         ref = task.refinement
         self.refinement = ref
         self.set_scene(ref.scene, keep_previous=True)
+        self.before_refinement = getattr(ref, "before_scene", None) or task.scene
         from .results import summary_text, warnings_of
 
         self.gcp_dialog().show_refinement(ref, task.gcps)
@@ -362,50 +433,101 @@ class PushbroomPlugin:
         bar = self.iface.messageBar()
         item = bar.createMessage(TITLE, text)
         undo = QPushButton("Undo", item)
-        undo.clicked.connect(self.undo_refinement)
+        undo.setObjectName("pushbroom_result_undo")
+        scene = self.scene
+        # undoes this result only while it is still the current scene
+        undo.clicked.connect(lambda: self._undo_result(scene))
         item.layout().addWidget(undo)
         bar.pushWidget(item, Qgis.Success, 0)
+        self.result_item = item
         self.last_summary = text
         log(text)
 
+    def result_undo_button(self):
+        """The Undo button of the last result message while it is shown, else None."""
+        item = self.result_item
+        if item is None:
+            return None
+        try:
+            buttons = [b for b in item.findChildren(QPushButton)
+                       if b.objectName() == "pushbroom_result_undo"]
+        except RuntimeError:  # deleted by the message bar
+            return None
+        return buttons[0] if buttons else None
+
+    def _drop_result_message(self):
+        item, self.result_item = self.result_item, None
+        if item is None:
+            return
+        try:
+            self.iface.messageBar().popWidget(item)
+        except RuntimeError:
+            pass
+
+    @guarded
+    def _undo_result(self, scene):
+        if self.scene is not scene:
+            self._drop_result_message()
+            self.warning("That result is no longer the current scene: nothing undone.")
+            return
+        self.undo_refinement()
+
     def residual_vectors_layer(self, records, *, max_fraction=0.08):
-        """Lines from each GCP to where the current model localizes its image point at
-        the GCP height, exaggerated so the longest spans ``max_fraction`` of the GCP
-        spread (the factor is in the layer name); None without a scene."""
+        """Lines from each GCP to where the model localizes its image point at the GCP
+        height: for the current scene, and for the scene before the last refinement
+        (before/after).  Residuals in local East/North metres (pbsensor's Earth model),
+        exaggerated so the longest spans ``max_fraction`` of the GCP spread (the factor is
+        in the layer name and the legend); None without a scene."""
         if self.scene is None or not records:
             return None
         import numpy as np
 
-        from .layers import residual_vector_layer
+        from .layers import ground_residuals_m, offset_lonlat, residual_vector_layer
         row = np.array([r["row"] for r in records])
         col = np.array([r["col"] for r in records])
         h = np.array([r["h"] for r in records])
         lon0 = np.array([r["lon_deg"] for r in records])
         lat0 = np.array([r["lat_deg"] for r in records])
-        lon1, lat1 = self.scene.model.localize(row, col, h)
-        d = np.hypot(lon1 - lon0, lat1 - lat0)
-        spread = max(float(np.ptp(lon0)), float(np.ptp(lat0)), 1e-6)
-        dmax = float(np.nanmax(d)) if np.isfinite(d).any() else 0.0
+        earth = self.scene.model.earth
+        models = [("current", self.scene.model, "res_after_px")]
+        if self.before_refinement is not None and self.refinement is not None:
+            models = [("before", self.before_refinement.model, "res_before_px"),
+                      ("after", self.scene.model, "res_after_px")]
+        res = [(kind, key, *ground_residuals_m(m, row, col, lon0, lat0, h))
+               for kind, m, key in models]
+        # spread of the GCPs (m) in the tangent plane at their mean position
+        X = earth.to_cartesian(lon0, lat0, h)
+        Xc = X - X.mean(axis=1, keepdims=True)
+        E0, N0, _U = earth.enu_basis(float(np.mean(lon0)), float(np.mean(lat0)))
+        spread = max(float(np.ptp(E0 @ Xc)), float(np.ptp(N0 @ Xc)), 1.0)
+        dmax = max((float(np.nanmax(np.hypot(de, dn))) for _k, _key, de, dn, *_ in res
+                    if np.isfinite(np.hypot(de, dn)).any()), default=0.0)
         k = 1.0
         if dmax > 0:
             k = max(1.0, float(10 ** np.floor(np.log10(max_fraction * spread / dmax))))
-        ok = np.isfinite(lon1) & np.isfinite(lat1)
-        res = [r.get("res_after_px") if r.get("res_after_px") is not None else
-               (r.get("res_before_px") or 0.0) for r in records]
-        segs = [(records[i]["id"], lon0[i], lat0[i], lon0[i] + k * (lon1[i] - lon0[i]),
-                 lat0[i] + k * (lat1[i] - lat0[i]), res[i]) for i in np.flatnonzero(ok)]
-        return residual_vector_layer(segs, name=f"GCP residuals (×{k:g})")
+        segs = []
+        for kind, key, de, dn, _lon1, _lat1 in res:
+            ok = np.isfinite(de) & np.isfinite(dn)
+            lon1, lat1 = offset_lonlat(earth, lon0, lat0, h, np.where(ok, k * de, 0.0),
+                                       np.where(ok, k * dn, 0.0))
+            for i in np.flatnonzero(ok):
+                segs.append((records[i]["id"], kind, lon0[i], lat0[i], lon1[i], lat1[i],
+                             de[i], dn[i], records[i].get(key)))
+        return residual_vector_layer(segs, name=f"GCP residuals (×{k:g})", scale=k)
 
     @guarded
     def undo_refinement(self, *_):
+        """Restore the scene before the last refinement or Scene… edit."""
         if not self.previous_scenes:
             self.warning("Nothing to undo.")
             return
+        self._drop_result_message()
         self.set_scene(self.previous_scenes.pop())
         self.refinement = None
+        self.before_refinement = None
         if "gcps" in self.dialogs:
             self.dialogs["gcps"].clear_residuals()
-        self.info("Refinement undone: the previous scene is current again.", Qgis.Info)
+        self.info("Undone: the previous scene is current again.", Qgis.Info)
 
     # -- Export RPC… ------------------------------------------------------------------
     @guarded
@@ -416,11 +538,15 @@ class PushbroomPlugin:
 
         def make():
             dlg = RpcDialog(parent=self.iface.mainWindow())
-            dlg.accepted.connect(lambda: self.export_rpc(**dlg.values()))
+            dlg.accepted.connect(lambda: self._rpc_accepted(dlg))
             return dlg
         dlg = self._show("rpc", make)
         dlg.set_scene(self.scene)
         return dlg
+
+    @guarded
+    def _rpc_accepted(self, dlg):
+        return self.export_rpc(**dlg.values())
 
     @guarded
     def export_rpc(self, *, height_range=(-500.0, 9000.0), raster=None, rpc_txt=None,

@@ -1,27 +1,54 @@
-"""Refine attitude dialog: method, attitude bound η (µrad), correction degree; says how
-to install qpsolvers/OSQP when they are missing.  Returns plain values."""
+"""Refine attitude dialog: method (pointwise / global / bundle adjustment), attitude bound
+η (µrad), correction degree; methods this Python or this scene cannot run are shown
+disabled with the reason (a missing module and its install hint, or a platform the
+bundle adjustment cannot adjust); says how to install qpsolvers/OSQP when they are
+missing.  Returns plain values."""
 
 from __future__ import annotations
 
+from qgis.PyQt.QtCore import Qt
 from qgis.PyQt.QtWidgets import QDialogButtonBox
 
 from . import core
 from .fields import NumberField
-from .ui import MessagesMixin, load_form
+from .ui import MessagesMixin, guarded_slot, load_form
 
 FORM, BASE = load_form("refine_dialog")
 
 METHOD_TEXT = {"pointwise": "Pointwise + bounded polynomial fit (IPOL Algorithm 3)",
                "global": "Global: minimise the ray–GCP energy (IPOL eq. 21)",
-               "bundle": "Bundle adjustment"}
+               "bundle": "Bundle adjustment of platform and attitude (Rodrigues & Machado "
+                         "2019)"}
+
+
+def method_problems(scene) -> dict:
+    """method -> why it cannot run here (None when it can)."""
+    out = {}
+    for m in core.methods():
+        why = core.method_problem(m)
+        if why:
+            why = f"{m} {why}"
+        elif m == "bundle" and scene is not None:
+            p = core.bundle_platform_problem(scene)
+            why = f"not for this scene: {p}" if p else None
+        out[m] = why
+    return out
 
 
 class RefineDialog(MessagesMixin, BASE, FORM):
-    def __init__(self, n_gcps=0, parent=None):
+    def __init__(self, n_gcps=0, scene=None, parent=None):
         super().__init__(parent)
         self.setupUi(self)
-        for m in core.methods():
-            self.methodCombo.addItem(METHOD_TEXT.get(m, m), m)
+        self.problems = method_problems(scene)
+        model = self.methodCombo.model()
+        for m, why in self.problems.items():
+            self.methodCombo.addItem(METHOD_TEXT.get(m, m) + (" — unavailable" if why else ""),
+                                     m)
+            i = self.methodCombo.count() - 1
+            if why:
+                item = model.item(i)
+                item.setFlags(item.flags() & ~(Qt.ItemIsEnabled | Qt.ItemIsSelectable))
+                item.setToolTip(why)
         self.eta = NumberField(self.etaEdit, self.etaMsg, "η", 0, 100_000, lo_open=True,
                                on_change=self._changed)
         self.degree = NumberField(self.degreeEdit, self.degreeMsg, "Degree", 0, 6, integer=True,
@@ -39,21 +66,53 @@ class RefineDialog(MessagesMixin, BASE, FORM):
         self.buttonBox.accepted.connect(self.accept)
         self._changed()
 
+    def available(self) -> list:
+        """The methods that can run (enabled in the combo box)."""
+        return [m for m, why in self.problems.items() if not why]
+
+    def set_method(self, method) -> bool:
+        """Choose ``method`` (False if it is unavailable)."""
+        i = self.methodCombo.findData(method)
+        if i < 0 or self.problems.get(method):
+            return False
+        self.methodCombo.setCurrentIndex(i)
+        return True
+
     def _changed(self, *_):
         m = self.methodCombo.currentData()
+        why = self.problems.get(m)
         ok, _msg = core.qp_status()
-        self.methodMsg.setText("" if ok or m == "pointwise" else
-                               "uses the scipy fallback QP for its start")
-        errs = [e for e in (self.eta.error(), self.degree.error()) if e]
-        self.buttonBox.button(QDialogButtonBox.Ok).setEnabled(not errs and m is not None)
+        bundle = m == "bundle"
+        for w in (self.etaEdit, self.degreeEdit):
+            w.setEnabled(not bundle)
+        if why:
+            text = why
+        elif bundle:
+            text = ("adjusts the platform and the attitude (Table 7 unknowns) with the a-priori "
+                    "sigmas of the scene file; η and the degree do not apply. Shows σ̂0², the "
+                    "χ² test and the image RMSE.")
+        elif not ok and m == "global":
+            text = "uses the built-in QP solver for its start"
+        else:
+            text = ""
+        self.methodMsg.setText(text)
+        errs = [] if bundle else [e for e in (self.eta.error(), self.degree.error()) if e]
+        self.buttonBox.button(QDialogButtonBox.Ok).setEnabled(not errs and m is not None
+                                                              and not why)
 
     def values(self) -> dict:
         """``dict(method, eta_urad, degree)``."""
         return {"method": self.methodCombo.currentData(), "eta_urad": self.eta.value(),
                 "degree": self.degree.value()}
 
+    @guarded_slot
     def accept(self):
-        errs = [e for e in (self.eta.error(), self.degree.error()) if e]
+        m = self.methodCombo.currentData()
+        if self.problems.get(m):
+            self.show_error(self.problems[m])
+            return
+        errs = [] if m == "bundle" else [e for e in (self.eta.error(), self.degree.error())
+                                         if e]
         if errs:
             self.show_error(errs[0])
             return

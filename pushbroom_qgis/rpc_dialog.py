@@ -13,7 +13,7 @@ from qgis.gui import QgsFileWidget
 from qgis.PyQt.QtWidgets import QDialogButtonBox
 
 from .fields import NumberField
-from .ui import MessagesMixin, load_form
+from .ui import MessagesMixin, guarded_slot, load_form
 
 FORM, BASE = load_form("rpc_dialog")
 
@@ -95,6 +95,7 @@ class RpcDialog(MessagesMixin, BASE, FORM):
                 "rpc_txt": self.txtFile.filePath().strip() if self.txtRadio.isChecked() else None,
                 "add_layer": self.addLayerCheck.isChecked()}
 
+    @guarded_slot
     def accept(self):
         problems = self._problems()
         if problems:

@@ -4,6 +4,19 @@ messages), guidance inputs or explicit attitude coefficients, load/save scene JS
 The dialog edits a pbsensor scene *document* (the dict of ``pbsensor.scene``); it returns
 plain values: :meth:`SceneDialog.document` and the validated ``pbsensor.Scene`` built from
 it by ``pbsensor.scene.scene_from_dict``.
+
+Round trip: every part of the loaded document (name, instrument, earth, orbit, attitude,
+rows, duration, start time) that the user did not edit is returned *verbatim* from the
+loaded document, and an unchanged document returns the loaded scene object itself.  The
+parts the dialog cannot represent (a WGS 84 Earth, a state-vector / UCL Kepler /
+polynomial platform, an ``orbit_attitude`` with its rotation order, axes, boresight and
+sigmas) are shown read-only with a note and kept exactly.
+
+Ranges: at most 600 s and 2 000 000 rows.  The model tabulates its rows lazily (about
+16 bytes per row; 2e6 rows: 33 MB, 0.1 s), 2e6 rows are 1400 km of ground track at
+Pléiades' 0.7 m (longer than any real strip), 600 s are 4000 km.  The live summary
+localizes only the scene centre with the exact (untabulated) ray, so it costs well under
+a millisecond whatever the size.
 """
 
 from __future__ import annotations
@@ -11,6 +24,7 @@ from __future__ import annotations
 import copy
 import datetime as _dt
 
+import numpy as np
 from qgis.PyQt.QtCore import QTimer
 from qgis.PyQt.QtWidgets import QDialogButtonBox, QFileDialog
 
@@ -21,7 +35,7 @@ from pbsensor.orbit import sun_synchronous_inclination_deg
 from pbsensor.scene import scene_from_dict, scene_to_dict
 
 from .fields import ERROR_STYLE, OK_STYLE, CoefficientsField, NumberField
-from .ui import MessagesMixin, load_form
+from .ui import MessagesMixin, guarded_slot, load_form
 
 FORM, BASE = load_form("scene_dialog")
 
@@ -29,6 +43,32 @@ FORM, BASE = load_form("scene_dialog")
 PRESET_NAMES = {"pleiades": "Pléiades", "worldview2": "WorldView-2",
                 "cbers2b_hrc": "CBERS-2B HRC"}
 CUSTOM = "custom"
+
+#: What the read-only notes call the models the dialog cannot edit.
+PLATFORM_NAMES = {"state_vectors": "State-vector platform",
+                  "ucl_kepler": "Modified UCL Kepler platform",
+                  "polynomial": "Polynomial platform"}
+EARTH_NAMES = {"wgs84": "WGS 84 ellipsoid"}
+ATTITUDE_NAMES = {"orbit_attitude": "Orbit-attitude model (roll/pitch/yaw polynomials with "
+                                    "rotation order, axes, boresight and sigmas)"}
+#: Parts of a scene document, in the order of :meth:`SceneDialog.document`.
+PARTS = ("pbsensor_scene", "name", "instrument", "earth", "orbit", "attitude", "n_rows",
+         "duration_s", "start_time", "description")
+
+
+def _note(kind, names, part) -> str:
+    model = part.get("model", "?")
+    what = names.get(model, f"{kind} model '{model}'")
+    extra = ""
+    if model == "state_vectors" and isinstance(part.get("times_s"), list):
+        t = part["times_s"]
+        extra = f", {len(t)} samples, t = {min(t):g} … {max(t):g} s"
+    elif model == "wgs84":
+        extra = (f", a = {part.get('semi_major_axis_m', '?')} m, "
+                 f"1/f = {part.get('inverse_flattening', '?')}")
+    elif model == "orbit_attitude":
+        extra = f", order {part.get('order', '?')}, axes {part.get('axes', '?')}"
+    return f"{what} from file{extra}: not editable here (kept exactly as loaded)."
 
 # widget prefix, document key, label, lo, hi, options
 INSTRUMENT = [
@@ -58,9 +98,12 @@ GUIDANCE = [
     ("nSamples", "n_samples", "Samples", 2, 10_000, dict(integer=True)),
     ("h0", "h0", "Scene height", -1000, 10_000, {}),
 ]
+#: Largest acquisition the dialog builds (see the module docstring).
+MAX_DURATION_S = 600.0
+MAX_ROWS = 2_000_000
 ACQUISITION = [
-    ("duration", "duration_s", "Duration", 0, 36_000, dict(lo_open=True)),
-    ("nRows", "n_rows", "Rows", 1, 1e9, dict(integer=True)),
+    ("duration", "duration_s", "Duration", 0, MAX_DURATION_S, dict(lo_open=True)),
+    ("nRows", "n_rows", "Rows", 1, MAX_ROWS, dict(integer=True)),
 ]
 COEFFS = [("rollCoeffs", "roll", "Roll coefficients"),
           ("pitchCoeffs", "pitch", "Pitch coefficients"),
@@ -75,6 +118,8 @@ class SceneDialog(MessagesMixin, BASE, FORM):
         self.setupUi(self)
         self._scene = None
         self._passthrough = {}  # parts of the document this dialog cannot edit
+        self._source_doc, self._source_scene, self._shown = {}, None, {}
+        self._loading = False
         self.fields = {}
         for group in (INSTRUMENT, ORBIT, EARTH, GUIDANCE, ACQUISITION):
             for prefix, _key, name, lo, hi, opts in group:
@@ -112,13 +157,31 @@ class SceneDialog(MessagesMixin, BASE, FORM):
 
         if scene is None:
             scene = pbsensor.load_scene("demo")
-        self.set_document(scene_to_dict(scene))
+        self.set_document(scene_to_dict(scene), scene=scene)
 
     # -- document <-> widgets ---------------------------------------------------
-    def set_document(self, doc: dict):
-        """Show a scene document (as written by ``pbsensor.scene.scene_to_dict``)."""
+    def set_document(self, doc: dict, scene=None):
+        """Show a scene document (as written by ``pbsensor.scene.scene_to_dict``).
+
+        ``scene`` is the scene it describes (built from ``doc`` when not given): it is
+        what :meth:`build_scene` returns while nothing is edited."""
         doc = copy.deepcopy(doc)
+        if scene is None:
+            scene = scene_from_dict(doc, path="<Scene dialog>")
+        self._source_doc = copy.deepcopy(doc)
+        self._source_scene = scene
+        self._shown = {}
         self._passthrough = {}
+        self._loading = True
+        try:
+            self._fill(doc)
+        finally:
+            self._loading = False
+        # what the widgets give back untouched: a part equal to it was not edited
+        self._shown = self._widget_parts()
+        self._changed()
+
+    def _fill(self, doc):
         self.nameEdit.setText(str(doc.get("name", "")))
         ins = doc.get("instrument", {})
         if "preset" in ins:
@@ -138,7 +201,8 @@ class SceneDialog(MessagesMixin, BASE, FORM):
         ref = pbsensor.SphericalEarth().to_dict()
         for prefix, dkey, *_ in EARTH:
             self.fields[prefix].set_value(earth.get(dkey, ref.get(dkey)) if is_sphere else None)
-        self._set_group_editable(self.earthGroup, EARTH, is_sphere, earth, "earth")
+        self._set_group_editable(self.earthGroup, self.earthNote, is_sphere, earth, "earth",
+                                 EARTH_NAMES)
 
         orbit = doc.get("orbit", {})
         is_circ = orbit.get("model", "circular") == "circular"
@@ -146,11 +210,13 @@ class SceneDialog(MessagesMixin, BASE, FORM):
         for prefix, dkey, *_ in ORBIT:
             self.fields[prefix].set_value(orbit.get(dkey, 0.0 if "lon" in dkey or "position" in dkey
                                                     else None) if is_circ else None)
-        self._set_group_editable(self.orbitGroup, ORBIT, is_circ, orbit, "orbit")
+        self._set_group_editable(self.orbitGroup, self.orbitNote, is_circ, orbit, "orbit",
+                                 PLATFORM_NAMES)
         self._update_sun_sync()
 
         att = doc.get("attitude", {})
         g = att.get("guidance")
+        editable_att = "model" not in att
         defaults = {"degree": 3, "n_samples": 20, "h0": 0.0}
         if g is not None:
             for prefix, dkey, *_ in GUIDANCE:
@@ -164,6 +230,8 @@ class SceneDialog(MessagesMixin, BASE, FORM):
             for prefix, dkey, *_ in GUIDANCE:
                 self.fields[prefix].set_value(defaults.get(dkey, 0.0))
             self.coeffRadio.setChecked(True)
+        self._set_group_editable(self.attitudeGroup, self.attitudeNote, editable_att, att,
+                                 "attitude", ATTITUDE_NAMES)
         self._attitude_mode_changed()
 
         self.fields["duration"].set_value(doc.get("duration_s"))
@@ -172,62 +240,114 @@ class SceneDialog(MessagesMixin, BASE, FORM):
             self._rows_from_duration()
         self.startTimeEdit.setText(doc.get("start_time") or "")
         self._validate_start_time()
-        self._changed()
 
-    def _set_group_editable(self, group, spec, editable, part, name):
+    def _set_group_editable(self, group, note, editable, part, name, names):
         group.setEnabled(editable)
         if not editable:
-            self._passthrough[name] = part
-            group.setToolTip(f"{name} model '{part.get('model')}' from the scene file: kept as is "
-                             "(not editable in this dialog)")
+            self._passthrough[name] = copy.deepcopy(part)
+            text = _note(name, names, part)
+            note.setText(text)
+            group.setToolTip(text)
         else:
+            note.setText("")
             group.setToolTip("")
+        note.setVisible(not editable)
 
-    def document(self) -> dict:
-        """The scene document of the widgets (raises ValueError naming a bad field)."""
-        errors = self.field_errors()
-        if errors:
-            raise ValueError(errors[0])
-        doc = {"pbsensor_scene": 1, "name": self.nameEdit.text().strip()}
+    def read_only_notes(self) -> dict:
+        """part -> the note shown for each part kept read-only from the loaded file."""
+        return {k: w.text() for k, w in (("earth", self.earthNote), ("orbit", self.orbitNote),
+                                         ("attitude", self.attitudeNote)) if w.text()}
+
+    def _widget_parts(self) -> dict:
+        """Each part of the document as the widgets give it (parts with an invalid field
+        are missing)."""
+        out = {"pbsensor_scene": 1, "name": self.nameEdit.text().strip()}
+        builders = (("instrument", self._instrument_part), ("earth", self._earth_part),
+                    ("orbit", self._orbit_part), ("attitude", self._attitude_part))
+        for key, fn in builders:
+            try:
+                out[key] = fn()
+            except ValueError:
+                pass
+        for p, key in (("nRows", "n_rows"), ("duration", "duration_s")):
+            try:
+                out[key] = self.fields[p].value()
+            except ValueError:
+                pass
+        start = self.startTimeEdit.text().strip()
+        if start:
+            out["start_time"] = start
+        return out
+
+    def _instrument_part(self):
         vals = {dkey: self.fields[p].value() for p, dkey, *_ in INSTRUMENT}
         key = self.presetCombo.currentData()
         if key != CUSTOM and preset(key)["instrument"] == pbsensor.Instrument(**vals, name=key):
-            doc["instrument"] = {"preset": key}
-        else:
-            doc["instrument"] = dict(vals)
-            name = key if key != CUSTOM else self._instrument_name
-            if name:
-                doc["instrument"]["name"] = name
+            return {"preset": key}
+        part = dict(vals)
+        name = key if key != CUSTOM else self._instrument_name
+        if name:
+            part["name"] = name
+        return part
+
+    def _earth_part(self):
         if "earth" in self._passthrough:
-            doc["earth"] = copy.deepcopy(self._passthrough["earth"])
-        else:
-            doc["earth"] = {"model": "sphere",
-                            **{dkey: self.fields[p].value() for p, dkey, *_ in EARTH}}
+            return copy.deepcopy(self._passthrough["earth"])
+        return {"model": "sphere", **{dkey: self.fields[p].value() for p, dkey, *_ in EARTH}}
+
+    def _orbit_part(self):
         if "orbit" in self._passthrough:
-            doc["orbit"] = copy.deepcopy(self._passthrough["orbit"])
-        else:
-            orbit = {"model": "circular"}
-            for p, dkey, *_ in ORBIT:
-                if dkey == "inclination_deg" and self.sunSyncCheck.isChecked():
-                    orbit["sun_synchronous"] = True
-                    continue
-                orbit[dkey] = self.fields[p].value()
-            doc["orbit"] = orbit
+            return copy.deepcopy(self._passthrough["orbit"])
+        orbit = {"model": "circular"}
+        for p, dkey, *_ in ORBIT:
+            if dkey == "inclination_deg" and self.sunSyncCheck.isChecked():
+                orbit["sun_synchronous"] = True
+                continue
+            orbit[dkey] = self.fields[p].value()
+        return orbit
+
+    def _attitude_part(self):
+        if "attitude" in self._passthrough:
+            return copy.deepcopy(self._passthrough["attitude"])
         if self.guidanceRadio.isChecked():
-            doc["attitude"] = {"guidance": {dkey: self.fields[p].value()
-                                            for p, dkey, *_ in GUIDANCE}}
-        else:
-            doc["attitude"] = {dkey: self.fields[p].value() for p, dkey, _n in COEFFS}
-        doc["n_rows"] = self.fields["nRows"].value()
-        doc["duration_s"] = self.fields["duration"].value()
-        start = self.startTimeEdit.text().strip()
-        if start:
-            doc["start_time"] = start
+            return {"guidance": {dkey: self.fields[p].value() for p, dkey, *_ in GUIDANCE}}
+        return {dkey: self.fields[p].value() for p, dkey, _n in COEFFS}
+
+    def document(self) -> dict:
+        """The scene document of the widgets (raises ValueError naming a bad field).
+
+        Every part equal to what the loaded document showed is the loaded part itself
+        (so a loaded file round-trips exactly); edited parts are rebuilt."""
+        errors = self.field_errors()
+        if errors:
+            raise ValueError(errors[0])
+        parts = self._widget_parts()
+        src = self._source_doc
+        doc = {}
+        for key in PARTS:
+            if key in parts and key in self._shown and parts[key] == self._shown[key] \
+                    and key in src:
+                doc[key] = copy.deepcopy(src[key])
+            elif key in parts:
+                doc[key] = parts[key]
+            elif key == "description" and key in src:
+                doc[key] = copy.deepcopy(src[key])
         return doc
 
+    def is_modified(self) -> bool:
+        """True when the widgets describe another document than the loaded one."""
+        try:
+            return self.document() != self._source_doc
+        except ValueError:
+            return True
+
     def build_scene(self):
-        """The pbsensor Scene of the widgets (raises ValueError or SceneError)."""
-        return scene_from_dict(self.document(), path="<Scene dialog>")
+        """The pbsensor Scene of the widgets (raises ValueError or SceneError): the
+        loaded scene itself while nothing is edited."""
+        doc = self.document()
+        if doc == self._source_doc:
+            return self._source_scene
+        return scene_from_dict(doc, path="<Scene dialog>")
 
     def scene(self):
         """The scene accepted by the user (None before a successful accept)."""
@@ -277,6 +397,8 @@ class SceneDialog(MessagesMixin, BASE, FORM):
         self.startTimeMsg.setStyleSheet(ERROR_STYLE if err else OK_STYLE)
 
     def _changed(self, *_):
+        if getattr(self, "_loading", False):
+            return
         for p in ("nSamples", "nRows"):  # depend on other fields
             self.fields[p].validate()
         ok = not self.field_errors()
@@ -296,12 +418,14 @@ class SceneDialog(MessagesMixin, BASE, FORM):
             self.presetSourceLabel.setText("Custom instrument.")
         self._timer.start()
 
+    @guarded_slot
     def _update_summary(self):
         try:
             scene = self.build_scene()
-            lon, lat = scene.model.localize(scene.n_rows / 2.0, scene.n_cols / 2.0, 0.0)
             text = (f"{scene.n_rows} rows × {scene.n_cols} columns, {scene.duration_s:g} s. "
-                    f"Scene centre at h = 0: {lon:.5f}°, {lat:.5f}°.")
+                    + centre_text(scene))
+            if self.read_only_notes():
+                text += " Parts kept from the file are shown read-only."
             self.summaryLabel.setStyleSheet(OK_STYLE)
         except (ValueError, PbsensorError) as exc:
             text = str(exc)
@@ -313,6 +437,7 @@ class SceneDialog(MessagesMixin, BASE, FORM):
         i = self.presetCombo.findData(key)
         self.presetCombo.setCurrentIndex(i if i >= 0 else self.presetCombo.findData(CUSTOM))
 
+    @guarded_slot
     def _preset_chosen(self, _index=None):
         key = self.presetCombo.currentData()
         if key == CUSTOM:
@@ -345,9 +470,12 @@ class SceneDialog(MessagesMixin, BASE, FORM):
             return
         alt, r = self.fields["altitude"], self.fields["radius"]
         try:
-            earth = pbsensor.SphericalEarth(r.value(), self.fields["mu"].value(),
-                                            self.fields["siderealDay"].value(),
-                                            self.fields["j2"].value())
+            if "earth" in self._passthrough:
+                earth = self._source_scene.model.earth
+            else:
+                earth = pbsensor.SphericalEarth(r.value(), self.fields["mu"].value(),
+                                                self.fields["siderealDay"].value(),
+                                                self.fields["j2"].value())
             inc = sun_synchronous_inclination_deg(alt.value(), earth)
             self.inclinationEdit.setText(f"{inc:.6f}")
             self.inclinationMsg.setText("sun-synchronous (computed)")
@@ -397,6 +525,7 @@ class SceneDialog(MessagesMixin, BASE, FORM):
             self.coeffRadio.blockSignals(False)
 
     # -- files and accept -------------------------------------------------------
+    @guarded_slot
     def load_file(self, path=None) -> bool:
         """Load a scene JSON file into the form (errors go to the dialog's message bar)."""
         if path is None:
@@ -409,11 +538,12 @@ class SceneDialog(MessagesMixin, BASE, FORM):
         except PbsensorError as exc:
             self.show_error(exc)
             return False
-        self.set_document(scene_to_dict(scene))
+        self.set_document(scene_to_dict(scene), scene=scene)
         self.bar.clearWidgets()
         self.show_info(f"Loaded {path}")
         return True
 
+    @guarded_slot
     def save_file(self, path=None) -> bool:
         """Validate the form and save it as a scene JSON file."""
         try:
@@ -434,6 +564,7 @@ class SceneDialog(MessagesMixin, BASE, FORM):
         self.show_info(f"Saved {path}")
         return True
 
+    @guarded_slot
     def accept(self):
         try:
             self._scene = self.build_scene()
@@ -441,3 +572,15 @@ class SceneDialog(MessagesMixin, BASE, FORM):
             self.show_error(exc)
             return
         super().accept()
+
+
+def centre_text(scene) -> str:
+    """Where the scene centre is at h = 0, from one exact ray (no row table)."""
+    m = scene.model
+    S, u = m.ray(np.array([scene.n_rows / 2.0]), np.array([scene.n_cols / 2.0]), exact=True)
+    X, status = m.earth.intersect(S.T, u.T, 0.0)
+    if int(np.asarray(status).ravel()[0]) != 0:
+        return "The ray of the scene centre misses the Earth."
+    lon, lat = m.earth.surface_lonlat_deg(X, 0.0)
+    lon, lat = float(np.ravel(lon)[0]), float(np.ravel(lat)[0])
+    return f"Scene centre at h = 0: {lon:.5f}°, {lat:.5f}°."

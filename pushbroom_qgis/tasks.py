@@ -1,5 +1,7 @@
-"""Background refinement: ``pbsensor.refine_attitude`` in a QgsTask with progress and
-cancel (the progress callback returns False once the user cancels)."""
+"""Background refinement in a QgsTask with progress and cancel: ``pbsensor.refine_attitude``
+(pointwise/global: the progress callback returns False once the user cancels, and pbsensor
+stops at its next report) or ``pbsensor.bundle.bundle_adjust`` (no progress callback: a
+cancel during the adjustment discards its result)."""
 
 from __future__ import annotations
 
@@ -16,6 +18,8 @@ class RefineTask(QgsTask):
 
     After completion ``outcome`` is ``"ok"`` (``refinement`` set), ``"cancelled"`` or
     ``"error"`` (``error_message`` set: one line for bad input, else the exception).
+    With ``method="bundle"`` the result is a :class:`BundleOutcome` (``refinement``
+    holds it too: ``.scene``, ``.result``, ``.before_scene``).
     """
 
     done = pyqtSignal(object)
@@ -27,6 +31,7 @@ class RefineTask(QgsTask):
         self.options = dict(method=method, eta_urad=float(eta_urad), degree=int(degree),
                             refine_yaw=bool(refine_yaw))
         self.refinement = None
+        self.progress_seen = []  # fractions reported by pbsensor (worker thread)
         self.outcome = None
         self.error_message = None
         self._finished_once = False
@@ -34,6 +39,7 @@ class RefineTask(QgsTask):
         self.taskTerminated.connect(self._terminated)
 
     def _progress(self, fraction):
+        self.progress_seen.append(float(fraction))
         self.setProgress(100.0 * float(fraction))
         return not self.isCanceled()
 
@@ -42,14 +48,18 @@ class RefineTask(QgsTask):
         if self.isCanceled():
             self.outcome = "cancelled"
             return False
-        refine = core.api("refine_attitude")
         kwargs = dict(self.options)
         if not kwargs.pop("refine_yaw"):
             pass
         else:
             kwargs["refine_yaw"] = True
         try:
-            self.refinement = refine(self.scene, self.gcps, progress=self._progress, **kwargs)
+            if kwargs["method"] == "bundle":
+                self.refinement = run_bundle(self.scene, self.gcps, progress=self._progress)
+            else:
+                refine = core.api("refine_attitude")
+                self.refinement = refine(self.scene, self.gcps, progress=self._progress,
+                                         **kwargs)
         except PbsensorError as exc:
             if self.isCanceled() or type(exc).__name__ == "Cancelled":
                 self.outcome = "cancelled"
@@ -88,3 +98,66 @@ class RefineTask(QgsTask):
 
     def is_running(self) -> bool:
         return not self._finished_once
+
+
+class BundleOutcome:
+    """A bundle adjustment of a scene: ``scene`` (adjusted), ``result``
+    (``pbsensor.bundle.BundleResult``), ``before_scene`` (the scene adjusted: a
+    state-vector platform is replaced by its Modified UCL Kepler platform first),
+    ``note`` and the per-GCP image residuals before/after (px)."""
+
+    method = "bundle"
+
+    def __init__(self, scene, result, before_scene, note, ids, res_before_px, res_after_px,
+                 enabled_ids):
+        self.scene, self.result, self.before_scene, self.note = scene, result, before_scene, note
+        self.ids = list(ids)
+        self.res_before_px, self.res_after_px = res_before_px, res_after_px
+        self.enabled_ids = set(enabled_ids)
+
+
+def bundle_input(scene):
+    """``(model, note)``: the model the bundle adjustment starts from (as ``pbsensor refine
+    --method bundle``: state vectors -> the Kepler platform of the sample at t = 0)."""
+    from pbsensor.platforms import StateVectorEphemeris, UCLKeplerPlatform
+    model = scene.model
+    if isinstance(model.orbit, StateVectorEphemeris):
+        k = UCLKeplerPlatform.from_ephemeris(model.orbit, 0.0)
+        return (model.replace(orbit=k),
+                f"state vectors replaced by the Modified UCL Kepler platform of the sample "
+                f"at t = {k.t0:g} s")
+    return model, ""
+
+
+def run_bundle(scene, gcps, progress=None):
+    """``pbsensor.bundle.bundle_adjust`` on the enabled GCPs (what the CLI does)."""
+    import numpy as np
+
+    from pbsensor.bundle import bundle_adjust
+    from pbsensor.refine.core import Cancelled
+
+    def tick(f):
+        if progress is not None and progress(f) is False:
+            raise Cancelled("bundle adjustment cancelled")
+
+    tick(0.0)
+    model, note = bundle_input(scene)
+    m = np.asarray(gcps.enabled, bool)
+    row, col, lon, lat, h = (np.asarray(a, float)[m] for a in
+                             (gcps.row, gcps.col, gcps.lon_deg, gcps.lat_deg, gcps.h))
+    ids = np.asarray(gcps.id).astype(str)
+    res = bundle_adjust(model, row, col, lon, lat, h, ids=ids[m], path=gcps.path)
+    tick(0.9)
+    # image residuals (px) of every GCP before (start model) and after (adjusted model)
+    all_ = [np.asarray(a, float) for a in (gcps.lon_deg, gcps.lat_deg, gcps.h)]
+
+    def residual(mod):
+        pr, pc = mod.project(*all_)
+        return np.hypot(np.asarray(pr) - gcps.row, np.asarray(pc) - gcps.col)
+
+    before = residual(model)
+    after = residual(res.model)
+    new_scene = scene.with_model(res.model)
+    tick(1.0)
+    return BundleOutcome(new_scene, res, scene.with_model(model), note, ids, before, after,
+                         ids[m])

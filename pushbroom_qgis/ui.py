@@ -1,13 +1,17 @@
-"""Helpers shared by the dialogs: Designer forms loaded beside their ``.py``."""
+"""Helpers shared by the dialogs: Designer forms loaded beside their ``.py``, the dialog
+message bar, and the guard every button/slot handler runs under."""
 
 from __future__ import annotations
 
+import functools
 import os
+import traceback
 
-from qgis.core import Qgis
+from qgis.core import Qgis, QgsMessageLog
 from qgis.PyQt import uic
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
+LOG_TAG = "Pushbroom Sensor"
 
 
 def load_form(name: str):
@@ -17,6 +21,39 @@ def load_form(name: str):
 
 def icon_path(name: str = "icon.png") -> str:
     return os.path.join(_HERE, "icons", name)
+
+
+def one_line(exc) -> str:
+    """One message line for any exception: pbsensor's own text for bad input, else the
+    exception type and its first line (the traceback goes to the log panel)."""
+    from pbsensor.errors import PbsensorError
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    if isinstance(exc, PbsensorError):
+        return text or type(exc).__name__
+    return (f"{type(exc).__name__}: {text} (details in the log panel, tab '{LOG_TAG}')"
+            if text else f"{type(exc).__name__} (details in the log panel, tab '{LOG_TAG}')")
+
+
+def log_exception(exc):
+    from pbsensor.errors import PbsensorError
+    if not isinstance(exc, PbsensorError):
+        QgsMessageLog.logMessage("".join(traceback.format_exception(type(exc), exc,
+                                                                    exc.__traceback__)),
+                                 LOG_TAG, Qgis.Critical)
+
+
+def guarded_slot(fn):
+    """Run a dialog method so that any exception (QGIS, GDAL, pbsensor, a bug) becomes
+    one error line in the dialog's message bar, never a traceback dialog."""
+    @functools.wraps(fn)
+    def wrapper(self, *args, **kwargs):
+        try:
+            return fn(self, *args, **kwargs)
+        except Exception as exc:  # noqa: BLE001 - the UI boundary
+            log_exception(exc)
+            self.show_error(one_line(exc))
+            return None
+    return wrapper
 
 
 class MessagesMixin:

@@ -302,12 +302,3 @@ def test_cancel_refinement(plugin, truth, tmp_path, bar):
     QgsApplication.taskManager().addTask(t2)
     wait_for(lambda: t2.outcome is not None)
     assert t2.outcome == "cancelled" and t2.refinement is None
-
-
-def test_missing_qp_solver_message(plugin, monkeypatch):
-    from pushbroom_qgis import core
-    real = core.module_available
-    monkeypatch.setattr(core, "module_available",
-                        lambda n: False if n in ("qpsolvers", "osqp") else real(n))
-    ok, msg = core.qp_status()
-    assert not ok and "pip install qpsolvers osqp" in msg and "scipy fallback" in msg

@@ -10,7 +10,7 @@ from urllib.parse import urlparse
 
 PLUGIN = "pushbroom_qgis"
 MENU = "&Pushbroom Sensor"
-ENTRIES = ["Scene…", "Footprint", "GCP table…", "Refine attitude", "Undo refinement",
+ENTRIES = ["Scene…", "Footprint", "GCP table…", "Refine attitude", "Undo scene change",
            "Export RPC…"]
 
 
@@ -53,13 +53,20 @@ def test_zip_passes_plugin_repository_rules(plugin_zip):
 
 
 def test_build_is_reproducible(plugin_zip, tmp_path):
+    # two builds back to back (not against the session's zip: the vendored pbsensor of the
+    # checkout may be edited while the suite runs)
     import subprocess
 
     from conftest import ROOT
-    res = subprocess.run([sys.executable, str(ROOT / "scripts/build_plugin.py"), "-o",
-                          str(tmp_path)], capture_output=True, text=True, check=True)
-    again = res.stdout.strip().splitlines()[-1]
-    assert open(again, "rb").read() == plugin_zip.read_bytes()
+    zips = []
+    for k in range(2):
+        res = subprocess.run([sys.executable, str(ROOT / "scripts/build_plugin.py"), "-o",
+                              str(tmp_path / str(k))], capture_output=True, text=True,
+                             check=True)
+        zips.append(open(res.stdout.strip().splitlines()[-1], "rb").read())
+    assert zips[0] == zips[1]
+    assert zipfile.ZipFile(io.BytesIO(zips[0])).namelist() == \
+        zipfile.ZipFile(plugin_zip).namelist()
 
 
 def test_loads_from_the_installed_zip_with_vendored_core(installed, plugins_dir):
@@ -93,7 +100,7 @@ def test_raster_menu_entries_and_toolbar(installed, menus, qgis_iface):
     assert [a.text() for _n, a in ours] == ENTRIES
     tb = installed.toolbar
     assert tb is not None and tb.windowTitle() == "Pushbroom Sensor"
-    assert [a.text() for a in tb.actions()] == [e for e in ENTRIES if e != "Undo refinement"]
+    assert [a.text() for a in tb.actions()] == [e for e in ENTRIES if e != "Undo scene change"]
     # every action whose pbsensor API exists is enabled; undo waits for a refinement
     feats = installed.features()
     for key, action in installed.actions.items():

@@ -52,7 +52,16 @@ def test_pointwise_refinement_without_osqp(installed, plugins_dir, truth, tmp_pa
     assert res.returncode == 0, res.stderr[-2000:]
     out = json.loads(res.stdout.strip().splitlines()[-1])
     assert out["ok"] is False
-    assert "pip install qpsolvers osqp" in out["msg"] and "scipy fallback" in out["msg"]
+    # the exact install hint of this platform (Debian 12: PEP 668, qpsolvers/osqp not in
+    # Debian, hence pip with --break-system-packages; optional)
+    from pushbroom_qgis import core
+    assert out["msg"] == ("QP solver: qpsolvers/OSQP not found, the built-in (scipy fallback) "
+                          "solver is used. " + core.install_hint(["qpsolvers", "osqp"]))
+    rel = core.os_release()
+    if rel.get("ID") == "debian":
+        assert ("python3 -m pip install --user --break-system-packages qpsolvers osqp "
+                "(optional: without them the built-in solver is used); then restart QGIS."
+                in out["msg"]), out["msg"]
     assert out["ran"] and out["outcome"] == "ok", out["error"]
     assert "osqp" not in out["solver"].lower()
     # the same refinement with OSQP in this process
