@@ -127,3 +127,49 @@ def test_bad_outputs_are_message_bar_errors(small, tmp_path, bar, no_traceback_d
     assert small.add_footprint(dem_layer_id="gone") is None
     assert "no longer in the project" in critical(bar)[-1]
     assert no_traceback_dialog == []
+
+
+def test_tolerance_field_is_used(plugin):
+    import pbsensor
+    plugin.set_scene(pbsensor.load_scene("demo"))  # 30000 columns: curved edges
+
+    def setup(dlg):
+        assert dlg.tolEdit.text() == "0.05"
+        dlg.tolEdit.setText("0.001")
+        dlg.heightEdit.setText("100")
+    layer = _run(plugin, setup)
+    fine = pbsensor.footprint(plugin.scene, h=100.0, tol_px=0.001)
+    default = pbsensor.footprint(plugin.scene, h=100.0, tol_px=0.05)
+    assert _geom(layer).equals_exact(fine, 0.0)
+    assert len(default.exterior.coords) < len(fine.exterior.coords)  # the field matters
+    # a bad tolerance is an inline message and blocks OK
+    dlg = plugin.dialogs["footprint"]
+    dlg.tolEdit.setText("0")
+    assert "out of range" in dlg.tolMsg.text()
+    assert not dlg.buttonBox.button(QDialogButtonBox.Ok).isEnabled()
+
+
+def test_default_height_is_the_scene_reference_height(plugin, small_scene_doc):
+    import copy
+
+    import pbsensor
+    from pbsensor.scene import scene_from_dict
+    doc = copy.deepcopy(small_scene_doc)
+    doc["attitude"]["guidance"]["h0"] = 850.0
+    scene = scene_from_dict(doc)
+    plugin.set_scene(scene)
+    layer = _run(plugin, lambda dlg: None)
+    assert plugin.dialogs["footprint"].heightEdit.text() == "850.0"
+    assert _geom(layer).equals_exact(pbsensor.footprint(scene), 0.0)  # pbsensor's default
+    assert _geom(layer).equals_exact(pbsensor.footprint(scene, h=850.0), 0.0)
+    assert next(layer.getFeatures())["height_m"] == 850.0
+    # a typed height is kept when the scene changes; an untouched one follows the scene
+    dlg = plugin.dialogs["footprint"]
+    dlg.heightEdit.setText("10")
+    plugin.set_scene(scene_from_dict(small_scene_doc))
+    plugin.actions["footprint"].trigger()
+    assert dlg.heightEdit.text() == "10"
+    dlg.heightEdit.setText("0")  # back to this scene's h0: follows the next scene
+    plugin.set_scene(scene)
+    plugin.actions["footprint"].trigger()
+    assert dlg.heightEdit.text() == "850.0"

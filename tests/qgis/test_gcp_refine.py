@@ -302,3 +302,223 @@ def test_cancel_refinement(plugin, truth, tmp_path, bar):
     QgsApplication.taskManager().addTask(t2)
     wait_for(lambda: t2.outcome is not None)
     assert t2.outcome == "cancelled" and t2.refinement is None
+
+
+def test_unprojectable_layer_point_is_a_message(plugin, no_traceback_dialog):
+    # a UTM zone 4N point layer with a feature at (1e40, 1e40): QgsCoordinateTransform
+    # raises QgsCsException, which must end as one message-bar line
+    layer = QgsVectorLayer("Point?crs=EPSG:32604", "far away", "memory")
+    pr = layer.dataProvider()
+    pr.addAttributes([QgsField("id", QVariant.String), QgsField("row", QVariant.Double),
+                      QgsField("col", QVariant.Double), QgsField("h", QVariant.Double)])
+    layer.updateFields()
+    f = QgsFeature(layer.fields())
+    f.setGeometry(QgsGeometry.fromPointXY(QgsPointXY(1e40, 1e40)))
+    f.setAttributes(["X", 10.0, 20.0, 0.0])
+    pr.addFeatures([f])
+    QgsProject.instance().addMapLayer(layer)
+    dlg = gcp_dlg(plugin)
+    dlg.layerCombo.setLayer(layer)
+    dlg.loadLayerButton.click()
+    msgs = dlg.messages(Qgis.Critical)
+    assert len(msgs) == 1 and "\n" not in msgs[0], msgs
+    assert "far away" in msgs[0] and "feature" in msgs[0] and "geometry" in msgs[0]
+    assert "1e+40" in msgs[0]
+    assert dlg.table.rowCount() == 0
+    assert no_traceback_dialog == []
+
+
+def _cbers():
+    import pbsensor
+    base = ROOT / "examples" / "cbers2b_hrc"
+    return base, pbsensor.load_scene(base / "scene_kepler.json")
+
+
+@pytest.mark.parametrize("scene_name", ["scene_kepler", "scene_state_vectors"])
+def test_bundle_adjustment_via_dialog_equals_library_and_cli(plugin, tmp_path, bar, scene_name):
+    import pbsensor
+    from pbsensor.bundle import bundle_adjust
+    from pbsensor.platforms import UCLKeplerPlatform
+    from pbsensor.scene import scene_to_dict
+    base = ROOT / "examples" / "cbers2b_hrc"
+    scene_file = base / f"{scene_name}.json"
+    gfile = str(base / "gcp35.csv")
+    scene = pbsensor.load_scene(scene_file)
+    dlg = gcp_dlg(plugin)
+    assert dlg.load_file(gfile)
+    plugin.set_scene(scene)
+    plugin.actions["refine"].trigger()
+    rdlg = plugin.dialogs["refine"]
+    assert "bundle" in rdlg.available()
+    assert rdlg.set_method("bundle")
+    assert not rdlg.etaEdit.isEnabled()  # η and degree do not apply
+    rdlg.buttonBox.button(QDialogButtonBox.Ok).click()
+    assert plugin.task is not None
+    wait_for(lambda: plugin.task is None, timeout=300)
+    assert critical(bar) == [], critical(bar)
+    # the library on the same GCPs (state vectors: the Kepler platform of t = 0 first)
+    g = pbsensor.gcps.read_gcps(gfile)
+    model = scene.model
+    if scene_name == "scene_state_vectors":
+        model = model.replace(orbit=UCLKeplerPlatform.from_ephemeris(model.orbit, 0.0))
+    m = g.enabled
+    res = bundle_adjust(model, g.row[m], g.col[m], g.lon_deg[m], g.lat_deg[m], g.h[m],
+                        ids=g.id[m])
+    assert scene_to_dict(plugin.scene) == scene_to_dict(scene.with_model(res.model))
+    # the CLI writes the same adjusted scene
+    out = tmp_path / "bundle.json"
+    cli = ROOT / ".venv-qgis" / "bin" / "pbsensor"
+    r = subprocess.run([str(cli), "refine", "--method", "bundle", "--scene", str(scene_file),
+                        "--gcp", gfile, "-o", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert scene_to_dict(pbsensor.load_scene(out)) == scene_to_dict(plugin.scene)
+    # sigma0^2, the chi-square verdict and the image RMSE in the result message
+    a = res.adjustment
+    s = plugin.last_summary
+    assert f"σ̂0² = {a.sigma0_sq:.4g}" in s and f"χ² = {a.chi2:.4g}" in s
+    assert ("H0 accepted" if a.chi2_accepted else "H0 REJECTED") in s
+    assert f"image RMSE x {res.rmse_x_px:.3f} px, y {res.rmse_y_px:.3f} px" in s
+    assert f"{a.chi2_critical:.4g}" in s
+    # the GCP table: residuals before/after from pbsensor's projection, the report's RMSE
+    recs = dlg.records()
+    assert all(r["status"] == "used" for r in recs)
+    pr, pc = res.model.project(g.lon_deg, g.lat_deg, g.h)
+    np.testing.assert_allclose([r["res_after_px"] for r in recs],
+                               np.hypot(pr - g.row, pc - g.col), rtol=0, atol=1e-12)
+    assert f"σ̂0² = {a.sigma0_sq:.4g}" in dlg.summaryLabel.text()
+    # undoable
+    assert plugin.previous_scenes == [scene]
+    plugin.actions["undo"].trigger()
+    assert plugin.scene is scene
+
+
+def test_bundle_refused_for_a_circular_orbit(plugin, truth, tmp_path):
+    dlg = gcp_dlg(plugin)
+    assert dlg.load_file(write_csv(tmp_path / "g.csv", truth))
+    plugin.set_scene(truth["scene"])
+    plugin.actions["refine"].trigger()
+    rdlg = plugin.dialogs["refine"]
+    assert "bundle" not in rdlg.available() and not rdlg.set_method("bundle")
+    why = rdlg.problems["bundle"]
+    assert "CircularOrbit" in why and "Kepler" in why
+    i = rdlg.methodCombo.findData("bundle")
+    item = rdlg.methodCombo.model().item(i)
+    assert not item.isEnabled() and item.toolTip() == why
+
+
+def test_cancel_in_the_middle_of_a_global_refinement(plugin, truth, tmp_path, bar, monkeypatch):
+    # many GCPs, method global; the worker reports its first progress, the user clicks
+    # Cancel (main thread), pbsensor stops at its next progress report
+    import threading
+
+    import pbsensor
+    from pushbroom_qgis.tasks import RefineTask
+    scene = truth["scene"]
+    model = scene.model.replace(attitude=scene.model.attitude.corrected(roll=[20e-6],
+                                                                        pitch=[-10e-6]))
+    rng = np.random.default_rng(3)
+    n = 400
+    row, col = rng.uniform(0, scene.n_rows - 1, n), rng.uniform(0, scene.n_cols - 1, n)
+    h = rng.uniform(0, 500, n)
+    lon, lat = model.localize(row, col, h)
+    big = {"id": [f"G{k}" for k in range(n)], "row": row, "col": col, "h": h, "lon": lon,
+           "lat": lat}
+    path = tmp_path / "big.csv"
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["id", "row", "col", "lon", "lat", "h"])
+        for k in range(n):
+            w.writerow([big["id"][k]] + [repr(float(big[c][k])) for c in
+                                         ("row", "col", "lon", "lat", "h")])
+    dlg = gcp_dlg(plugin)
+    assert dlg.load_file(str(path))
+    plugin.set_scene(scene)
+    reported, clicked = threading.Event(), threading.Event()
+    real = RefineTask._progress
+
+    def progress(self, fraction):  # worker thread
+        if fraction > 0 and not reported.is_set():
+            reported.set()
+            clicked.wait(60)  # until the user has clicked Cancel
+        return real(self, fraction)
+    monkeypatch.setattr(RefineTask, "_progress", progress)
+    task = plugin.refine(method="global", eta_urad=50, degree=3)
+    wait_for(reported.is_set)
+    from qgis.PyQt.QtWidgets import QPushButton
+    [b for b in task.progress_item.findChildren(QPushButton) if b.text() == "Cancel"][0].click()
+    clicked.set()
+    wait_for(lambda: plugin.task is None, timeout=120)
+    assert task.outcome == "cancelled" and task.refinement is None
+    seen = task.progress_seen
+    assert seen[0] == 0.0 and 0.0 < seen[-1] < 1.0, seen  # stopped mid-run
+    assert plugin.scene is scene and plugin.previous_scenes == []
+    assert any("Refinement cancelled: the scene is unchanged" in m
+               for m in bar.get_messages(Qgis.Warning))
+    assert critical(bar) == []
+    # the same run without cancel goes to the end
+    ref = pbsensor.refine_attitude(scene, pbsensor.gcps.read_gcps(path), method="global")
+    assert ref.report.n_used > 300
+
+
+def test_undo_removes_the_result_message_button(plugin, truth, tmp_path):
+    dlg = gcp_dlg(plugin)
+    assert dlg.load_file(write_csv(tmp_path / "g.csv", truth))
+    scene = truth["scene"]
+    plugin.set_scene(scene)
+    _refine_via_dialog(plugin)
+    refined = plugin.scene
+    button = plugin.result_undo_button()
+    assert button is not None and refined is not scene
+    plugin.actions["undo"].trigger()
+    assert plugin.scene is scene and plugin.result_undo_button() is None
+    # an old result's Undo after the scene changed again does nothing
+    _refine_via_dialog(plugin)
+    old = plugin.result_undo_button()
+    plugin.set_scene(refined, keep_previous=True)  # e.g. a Scene… edit
+    assert plugin.result_undo_button() is None
+    plugin._undo_result(plugin.previous_scenes[-1])
+    assert plugin.scene is refined
+    del old
+
+
+def test_residual_vectors_in_metres_and_report_rmse(plugin, truth, tmp_path):
+    from pyproj import Geod
+    t = dict(truth)
+    t["lon"] = truth["lon"].copy()
+    t["lon"][5] += 0.002  # ~ 220 m off
+    dlg = gcp_dlg(plugin)
+    assert dlg.load_file(write_csv(tmp_path / "g.csv", t))
+    scene = truth["scene"]
+    plugin.set_scene(scene)
+    _refine_via_dialog(plugin)
+    rep = plugin.refinement.report
+    # the GCP table's summary is the report's RMSE, not a recomputation
+    text = dlg.summaryLabel.text()
+    assert f"{rep.rmse_image_before_px:.3f} px → {rep.rmse_image_after_px:.4f} px" in text
+    assert f"{rep.rmse_ground_after_m:.3f} m" in text and "1 rejected" in text
+    dlg.add_layer()
+    vec = QgsProject.instance().mapLayer(plugin.layers["residuals"])
+    feats = list(vec.getFeatures())
+    assert {f["kind"] for f in feats} == {"before", "after"} and len(feats) == 2 * N
+    k = feats[0]["scale"]
+    assert vec.name() == f"GCP residuals (×{k:g})"
+    legend = [c.label() for c in vec.renderer().categories()]
+    assert legend == [f"residual before refinement (×{k:g})",
+                      f"residual after refinement (×{k:g})"]
+    R = scene.model.earth.radius_m
+    for f in feats:
+        i = truth["id"].index(f["id"])
+        m = scene.model if f["kind"] == "before" else plugin.scene.model
+        lon1, lat1 = m.localize(truth["row"][i], truth["col"][i], truth["h"][i])
+        # the offset in metres is the distance on the sphere of radius R + h (pyproj)
+        g = Geod(a=R + truth["h"][i], b=R + truth["h"][i])
+        _az, _baz, dist = g.inv(t["lon"][i], t["lat"][i], lon1, lat1)
+        assert abs(f["res_m"] - dist) <= 1e-6 * max(dist, 1.0) + 1e-6, (f["id"], f["kind"])
+        assert abs(np.hypot(f["res_e_m"], f["res_n_m"]) - f["res_m"]) < 1e-9
+        # the drawn vector is k times the residual (in metres)
+        pts = f.geometry().asPolyline()
+        g0 = Geod(a=R + truth["h"][i], b=R + truth["h"][i])
+        drawn = g0.inv(pts[0].x(), pts[0].y(), pts[1].x(), pts[1].y())[2]
+        assert abs(drawn - k * dist) <= 1e-3 * k * dist + 1e-6
+    p05 = [f for f in feats if f["id"] == "P05" and f["kind"] == "after"][0]
+    assert 150 < p05["res_m"] < 300  # the 0.002° outlier, in metres

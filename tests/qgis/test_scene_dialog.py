@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 from conftest import process_events
 from qgis.core import Qgis
 from qgis.PyQt.QtWidgets import QDialogButtonBox
@@ -170,3 +171,106 @@ def test_bad_scene_file_is_a_message_not_a_traceback(plugin, tmp_path, no_traceb
     assert dlg.isVisible()  # not accepted
     assert "misses the Earth" in dlg.messages(Qgis.Critical)[0]
     assert no_traceback_dialog == []
+
+
+EXAMPLES = ("scene_kepler", "scene_state_vectors", "scene_polynomial")
+
+
+def _grid_positions(scene):
+    import numpy as np
+    r, c = np.meshgrid(np.linspace(-0.5, scene.n_rows - 0.5, 7),
+                       np.linspace(-0.5, scene.n_cols - 0.5, 7))
+    return scene.model.localize(r, c, 250.0)
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_example_scenes_round_trip_exactly(plugin, tmp_path, name):
+    # WGS 84 Earth, Kepler / state-vector / polynomial platforms, orbit_attitude with its
+    # order, axes, boresight and sigmas: shown read-only and kept exactly
+    import numpy as np
+    from conftest import ROOT
+
+    import pbsensor
+    from pbsensor.scene import scene_to_dict
+    path = ROOT / "examples" / "cbers2b_hrc" / f"{name}.json"
+    src = pbsensor.load_scene(path)
+    dlg = _open(plugin)
+    assert dlg.load_file(str(path))
+    notes = dlg.read_only_notes()
+    assert set(notes) == {"earth", "orbit", "attitude"}
+    assert all("not editable here" in t for t in notes.values())
+    assert notes["earth"].startswith("WGS 84 ellipsoid from file")
+    assert notes["orbit"].startswith({"scene_kepler": "Modified UCL Kepler platform",
+                                      "scene_state_vectors": "State-vector platform",
+                                      "scene_polynomial": "Polynomial platform"}[name])
+    assert dlg.orbitNote.isVisibleTo(dlg) and not dlg.orbitGroup.isEnabled()
+    assert not dlg.attitudeGroup.isEnabled() and not dlg.earthGroup.isEnabled()
+    # Save writes the file's scene unchanged
+    out = tmp_path / "saved.json"
+    assert dlg.save_file(str(out))
+    assert json.loads(out.read_text()) == scene_to_dict(src)
+    _ok(dlg).click()
+    process_events()
+    assert scene_to_dict(plugin.scene) == scene_to_dict(src)
+    np.testing.assert_array_equal(_grid_positions(plugin.scene), _grid_positions(src))
+    # editing one editable part rebuilds only that part
+    dlg = _open(plugin)
+    dlg.nameEdit.setText("renamed")
+    dlg.startTimeEdit.setText("2009-09-14T16:35:00Z")
+    _ok(dlg).click()
+    got, ref = scene_to_dict(plugin.scene), scene_to_dict(src)
+    assert got.pop("name") == "renamed" and got.pop("start_time") == "2009-09-14T16:35:00Z"
+    ref.pop("name"), ref.pop("start_time")
+    assert got == ref
+    np.testing.assert_array_equal(_grid_positions(plugin.scene), _grid_positions(src))
+
+
+def test_unchanged_ok_keeps_the_scene_and_the_undo_stack(plugin, small_scene_doc, bar):
+    from pbsensor.scene import scene_from_dict
+    first = scene_from_dict(small_scene_doc)
+    second = first.with_model(first.model.replace(attitude=first.model.attitude.corrected(
+        roll=[1e-5])))
+    plugin.set_scene(first)
+    plugin.set_scene(second, keep_previous=True)  # e.g. a refinement
+    dlg = _open(plugin)
+    _ok(dlg).click()
+    process_events()
+    assert plugin.scene is second and plugin.previous_scenes == [first]
+    assert any("Scene unchanged" in m for m in bar.get_messages(Qgis.Info))
+    # a real edit is an undoable step
+    dlg = _open(plugin)
+    dlg.nodeLonEdit.setText("31")
+    _ok(dlg).click()
+    edited = plugin.scene
+    assert edited is not second and edited.model.orbit.node_lon_deg == 31.0
+    assert plugin.previous_scenes == [first, second]
+    assert plugin.actions["undo"].isEnabled()
+    plugin.actions["undo"].trigger()
+    assert plugin.scene is second and plugin.previous_scenes == [first]
+
+
+def test_ranges_are_bounded_and_the_summary_is_one_ray(plugin):
+    import numpy as np
+
+    from pushbroom_qgis.scene_dialog import MAX_DURATION_S, MAX_ROWS, centre_text
+    dlg = _open(plugin)
+    assert (MAX_DURATION_S, MAX_ROWS) == (600.0, 2_000_000)
+    dlg.durationEdit.setText("601")
+    dlg.durationEdit.textEdited.emit("601")
+    assert "out of range (0, 600]" in dlg.durationMsg.text()
+    dlg.durationEdit.setText("600")  # 600 s of 0.07 ms rows: 8.6 M rows, refused
+    dlg.durationEdit.textEdited.emit("600")
+    assert dlg.nRowsEdit.text() == str(round(600 / 0.07e-3))
+    assert "out of range [1, 2000000]" in dlg.nRowsMsg.text()
+    assert not _ok(dlg).isEnabled()
+    dlg.durationEdit.setText("140")  # 2 000 000 rows: accepted
+    dlg.durationEdit.textEdited.emit("140")
+    assert dlg.nRowsEdit.text() == "2000000" and _ok(dlg).isEnabled()
+    dlg._update_summary()
+    scene = dlg.build_scene()
+    # the summary did not tabulate the 2 M rows (pbsensor builds its row table lazily)
+    assert "table" not in scene.model._cache
+    lon, lat = scene.model.localize(scene.n_rows / 2.0, scene.n_cols / 2.0, 0.0)
+    assert f"{lon:.5f}°, {lat:.5f}°" in dlg.summaryLabel.text()
+    assert centre_text(scene) in dlg.summaryLabel.text()
+    assert np.isfinite(lon)
