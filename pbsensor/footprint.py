@@ -37,7 +37,7 @@ from .errors import InputError, PbsensorError, ProjectionError
 from .rpc import RPC, image_size, reference_height
 
 __all__ = ["footprint", "footprint_feature", "footprint_geojson", "border_samples",
-           "view_angles"]
+           "view_angles", "dem_height_range"]
 
 
 def _wrap(x):
@@ -117,6 +117,131 @@ def _dem_sampler(dem):
         return val, inside & np.isfinite(val)
 
     return sample
+
+
+def dem_height_range(source, dem, *, search_range: Tuple[float, float] = (-500.0, 9000.0),
+                     margin_m: Optional[float] = None) -> Tuple[float, float]:
+    """The DEM's height range over the ground the scene can see, nodata ignored.
+
+    The ground area is the convex hull of an image grid (outer pixel edges included)
+    localized at both ends of a height range (rays move with the height); every valid
+    DEM pixel whose centre falls in it counts.  Done twice: with ``search_range``, then
+    with the range found (a smaller area that still contains every visible point, as
+    the visible terrain lies within that range).  The result is widened by
+    ``margin_m`` (default: 10 % of the range, at least 50 m).  Heights are taken as
+    heights above the scene's Earth model (as the footprint's DEM option does).
+
+    Parameters
+    ----------
+    source : Scene, PushbroomModel or RPC
+    dem : path
+        DEM raster with a CRS (rasterio/pyproj).
+    search_range : (float, float)
+        Heights (m) bounding the first search.
+    margin_m : float, optional
+
+    Returns
+    -------
+    (float, float)
+        ``(low, high)`` in metres.
+
+    Raises
+    ------
+    InputError
+        DEM unreadable, without CRS, not covering the area, or without valid heights
+        there.
+
+    Examples
+    --------
+    >>> import os, tempfile, numpy as np, rasterio, pbsensor
+    >>> from rasterio.transform import from_bounds
+    >>> s = pbsensor.load_scene("demo")
+    >>> p = os.path.join(tempfile.mkdtemp(), "dem.tif")
+    >>> with rasterio.open(p, "w", driver="GTiff", width=100, height=100, count=1,
+    ...                    dtype="float32", crs="EPSG:4326",
+    ...                    transform=from_bounds(-150, -1, -149, 0, 100, 100)) as ds:
+    ...     ds.write(np.full((100, 100), 1200, "float32"), 1)
+    >>> dem_height_range(s, p)
+    (1150.0, 1250.0)
+    """
+    lo, hi = (float(v) for v in search_range)
+    for _ in range(2):
+        zmin, zmax = _dem_min_max(source, dem, lo, hi)
+        m = max(50.0, 0.1 * (zmax - zmin)) if margin_m is None else float(margin_m)
+        lo, hi = zmin - m, zmax + m
+    return lo, hi
+
+
+def _dem_min_max(source, dem, h_lo, h_hi, n=21, max_chunk=1 << 22):
+    import rasterio
+    from rasterio.errors import RasterioIOError
+    from rasterio.windows import Window, from_bounds
+    from shapely import contains_xy
+    from shapely.geometry import MultiPoint
+
+    model = _model_of(source)
+    n_rows, n_cols = image_size(source)
+    R, C = (a.ravel() for a in np.meshgrid(np.linspace(-0.5, n_rows - 0.5, n),
+                                           np.linspace(-0.5, n_cols - 0.5, n),
+                                           indexing="ij"))
+    lon1, lat1 = _localize(model, R, C, h_lo)
+    lon2, lat2 = _localize(model, R, C, h_hi)
+    lons, lats = np.concatenate([lon1, lon2]), np.concatenate([lat1, lat2])
+    ref = float(lon1[R.size // 2])
+    ulon = ref + _wrap(lons - ref)
+    hull = MultiPoint(np.c_[ulon, lats]).convex_hull
+    try:
+        ds = rasterio.open(str(dem))
+    except (RasterioIOError, OSError) as exc:
+        raise InputError(f"cannot open DEM: {str(exc).splitlines()[0]}", path=dem) from None
+    with ds:
+        if ds.crs is None:
+            raise InputError("DEM has no CRS", path=dem)
+        to_dem = from_dem = None
+        if not ds.crs.is_geographic:
+            from pyproj import Transformer
+            to_dem = Transformer.from_crs("EPSG:4326", ds.crs.to_wkt(), always_xy=True)
+            from_dem = Transformer.from_crs(ds.crs.to_wkt(), "EPSG:4326", always_xy=True)
+        ring = np.asarray(hull.exterior.coords) if hull.geom_type == "Polygon" \
+            else np.asarray(hull.coords)
+        bx, by = ring[:, 0], ring[:, 1]
+        if to_dem is not None:
+            bx, by = to_dem.transform(_wrap(bx), by)
+        x0, x1 = float(np.min(bx)), float(np.max(bx))
+        y0, y1 = float(np.min(by)), float(np.max(by))
+        b = ds.bounds
+        if not (x0 >= b.left and x1 <= b.right and y0 >= min(b.bottom, b.top)
+                and y1 <= max(b.bottom, b.top)):
+            raise InputError("DEM does not cover the scene (its ground area spans "
+                             f"x {x0:.6f} .. {x1:.6f}, y {y0:.6f} .. {y1:.6f} in the DEM's "
+                             f"CRS; the DEM {b.left:.6f} .. {b.right:.6f}, {b.bottom:.6f} "
+                             f".. {b.top:.6f})", path=dem)
+        win = from_bounds(x0, y0, x1, y1, ds.transform).round_offsets(
+            op="floor").round_lengths(op="ceil")
+        c0, r0 = max(int(win.col_off) - 1, 0), max(int(win.row_off) - 1, 0)
+        c1 = min(int(win.col_off + win.width) + 1, ds.width)
+        r1 = min(int(win.row_off + win.height) + 1, ds.height)
+        tr = ds.transform
+        zmin, zmax = np.inf, -np.inf
+        step = max(1, max_chunk // max(c1 - c0, 1))
+        cols = np.arange(c0, c1) + 0.5
+        for rs in range(r0, r1, step):
+            re_ = min(rs + step, r1)
+            z = ds.read(1, window=Window(c0, rs, c1 - c0, re_ - rs), masked=True)
+            rr = np.arange(rs, re_)[:, None] + 0.5
+            x = tr.c + tr.a * cols[None, :] + tr.b * rr
+            y = tr.f + tr.d * cols[None, :] + tr.e * rr
+            if from_dem is not None:
+                x, y = from_dem.transform(x, y)
+            x = ref + _wrap(np.asarray(x) - ref)
+            zz = np.ma.filled(z.astype(float), np.nan)
+            keep = contains_xy(hull, x, np.asarray(y)) & np.isfinite(zz)
+            if keep.any():
+                zmin = min(zmin, float(zz[keep].min()))
+                zmax = max(zmax, float(zz[keep].max()))
+    if not np.isfinite(zmin):
+        raise InputError("DEM has no valid height (all nodata) over the scene", path=dem)
+    return zmin, zmax
 
 
 def _heights_from_dem(model, rows, cols, h0, sample, dem, tol_m=0.01, max_iter=50):

@@ -448,6 +448,7 @@ class FitReport:
     height_range: Tuple[float, float]
     n_failed: int
     iterations: int
+    dem: Optional[str] = None
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -460,7 +461,8 @@ class FitReport:
         lines = [
             "RPC00B fit (terrain-independent)",
             f"  grid: {self.grid[0]} rows x {self.grid[1]} cols x {self.grid[2]} heights "
-            f"({lo:g} .. {hi:g} m), {self.n_fit_points} points",
+            f"({lo:g} .. {hi:g} m{', from the DEM' if self.dem else ''}), "
+            f"{self.n_fit_points} points",
             f"  check grid (half-step offset): {self.n_check_points} points"
             + (f", {self.n_failed} failed" if self.n_failed else ""),
             "                      max (px)     RMS (px)",
@@ -580,8 +582,8 @@ def _fit_ratio(M, y, lam, n_iter, guard):
     return num, den, it
 
 
-def fit_rpc(source, *, height_range: Sequence[float] = (-500.0, 9000.0),
-            grid_size: Tuple[int, int] = (21, 21), n_layers: int = 7,
+def fit_rpc(source, *, height_range: Optional[Sequence[float]] = None,
+            dem=None, grid_size: Tuple[int, int] = (21, 21), n_layers: int = 7,
             height_off: Optional[float] = None, regularization: float = 1e-14,
             n_iter: int = 6, n_rows: Optional[int] = None, n_cols: Optional[int] = None,
             sensor: Optional[str] = None) -> Tuple[RPC, FitReport]:
@@ -591,8 +593,14 @@ def fit_rpc(source, *, height_range: Sequence[float] = (-500.0, 9000.0),
     ----------
     source : Scene, PushbroomModel or anything with ``localize``/``project``
         The rigorous model (``localize(row, col, h, return_status=True)``).
-    height_range : (float, float)
-        Heights (m) spanned by the layers of the fit grid (default −500 … 9000 m).
+    height_range : (float, float), optional
+        Heights (m) spanned by the layers of the fit grid (default −500 … 9000 m, or
+        from ``dem``).
+    dem : path, optional
+        A DEM raster: the height range becomes the DEM's minimum and maximum over the
+        ground the scene sees, nodata ignored, widened by 10 % (at least 50 m) — see
+        :func:`pbsensor.footprint.dem_height_range`.  Not together with
+        ``height_range``.
     grid_size : (int, int)
         Image grid nodes along rows and columns (edges of the outer pixels included).
     n_layers : int
@@ -626,6 +634,13 @@ def fit_rpc(source, *, height_range: Sequence[float] = (-500.0, 9000.0),
     if not hasattr(model, "localize"):
         raise TypeError("fit_rpc needs a scene or a model with localize/project")
     nr, nc = image_size(source, n_rows, n_cols)
+    if dem is not None:
+        if height_range is not None:
+            raise RpcError("give a height range or a DEM, not both", field="height_range")
+        from .footprint import dem_height_range
+        height_range = dem_height_range(source, dem)
+    elif height_range is None:
+        height_range = (-500.0, 9000.0)
     try:
         h_lo, h_hi = (float(v) for v in height_range)
     except (TypeError, ValueError):
@@ -696,7 +711,7 @@ def fit_rpc(source, *, height_range: Sequence[float] = (-500.0, 9000.0),
               line_scale, samp_scale, lat_scale, long_scale, height_scale,
               tuple(_g15(v) for v in ln), tuple(_g15(v) for v in ld),
               tuple(_g15(v) for v in sn), tuple(_g15(v) for v in sd),
-              err_bias=0.0, err_rand=0.0,
+              err_bias=-1.0, err_rand=-1.0,
               min_long=_g15(float(_wrap180(lon_ref + dlon.min()))), min_lat=_g15(lat.min()),
               max_long=_g15(float(_wrap180(lon_ref + dlon.max()))), max_lat=_g15(lat.max()),
               n_rows=nr, n_cols=nc,
@@ -704,9 +719,12 @@ def fit_rpc(source, *, height_range: Sequence[float] = (-500.0, 9000.0),
     report = check_rpc(rpc, model, n_rows=nr, n_cols=nc, height_range=(h_lo, h_hi),
                        grid_size=(gr, gc), n_layers=n_layers, _fit=(ok.sum(), fit_err,
                                                                     max(it1, it2)))
-    # ERR_RAND: the fit's largest ground error (m) on the check grid; ERR_BIAS 0 (no
-    # bias with respect to the physical model, whose own absolute accuracy is not known).
+    # ERR_RAND: the fit's largest ground error (m) on the check grid, i.e. the RPC's
+    # error with respect to the physical model; ERR_BIAS -1 (unknown): the physical
+    # model's own absolute accuracy is not known (0 would claim a perfect model).
     rpc = rpc.replace(err_rand=_g15(report.i2g_max_m))
+    if dem is not None:
+        report = dataclasses.replace(report, dem=str(dem))
     return rpc, report
 
 

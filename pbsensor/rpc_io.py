@@ -3,9 +3,15 @@
 Forms written (byte-for-byte as GDAL 3.x writes them, numbers as ``%.15g``):
 
 - the GDAL ``RPC`` metadata domain of a raster (keys LINE_OFF … SAMP_DEN_COEFF,
-  MIN/MAX_LONG/LAT, ERR_BIAS/ERR_RAND) — :func:`write_rpc_into_raster`;
+  MIN/MAX_LONG/LAT, ERR_BIAS/ERR_RAND) — :func:`write_rpc_into_raster`; a GeoTIFF keeps
+  it in its RPC tag, which has no room for MIN/MAX_LONG/LAT (GDAL drops them, and does
+  not take them from a ``.aux.xml`` while the tag exists);
 - the ``_RPC.TXT`` sidecar (``KEY: value`` lines, coefficients ``LINE_NUM_COEFF_1`` …);
 - the DigitalGlobe ``.RPB`` keyword file.
+
+GDAL's two sidecar formats have no MIN/MAX_LONG/LAT either (GDAL 3.6 neither writes
+nor reads them there), so the validity domain survives only in memory, in a VRT or in
+vendor files; readers fall back to LONG/LAT_OFF ± SCALE.
 
 Forms read: the three above, GDAL's metadata of any raster it opens (including its own
 sidecar discovery), and vendor files: DIMAP v2 (Pléiades, SPOT 6/7; they count rows and
@@ -17,6 +23,7 @@ GDAL and rasterio are imported only inside the raster functions.
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import xml.etree.ElementTree as ET
@@ -28,6 +35,7 @@ from .fileio import atomic_path, write_atomic
 from .rpc import RPC
 
 __all__ = ["read_rpc", "write_rpc", "write_rpc_into_raster", "read_rpc_from_raster",
+           "check_rpc_target", "rpc_sidecars", "copy_with_rpc",
            "rpc_to_gdal_metadata", "rpc_from_gdal_metadata", "format_rpc_txt",
            "format_rpb", "parse_rpc_txt", "parse_rpb", "parse_rpc_xml", "SCALAR_KEYS",
            "COEFF_KEYS"]
@@ -223,7 +231,9 @@ def parse_rpc_xml(text, path=None) -> RPC:
     """Parse a vendor XML RPC: DIMAP v2 (Pléiades, SPOT 6/7) or DigitalGlobe (``<RPB>``).
 
     DIMAP's LINE_OFF/SAMP_OFF count from 1 (the centre of the top-left pixel is (1, 1));
-    1 is subtracted so that the result follows RPC00B's 0-based convention.
+    1 is subtracted so that the result follows RPC00B's 0-based convention.  DIMAP's
+    ERR_BIAS_ROW/ERR_BIAS_COL are in pixels while RPC00B's ERR_BIAS is in metres, so
+    they are not copied: ERR_BIAS stays -1 (unknown).
     """
     try:
         root = ET.fromstring(text)
@@ -242,9 +252,8 @@ def parse_rpc_xml(text, path=None) -> RPC:
         for key in _REQUIRED[:10]:
             md[key] = _xml_text(val, key, path)
         extra = {}
-        if inv.find("ERR_BIAS_ROW") is not None:
-            md["ERR_BIAS"] = max(abs(_number(_xml_text(inv, t, path), t, path))
-                                 for t in ("ERR_BIAS_ROW", "ERR_BIAS_COL"))
+        # DIMAP's ERR_BIAS_ROW/COL are pixels; RPC00B's ERR_BIAS is metres: not mixed,
+        # ERR_BIAS/ERR_RAND stay -1 (unknown)
         dom = val.find("Direct_Model_Validity_Domain")
         if dom is not None:
             try:
@@ -439,12 +448,113 @@ def write_rpc(rpc: RPC, path, *, fmt: Optional[str] = None) -> None:
     write_atomic(p, format_rpb(rpc) if fmt == "rpb" else format_rpc_txt(rpc))
 
 
-def write_rpc_into_raster(rpc: RPC, raster, *, check_size: bool = True) -> None:
-    """Attach ``rpc`` to an existing raster's GDAL RPC metadata domain.
+def rpc_sidecars(raster) -> list:
+    """The RPC sidecars GDAL would read for ``raster`` instead of its own RPC metadata:
+    existing ``<stem>.RPB`` and ``<stem>_RPC.TXT`` files beside it (any letter case,
+    as GDAL finds them).
 
-    The raster is copied to a temporary file beside it, updated there with GDAL and
-    renamed over the original, so a failure leaves the original untouched.  A raster
-    whose size differs from ``rpc.n_rows × rpc.n_cols`` is refused.
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> d = tempfile.mkdtemp()
+    >>> open(os.path.join(d, "img_rpc.txt"), "w").close()
+    >>> [p.name for p in rpc_sidecars(os.path.join(d, "img.tif"))]
+    ['img_rpc.txt']
+    """
+    p = Path(raster)
+    folder = p.parent if str(p.parent) else Path(".")
+    names = {f"{p.stem}.rpb".lower(), f"{p.stem}_rpc.txt".lower()}
+    try:
+        return sorted(q for q in folder.iterdir() if q.name.lower() in names)
+    except OSError:
+        return []
+
+
+def check_rpc_target(raster, *, n_rows: Optional[int] = None,
+                     n_cols: Optional[int] = None, replaced=()) -> None:
+    """Check that an RPC can be attached to ``raster`` and will be the one GDAL reads:
+    an existing GeoTIFF (the RPC goes into its RPC tag), of ``n_rows`` x ``n_cols``
+    when given, writable (file and folder: it is rewritten through a temporary copy),
+    with no ``.RPB`` / ``_RPC.TXT`` sidecar beside it (GDAL reads a sidecar in
+    preference to the TIFF tag, so the attached RPC would be silently ignored) except
+    those in ``replaced`` (sidecars about to be rewritten with the same RPC).
+
+    Raises
+    ------
+    RpcError
+        Naming the raster and what is wrong.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> check_rpc_target(os.path.join(tempfile.mkdtemp(), "none.tif"))
+    Traceback (most recent call last):
+    ...
+    pbsensor.errors.RpcError: ...none.tif: no such raster
+    """
+    p = Path(raster)
+    if not p.exists():
+        raise RpcError("no such raster", path=p)
+    if p.is_dir():
+        raise RpcError("is a folder, expected a GeoTIFF", path=p)
+    driver, (ny, nx) = _raster_driver_and_size(p)
+    if driver != "GTiff":
+        raise RpcError(f"is a {driver} raster: an RPC can be attached to a GeoTIFF only "
+                       f"(its RPC tag); write a sidecar instead (-o {p.stem}_RPC.TXT)",
+                       path=p)
+    if n_rows is not None and n_cols is not None and (ny, nx) != (n_rows, n_cols):
+        raise RpcError(f"raster is {ny} rows x {nx} cols but the RPC describes "
+                       f"{n_rows} x {n_cols}; refusing to attach it", path=p)
+    folder = p.parent if str(p.parent) else Path(".")
+    if not os.access(p, os.W_OK):
+        raise RpcError("cannot write: the raster is read-only", path=p)
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise RpcError(f"cannot write: no permission to write in {str(folder)!r} (the "
+                       "raster is rewritten through a temporary copy)", path=p)
+    skip = {Path(q).resolve() for q in replaced}
+    side = [q for q in rpc_sidecars(p) if q.resolve() not in skip]
+    if side:
+        raise RpcError(f"the sidecar {side[0].name} beside it holds an RPC that GDAL reads "
+                       "instead of the one written into the GeoTIFF; remove it, or write "
+                       f"the new RPC as that sidecar (-o/--rpb {side[0].name})", path=p)
+
+
+def _raster_driver_and_size(path):
+    try:
+        from osgeo import gdal
+    except ImportError:  # pragma: no cover - rasterio fallback
+        import rasterio
+        try:
+            with rasterio.open(str(path)) as ds:
+                return ds.driver, (ds.height, ds.width)
+        except rasterio.errors.RasterioIOError as exc:
+            raise RpcError(f"cannot open raster: {_first_line(exc)}", path=path) from None
+    with _gdal_errors(gdal):
+        try:
+            ds = gdal.Open(str(path))
+        except RuntimeError as exc:
+            raise RpcError(f"cannot open raster: {_first_line(exc)}", path=path) from None
+    if ds is None:
+        raise RpcError("cannot open raster", path=path)
+    out = ds.GetDriver().ShortName, (ds.RasterYSize, ds.RasterXSize)
+    ds = None
+    return out
+
+
+def write_rpc_into_raster(rpc: RPC, raster, *, check_size: bool = True) -> None:
+    """Attach ``rpc`` to an existing GeoTIFF's GDAL RPC metadata (its RPC tag).
+
+    The raster is checked first (:func:`check_rpc_target`: a writable GeoTIFF of the
+    RPC's size, no ``.RPB``/``_RPC.TXT`` sidecar that GDAL would read instead), then
+    copied to a temporary file beside it, updated there with GDAL and renamed over the
+    original, so a failure leaves the original untouched.
+
+    Notes
+    -----
+    The TIFF RPC tag holds ERR_BIAS, ERR_RAND, the offsets, scales and coefficients
+    only: MIN/MAX_LONG/LAT (the validity domain) are not kept, and GDAL does not read
+    them from a ``.aux.xml`` either while the tag exists (nor from its ``_RPC.TXT`` /
+    ``.RPB`` sidecars, whose formats lack them).
 
     Examples
     --------
@@ -461,21 +571,26 @@ def write_rpc_into_raster(rpc: RPC, raster, *, check_size: bool = True) -> None:
     True
     """
     p = Path(raster)
-    if not p.exists():
-        raise RpcError("no such raster", path=p)
-    ny, nx = raster_size(p)
-    if check_size and rpc.n_rows is not None and rpc.n_cols is not None:
-        if (ny, nx) != (rpc.n_rows, rpc.n_cols):
-            raise RpcError(f"raster is {ny} rows x {nx} cols but the RPC describes "
-                           f"{rpc.n_rows} x {rpc.n_cols}; refusing to attach it",
-                           path=p)
-    md = rpc_to_gdal_metadata(rpc)
+    check_rpc_target(p, n_rows=rpc.n_rows if check_size else None,
+                     n_cols=rpc.n_cols if check_size else None)
     with atomic_path(p) as tmp:
-        shutil.copyfile(p, tmp)
-        _set_rpc_metadata(tmp, md)
+        copy_with_rpc(rpc, p, tmp)
 
 
-def _set_rpc_metadata(path, md):
+def copy_with_rpc(rpc: RPC, raster, tmp) -> None:
+    """Copy ``raster`` to ``tmp`` and set ``rpc`` as its RPC metadata there (errors
+    name ``raster``, not the temporary file); the caller renames ``tmp`` (see
+    :func:`pbsensor.fileio.atomic_path`)."""
+    try:
+        shutil.copyfile(raster, tmp)
+    except OSError as exc:
+        raise RpcError(f"cannot copy the raster: {exc.strerror or exc}",
+                       path=raster) from None
+    _set_rpc_metadata(tmp, rpc_to_gdal_metadata(rpc), shown=raster)
+
+
+def _set_rpc_metadata(path, md, shown=None):
+    shown = path if shown is None else shown
     try:
         from osgeo import gdal
     except ImportError:  # pragma: no cover - rasterio fallback
@@ -492,4 +607,4 @@ def _set_rpc_metadata(path, md):
             ds = None
         except RuntimeError as exc:
             raise RpcError(f"cannot write RPC metadata: {_first_line(exc)}",
-                           path=path) from None
+                           path=shown) from None

@@ -352,7 +352,7 @@ def refine_rpc_command(*, rpc: str, gcp: str, model: str = "shift",
 
     from .fileio import write_atomic
     from .gcps import read_gcps
-    from .rpc_io import read_rpc, write_rpc, write_rpc_into_raster
+    from .rpc_io import check_rpc_target, read_rpc, write_rpc, write_rpc_into_raster
 
     src = read_rpc(rpc)
     gcps = read_gcps(gcp, crs=gcp_crs)
@@ -363,6 +363,7 @@ def refine_rpc_command(*, rpc: str, gcp: str, model: str = "shift",
         if not _is_raster(rpc):
             raise RpcError("no output given: use -o FILE, or give a raster as --rpc to "
                            "write the refined RPC into it", path=rpc)
+        check_rpc_target(rpc, n_rows=src.n_rows, n_cols=src.n_cols)
     else:
         out = Path(output)
         if not out.parent.exists():

@@ -314,3 +314,87 @@ def test_fit_never_puts_a_pole_in_the_scene():
     M = rpc_monomials(L, P, H)
     for den in (rpc.line_den, rpc.samp_den):
         assert (np.asarray(den) @ M).min() > 0.1
+
+
+# -- height range from a DEM -------------------------------------------------------------
+
+def _dem_for_demo(path, demo_scene, crs="EPSG:4326", n=600):
+    """300 m everywhere, 1000 m around the image centre's ground point, 8000 m in a patch
+    far outside the scene, and a nodata (-9999) patch inside it."""
+    import rasterio
+    from pyproj import Transformer
+    from rasterio.transform import from_bounds
+    fp = pbsensor.footprint(demo_scene)
+    x0, y0, x1, y1 = fp.bounds
+    lon_c, lat_c = demo_scene.model.localize(demo_scene.n_rows / 2, demo_scene.n_cols / 2,
+                                             0.0)
+    b = (x0 - 0.3, y0 - 0.3, x1 + 0.3, y1 + 0.3)
+    to = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+    (bx0, bx1), (by0, by1) = to.transform([b[0], b[2]], [b[1], b[3]])
+    tr = from_bounds(bx0, by0, bx1, by1, n, n)
+    cols, rows = np.meshgrid(np.arange(n) + 0.5, np.arange(n) + 0.5)
+    X = tr.c + tr.a * cols
+    Y = tr.f + tr.e * rows
+    lon, lat = Transformer.from_crs(crs, "EPSG:4326", always_xy=True).transform(X, Y)
+    z = np.full((n, n), 300.0, "float32")
+    z[np.hypot(lon - lon_c, lat - lat_c) < 0.002] = 1000.0
+    z[(lon > x1 + 0.15) & (lat > y1 + 0.15)] = 8000.0          # not seen by the scene
+    z[np.hypot(lon - lon_c - 0.03, lat - lat_c) < 0.01] = -9999.0   # nodata
+    with rasterio.open(path, "w", driver="GTiff", width=n, height=n, count=1,
+                       dtype="float32", crs=crs, transform=tr, nodata=-9999.0) as ds:
+        ds.write(z, 1)
+    return fp
+
+
+@pytest.mark.parametrize("crs", ["EPSG:4326", "EPSG:3857"])
+def test_fit_height_range_from_a_dem(tmp_path, demo_scene, crs):
+    _dem_for_demo(tmp_path / "dem.tif", demo_scene, crs=crs)
+    rpc, rep = fit_rpc(demo_scene, dem=tmp_path / "dem.tif")
+    # DEM min 300, max 1000 over the area (the 8000 m patch outside and nodata ignored),
+    # widened by 10 % of the range (70 m)
+    assert rep.height_range == pytest.approx((230.0, 1070.0))
+    assert rep.dem == str(tmp_path / "dem.tif") and "from the DEM" in str(rep)
+    assert rep.g2i_max_px < 1e-4 and rep.i2g_max_px < 1e-4
+    assert 230.0 <= rpc.height_off <= 1070.0
+    with pytest.raises(pbsensor.RpcError, match="not both"):
+        fit_rpc(demo_scene, dem=tmp_path / "dem.tif", height_range=(0, 100))
+
+
+def test_dem_not_covering_or_all_nodata(tmp_path, demo_scene):
+    import rasterio
+    from rasterio.transform import from_bounds
+    x0, y0, x1, y1 = pbsensor.footprint(demo_scene).bounds
+    with rasterio.open(tmp_path / "half.tif", "w", driver="GTiff", width=10, height=10,
+                       count=1, dtype="float32", crs="EPSG:4326",
+                       transform=from_bounds(x0, y0, 0.5 * (x0 + x1), y1, 10, 10)) as ds:
+        ds.write(np.zeros((10, 10), "float32"), 1)
+    with pytest.raises(pbsensor.InputError, match="does not cover"):
+        fit_rpc(demo_scene, dem=tmp_path / "half.tif")
+    with rasterio.open(tmp_path / "nd.tif", "w", driver="GTiff", width=10, height=10,
+                       count=1, dtype="float32", crs="EPSG:4326", nodata=-1.0,
+                       transform=from_bounds(x0 - 1, y0 - 1, x1 + 1, y1 + 1, 10, 10)) as ds:
+        ds.write(np.full((10, 10), -1.0, "float32"), 1)
+    with pytest.raises(pbsensor.InputError, match="no valid height"):
+        fit_rpc(demo_scene, dem=tmp_path / "nd.tif")
+
+
+def test_cli_rpc_dem(tmp_path, demo_scene):
+    import json
+
+    from click.testing import CliRunner
+
+    from pbsensor.cli.main import cli
+    _dem_for_demo(tmp_path / "dem.tif", demo_scene)
+    out = tmp_path / "a_RPC.TXT"
+    res = CliRunner().invoke(cli, ["rpc", "--scene", "demo", "-o", str(out), "--dem",
+                                   str(tmp_path / "dem.tif"), "--json"])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.output)["height_range"] == pytest.approx([230.0, 1070.0])
+    assert read_rpc(out).height_off >= 230.0
+    out.unlink()
+    for args, msg in [(["--dem", str(tmp_path / "dem.tif"), "--height-range", "0,10"],
+                       "not both"),
+                      (["--dem", str(tmp_path / "none.tif")], "cannot open DEM")]:
+        res = CliRunner().invoke(cli, ["rpc", "--scene", "demo", "-o", str(out), *args])
+        assert res.exit_code == 2 and msg in res.stderr and not out.exists(), res.output
+        assert len(res.stderr.strip().splitlines()) == 1

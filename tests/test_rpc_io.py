@@ -206,16 +206,118 @@ def test_cli_json_report_and_height_range(tmp_path):
 
 @pytest.mark.parametrize("args,msg", [
     (["--into", "{tmp}/small.tif"], "refusing"),
-    (["--into", "{tmp}/none.tif"], "cannot open raster"),
+    (["--into", "{tmp}/none.tif"], "no such raster"),
+    (["--into", "{tmp}/junk.tif"], "cannot open raster"),
     ([], "give at least one"),
-    (["-o", "{tmp}/nodir/a_RPC.TXT"], "output folder does not exist"),
+    (["-o", "{tmp}/nodir/a_RPC.TXT"], "does not exist"),
     (["-o", "{tmp}/a_RPC.TXT", "--height-range", "9,1"], "LOW < HIGH"),
 ])
 def test_cli_bad_input_exit_2_nothing_written(tmp_path, args, msg):
     _sparse_tif(tmp_path / "small.tif", 10, 10)
+    (tmp_path / "junk.tif").write_bytes(b"II*\x00" + b"\x00\xff" * 50)
     before = sorted(os.listdir(tmp_path))
     args = [a.replace("{tmp}", str(tmp_path)) for a in args]
     res = CliRunner().invoke(_cli(), ["rpc", "--scene", "demo", *args])
     assert res.exit_code == 2
     assert msg in res.output and "Traceback" not in res.output
     assert sorted(os.listdir(tmp_path)) == before
+
+
+# -- --into: sidecars GDAL would read instead, all outputs validated first ----------------
+
+@pytest.mark.parametrize("sidecar", ["img_RPC.TXT", "img.RPB", "img_rpc.txt", "img.rpb"])
+def test_into_refuses_a_raster_whose_sidecar_gdal_reads_instead(tmp_path, rpc, demo_scene,
+                                                                 sidecar):
+    tif = tmp_path / "img.tif"
+    _sparse_tif(tif, demo_scene.n_rows, demo_scene.n_cols)
+    old = rpc.replace(line_off=100.0)
+    write_rpc(old, tmp_path / sidecar)
+    # the fact behind the refusal: GDAL reads the sidecar, not the TIFF tag
+    assert float(gdal.Open(str(tif)).GetMetadata("RPC")["LINE_OFF"]) == 100.0
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    with pytest.raises(pbsensor.RpcError, match=f"sidecar {sidecar} .*GDAL reads"):
+        write_rpc_into_raster(rpc, tif)
+    res = CliRunner().invoke(_cli(), ["rpc", "--scene", "demo", "--into", str(tif)])
+    assert res.exit_code == 2 and sidecar in res.stderr and "remove it" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_into_with_the_same_sidecar_in_one_command_is_consistent(tmp_path, demo_scene):
+    """``-o img_RPC.TXT --into img.tif``: the sidecar GDAL reads holds the same RPC
+    (and it may exist from a previous run)."""
+    tif = tmp_path / "img.tif"
+    _sparse_tif(tif, demo_scene.n_rows, demo_scene.n_cols)
+    for _ in range(2):
+        res = CliRunner().invoke(_cli(), ["rpc", "--scene", "demo", "-o",
+                                          str(tmp_path / "img_RPC.TXT"), "--into", str(tif)])
+        assert res.exit_code == 0, res.output
+    md = gdal.Open(str(tif)).GetMetadata("RPC")
+    side = rpc_to_gdal_metadata(read_rpc(tmp_path / "img_RPC.TXT"))
+    assert {k: [float(x) for x in v.split()] for k, v in md.items()} == \
+        {k: [float(x) for x in v.split()] for k, v in side.items()}
+
+
+def test_into_a_png_leaves_nothing_written_and_names_the_users_file(tmp_path):
+    """The audit's case: the sidecars used to be written before --into failed, and the
+    error named the temporary copy (.big.xxxx.png)."""
+    png = tmp_path / "big.png"
+    # (a PNG of the scene's size would be large: the driver is refused before the size)
+    gdal.GetDriverByName("PNG").CreateCopy(str(png), gdal.GetDriverByName("MEM").Create(
+        "", 30, 20, 1))
+    before = sorted(os.listdir(tmp_path))
+    res = CliRunner().invoke(_cli(), ["rpc", "--scene", "demo", "-o",
+                                      str(tmp_path / "a_RPC.TXT"), "--rpb",
+                                      str(tmp_path / "a.RPB"), "--into", str(png)])
+    assert res.exit_code == 2, res.output
+    err = res.stderr.strip()
+    assert len(err.splitlines()) == 1 and str(png) in err and "GeoTIFF" in err
+    assert ".big." not in err
+    assert sorted(os.listdir(tmp_path)) == before
+
+
+def test_into_a_read_only_geotiff_is_refused_before_any_output(tmp_path, demo_scene):
+    tif = tmp_path / "ro.tif"
+    _sparse_tif(tif, demo_scene.n_rows, demo_scene.n_cols)
+    os.chmod(tif, 0o444)
+    try:
+        if os.access(tif, os.W_OK):
+            pytest.skip("running as a user who can write read-only files")
+        res = CliRunner().invoke(_cli(), ["rpc", "--scene", "demo", "-o",
+                                          str(tmp_path / "a_RPC.TXT"), "--into", str(tif)])
+        assert res.exit_code == 2 and "read-only" in res.stderr
+        assert sorted(os.listdir(tmp_path)) == ["ro.tif"]
+    finally:
+        os.chmod(tif, 0o644)
+
+
+def test_geotiff_tag_drops_min_max_and_the_cli_says_so(tmp_path, rpc, demo_scene):
+    """The TIFF RPC tag has no room for MIN/MAX_LONG/LAT (GDAL drops them, and does not
+    take them from a .aux.xml while the tag exists, nor from its sidecar formats): the
+    CLI says so."""
+    tif = tmp_path / "img.tif"
+    _sparse_tif(tif, demo_scene.n_rows, demo_scene.n_cols)
+    res = CliRunner().invoke(_cli(), ["rpc", "--scene", "demo", "--into", str(tif)])
+    assert res.exit_code == 0, res.output
+    assert "MIN/MAX_LONG/LAT" in res.output and "lost" in res.output
+    md = gdal.Open(str(tif)).GetMetadata("RPC")
+    assert "MIN_LONG" not in md and "LINE_NUM_COEFF" in md
+    assert "MIN/MAX_LONG/LAT" in CliRunner().invoke(_cli(), ["rpc", "--help"]).output
+    md = rpc_to_gdal_metadata(rpc)
+    assert "MIN_LONG" in md
+    items = "".join(f'<MDI key="{k}">{v}</MDI>' for k, v in md.items())
+    (tmp_path / "img.tif.aux.xml").write_text(
+        f'<PAMDataset><Metadata domain="RPC">{items}</Metadata></PAMDataset>')
+    assert "MIN_LONG" not in gdal.Open(str(tif)).GetMetadata("RPC")
+    write_rpc(rpc, tmp_path / "x_RPC.TXT")   # GDAL's own sidecar format lacks them too
+    assert read_rpc(tmp_path / "x_RPC.TXT").min_long is None
+
+
+def test_err_bias_is_unknown_unless_known(rpc):
+    """ERR_BIAS 0 would claim a perfect model; DIMAP's ERR_BIAS_ROW/COL are pixels,
+    not RPC00B's metres."""
+    assert rpc.err_bias == -1.0 and 0 < rpc.err_rand < 1e-3
+    assert rpc_to_gdal_metadata(rpc)["ERR_BIAS"] == "-1"
+    for name in ("rpc_PLEIADES.xml", "rpc_SPOT6.xml"):
+        assert read_rpc(os.path.join(VENDOR, name)).err_bias == -1.0
+    assert read_rpc(os.path.join(VENDOR, "rpc_IKONOS.txt")).err_bias == 3.31   # metres

@@ -9,6 +9,8 @@ from .options import scene_option
 
 def _height_range(ctx, param, value):
     from ..errors import InputError
+    if value is None:
+        return None
     try:
         lo, hi = (float(v) for v in value.split(","))
     except ValueError:
@@ -25,51 +27,75 @@ def _height_range(ctx, param, value):
               help="Write a GDAL _RPC.TXT sidecar.")
 @click.option("--rpb", "rpb", default=None, metavar="FILE.RPB", help="Write an .RPB sidecar.")
 @click.option("--into", "into", default=None, metavar="IMAGE.TIF",
-              help="Attach the RPC to this raster's RPC metadata (must be the scene's size).")
-@click.option("--height-range", "height_range", default="-500,9000", show_default=True,
-              callback=_height_range, metavar="LOW,HIGH",
-              help="Heights (m) covered by the fit's height layers.")
+              help="Attach the RPC to this GeoTIFF's RPC tag (must be the scene's size, "
+                   "with no .RPB/_RPC.TXT sidecar beside it, which GDAL would read "
+                   "instead).  The tag, like GDAL's sidecar formats, has no room for "
+                   "MIN/MAX_LONG/LAT: they are lost.")
+@click.option("--height-range", "height_range", default=None, callback=_height_range,
+              metavar="LOW,HIGH",
+              help="Heights (m) covered by the fit's height layers  [default: -500,9000, "
+                   "or from --dem].")
+@click.option("--dem", "dem", default=None, metavar="DEM.TIF",
+              help="Take the height range from this DEM: its min/max over the ground the "
+                   "scene sees (nodata ignored), plus a 10 % margin (at least 50 m).")
 @click.option("--json", "as_json", is_flag=True, help="Print the fit report as JSON.")
-def rpc(scene_path, output, rpb, into, height_range, as_json):
+def rpc(scene_path, output, rpb, into, height_range, dem, as_json):
     """Fit a terrain-independent RPC00B to the scene's physical model.
 
     The fit uses the image grid (outer pixel edges included) at 7 height layers over
     the height range, and is checked on an independent grid offset by half a step;
     the report gives max and RMS errors in pixels, ground->image and image->ground.
-    Written RPCs follow GDAL's formats and pixel convention (GDAL adds 0.5).
+    Written RPCs follow GDAL's formats and pixel convention (GDAL adds 0.5).  Every
+    output is checked before the fit and all are written together (temporary files
+    renamed at the end): a bad one leaves nothing written.
 
     \b
     Examples:
       pbsensor rpc --scene demo -o demo_RPC.TXT
       pbsensor rpc --scene scene.json --rpb image.RPB --height-range 0,3000
-      pbsensor rpc --scene scene.json --into image.tif
+      pbsensor rpc --scene scene.json --into image.tif --dem dem.tif
     """
     import json
+    from contextlib import ExitStack
+    from pathlib import Path
 
     from ..errors import InputError
+    from ..fileio import atomic_path, check_writable
     from ..rpc import fit_rpc
-    from ..rpc_io import raster_size, write_rpc, write_rpc_into_raster
+    from ..rpc_io import check_rpc_target, copy_with_rpc, format_rpb, format_rpc_txt
     from ..scene import load_scene
 
     if not (output or rpb or into):
         raise InputError("give at least one of -o FILE_RPC.TXT, --rpb FILE.RPB, "
                          "--into IMAGE.TIF")
+    if dem is not None and height_range is not None:
+        raise InputError("give --height-range or --dem, not both", field="--dem")
+    given = [p for p in (output, rpb, into) if p]
+    resolved = [Path(p).resolve() for p in given]
+    if len(set(resolved)) < len(resolved):
+        raise InputError("the same file is given twice among -o, --rpb and --into",
+                         path=given[0])
+    # every output is validated before the fit, and before anything is written
+    check_writable(output, rpb)
     scene = load_scene(scene_path)
     if into:
-        ny, nx = raster_size(into)  # fail early, before the fit
-        if (ny, nx) != (scene.n_rows, scene.n_cols):
-            raise InputError(f"raster is {ny} rows x {nx} cols but the scene is "
-                             f"{scene.n_rows} x {scene.n_cols}; refusing to attach the RPC",
-                             path=into)
-    from pathlib import Path
-    for p in (output, rpb):
-        if p and not Path(p).parent.exists():
-            raise InputError("output folder does not exist", path=p)
-    model, report = fit_rpc(scene, height_range=height_range)
-    if output:
-        write_rpc(model, output, fmt="txt")
-    if rpb:
-        write_rpc(model, rpb, fmt="rpb")
-    if into:
-        write_rpc_into_raster(model, into)
+        # a sidecar written by this command holds the same RPC: no conflict
+        check_rpc_target(into, n_rows=scene.n_rows, n_cols=scene.n_cols,
+                         replaced=[p for p in (output, rpb) if p])
+    model, report = fit_rpc(scene, height_range=height_range, dem=dem)
+    with ExitStack() as stack:
+        if output:
+            tmp = stack.enter_context(atomic_path(output, suffix=".tmp"))
+            tmp.write_text(format_rpc_txt(model), encoding="utf-8")
+        if rpb:
+            tmp = stack.enter_context(atomic_path(rpb, suffix=".tmp"))
+            tmp.write_text(format_rpb(model), encoding="utf-8")
+        if into:
+            tmp = stack.enter_context(atomic_path(into))
+            copy_with_rpc(model, into, tmp)
     click.echo(json.dumps(report.to_dict(), indent=2) if as_json else str(report))
+    if into and not as_json:
+        click.echo(f"note: RPC written into {into}; a GeoTIFF's RPC tag (like GDAL's "
+                   "_RPC.TXT and .RPB formats) has no room for MIN/MAX_LONG/LAT, the "
+                   "validity domain: they are lost (readers fall back to LONG/LAT_OFF ± "
+                   "SCALE)")
