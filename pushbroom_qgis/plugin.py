@@ -472,12 +472,13 @@ class PushbroomPlugin:
             return
         self.undo_refinement()
 
-    def residual_vectors_layer(self, records, *, max_fraction=0.08):
+    def residual_vectors_layer(self, records, *, max_fraction=0.15):
         """Lines from each GCP to where the model localizes its image point at the GCP
         height: for the current scene, and for the scene before the last refinement
         (before/after).  Residuals in local East/North metres (pbsensor's Earth model),
-        exaggerated so the longest spans ``max_fraction`` of the GCP spread (the factor is
-        in the layer name and the legend); None without a scene."""
+        exaggerated by a power of ten so the longest residual of a GCP that was not
+        rejected spans at most ``max_fraction`` of the GCP spread (the factor is in the
+        layer name and the legend); None without a scene."""
         if self.scene is None or not records:
             return None
         import numpy as np
@@ -500,8 +501,14 @@ class PushbroomPlugin:
         Xc = X - X.mean(axis=1, keepdims=True)
         E0, N0, _U = earth.enu_basis(float(np.mean(lon0)), float(np.mean(lat0)))
         spread = max(float(np.ptp(E0 @ Xc)), float(np.ptp(N0 @ Xc)), 1.0)
-        dmax = max((float(np.nanmax(np.hypot(de, dn))) for _k, _key, de, dn, *_ in res
-                    if np.isfinite(np.hypot(de, dn)).any()), default=0.0)
+        # the scale follows the GCPs kept by the refinement (a rejected outlier would
+        # shrink every other vector to nothing; its own vector is drawn longer)
+        kept = np.array([not r.get("rejected") for r in records])
+        if not kept.any():
+            kept[:] = True
+        lengths = [np.hypot(de, dn)[kept] for _k, _key, de, dn, *_ in res]
+        dmax = max((float(np.nanmax(v)) for v in lengths if np.isfinite(v).any()),
+                   default=0.0)
         k = 1.0
         if dmax > 0:
             k = max(1.0, float(10 ** np.floor(np.log10(max_fraction * spread / dmax))))

@@ -240,9 +240,16 @@ class SceneDialog(MessagesMixin, BASE, FORM):
             self._rows_from_duration()
         self.startTimeEdit.setText(doc.get("start_time") or "")
         self._validate_start_time()
+        for f in self.fields.values():  # read-only groups show no "required" message
+            f.validate()
 
     def _set_group_editable(self, group, note, editable, part, name, names):
         group.setEnabled(editable)
+        if group.property("editableTitle") is None:
+            group.setProperty("editableTitle", group.title())
+        title = group.property("editableTitle")
+        group.setTitle(title if editable else
+                       f"{title.split(' (')[0]} ({part.get('model', '?')}, read-only)")
         if not editable:
             self._passthrough[name] = copy.deepcopy(part)
             text = _note(name, names, part)

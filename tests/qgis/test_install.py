@@ -101,11 +101,20 @@ def test_raster_menu_entries_and_toolbar(installed, menus, qgis_iface):
     tb = installed.toolbar
     assert tb is not None and tb.windowTitle() == "Pushbroom Sensor"
     assert [a.text() for a in tb.actions()] == [e for e in ENTRIES if e != "Undo scene change"]
-    # every action whose pbsensor API exists is enabled; undo waits for a refinement
+    # every action whose pbsensor API exists is enabled; undo waits for a scene change
+    # (other tests may have left some on the stack of this session's plugin)
+    installed.previous_scenes.clear()
+    installed.update_actions()
     feats = installed.features()
     for key, action in installed.actions.items():
         if key == "undo":
             assert not action.isEnabled()
         else:
             assert action.isEnabled() == (feats[key] is None), key
+    scene = installed.scene or __import__("pbsensor").load_scene("demo")
+    installed.set_scene(scene)
+    installed.set_scene(scene.with_model(scene.model), keep_previous=True)
+    assert installed.actions["undo"].isEnabled()
+    installed.undo_refinement()
+    assert not installed.actions["undo"].isEnabled()
     assert all(v is None for k, v in feats.items()), feats  # all APIs have landed

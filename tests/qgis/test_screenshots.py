@@ -22,6 +22,49 @@ def _check_png(path, min_colors=20):
     assert len(sample) >= min_colors, path  # not a blank image
 
 
+def _near(c, rgb, tol=40):
+    return all(abs(a - b) <= tol for a, b in zip((c.red(), c.green(), c.blue()), rgb))
+
+
+def _draw_legend(img, layers):
+    """Draw the QGIS legend of ``layers`` (QgsLegendRenderer) in the top-right corner of
+    the rendered map; returns its size in pixels."""
+    from qgis.core import (
+        QgsLayerTree,
+        QgsLayerTreeModel,
+        QgsLegendRenderer,
+        QgsLegendSettings,
+        QgsRenderContext,
+    )
+    from qgis.PyQt.QtCore import QRectF
+    from qgis.PyQt.QtGui import QPainter
+
+    root = QgsLayerTree()
+    for lyr in layers:
+        root.addLayer(lyr)
+    model = QgsLayerTreeModel(root)
+    settings = QgsLegendSettings()
+    settings.setTitle("Legend")
+    renderer = QgsLegendRenderer(model, settings)
+    painter = QPainter(img)
+    painter.setRenderHint(QPainter.Antialiasing)
+    px_per_mm = img.logicalDpiX() / 25.4
+    # QGIS 3.22 draws the legend in millimetres: scale the painter, context factor 1
+    ctx = QgsRenderContext.fromQPainter(painter)
+    ctx.setScaleFactor(1.0)
+    size_mm = renderer.minimumSize(ctx)
+    w, h = size_mm.width() * px_per_mm, size_mm.height() * px_per_mm
+    x0 = img.width() - w - 24  # top-right corner
+    painter.fillRect(QRectF(x0 - 6, 6, w + 12, h + 12), QColor(255, 255, 255, 235))
+    painter.setPen(QColor(120, 120, 120))
+    painter.drawRect(QRectF(x0 - 6, 6, w + 12, h + 12))
+    painter.translate(x0, 12)
+    painter.scale(px_per_mm, px_per_mm)
+    renderer.drawLegend(ctx)
+    painter.end()
+    return w, h
+
+
 def _grab(dlg, path):
     dlg.resize(dlg.sizeHint().expandedTo(dlg.size()))
     process_events()
@@ -46,6 +89,13 @@ def test_dialog_and_map_screenshots(plugin, truth, docs_dir):
     process_events(300)
     sdlg._update_summary()
     _grab(sdlg, docs_dir / "qgis_scene_dialog.png")
+    # a scene with parts the dialog shows read-only (WGS 84, Kepler platform, orbit_attitude)
+    from conftest import ROOT
+    assert sdlg.load_file(str(ROOT / "examples" / "cbers2b_hrc" / "scene_kepler.json"))
+    sdlg.bar.clearWidgets()
+    sdlg._update_summary()
+    assert len(sdlg.read_only_notes()) == 3
+    _grab(sdlg, docs_dir / "qgis_scene_dialog_kepler.png")
     sdlg.reject()
 
     scene = truth["scene"]
@@ -76,7 +126,16 @@ def test_dialog_and_map_screenshots(plugin, truth, docs_dir):
     fdlg2.buttonBox.button(QDialogButtonBox.Ok).click()
     wait_for(lambda: plugin.task is None)
     gdlg.bar.clearWidgets()
-    gdlg.resize(1250, 740)
+    # wide enough for every column (the status column last)
+    tab = gdlg.table
+    tab.resizeColumnsToContents()
+    need = (tab.horizontalHeader().length() + tab.verticalHeader().width()
+            + 2 * tab.frameWidth() + tab.verticalScrollBar().sizeHint().width())
+    extra = gdlg.width() - tab.viewport().width()
+    gdlg.resize(max(1250, need + extra + 40), 740)
+    process_events()
+    last = tab.columnCount() - 1
+    assert tab.columnViewportPosition(last) + tab.columnWidth(last) <= tab.viewport().width()
     _grab(gdlg, docs_dir / "qgis_gcp_table.png")
     gcps = gdlg.add_layer()
 
@@ -91,13 +150,15 @@ def test_dialog_and_map_screenshots(plugin, truth, docs_dir):
     ms.setDestinationCrs(QgsCoordinateReferenceSystem("EPSG:4326"))
     ext = fp.extent()
     ext.scale(1.25)
-    ms.setOutputSize(QSize(900, 700))
+    ms.setOutputSize(QSize(1250, 700))  # room on the right for the legend
     ms.setExtent(ext)
     ms.setBackgroundColor(QColor(255, 255, 255))
     job = QgsMapRendererParallelJob(ms)
     job.start()
     job.waitForFinished()
     img = job.renderedImage()
+    legend_size = _draw_legend(img, layers[:3])
+    assert legend_size[0] > 40 and legend_size[1] > 80
     path = docs_dir / "qgis_map_footprint_gcps.png"
     assert img.save(str(path))
     _check_png(path, min_colors=4)
@@ -105,4 +166,10 @@ def test_dialog_and_map_screenshots(plugin, truth, docs_dir):
     reds = sum(1 for x in range(0, img.width(), 2) for y in range(0, img.height(), 2)
                if QColor(img.pixel(x, y)).red() > 180 and QColor(img.pixel(x, y)).green() < 60)
     assert reds > 5
+    # before/after residual vectors are drawn (orange dashes, purple lines)
+    vec = proj.mapLayer(plugin.layers["residuals"])
+    assert {f["kind"] for f in vec.getFeatures()} == {"before", "after"}
+    oranges = sum(1 for x in range(0, img.width(), 2) for y in range(0, img.height(), 2)
+                  if _near(QColor(img.pixel(x, y)), (245, 121, 0)))
+    assert oranges > 20
     assert pbsensor.footprint(scene).intersects(pbsensor.footprint(plugin.scene))
