@@ -88,6 +88,7 @@ class FootprintDialog(MessagesMixin, BASE, FORM):
             out.append("Give the layer a name")
         return out
 
+    @guarded_slot
     def _changed(self, *_):
         if not self._ready:
             return

@@ -78,6 +78,7 @@ class RefineDialog(MessagesMixin, BASE, FORM):
         self.methodCombo.setCurrentIndex(i)
         return True
 
+    @guarded_slot
     def _changed(self, *_):
         m = self.methodCombo.currentData()
         why = self.problems.get(m)

@@ -61,6 +61,7 @@ class RpcDialog(MessagesMixin, BASE, FORM):
             return "Highest height: must be above the lowest height"
         return None
 
+    @guarded_slot
     def _raster_changed(self, path):
         if path and not self.txtFile.filePath():
             self.txtFile.setFilePath(rpc_txt_for(path))
@@ -81,6 +82,7 @@ class RpcDialog(MessagesMixin, BASE, FORM):
                 out.append("Choose the raster (to add it to the project)")
         return out
 
+    @guarded_slot
     def _changed(self, *_):
         self.hmin.validate()
         self.hmax.validate()

@@ -403,6 +403,7 @@ class SceneDialog(MessagesMixin, BASE, FORM):
         self.startTimeMsg.setText(err.split(": ", 1)[-1] if err else "optional, UTC")
         self.startTimeMsg.setStyleSheet(ERROR_STYLE if err else OK_STYLE)
 
+    @guarded_slot
     def _changed(self, *_):
         if getattr(self, "_loading", False):
             return
@@ -461,11 +462,13 @@ class SceneDialog(MessagesMixin, BASE, FORM):
         self._rows_from_duration()
         self._changed()
 
+    @guarded_slot
     def _rows_from_duration(self, *_):
         dur, dt = self.fields["duration"], self.fields["dwellTime"]
         if dur.error() is None and dt.error() is None and dur.text() and dt.text():
             self.fields["nRows"].set_value(max(1, int(round(dur.value() / dt.value()))))
 
+    @guarded_slot
     def _sun_sync_toggled(self, on):
         self.inclinationEdit.setEnabled(not on)
         self._update_sun_sync()
@@ -492,6 +495,7 @@ class SceneDialog(MessagesMixin, BASE, FORM):
             self.inclinationMsg.setText(str(exc).split(": ", 1)[-1])
             self.inclinationMsg.setStyleSheet(ERROR_STYLE)
 
+    @guarded_slot
     def _attitude_mode_changed(self, *_):
         guid = self.guidanceRadio.isChecked()
         if not guid and any(self.fields[p].error() for p, *_ in COEFFS):

@@ -522,3 +522,22 @@ def test_residual_vectors_in_metres_and_report_rmse(plugin, truth, tmp_path):
         assert abs(drawn - k * dist) <= 1e-3 * k * dist + 1e-6
     p05 = [f for f in feats if f["id"] == "P05" and f["kind"] == "after"][0]
     assert 150 < p05["res_m"] < 300  # the 0.002° outlier, in metres
+
+
+def test_unexpected_exception_in_a_slot_is_one_message_line(plugin, truth, monkeypatch,
+                                                            no_traceback_dialog):
+    # fault injection: whatever a handler raises ends in the dialog's message bar
+    from pushbroom_qgis import layers
+
+    def boom(*a, **k):
+        raise RuntimeError("GDAL said no\nsecond line of detail")
+    monkeypatch.setattr(layers, "read_point_layer", boom)
+    layer = QgsVectorLayer("Point?crs=EPSG:4326&field=row:double&field=col:double", "pts",
+                           "memory")
+    QgsProject.instance().addMapLayer(layer)
+    dlg = gcp_dlg(plugin)
+    dlg.layerCombo.setLayer(layer)
+    dlg.loadLayerButton.click()
+    assert dlg.messages(Qgis.Critical) == [
+        "RuntimeError: GDAL said no (details in the log panel, tab 'Pushbroom Sensor')"]
+    assert no_traceback_dialog == []
