@@ -307,7 +307,7 @@ def chi2_test(omega: float, dof: int, sigma0_prior_sq: float = 1.0, confidence: 
 
 def adjust(fun, x0, obs, sigma_obs, prior=None, sigma_prior=None, *, steps=None,
            names=None, max_iter: int = 30, tol: float = 1e-4, confidence: float = 0.95,
-           sigma0_prior_sq: float = 1.0) -> Adjustment:
+           sigma0_prior_sq: float = 1.0, progress=None) -> Adjustment:
     """Gauss–Newton parametric adjustment with weighted constraints.
 
     Parameters
@@ -360,6 +360,9 @@ def adjust(fun, x0, obs, sigma_obs, prior=None, sigma_prior=None, *, steps=None,
     it = 0
     N = None
     for it in range(1, max_iter + 1):  # noqa: B007  (it is reported after the loop)
+        if progress is not None and progress(min(0.9, 0.15 * it)) is False:
+            from .refine.core import Cancelled
+            raise Cancelled("bundle adjustment cancelled")
         F = np.asarray(fun(x), dtype=float)
         A = np.empty((n, u))
         for j in range(u):  # a loop over parameters, not points
@@ -505,7 +508,7 @@ def _check_gcps_in_scene(model, row, col, lon, lat, h, ids, path, margin=0.1):
 
 def bundle_adjust(model, row, col, lon_deg, lat_deg, h, *, ids=None, sigmas=None,
                   fixed: Sequence[str] = (), path=None, check_inside: bool = True,
-                  max_iter: int = 30) -> BundleResult:
+                  max_iter: int = 30, progress=None) -> BundleResult:
     """Bundle adjustment of a model's platform and attitude from GCPs (001 §3).
 
     Parameters
@@ -582,6 +585,7 @@ def bundle_adjust(model, row, col, lon_deg, lat_deg, h, *, ids=None, sigmas=None
 
     steps = np.array([_STEPS[nm] for nm in names])
     adj = adjust(fun, x_all[free], obs, sig_px * w_mm, x_all[free], sig_all[free],
+                 progress=progress,
                  steps=steps, names=names, max_iter=max_iter)
     new_plat, new_att = _build(plat, att, names_all, full(adj.x))
     new_model = model.replace(orbit=new_plat, attitude=new_att)
@@ -779,6 +783,28 @@ def _gcp_arrays(g):
     return (g.row[m], g.col[m], g.lon_deg[m], g.lat_deg[m], g.h[m], g.id[m])
 
 
+def bundle_input(model):
+    """``(model, note)``: the model a bundle adjustment starts from.  Sampled state
+    vectors are replaced by the Modified UCL Kepler platform of the sample at or before
+    row 0, as 001 §3.1 does; other platforms are used as they are.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> import pbsensor
+    >>> ex = Path(pbsensor.__file__).parent.parent / "examples" / "cbers2b_hrc"
+    >>> m, note = bundle_input(pbsensor.load_scene(ex / "scene_state_vectors.json").model)
+    >>> type(m.orbit).__name__, note.startswith("state vectors replaced")
+    ('UCLKeplerPlatform', True)
+    """
+    from .platforms import StateVectorEphemeris, UCLKeplerPlatform
+    if isinstance(model.orbit, StateVectorEphemeris):
+        k = UCLKeplerPlatform.from_ephemeris(model.orbit, 0.0)
+        return (model.replace(orbit=k), "state vectors replaced by the Modified UCL Kepler "
+                f"platform of the sample at t = {k.t0:g} s")
+    return model, ""
+
+
 def bundle_command(scene, gcp, check=None, output=None, report=None, gcp_crs=None,
                    sigmas=None, fixed: Sequence[str] = ()) -> str:
     """``pbsensor refine --method bundle``: adjust a scene from a GCP file.
@@ -816,16 +842,11 @@ def bundle_command(scene, gcp, check=None, output=None, report=None, gcp_crs=Non
     """
     from .fileio import write_atomic
     from .gcps import read_gcps
-    from .platforms import StateVectorEphemeris, UCLKeplerPlatform
+    from .platforms import UCLKeplerPlatform
     from .scene import load_scene, save_scene
     sc = load_scene(scene)
-    model = sc.model
-    note = ""
-    if isinstance(model.orbit, StateVectorEphemeris):
-        k = UCLKeplerPlatform.from_ephemeris(model.orbit, 0.0)
-        model = model.replace(orbit=k)
-        note = (f"(state vectors replaced by the Modified UCL Kepler platform of the sample "
-                f"at t = {k.t0:g} s)\n")
+    model, note = bundle_input(sc.model)
+    note = f"({note})\n" if note else ""
     if isinstance(sigmas, str):
         sigmas = parse_sigmas(sigmas)  # the CLI's --sigmas text
     elif sigmas is not None:

@@ -117,16 +117,10 @@ class BundleOutcome:
 
 
 def bundle_input(scene):
-    """``(model, note)``: the model the bundle adjustment starts from (as ``pbsensor refine
-    --method bundle``: state vectors -> the Kepler platform of the sample at t = 0)."""
-    from pbsensor.platforms import StateVectorEphemeris, UCLKeplerPlatform
-    model = scene.model
-    if isinstance(model.orbit, StateVectorEphemeris):
-        k = UCLKeplerPlatform.from_ephemeris(model.orbit, 0.0)
-        return (model.replace(orbit=k),
-                f"state vectors replaced by the Modified UCL Kepler platform of the sample "
-                f"at t = {k.t0:g} s")
-    return model, ""
+    """``(model, note)``: the model the bundle adjustment starts from (the same as
+    ``pbsensor refine --method bundle``)."""
+    from pbsensor.bundle import bundle_input as core_bundle_input
+    return core_bundle_input(scene.model)
 
 
 def run_bundle(scene, gcps, progress=None):
@@ -146,7 +140,9 @@ def run_bundle(scene, gcps, progress=None):
     row, col, lon, lat, h = (np.asarray(a, float)[m] for a in
                              (gcps.row, gcps.col, gcps.lon_deg, gcps.lat_deg, gcps.h))
     ids = np.asarray(gcps.id).astype(str)
-    res = bundle_adjust(model, row, col, lon, lat, h, ids=ids[m], path=gcps.path)
+    res = bundle_adjust(model, row, col, lon, lat, h, ids=ids[m], path=gcps.path,
+                        progress=None if progress is None else
+                        (lambda f: progress(0.05 + 0.85 * f)))
     tick(0.9)
     # image residuals (px) of every GCP before (start model) and after (adjusted model)
     all_ = [np.asarray(a, float) for a in (gcps.lon_deg, gcps.lat_deg, gcps.h)]

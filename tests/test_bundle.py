@@ -325,3 +325,20 @@ def test_rpc_fit_refuses_to_extrapolate_state_vectors(tmp_path):
     out = tmp_path / "x_RPC.TXT"
     r = _cli("rpc", "--scene", str(sc), "-o", str(out))
     assert r.exit_code == 2 and "extrapolation" in r.stderr and not out.exists()
+
+
+def test_bundle_adjust_reports_progress_and_can_be_cancelled():
+    from pbsensor.bundle import bundle_input
+    from pbsensor.gcps import read_gcps
+    from pbsensor.refine.core import Cancelled
+
+    model, note = bundle_input(pbsensor.load_scene(EX / "scene_state_vectors.json").model)
+    assert isinstance(model.orbit, UCLKeplerPlatform) and "state vectors" in note
+    g = read_gcps(EX / "gcp35.csv")
+    seen = []
+    res = bundle_adjust(model, g.row, g.col, g.lon_deg, g.lat_deg, g.h,
+                        progress=lambda f: seen.append(f))
+    assert seen and all(0 <= f <= 1 for f in seen) and res.adjustment.iterations >= 1
+    with pytest.raises(Cancelled):
+        bundle_adjust(model, g.row, g.col, g.lon_deg, g.lat_deg, g.h,
+                      progress=lambda f: False)
