@@ -3,8 +3,16 @@
 Targets: fit <= 1 s with max error <= 1e-4 px, footprint <= 50 ms, full Pléiades-size
 scene (35714 x 30000 px) geolocation grid at step 32 <= 5 s.  Prints the figures; run
 with ``python benchmarks/bench_products.py``.
+
+The RPC fit's time used to depend on BLAS threading under load (0.05 .. 5 s on a shared
+2-core machine with 2 OpenBLAS threads): the benchmark prints the BLAS libraries loaded
+and their thread counts, and times the fit in fresh processes with 1 and 2 BLAS threads.
 """
 
+import ctypes
+import os
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -24,12 +32,65 @@ def best_of(fn, n=5):
     return min(times), float(np.median(times)), out
 
 
+def blas_threads():
+    """[(library, threads)] for every BLAS library loaded in this process (numpy's and
+    scipy's may differ); threads None when the library has no threading API
+    (reference BLAS: single-threaded)."""
+    import scipy.linalg  # noqa: F401  (load scipy's BLAS too)
+    libs = sorted({ln.split()[-1] for ln in open("/proc/self/maps")
+                   if ln.split()[-1].startswith("/")
+                   and os.path.basename(ln.split()[-1]).startswith("lib")
+                   and ("blas" in ln.lower() or "mkl" in ln.lower())})
+    out = []
+    for lib in libs:
+        n = None
+        try:
+            h = ctypes.CDLL(lib)
+        except OSError:
+            h = None
+        for sym in ("openblas_get_num_threads", "openblas_get_num_threads64_",
+                    "scipy_openblas_get_num_threads", "scipy_openblas_get_num_threads64_"):
+            f = getattr(h, sym, None) if h is not None else None
+            if f is not None:
+                f.restype = ctypes.c_int
+                n = int(f())
+                break
+        out.append((os.path.basename(lib), n))
+    return out
+
+
+_CHILD = """
+import time, numpy as np, pbsensor
+s = pbsensor.load_scene("demo"); s.model.localize(0.0, 0.0, 0.0)
+ts = []
+for _ in range(7):
+    t = time.perf_counter(); pbsensor.fit_rpc(s); ts.append(time.perf_counter() - t)
+print(f"{min(ts):.3f} {np.median(ts):.3f} {max(ts):.3f}")
+"""
+
+
+def fit_time_with_threads(n):
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": str(n), "OMP_NUM_THREADS": str(n)}
+    r = subprocess.run([sys.executable, "-c", _CHILD], env=env, capture_output=True,
+                       text=True, check=True)
+    return [float(v) for v in r.stdout.split()]
+
+
 def main():
     scene = pbsensor.load_scene("demo")
     scene.model.localize(0.0, 0.0, 0.0)   # build the model's row table once
 
+    print(f"CPUs: {os.cpu_count()}, load average {os.getloadavg()[0]:.2f}; "
+          f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}, "
+          f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}")
+    for lib, n in blas_threads():
+        print(f"  BLAS {lib}: {n if n is not None else 'no threading API (1)'} thread(s)")
     tb, tm, (rpc, rep) = best_of(lambda: pbsensor.fit_rpc(scene))
     print(f"RPC fit: best {tb:.3f} s, median {tm:.3f} s (target 1 s)")
+    for n in (1, 2):
+        lo, med, hi = fit_time_with_threads(n)
+        print(f"  in a fresh process with {n} BLAS thread(s): best {lo:.3f} s, median "
+              f"{med:.3f} s, worst {hi:.3f} s")
     print(f"  ground->image max {rep.g2i_max_px:.2e} px, RMS {rep.g2i_rms_px:.2e} px")
     print(f"  image->ground max {rep.i2g_max_px:.2e} px, RMS {rep.i2g_rms_px:.2e} px "
           f"(target max 1e-4 px)")

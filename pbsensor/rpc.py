@@ -512,6 +512,43 @@ def _g15(x: float) -> float:
     return float(f"{x:.15g}")
 
 
+#: rows per block of the incremental QR in :func:`_lstsq`: a (41 + 96) x 41 block is
+#: below OpenBLAS's thresholds for spreading a BLAS call over threads
+_QR_BLOCK = 96
+
+
+def _lstsq(A, b):
+    """``argmin ||A x - b||`` for a tall A with few columns (here 20 to 39).
+
+    Householder QR of the column-equilibrated ``[A | b]``, accumulated block by block
+    (``R = qr([R; next rows])``), then back substitution: backward stable, the same
+    solution as ``numpy.linalg.lstsq`` for a full-rank A, and every LAPACK/BLAS call is
+    on a matrix too small for OpenBLAS to thread, so the fit's time does not depend on
+    the number of BLAS threads or on the machine's load (one ``lstsq`` of the 3087 x 39
+    system was a few milliseconds alone, seconds on a loaded 2-core machine with two
+    BLAS threads).
+    """
+    from scipy.linalg import qr, solve_triangular
+
+    Ab = np.concatenate([A, b[:, None]], axis=1)
+    s = np.sqrt(np.einsum("ij,ij->j", Ab, Ab))
+    s[s == 0] = 1.0
+    Ab = Ab / s
+    n1 = Ab.shape[1]
+    R = Ab[:0]
+    for i in range(0, Ab.shape[0], _QR_BLOCK):
+        R = qr(np.concatenate([R, Ab[i:i + _QR_BLOCK]]), mode="r",
+               check_finite=False)[0][:n1]
+    n = n1 - 1
+    x = solve_triangular(R[:n, :n], R[:n, n], check_finite=False)
+    return x * (s[n] / s[:n])
+
+
+def _ev(coef, M):
+    """``coef @ M`` (a polynomial on every point) without a threaded BLAS call."""
+    return np.einsum("i,ij->j", coef, M)
+
+
 def _solve_ratio(M, y, w, lam):
     """min || w*(M a - y*(M[1:] b)) - w*y ||^2 + lam ||(a, b)||^2, den[0] = 1."""
     A = np.concatenate([M.T, -(y[:, None] * M[1:].T)], axis=1) * w[:, None]
@@ -519,21 +556,21 @@ def _solve_ratio(M, y, w, lam):
     if lam > 0:
         A = np.concatenate([A, np.sqrt(lam) * np.eye(A.shape[1])])
         rhs = np.concatenate([rhs, np.zeros(A.shape[1])])
-    x, *_ = np.linalg.lstsq(A, rhs, rcond=None)
+    x = _lstsq(A, rhs)
     return x[:20], np.concatenate([[1.0], x[20:]])
 
 
 def _pole_free(den, *Ms, margin=0.1):
     """True if the denominator stays above ``margin`` on every given design matrix."""
-    return all((den @ M).min() > margin for M in Ms)
+    return all(_ev(den, M).min() > margin for M in Ms)
 
 
 def _gauss_newton(M, y, num, den, lam, guard, n_iter=3):
     """Polish (num, den) on the true residual num.M/den.M - y, never accepting a step
     that puts a pole (denominator <= 0.1) on the fit grid or the guard grid."""
     for _ in range(n_iter):
-        N = num @ M
-        D = den @ M
+        N = _ev(num, M)
+        D = _ev(den, M)
         f = N / D
         res = f - y
         J = np.concatenate([(M / D).T, (-(f / D) * M[1:]).T], axis=1)
@@ -543,12 +580,12 @@ def _gauss_newton(M, y, num, den, lam, guard, n_iter=3):
             r2 = np.concatenate([-res, -np.sqrt(lam) * x0])
         else:
             J2, r2 = J, -res
-        dx, *_ = np.linalg.lstsq(J2, r2, rcond=None)
+        dx = _lstsq(J2, r2)
         cand_num = num + dx[:20]
         cand_den = den + np.concatenate([[0.0], dx[20:]])
         if not _pole_free(cand_den, M, guard):
             break
-        new = np.abs(cand_num @ M / (cand_den @ M) - y).max()
+        new = np.abs(_ev(cand_num, M) / _ev(cand_den, M) - y).max()
         if not new < np.abs(res).max():
             break
         num, den = cand_num, cand_den
@@ -563,18 +600,18 @@ def _fit_ratio(M, y, lam, n_iter, guard):
     noisy state vectors) would otherwise drive the free denominator through zero."""
     den = np.zeros(20)
     den[0] = 1.0
-    num, *_ = np.linalg.lstsq(
+    num = _lstsq(
         np.concatenate([M.T, np.sqrt(lam) * np.eye(20)]) if lam > 0 else M.T,
-        np.concatenate([y, np.zeros(20)]) if lam > 0 else y, rcond=None)
-    best = (np.abs(num @ M - y).max(), num, den)
+        np.concatenate([y, np.zeros(20)]) if lam > 0 else y)
+    best = (np.abs(_ev(num, M) - y).max(), num, den)
     D = np.ones(y.size)
     it = 0
     for it in range(1, n_iter + 1):  # noqa: B007  (it is reported after the loop)
         num, den = _solve_ratio(M, y, 1.0 / D, lam)
         if not _pole_free(den, M, guard):
             break
-        D = den @ M
-        err = np.abs(num @ M / D - y).max()
+        D = _ev(den, M)
+        err = np.abs(_ev(num, M) / D - y).max()
         if err < best[0]:
             best = (err, num, den)
     _, num, den = best
@@ -704,8 +741,8 @@ def fit_rpc(source, *, height_range: Optional[Sequence[float]] = None,
     guard = rpc_monomials(GL, GP, GH)
     ln, ld, it1 = _fit_ratio(M, yr, regularization, n_iter, guard)
     sn, sd, it2 = _fit_ratio(M, yc, regularization, n_iter, guard)
-    fit_err = max(np.abs(ln @ M / (ld @ M) - yr).max() * line_scale,
-                  np.abs(sn @ M / (sd @ M) - yc).max() * samp_scale)
+    fit_err = max(np.abs(_ev(ln, M) / _ev(ld, M) - yr).max() * line_scale,
+                  np.abs(_ev(sn, M) / _ev(sd, M) - yc).max() * samp_scale)
 
     rpc = RPC(line_off, samp_off, lat_off, long_off, height_off,
               line_scale, samp_scale, lat_scale, long_scale, height_scale,

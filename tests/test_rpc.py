@@ -398,3 +398,26 @@ def test_cli_rpc_dem(tmp_path, demo_scene):
         res = CliRunner().invoke(cli, ["rpc", "--scene", "demo", "-o", str(out), *args])
         assert res.exit_code == 2 and msg in res.stderr and not out.exists(), res.output
         assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_blocked_qr_least_squares_matches_lapack():
+    """The fit's least squares (block-updated Householder QR, every BLAS call too small
+    to be threaded) gives LAPACK's lstsq solution on the fit's own kind of system: the
+    Tao & Hu matrix of a rational function, condition number ~1e9."""
+    from pbsensor.rpc import _lstsq
+    rng = np.random.default_rng(0)
+    L, P, H = rng.uniform(-1, 1, (3, 3000))
+    M = rpc_monomials(L, P, H)
+    y = (0.3 * L - 0.9 * P + 0.01 * H + 0.002 * L * P) / (1 + 1e-3 * L - 2e-3 * H)
+    A = np.concatenate([M.T, -(y[:, None] * M[1:].T)], axis=1)
+    A = np.concatenate([A, 1e-7 * np.eye(39)])
+    b = np.concatenate([y, np.zeros(39)])
+    assert np.linalg.cond(A) > 1e6
+    ref = np.linalg.lstsq(A, b, rcond=None)[0]
+    x = _lstsq(A, b)
+    assert np.abs(x - ref).max() < 1e-6 * np.abs(ref).max()
+    assert np.linalg.norm(A @ x - b) <= np.linalg.norm(A @ ref - b) * (1 + 1e-9) + 1e-15
+    # an exactly solvable small system, and the column scaling
+    B = rng.normal(size=(500, 5)) * [1e-3, 1.0, 1e3, 1.0, 1e2]
+    xt = rng.normal(size=5)
+    assert np.allclose(_lstsq(B, B @ xt), xt, rtol=1e-9, atol=0)
