@@ -514,9 +514,10 @@ def check_rpc_target(raster, *, n_rows: Optional[int] = None,
     skip = {Path(q).resolve() for q in replaced}
     side = [q for q in rpc_sidecars(p) if q.resolve() not in skip]
     if side:
+        opt = "--rpb" if side[0].suffix.lower() == ".rpb" else "-o"
         raise RpcError(f"the sidecar {side[0].name} beside it holds an RPC that GDAL reads "
                        "instead of the one written into the GeoTIFF; remove it, or write "
-                       f"the new RPC as that sidecar (-o/--rpb {side[0].name})", path=p)
+                       f"the new RPC as that sidecar ({opt} {side[0].name})", path=p)
 
 
 def _raster_driver_and_size(path):
