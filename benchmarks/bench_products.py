@@ -111,6 +111,16 @@ def main():
           f"{f['properties']['vertices']} vertices (target 50 ms)")
     tb, tm, f = best_of(lambda: footprint_feature(rpc), 10)
     print(f"footprint (RPC): best {tb * 1e3:.1f} ms, median {tm * 1e3:.1f} ms")
+    polar = pbsensor.scene.scene_from_dict({
+        **pbsensor.scene.DEMO,
+        "orbit": {**pbsensor.scene.DEMO["orbit"], "inclination_deg": 90.0,
+                  "initial_position_deg": 89.95},
+        "attitude": {"roll": [0.0], "pitch": [0.0], "yaw": [0.0]}})
+    tb, tm, f = best_of(lambda: footprint_feature(polar), 5)
+    p = f["properties"]
+    print(f"footprint around the pole (nadir, 0.05 deg from it): best {tb * 1e3:.1f} ms, "
+          f"median {tm * 1e3:.1f} ms, {p['vertices']} vertices, max deviation "
+          f"{p['border_max_deviation_px']} px")
 
     tb, tm, g = best_of(lambda: geolocation_grid(scene, step=32, check=False), 3)
     print(f"geolocation grid {g.lon_deg.shape[0]} x {g.lon_deg.shape[1]} (step 32, "
