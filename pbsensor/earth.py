@@ -176,14 +176,17 @@ class SphericalEarth:
         if out is None:
             out = (np.empty(np.shape(X[0])), np.empty(np.shape(X[0])))
         lon, lat = out
+        # latitude from arctan2(Z, rho), not arcsin(Z / (R + h)): arcsin loses half the
+        # digits near the poles (0.1 m at the pole itself)
+        tmp = np.empty(np.shape(X[0])) if work is None else work
+        np.multiply(X[0], X[0], out=tmp)
+        np.multiply(X[1], X[1], out=lat)
+        tmp += lat
+        np.sqrt(tmp, out=tmp)
+        np.arctan2(X[2], tmp, out=lat)
+        np.degrees(lat, out=lat)
         np.arctan2(X[1], X[0], out=lon)
         np.degrees(lon, out=lon)
-        tmp = np.empty(np.shape(X[0])) if work is None else work
-        np.add(h, self.radius_m, out=tmp)
-        np.divide(X[2], tmp, out=lat)
-        np.clip(lat, -1.0, 1.0, out=lat)
-        np.arcsin(lat, out=lat)
-        np.degrees(lat, out=lat)
         return lon, lat
 
     def to_geodetic(self, X):

@@ -238,3 +238,24 @@ def test_property_round_trip_random_scenes(p, seed):
     S, M = m.camera_to_earth(r[:5] * m.instrument.dwell_time_s)
     np.testing.assert_allclose(M @ np.swapaxes(M, 1, 2), np.broadcast_to(np.eye(3), M.shape),
                                atol=1e-13)
+
+
+def test_round_trip_over_a_pole():
+    """A scene passing ~25 m from the North pole: latitudes come from arctan2, not arcsin
+    (which loses half the digits there: 0.007 px at 0.5 m from the pole)."""
+    import copy
+
+    from pbsensor.scene import DEMO, scene_from_dict
+    d = copy.deepcopy(DEMO)
+    d["orbit"]["inclination_deg"] = 90.0
+    d["orbit"]["initial_position_deg"] = 89.95
+    d["attitude"] = {"roll": [0.0], "pitch": [0.0], "yaw": [0.0]}
+    s = scene_from_dict(d)
+    rng = np.random.default_rng(5)
+    r = rng.uniform(0, s.n_rows - 1, 50000)
+    c = rng.uniform(0, s.n_cols - 1, 50000)
+    lon, lat = s.model.localize(r, c, 0.0)
+    assert lat.max() > 89.9997  # within ~30 m of the pole
+    row, col, st_ = s.model.project(lon, lat, 0.0, return_status=True)
+    assert (st_ == 0).all()
+    assert np.abs(row - r).max() < 1e-6 and np.abs(col - c).max() < 1e-6
