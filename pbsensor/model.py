@@ -384,22 +384,31 @@ class PushbroomModel:
         return finish((lon, lat), status, shape, scalar, return_status, errcheck,
                             "localize")
 
+    @staticmethod
+    def _on_finite_subset(chunk_fn, inputs, outputs, st_out, n_float, *extra):
+        """Flag NaN/inf inputs ``INVALID_INPUT`` (NaN outputs) and run ``chunk_fn`` on the
+        finite ones only (the chunk kernels assume finite input)."""
+        good = np.isfinite(inputs[0]) & np.isfinite(inputs[1]) & np.isfinite(inputs[2])
+        st_out[~good] = Status.INVALID_INPUT
+        for o in outputs:
+            o[~good] = np.nan
+        m = int(good.sum())
+        if m:
+            sub = [np.empty(m) for _ in outputs]
+            st = np.zeros(m, dtype=np.int8)
+            chunk_fn(*(a[good] for a in inputs), *sub, st, _Work(m, n_float), *extra)
+            for o, v in zip(outputs, sub):
+                o[good] = v
+            st_out[good] = st
+
     def _localize_chunk(self, r, c, h, lon_out, lat_out, st_out, work):
         n = r.size
         chk = work.f(13, n)
         np.add(r, c, out=chk)
         chk += h
         if not np.isfinite(chk).all():
-            good = np.isfinite(r) & np.isfinite(c) & np.isfinite(h)
-            st_out[~good] = Status.INVALID_INPUT
-            lon_out[~good] = np.nan
-            lat_out[~good] = np.nan
-            if good.any():
-                sub = _Work(int(good.sum()), 14)
-                lo_, la_ = np.empty(good.sum()), np.empty(good.sum())
-                st_ = np.zeros(good.sum(), dtype=np.int8)
-                self._localize_chunk(r[good], c[good], h[good], lo_, la_, st_, sub)
-                lon_out[good], lat_out[good], st_out[good] = lo_, la_, st_
+            self._on_finite_subset(self._localize_chunk, (r, c, h), (lon_out, lat_out),
+                                   st_out, 14)
             return
         V = work.fs(2, 9, n)
         self._interp_into(r, _S + _EY + _EZ, V, work, n)
@@ -475,16 +484,8 @@ class PushbroomModel:
         np.add(lon, lat, out=chk)
         chk += h
         if not np.isfinite(chk).all():
-            good = np.isfinite(lon) & np.isfinite(lat) & np.isfinite(h)
-            st_out[~good] = Status.INVALID_INPUT
-            row_out[~good] = np.nan
-            col_out[~good] = np.nan
-            m = int(good.sum())
-            if m:
-                r_, c_, s_ = np.empty(m), np.empty(m), np.zeros(m, dtype=np.int8)
-                self._project_chunk(lon[good], lat[good], h[good], r_, c_, s_, _Work(m, 20),
-                                    tol_px, max_iter)
-                row_out[good], col_out[good], st_out[good] = r_, c_, s_
+            self._on_finite_subset(self._project_chunk, (lon, lat, h), (row_out, col_out),
+                                   st_out, 20, tol_px, max_iter)
             return
         X = work.fs(2, 3, n)
         self.earth.to_cartesian(lon, lat, h, out=X, work=work.fs(17, 3, n))

@@ -17,7 +17,6 @@ scene and the stack.
 
 from __future__ import annotations
 
-import functools
 import os
 import traceback
 
@@ -26,7 +25,7 @@ from qgis.PyQt.QtGui import QIcon
 from qgis.PyQt.QtWidgets import QAction, QPushButton
 
 from . import core
-from .ui import icon_path
+from .ui import guard, icon_path
 
 MENU = "&Pushbroom Sensor"
 TITLE = "Pushbroom Sensor"
@@ -37,18 +36,9 @@ def log(message, level=Qgis.Info):
     QgsMessageLog.logMessage(str(message), LOG_TAG, level)
 
 
-def guarded(fn):
-    """Turn any exception of a UI action into a message-bar error (no traceback dialog)."""
-    @functools.wraps(fn)
-    def wrapper(self, *args, **kwargs):
-        try:
-            return fn(self, *args, **kwargs)
-        except Exception as exc:  # noqa: BLE001 - the UI boundary
-            from .ui import log_exception, one_line
-            log_exception(exc)
-            self.error(one_line(exc))
-            return None
-    return wrapper
+#: plugin actions: any exception becomes a message-bar error in QGIS's main window (no
+#: traceback dialog); the same guard as the dialogs' (``ui.guard``)
+guarded = guard("error")
 
 
 class PushbroomPlugin:

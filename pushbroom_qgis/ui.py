@@ -42,18 +42,25 @@ def log_exception(exc):
                                  LOG_TAG, Qgis.Critical)
 
 
-def guarded_slot(fn):
-    """Run a dialog method so that any exception (QGIS, GDAL, pbsensor, a bug) becomes
-    one error line in the dialog's message bar, never a traceback dialog."""
-    @functools.wraps(fn)
-    def wrapper(self, *args, **kwargs):
-        try:
-            return fn(self, *args, **kwargs)
-        except Exception as exc:  # noqa: BLE001 - the UI boundary
-            log_exception(exc)
-            self.show_error(one_line(exc))
-            return None
-    return wrapper
+def guard(report: str):
+    """Decorator factory: run a method so that any exception (QGIS, GDAL, pbsensor, a
+    bug) is logged and becomes one error line through ``self.<report>(text)``, never a
+    traceback dialog."""
+    def deco(fn):
+        @functools.wraps(fn)
+        def wrapper(self, *args, **kwargs):
+            try:
+                return fn(self, *args, **kwargs)
+            except Exception as exc:  # noqa: BLE001 - the UI boundary
+                log_exception(exc)
+                getattr(self, report)(one_line(exc))
+                return None
+        return wrapper
+    return deco
+
+
+#: dialog methods: errors go to the dialog's own message bar
+guarded_slot = guard("show_error")
 
 
 class MessagesMixin:
