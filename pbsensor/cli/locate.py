@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .options import emit, output_option, report_failures, scene_option
+from .options import map_points_csv, output_option, scene_option
 
 
 @click.command(short_help="Localize image points: row, col, h -> lon, lat.")
@@ -26,14 +26,5 @@ def locate(scene_path, height_m, output, input_path):
     Example:
       printf 'row,col,h\\n0,0,0\\n17857,15000,250\\n' | pbsensor locate --scene demo
     """
-    from ..csvio import format_points_csv, read_points_csv, read_text
-    from ..scene import load_scene
-
-    scene = load_scene(scene_path)
-    text, source = read_text(input_path)
-    header, records, cols = read_points_csv(text, source, ["row", "col"], {"h": height_m})
-    lon, lat, status = scene.model.localize(cols["row"], cols["col"], cols["h"],
-                                            return_status=True)
-    report_failures(status, "points")
-    emit(format_points_csv(header, records, ["lon", "lat"], [lon, lat],
-                           ["%.12f", "%.12f"]), output)
+    map_points_csv(scene_path, input_path, output, height_m, ("row", "col"), ("lon", "lat"),
+                   "%.12f", "localize")

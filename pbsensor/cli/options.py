@@ -49,3 +49,19 @@ def report_failures(status, what: str) -> None:
         shown = ", ".join(str(r) for r in recs[:5]) + (", …" if recs.size > 5 else "")
         click.echo(f"Warning: {recs.size} {what} left empty: {Status.describe(code)} "
                    f"(records {shown})", err=True)
+
+
+def map_points_csv(scene_path, input_path, output, height_m, inputs, outputs, fmt, method):
+    """The body of ``locate`` and ``project``: read CSV points (columns ``inputs`` + an
+    optional ``h``), call ``scene.model.<method>``, report failed points on stderr and
+    write the CSV with the ``outputs`` columns added."""
+    from ..csvio import format_points_csv, read_points_csv, read_text
+    from ..scene import load_scene
+
+    scene = load_scene(scene_path)
+    text, source = read_text(input_path)
+    header, records, cols = read_points_csv(text, source, list(inputs), {"h": height_m})
+    a, b, status = getattr(scene.model, method)(cols[inputs[0]], cols[inputs[1]], cols["h"],
+                                                return_status=True)
+    report_failures(status, "points")
+    emit(format_points_csv(header, records, list(outputs), [a, b], [fmt, fmt]), output)

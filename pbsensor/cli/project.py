@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .options import emit, output_option, report_failures, scene_option
+from .options import map_points_csv, output_option, scene_option
 
 
 @click.command(short_help="Project ground points: lon, lat, h -> row, col.")
@@ -27,14 +27,5 @@ def project(scene_path, height_m, output, input_path):
     Example:
       printf 'lon,lat,h\\n-149.45,-0.30,100\\n' | pbsensor project --scene demo
     """
-    from ..csvio import format_points_csv, read_points_csv, read_text
-    from ..scene import load_scene
-
-    scene = load_scene(scene_path)
-    text, source = read_text(input_path)
-    header, records, cols = read_points_csv(text, source, ["lon", "lat"], {"h": height_m})
-    row, col, status = scene.model.project(cols["lon"], cols["lat"], cols["h"],
-                                           return_status=True)
-    report_failures(status, "points")
-    emit(format_points_csv(header, records, ["row", "col"], [row, col],
-                           ["%.6f", "%.6f"]), output)
+    map_points_csv(scene_path, input_path, output, height_m, ("lon", "lat"), ("row", "col"),
+                   "%.6f", "project")
