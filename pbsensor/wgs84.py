@@ -406,6 +406,13 @@ class WGS84Earth:
 
     def up(self, X):
         """Unit geodetic normal (outward, ellipsoidal) at the points X (3, ...)."""
+        X = np.asarray(X, dtype=float)
+        p, num, den, h = _bowring_sin_cos(X, self.semi_major_axis_m, self.e2)
+        if np.all(np.abs(h) <= _FAST_H_M):  # Bowring alone is exact there: no trig
+            r = np.sqrt(num * num + den * den)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                q = np.where(p > 0, (den / r) / p, 0.0)  # cos(lat) / p; 0 on the axis
+            return np.stack([q * X[0], q * X[1], num / r])
         lon, lat, _ = geodetic_from_cartesian(X, self.semi_major_axis_m, self.e2)
         cl = np.cos(lat)
         return np.stack([cl * np.cos(lon), cl * np.sin(lon), np.sin(lat)])
