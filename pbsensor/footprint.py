@@ -603,9 +603,11 @@ def footprint_feature(source, *, h: Optional[float] = None, dem=None,
     h : float, optional
         Constant height (m); default: the scene's reference height (its guidance
         ``h0``, else 0) or the RPC's HEIGHT_OFF.
-    dem : path, optional
-        A DEM raster (any CRS rasterio/pyproj understand); each border vertex is
-        iterated to the DEM height, and the tolerance is checked at the DEM's heights.
+    dem : path or callable, optional
+        A DEM raster (any CRS rasterio/pyproj understand), or a vectorized sampler
+        ``f(lon_deg, lat_deg) -> (h, inside)`` (arrays; ``inside`` False where it has no
+        height), e.g. one reading a QGIS raster layer; each border vertex is iterated
+        to the DEM height, and the tolerance is checked at the DEM's heights.
     tol_px : float
         Largest allowed distance (px) between the true border and the midpoint of any
         polygon segment (a straight lon/lat segment, as GeoJSON draws it, at the
@@ -660,7 +662,16 @@ def footprint_feature(source, *, h: Optional[float] = None, dem=None,
         raise InputError(f"height must be a finite number, got {h!r}", field="height")
     if not tol_px > 0:
         raise InputError(f"tolerance must be positive, got {tol_px!r}", field="tol_px")
-    sample = _dem_sampler(dem) if dem is not None else None
+    if dem is None:
+        sample = None
+    elif callable(dem):  # the caller's own height source (e.g. a QGIS raster layer)
+        def sample(lon, lat, _f=dem):
+            hh, inside = _f(np.asarray(lon, float), np.asarray(lat, float))
+            hh = np.asarray(hh, float)
+            return hh, np.asarray(inside, bool) & np.isfinite(hh)
+        dem = getattr(dem, "__name__", "DEM sampler")
+    else:
+        sample = _dem_sampler(dem)
     _check_one_to_one(model, n_rows, n_cols, h_used)
     border = _Border(model, n_rows, n_cols, h_used, sample, dem)
     rows, cols, side, lon, lat, heights, worst = _densify(border, tol_px, max_vertices)
@@ -778,8 +789,9 @@ def footprint(scene, *, h: Optional[float] = None, dem=None, tol_px: float = 0.0
     scene : Scene, PushbroomModel or RPC
     h : float, optional
         Constant height (m); default the scene's reference height / RPC HEIGHT_OFF.
-    dem : path, optional
-        DEM raster; border vertices are iterated to its heights.
+    dem : path or callable, optional
+        DEM raster, or a sampler ``f(lon_deg, lat_deg) -> (h, inside)``; border vertices
+        are iterated to its heights.
     tol_px : float
         Border tolerance in pixels.
     size : (int, int), optional

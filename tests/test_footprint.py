@@ -406,3 +406,21 @@ def test_rpc_size_guessed_is_said_and_size_option(tmp_path, demo_scene):
                       (["--scene", "demo", "--size", "10x10"], "--rpc only")]:
         res = runner.invoke(_cli(), ["footprint", *args])
         assert res.exit_code == 2 and msg in res.stderr, res.stderr
+
+
+def test_dem_as_a_callable_sampler():
+    """Any vectorized height source works as a DEM (the QGIS plugin reads layers this
+    way, without rasterio): a constant 500 m sampler gives the --height 500 polygon, a
+    sloped one moves the border, and points it does not cover are refused."""
+    s = pbsensor.load_scene("demo")
+    flat = lambda lon, lat: (np.full(np.shape(lon), 500.0), np.ones(np.shape(lon), bool))  # noqa: E731
+    g1 = pbsensor.footprint(s, dem=flat)
+    g2 = pbsensor.footprint(s, h=500.0)
+    assert g1.equals_exact(g2, 1e-7)
+    slope = lambda lon, lat: (1000.0 + 5e4 * (np.asarray(lat) + 0.3),  # noqa: E731
+                              np.ones(np.shape(lon), bool))
+    g3 = pbsensor.footprint(s, dem=slope)
+    assert not g3.equals_exact(g2, 1e-6)
+    nowhere = lambda lon, lat: (np.zeros(np.shape(lon)), np.zeros(np.shape(lon), bool))  # noqa: E731
+    with pytest.raises(pbsensor.PbsensorError):
+        pbsensor.footprint(s, dem=nowhere)
