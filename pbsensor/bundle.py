@@ -542,6 +542,17 @@ def bundle_adjust(model, row, col, lon_deg, lat_deg, h, *, ids=None, sigmas=None
     Raises
     ------
     GcpError, BundleError
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> import pbsensor
+    >>> ex = Path(pbsensor.__file__).parent.parent / "examples" / "cbers2b_hrc"
+    >>> model = pbsensor.load_scene(ex / "scene_kepler.json").model
+    >>> g = pbsensor.read_gcps(ex / "gcp70.csv")
+    >>> res = bundle_adjust(model, g.row, g.col, g.lon_deg, g.lat_deg, g.h)
+    >>> res.adjustment.dof, res.adjustment.chi2_accepted
+    (138, True)
     """
     plat, att = model.orbit, model.attitude
     names_all = parameter_names(plat)
@@ -677,6 +688,17 @@ def check_point_stats(model, row, col, lon_deg, lat_deg, h, *, ids=None, path=No
     ------
     GcpError
         Fewer than 2 check points, or check points the model cannot localize.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> import pbsensor
+    >>> ex = Path(pbsensor.__file__).parent.parent / "examples" / "cbers2b_hrc"
+    >>> model = pbsensor.load_scene(ex / "scene_kepler.json").model
+    >>> c = pbsensor.read_gcps(ex / "check43.csv")
+    >>> st = check_point_stats(model, c.row, c.col, c.lon_deg, c.lat_deg, c.h)
+    >>> st.ids.size, st.rmse_planimetric_m > 0
+    (43, True)
     """
     from scipy.stats import norm
     row, col, lon, lat, h = (np.asarray(a, dtype=float).ravel()
@@ -839,6 +861,16 @@ def bundle_command(scene, gcp, check=None, output=None, report=None, gcp_crs=Non
     ------
     PbsensorError
         Bad scene, GCPs, sigmas, or an impossible adjustment (the CLI exits with 2).
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> import pbsensor
+    >>> ex = Path(pbsensor.__file__).parent.parent / "examples" / "cbers2b_hrc"
+    >>> text = bundle_command(ex / "scene_kepler.json", ex / "gcp35.csv",
+    ...                       check=ex / "check43.csv", sigmas="image_px=3")
+    >>> "Table 8" in text and "Table 10" in text
+    True
     """
     from .fileio import write_atomic
     from .gcps import read_gcps

@@ -459,7 +459,17 @@ class UCLKeplerPlatform(_FramedPlatform):
     @classmethod
     def from_ephemeris(cls, eph: StateVectorEphemeris, t: float = 0.0, **options):
         """The platform from the last sample of ``eph`` at or before ``t`` (001 §3.1:
-        "the previous instant closest to the first line")."""
+        "the previous instant closest to the first line").
+
+        Examples
+        --------
+        >>> from pathlib import Path
+        >>> import pbsensor
+        >>> ex = Path(pbsensor.__file__).parent.parent / "examples" / "cbers2b_hrc"
+        >>> eph = pbsensor.load_scene(ex / "scene_state_vectors.json").model.orbit
+        >>> UCLKeplerPlatform.from_ephemeris(eph, 0.0).t0
+        -0.369
+        """
         k = eph.sample_before(t)
         opts = {"frame": eph.frame, "inertial_velocity": eph.inertial_velocity}
         opts.update(options)
@@ -580,6 +590,16 @@ class PolynomialPlatform(_FramedPlatform):
         ------
         EphemerisError
             Fewer than ``degree + 2`` samples, non-monotonic times, bad shapes.
+
+        Examples
+        --------
+        >>> from pathlib import Path
+        >>> import pbsensor
+        >>> ex = Path(pbsensor.__file__).parent.parent / "examples" / "cbers2b_hrc"
+        >>> eph = pbsensor.load_scene(ex / "scene_state_vectors.json").model.orbit
+        >>> f = PolynomialPlatform.fit(eph.times, eph.positions, eph.velocities)
+        >>> bool(f.position_rms_m < 5.0)   # 12 noisy samples over 11 s
+        True
         """
         eph = StateVectorEphemeris(times, positions, velocities, n_points=2)  # validates
         t, p, v = eph._arrays
