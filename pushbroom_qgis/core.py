@@ -18,7 +18,8 @@ QP_MODULES = ("qpsolvers", "osqp")
 #: What each action needs beyond numpy (checked at load and before each action).
 ACTION_MODULES = {
     "footprint": ("shapely",),          # pbsensor.footprint builds the polygon with shapely
-    "footprint_dem": ("shapely", "rasterio"),  # pbsensor reads the DEM file with rasterio
+    # the plugin reads the DEM layer through QGIS and passes pbsensor a grid sampler
+    "footprint_dem": ("shapely",),
     "refine_global": ("scipy",),        # scipy.optimize.least_squares
     "refine_bundle": ("scipy",),        # scipy.stats.chi2 (the chi-square test)
 }
@@ -28,7 +29,6 @@ MIN_VERSIONS = {"shapely": (2, 0), "scipy": (1, 10)}
 #: package is recent enough for pbsensor).  qpsolvers and osqp are not in Debian.
 APT_PACKAGES = {"scipy": ("python3-scipy", 12, 23.04),
                 "shapely": ("python3-shapely", 13, 24.04),   # Debian 12 has 1.8.5
-                "rasterio": ("python3-rasterio", 12, 22.04),
                 "pyproj": ("python3-pyproj", 11, 20.04)}
 #: pip requirement of a module (with its version floor).
 PIP_NAMES = {"shapely": "shapely>=2", "scipy": "scipy>=1.10"}

@@ -6,8 +6,9 @@ Every user action runs through :func:`guarded`: an error caused by bad input
 (details in the log panel), never a Python traceback dialog.
 
 Dependencies: at load the plugin checks the modules pbsensor's actions need
-(:data:`core.ACTION_MODULES`: shapely for footprints, rasterio for DEM footprints, scipy
-for the global refinement and the bundle adjustment), says once what is missing with an
+(:data:`core.ACTION_MODULES`: shapely for footprints, with or without a DEM (the DEM
+layer is read through its QGIS data provider, no rasterio), scipy for the global
+refinement and the bundle adjustment), says once what is missing with an
 install hint for this platform, and checks again before each action.
 
 Undo: every change of the current scene (a refinement, a bundle adjustment, an edit in
@@ -20,7 +21,7 @@ from __future__ import annotations
 import os
 import traceback
 
-from qgis.core import Qgis, QgsApplication, QgsMessageLog, QgsProject
+from qgis.core import Qgis, QgsApplication, QgsMessageLog, QgsProject, QgsRasterLayer
 from qgis.PyQt.QtGui import QIcon
 from qgis.PyQt.QtWidgets import QAction, QPushButton
 
@@ -34,6 +35,76 @@ LOG_TAG = "Pushbroom Sensor"
 
 def log(message, level=Qgis.Info):
     QgsMessageLog.logMessage(str(message), LOG_TAG, level)
+
+
+def _numpy_dtype(data_type):
+    """The numpy dtype of a QGIS raster data type (None for complex / colour types)."""
+    import numpy as np
+
+    table = {"Byte": np.uint8, "Int8": np.int8, "UInt16": np.uint16, "Int16": np.int16,
+             "UInt32": np.uint32, "Int32": np.int32, "Float32": np.float32,
+             "Float64": np.float64}
+    for name, dt in table.items():
+        member = getattr(Qgis, name, None)  # Qgis.Int8 exists from QGIS 3.30
+        if member is not None and data_type == member:
+            return np.dtype(dt)
+    return None
+
+
+def dem_layer_sampler(layer):
+    """A height sampler ``f(lon_deg, lat_deg) -> (h, inside)`` of band 1 of a QGIS
+    raster layer, for ``pbsensor.footprint(..., dem=...)``: the whole band read through
+    the layer's data provider (any raster QGIS can read, no rasterio), nodata (the
+    source's, unless the layer is set to ignore it, and the user's ranges) as NaN, the
+    geotransform from the layer extent and size, the CRS from the layer.  The sampler's
+    ``__name__`` names the DEM (the file for a local GDAL raster, else the layer name).
+    """
+    import numpy as np
+
+    from pbsensor.errors import InputError
+    from pbsensor.footprint import grid_sampler
+
+    if not isinstance(layer, QgsRasterLayer) or not layer.isValid():
+        raise InputError(f"DEM layer '{layer.name()}' is not a valid raster layer")
+    label = layer.name()
+    source = layer.source().split("|")[0]
+    if layer.providerType() == "gdal" and os.path.exists(source):
+        label = source
+    prov = layer.dataProvider()
+    nx, ny = layer.width(), layer.height()
+    dtype = _numpy_dtype(prov.dataType(1))
+    if dtype is None or nx < 1 or ny < 1:
+        raise InputError(f"DEM layer '{label}': band 1 is not a grid of real numbers "
+                         f"(QGIS data type {prov.dataType(1)}, {nx} x {ny} px)")
+    ext = layer.extent()
+    block = prov.block(1, ext, nx, ny)
+    raw = bytes(block.data()) if block is not None and block.isValid() else b""
+    if len(raw) != nx * ny * dtype.itemsize:
+        raise InputError(f"DEM layer '{label}': QGIS could not read band 1 "
+                         f"({len(raw)} bytes for {nx} x {ny} px of {dtype.name})")
+    values = np.frombuffer(raw, dtype=dtype).reshape(ny, nx)
+    bad = np.zeros(values.shape, bool)
+    if prov.sourceHasNoDataValue(1) and prov.useSourceNoDataValue(1):
+        nodata = prov.sourceNoDataValue(1)
+        if np.isnan(nodata):
+            bad |= np.isnan(values)
+        elif dtype.kind == "f":  # as GDAL's nodata mask: compared in the band's type
+            bad |= values == dtype.type(nodata)
+        elif float(nodata).is_integer() and (np.iinfo(dtype).min <= nodata
+                                             <= np.iinfo(dtype).max):
+            bad |= values == dtype.type(int(nodata))
+    z = values.astype(float)
+    for rng in prov.userNoDataValues(1):  # the layer's own nodata ranges
+        lo, hi, b = rng.min(), rng.max(), rng.bounds()
+        above = z > lo if b in (rng.IncludeMax, rng.Exclusive) else z >= lo
+        below = z < hi if b in (rng.IncludeMin, rng.Exclusive) else z <= hi
+        bad |= above & below
+    z[bad] = np.nan
+    gt = (ext.xMinimum(), ext.width() / nx, 0.0, ext.yMaximum(), 0.0, -ext.height() / ny)
+    crs = layer.crs()
+    sampler = grid_sampler(z, gt, crs.toWkt() if crs.isValid() else None)
+    sampler.__name__ = label
+    return sampler
 
 
 #: plugin actions: any exception becomes a message-bar error in QGIS's main window (no
@@ -104,7 +175,7 @@ class PushbroomPlugin:
         if not problems:
             self.dependency_message = None
             return None
-        uses = {"shapely": "Footprint", "rasterio": "footprints on a DEM",
+        uses = {"shapely": "Footprint",
                 "scipy": "global refinement and bundle adjustment"}
         what = "; ".join(f"{m} {p}: {uses.get(m, m)} unavailable" for m, p in problems.items())
         text = f"{what}. " + core.install_hint(list(problems))
@@ -271,17 +342,15 @@ class PushbroomPlugin:
         if problem:
             self.error(("A DEM footprint " if dem_layer_id else "Footprint ") + problem)
             return None
-        dem = None
+        dem = sampler = None
         if dem_layer_id:
             layer = QgsProject.instance().mapLayer(dem_layer_id)
             if layer is None:
                 self.error("The DEM layer is no longer in the project.")
                 return None
-            dem = layer.source().split("|")[0]
-            if not os.path.exists(dem):
-                self.error(f"DEM layer '{layer.name()}' is not a local raster file ({dem}).")
-                return None
-        geom = core.api("footprint")(self.scene, h=h, dem=dem, tol_px=tol_px)
+            sampler = dem_layer_sampler(layer)
+            dem = sampler.__name__
+        geom = core.api("footprint")(self.scene, h=h, dem=sampler, tol_px=tol_px)
         layer = footprint_layer(geom, self.scene, name=name, h=h, dem=dem,
                                 output_path=output_path)
         QgsProject.instance().addMapLayer(layer)

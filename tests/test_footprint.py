@@ -424,3 +424,84 @@ def test_dem_as_a_callable_sampler():
     nowhere = lambda lon, lat: (np.zeros(np.shape(lon)), np.zeros(np.shape(lon), bool))  # noqa: E731
     with pytest.raises(pbsensor.PbsensorError):
         pbsensor.footprint(s, dem=nowhere)
+
+
+def _bilinear_by_hand(z, gt, x, y):
+    """Bilinear interpolation between pixel centres, point by point (the definition):
+    fractional pixel coordinates from the geotransform (no rotation here), the four
+    neighbouring centres, clamped in the outer half pixel; None outside the grid."""
+    x0, pw, _, y0, _, ph = gt
+    ny, nx = z.shape
+    out = []
+    for xi, yi in zip(x, y):
+        p, q = (xi - x0) / pw - 0.5, (yi - y0) / ph - 0.5
+        if not (-0.5 <= p <= nx - 0.5 and -0.5 <= q <= ny - 0.5):
+            out.append(None)
+            continue
+        p, q = min(max(p, 0.0), nx - 1.0), min(max(q, 0.0), ny - 1.0)
+        j, i = min(int(p), nx - 2), min(int(q), ny - 2)
+        u, v = p - j, q - i
+        out.append((1 - u) * (1 - v) * z[i, j] + u * (1 - v) * z[i, j + 1]
+                   + (1 - u) * v * z[i + 1, j] + u * v * z[i + 1, j + 1])
+    return out
+
+
+@pytest.mark.parametrize("crs", ["EPSG:4326", "EPSG:32604"])
+def test_grid_sampler_is_bilinear_and_matches_the_file_sampler(tmp_path, crs):
+    import rasterio
+    from pyproj import Transformer
+    from rasterio.transform import Affine
+
+    from pbsensor.footprint import _dem_sampler, grid_sampler
+    rng = np.random.default_rng(7)
+    z = rng.uniform(-50.0, 900.0, (7, 9))
+    z[3, 4] = np.nan  # nodata
+    if crs == "EPSG:4326":
+        gt = (-150.2, 0.01, 0.0, 0.3, 0.0, -0.0125)
+        lon = -150.2 + rng.uniform(-0.01, 0.1, 400)
+        lat = 0.3 - rng.uniform(-0.01, 0.0975, 400)
+        x, y = lon, lat
+    else:  # UTM zone 4N around (-159 E, 21 N)
+        gt = (500000.0, 30.0, 0.0, 2325000.0, 0.0, -25.0)
+        back = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+        x = 500000.0 + rng.uniform(-30.0, 300.0, 400)
+        y = 2325000.0 - rng.uniform(-25.0, 200.0, 400)
+        lon, lat = back.transform(x, y)
+        x, y = Transformer.from_crs("EPSG:4326", crs, always_xy=True).transform(lon, lat)
+    # the exact outer edges and corners are inside
+    ex = np.array([gt[0], gt[0] + 9 * gt[1], gt[0], gt[0] + 9 * gt[1]])
+    ey = np.array([gt[3], gt[3], gt[3] + 7 * gt[5], gt[3] + 7 * gt[5]])
+    if crs == "EPSG:4326":
+        lon, lat, x, y = (np.r_[lon, ex], np.r_[lat, ey], np.r_[x, ex], np.r_[y, ey])
+    f = grid_sampler(z, gt, None if crs == "EPSG:4326" else _crs_wkt(crs))
+    h, inside = f(lon, lat)
+    want = _bilinear_by_hand(z, gt, x, y)
+    exp_in = np.array([w is not None and np.isfinite(w) for w in want])
+    np.testing.assert_array_equal(inside, exp_in)
+    assert 0 < exp_in.sum() < exp_in.size  # some outside the grid or next to nodata
+    np.testing.assert_allclose(h[exp_in], [w for w, k in zip(want, exp_in) if k],
+                               rtol=0, atol=1e-9)
+    # the same array written to a GeoTIFF (nodata -9999) and read by the file sampler
+    path = tmp_path / "grid.tif"
+    with rasterio.open(path, "w", driver="GTiff", width=9, height=7, count=1,
+                       dtype="float64", crs=crs, nodata=-9999.0,
+                       transform=Affine(gt[1], gt[2], gt[0], gt[4], gt[5], gt[3])) as ds:
+        ds.write(np.where(np.isnan(z), -9999.0, z), 1)
+    hf, inf = _dem_sampler(path)(lon, lat)
+    np.testing.assert_array_equal(inf, inside)
+    np.testing.assert_array_equal(hf[inside], h[inside])
+
+
+def _crs_wkt(crs):
+    from pyproj import CRS
+    return CRS.from_user_input(crs).to_wkt()
+
+
+def test_grid_sampler_bad_input():
+    from pbsensor.footprint import grid_sampler
+    with pytest.raises(pbsensor.InputError, match="2-D"):
+        grid_sampler(np.zeros(5), (0, 1, 0, 0, 0, -1))
+    with pytest.raises(pbsensor.InputError, match="geotransform"):
+        grid_sampler(np.zeros((2, 2)), (0, 1, 0, 0, 0))
+    with pytest.raises(pbsensor.InputError, match="non-singular"):
+        grid_sampler(np.zeros((2, 2)), (0, 0, 0, 0, 0, -1))

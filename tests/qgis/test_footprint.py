@@ -68,35 +68,104 @@ def test_geopackage_output(small, tmp_path):
     assert _geom(again).equals_exact(pbsensor.footprint(small.scene, h=0.0), 0.0)
 
 
-def test_dem_layer(small, tmp_path):
+def _write_dem(path, bounds, nx, ny, values, epsg, nodata=None):
+    """A Float32 GeoTIFF written with GDAL (north up, ``bounds`` in the CRS's x, y)."""
     from osgeo import gdal, osr
-
-    import pbsensor
-    # a DEM around the scene: 300 m + a slope
-    ref = pbsensor.footprint(small.scene, h=0.0)
-    minx, miny, maxx, maxy = ref.buffer(0.05).bounds
-    nx, ny = 120, 100
-    path = str(tmp_path / "dem.tif")
-    ds = gdal.GetDriverByName("GTiff").Create(path, nx, ny, 1, gdal.GDT_Float32)
+    minx, miny, maxx, maxy = bounds
+    ds = gdal.GetDriverByName("GTiff").Create(str(path), nx, ny, 1, gdal.GDT_Float32)
     ds.SetGeoTransform((minx, (maxx - minx) / nx, 0, maxy, 0, -(maxy - miny) / ny))
     srs = osr.SpatialReference()
-    srs.ImportFromEPSG(4326)
+    srs.ImportFromEPSG(epsg)
     ds.SetProjection(srs.ExportToWkt())
-    z = 300.0 + 40.0 * np.arange(nx)[None, :] / nx + np.zeros((ny, 1))
-    ds.GetRasterBand(1).WriteArray(z.astype(np.float32))
+    band = ds.GetRasterBand(1)
+    if nodata is not None:
+        band.SetNoDataValue(nodata)
+    band.WriteArray(values.astype(np.float32))
     ds = None
-    dem = QgsRasterLayer(path, "dem")
+
+
+def _same_footprint(g, want):
+    """Exactly the library's polygon, or (grids that differ in the last bit of the
+    geotransform) the same vertices to 1e-9 degree."""
+    if g.equals_exact(want, 0.0):
+        return True
+    a, b = np.asarray(g.exterior.coords), np.asarray(want.exterior.coords)
+    return a.shape == b.shape and np.abs(a - b).max() <= 1e-9
+
+
+def _dem_footprint(plugin, path):
+    dem = QgsRasterLayer(str(path), "dem")
     assert dem.isValid()
     QgsProject.instance().addMapLayer(dem)
 
     def setup(dlg):
         dlg.demRadio.setChecked(True)
         dlg.demCombo.setLayer(dem)
-    layer = _run(small, setup)
+    return _run(plugin, setup)
+
+
+def test_dem_layer(small, tmp_path):
+    import pbsensor
+    # a DEM around the scene: 300 m + a slope, with nodata pixels away from the scene
+    ref = pbsensor.footprint(small.scene, h=0.0)
+    nx, ny = 120, 100
+    z = 300.0 + 40.0 * np.arange(nx)[None, :] / nx + np.zeros((ny, 1))
+    z[:3, :5] = -9999.0
+    path = tmp_path / "dem.tif"
+    _write_dem(path, ref.buffer(0.05).bounds, nx, ny, z, 4326, nodata=-9999.0)
+    layer = _dem_footprint(small, path)
     g = _geom(layer)
-    assert g.equals_exact(pbsensor.footprint(small.scene, dem=path), 0.0)
+    want = pbsensor.footprint(small.scene, dem=str(path))  # rasterio reads the file
+    assert _same_footprint(g, want)
     assert not g.equals_exact(ref, 1e-7)  # the DEM moved the border
-    assert next(layer.getFeatures())["dem"] == path
+    assert next(layer.getFeatures())["dem"] == str(path)
+
+
+def test_dem_layer_nodata_is_no_height(small, tmp_path, bar):
+    """Nodata pixels are holes (not -9999 m heights): a DEM that is nodata over the
+    scene is a one-line error naming the file, as in the library."""
+    import pbsensor
+    ref = pbsensor.footprint(small.scene, h=0.0)
+    z = np.full((50, 60), 420.0)
+    z[5:-5, 5:-5] = -9999.0
+    path = tmp_path / "holes.tif"
+    _write_dem(path, ref.buffer(0.05).bounds, 60, 50, z, 4326, nodata=-9999.0)
+    dem = QgsRasterLayer(str(path), "holes")
+    QgsProject.instance().addMapLayer(dem)
+    with pytest.raises(pbsensor.InputError, match="DEM does not cover the scene"):
+        pbsensor.footprint(small.scene, dem=str(path))
+    assert small.add_footprint(dem_layer_id=dem.id()) is None
+    msgs = critical(bar)
+    assert len(msgs) == 1 and "DEM does not cover the scene" in msgs[0], msgs
+    assert str(path) in msgs[0]
+
+
+def test_dem_layer_in_a_projected_crs(small, tmp_path):
+    """A UTM (EPSG:32604) DEM: the plugin's sampler transforms lon/lat with pyproj, as
+    the library does for the file."""
+    from pyproj import Transformer
+
+    import pbsensor
+    ref = pbsensor.footprint(small.scene, h=0.0)
+    to_utm = Transformer.from_crs("EPSG:4326", "EPSG:32604", always_xy=True)
+    w, s, e, n = ref.buffer(0.05).bounds
+    xs, ys = to_utm.transform([w, e, w, e], [s, s, n, n])
+    x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
+    nx, ny = 90, 110
+    cx = x0 + (np.arange(nx) + 0.5) * (x1 - x0) / nx
+    cy = y1 - (np.arange(ny) + 0.5) * (y1 - y0) / ny
+    z = 150.0 + 0.004 * (cx[None, :] - x0) + 0.002 * (cy[:, None] - y0)
+    path = tmp_path / "dem_utm.tif"
+    _write_dem(path, (x0, y0, x1, y1), nx, ny, z, 32604)
+    layer = _dem_footprint(small, path)
+    assert QgsProject.instance().mapLayersByName("dem")[0].crs().authid() == "EPSG:32604"
+    g = _geom(layer)
+    want = pbsensor.footprint(small.scene, dem=str(path))
+    assert _same_footprint(g, want)
+    assert not g.equals_exact(ref, 1e-7)
+    from pbsensor.footprint import footprint_feature
+    lo, hi = footprint_feature(small.scene, dem=str(path))["properties"]["dem_height_range_m"]
+    assert 150.0 < lo < hi  # heights of the sloped DEM, not a constant
 
 
 def test_footprint_without_scene_is_a_message(plugin, bar):

@@ -1,8 +1,10 @@
 """Without shapely, scipy and rasterio (Debian's python3-qgis brings numpy and pyproj,
 not these), the plugin loads, says once what is missing with the install hint of this
-platform, refuses Footprint with that hint, offers only the pointwise refinement (global
-and bundle disabled, with the reason) and runs it.  A fresh QGIS process with the three
-modules blocked from import, the plugin loaded from the built zip."""
+platform, refuses Footprint (with or without a DEM) with that hint, offers only the
+pointwise refinement (global and bundle disabled, with the reason) and runs it.  Without
+rasterio alone nothing is missing: a DEM footprint reads the raster layer through QGIS
+and equals the library's (rasterio) footprint.  Fresh QGIS processes with the modules
+blocked from import, the plugin loaded from the built zip."""
 
 import json
 import subprocess
@@ -39,7 +41,7 @@ from pushbroom_qgis import core
 out = {"load_warnings": list(bar.get_messages(Qgis.Warning)),
        "footprint_tooltip": plugin.actions["footprint"].toolTip(),
        "footprint_enabled": plugin.actions["footprint"].isEnabled(),
-       "hint": core.install_hint(["rasterio", "scipy", "shapely"])}
+       "hint": core.install_hint(["scipy", "shapely"])}
 bar.clear_messages()
 plugin.set_scene(pbsensor.load_scene(scene_file))
 plugin.actions["footprint"].trigger()
@@ -97,16 +99,16 @@ def test_plugin_without_shapely_scipy_rasterio(installed, plugins_dir, truth, tm
     for key in ("load_warnings", "footprint_errors", "global_errors"):  # "title:text"
         out[key] = [m.split("Pushbroom Sensor:", 1)[-1] for m in out[key]]
     hint = out["hint"]
-    assert hint == core.install_hint(["rasterio", "scipy", "shapely"])
+    assert hint == core.install_hint(["scipy", "shapely"])
     if core.os_release().get("ID") == "debian":
         # what apt has (python3-shapely of Debian 12 is 1.8: pip, PEP 668 flag)
-        assert "sudo apt install python3-rasterio python3-scipy" in hint, hint
+        assert "sudo apt install python3-scipy" in hint, hint
         assert 'pip install --user --break-system-packages "shapely>=2"' in hint, hint
     # at load: one warning naming each module, what it disables, and the hint
     assert len(out["load_warnings"]) == 1, out["load_warnings"]
     w = out["load_warnings"][0]
-    for text in ("rasterio not found: footprints on a DEM unavailable",
-                 "scipy not found: global refinement and bundle adjustment unavailable",
+    assert "rasterio" not in w, w  # no action needs it
+    for text in ("scipy not found: global refinement and bundle adjustment unavailable",
                  "shapely not found: Footprint unavailable", hint):
         assert text in w, w
     # Footprint: refused with the hint, no dialog, no traceback
@@ -124,11 +126,98 @@ def test_plugin_without_shapely_scipy_rasterio(installed, plugins_dir, truth, tm
     assert out["global_errors"] == ["The global refinement needs scipy (not found). "
                                     + core.install_hint(["scipy"])]
     assert not out["dem_enabled"]
-    assert out["dem_msg"] == ("A DEM footprint needs shapely (not found), rasterio (not "
-                              "found). " + core.install_hint(["shapely", "rasterio"]))
+    assert out["dem_msg"] == ("A DEM footprint needs shapely (not found). "
+                              + core.install_hint(["shapely"]))
     # and the pointwise refinement still gives the library's answer
     assert out["pointwise_ran"], out["pointwise_error"]
     ref = pbsensor.refine_attitude(truth["scene"], pbsensor.gcps.read_gcps(gfile), eta_urad=50.0,
                                    degree=3, method="pointwise")
     np.testing.assert_allclose(out["pointwise_roll"], ref.scene.model.attitude.roll,
                                atol=1e-12, rtol=0)
+
+
+SCRIPT_NO_RASTERIO = r"""
+import json, os, sys
+sys.modules["rasterio"] = None   # import fails, as in a stock QGIS Python
+plugins, scene_file, dem_file = sys.argv[1:4]
+from pytest_qgis.mock_qgis_classes import MockMessageBar
+from pytest_qgis.qgis_interface import QgisInterface
+from qgis.core import Qgis, QgsApplication, QgsProject, QgsRasterLayer
+app = QgsApplication([], False)
+app.initQgis()
+sys.path.insert(0, plugins)
+from qgis.gui import QgsMapCanvas
+from qgis.PyQt.QtWidgets import QMainWindow
+win = QMainWindow()
+bar = MockMessageBar()
+iface = QgisInterface(QgsMapCanvas(win), bar, win)
+import qgis.utils
+qgis.utils.iface = iface
+import pushbroom_qgis
+plugin = pushbroom_qgis.classFactory(iface)
+plugin.initGui()
+import pbsensor
+assert pbsensor.__file__.startswith(plugins), pbsensor.__file__
+from pushbroom_qgis import core
+from pushbroom_qgis.footprint_dialog import FootprintDialog
+out = {"load_warnings": list(bar.get_messages(Qgis.Warning)),
+       "dem_problem": core.action_problem("footprint_dem")}
+fd = FootprintDialog()
+fd.set_dem_problem(out["dem_problem"])
+out["dem_enabled"] = fd.demRadio.isEnabled()
+plugin.set_scene(pbsensor.load_scene(scene_file))
+dem = QgsRasterLayer(dem_file, "dem")
+QgsProject.instance().addMapLayer(dem)
+layer = plugin.add_footprint(dem_layer_id=dem.id(), zoom=False)
+out["errors"] = list(bar.get_messages(Qgis.Critical))
+out["wkb"] = None if layer is None else bytes(
+    next(layer.getFeatures()).geometry().asWkb()).hex()
+out["dem_attr"] = None if layer is None else next(layer.getFeatures())["dem"]
+out["rasterio_blocked"] = sys.modules.get("rasterio", 0) is None
+print(json.dumps(out))
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+def test_dem_footprint_without_rasterio(installed, plugins_dir, small_scene_doc, tmp_path):
+    import os
+
+    import numpy as np
+    import shapely
+    from osgeo import gdal, osr
+
+    import pbsensor
+    from pbsensor.scene import scene_from_dict
+    scene = scene_from_dict(small_scene_doc)
+    scene_file = tmp_path / "s.json"
+    pbsensor.save_scene(scene, scene_file)
+    # a sloped lon/lat DEM with nodata pixels outside the scene
+    minx, miny, maxx, maxy = pbsensor.footprint(scene, h=0.0).buffer(0.05).bounds
+    nx, ny = 80, 70
+    z = 200.0 + 60.0 * np.arange(ny)[:, None] / ny + 25.0 * np.arange(nx)[None, :] / nx
+    z[-2:, -4:] = -32768.0
+    dem_file = str(tmp_path / "dem.tif")
+    ds = gdal.GetDriverByName("GTiff").Create(dem_file, nx, ny, 1, gdal.GDT_Float32)
+    ds.SetGeoTransform((minx, (maxx - minx) / nx, 0, maxy, 0, -(maxy - miny) / ny))
+    srs = osr.SpatialReference()
+    srs.ImportFromEPSG(4326)
+    ds.SetProjection(srs.ExportToWkt())
+    ds.GetRasterBand(1).SetNoDataValue(-32768.0)
+    ds.GetRasterBand(1).WriteArray(z.astype(np.float32))
+    ds = None
+    res = subprocess.run([sys.executable, "-c", SCRIPT_NO_RASTERIO, str(plugins_dir),
+                          str(scene_file), dem_file], capture_output=True, text=True,
+                         timeout=300, env={**os.environ, "QT_QPA_PLATFORM": "offscreen"})
+    assert res.returncode == 0, res.stderr[-3000:]
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    assert out["rasterio_blocked"]
+    assert out["load_warnings"] == [] and out["dem_problem"] is None and out["dem_enabled"]
+    assert out["errors"] == [] and out["wkb"] is not None, out["errors"]
+    assert out["dem_attr"] == dem_file
+    g = shapely.from_wkb(bytes.fromhex(out["wkb"]))
+    want = pbsensor.footprint(scene, dem=dem_file)  # this process: rasterio reads the file
+    if not g.equals_exact(want, 0.0):
+        a, b = np.asarray(g.exterior.coords), np.asarray(want.exterior.coords)
+        assert a.shape == b.shape and np.abs(a - b).max() <= 1e-9
+    assert not g.equals_exact(pbsensor.footprint(scene, h=0.0), 1e-7)  # the DEM mattered
