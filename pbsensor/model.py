@@ -280,8 +280,10 @@ class PushbroomModel:
             C[2][k][out] = q2[c]
         return i, f, C[0], C[1], C[2]
 
-    def _interp_into(self, rows, cols, outs, work, n):
-        """Interpolate table columns ``cols`` at ``rows`` into the buffers ``outs``."""
+    def _locate(self, rows, work, n):
+        """Cells of ``rows`` in the table, into buffers: ``(f, ii)`` (fraction in the cell
+        in buffer 0, cell index in ``work.ii``), or ``(f, None)`` when some row lies
+        outside the table (the callers then take the exact slow path)."""
         tab = self.table
         u = work.f(0, n)
         np.subtract(rows, tab.lo, out=u)
@@ -289,13 +291,21 @@ class PushbroomModel:
         fi = work.f(1, n)
         np.floor(u, out=fi)
         if not (fi.min() >= 0 and fi.max() < tab.n_cells):
+            return u, None
+        ii = work.ii[:n]
+        np.copyto(ii, fi, casting="unsafe")
+        u -= fi  # u is now the fraction f in the cell
+        return u, ii
+
+    def _interp_into(self, rows, cols, outs, work, n):
+        """Interpolate table columns ``cols`` at ``rows`` into the buffers ``outs``."""
+        tab = self.table
+        u, ii = self._locate(rows, work, n)
+        if ii is None:
             vals = self._interp(rows, cols)
             for o, v in zip(outs, vals):
                 o[...] = v
             return
-        ii = work.ii[:n]
-        np.copyto(ii, fi, casting="unsafe")
-        u -= fi  # u is now the fraction f in the cell
         tmp = work.f(1, n)
         for c, o in zip(cols, outs):
             np.take(tab.C2[c], ii, out=o, mode="clip")
@@ -535,16 +545,9 @@ class PushbroomModel:
         """Coefficients (G0, G1, G2) of ``g = e_x . X - q_x`` in the cells of ``rows``,
         and the fraction f; buffers 0, 1, 14-16 of ``work``."""
         tab = self.table
-        u = work.f(0, n)
-        np.subtract(rows, tab.lo, out=u)
-        u *= tab.inv_step
-        fi = work.f(1, n)
-        np.floor(u, out=fi)
+        u, ii = self._locate(rows, work, n)
         G = work.fs(14, 3, n)
-        if fi.min() >= 0 and fi.max() < tab.n_cells:
-            ii = work.ii[:n]
-            np.copyto(ii, fi, casting="unsafe")
-            u -= fi
+        if ii is not None:
             tmp = work.f(1, n)
             for Gj, T in zip(G, (tab.C0, tab.C1, tab.C2)):
                 np.take(T[_QX], ii, out=Gj, mode="clip")
