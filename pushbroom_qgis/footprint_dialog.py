@@ -12,12 +12,12 @@ from qgis.gui import QgsFileWidget
 from qgis.PyQt.QtWidgets import QDialogButtonBox
 
 from .fields import NumberField
-from .ui import MessagesMixin, guarded_slot, load_form
+from .ui import CheckedAcceptMixin, MessagesMixin, guarded_slot, load_form
 
 FORM, BASE = load_form("footprint_dialog")
 
 
-class FootprintDialog(MessagesMixin, BASE, FORM):
+class FootprintDialog(CheckedAcceptMixin, MessagesMixin, BASE, FORM):
     def __init__(self, parent=None):
         super().__init__(parent)
         self.setupUi(self)
@@ -110,11 +110,3 @@ class FootprintDialog(MessagesMixin, BASE, FORM):
                 "name": self.layerNameEdit.text().strip(),
                 "zoom": self.zoomCheck.isChecked(),
                 "tol_px": self.tol.value()}
-
-    @guarded_slot
-    def accept(self):
-        problems = self._problems()
-        if problems:
-            self.show_error(problems[0])
-            return
-        super().accept()

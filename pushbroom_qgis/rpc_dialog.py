@@ -13,7 +13,7 @@ from qgis.gui import QgsFileWidget
 from qgis.PyQt.QtWidgets import QDialogButtonBox
 
 from .fields import NumberField
-from .ui import MessagesMixin, guarded_slot, load_form
+from .ui import CheckedAcceptMixin, MessagesMixin, guarded_slot, load_form
 
 FORM, BASE = load_form("rpc_dialog")
 
@@ -26,7 +26,7 @@ def rpc_txt_for(raster: str) -> str:
     return stem + "_RPC.TXT"
 
 
-class RpcDialog(MessagesMixin, BASE, FORM):
+class RpcDialog(CheckedAcceptMixin, MessagesMixin, BASE, FORM):
     def __init__(self, parent=None):
         super().__init__(parent)
         self.setupUi(self)
@@ -96,11 +96,3 @@ class RpcDialog(MessagesMixin, BASE, FORM):
                 "raster": raster,
                 "rpc_txt": self.txtFile.filePath().strip() if self.txtRadio.isChecked() else None,
                 "add_layer": self.addLayerCheck.isChecked()}
-
-    @guarded_slot
-    def accept(self):
-        problems = self._problems()
-        if problems:
-            self.show_error(problems[0])
-            return
-        super().accept()

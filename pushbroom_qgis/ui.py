@@ -81,3 +81,17 @@ class MessagesMixin:
     def messages(self, level=None) -> list:
         """Texts in the dialog's message bar (optionally of one ``Qgis`` level)."""
         return [it.text() for it in self.bar.items() if level is None or it.level() == level]
+
+
+class CheckedAcceptMixin:
+    """``accept`` refuses to close while ``self._problems()`` lists anything and shows
+    the first problem in the message bar (dialogs whose inputs are validated as a list
+    of problems; put it before the Qt base class)."""
+
+    @guarded_slot
+    def accept(self):
+        problems = self._problems()
+        if problems:
+            self.show_error(problems[0])
+            return
+        super().accept()

@@ -81,19 +81,7 @@ def test_ogr_files_with_crs_from_the_file(ogr_file):
 
 
 def test_shapefile_without_crs(tmp_path):
-    from osgeo import ogr
-    ogr.UseExceptions()
-    path = str(tmp_path / "nocrs.shp")
-    ds = ogr.GetDriverByName("ESRI Shapefile").CreateDataSource(path)
-    lyr = ds.CreateLayer("g", None, ogr.wkbPoint)
-    for name in ("row", "col", "h"):
-        lyr.CreateField(ogr.FieldDefn(name, ogr.OFTReal))
-    f = ogr.Feature(lyr.GetLayerDefn())
-    for name in ("row", "col", "h"):
-        f.SetField(name, 1.0)
-    f.SetGeometry(ogr.CreateGeometryFromWkt("POINT (30 45)"))
-    lyr.CreateFeature(f)
-    ds = None
+    path = _ogr_with_srs(tmp_path / "nocrs.shp", "ESRI Shapefile", None)
     with pytest.raises(GcpError, match="no CRS"):
         read_gcps(path)
     assert read_gcps(path, crs="EPSG:4326").lon_deg.tolist() == [30.0]
@@ -181,8 +169,10 @@ def _ogr_with_srs(path, driver, wkt):
     from osgeo import ogr, osr
     ogr.UseExceptions()
     ds = ogr.GetDriverByName(driver).CreateDataSource(str(path))
-    srs = osr.SpatialReference()
-    srs.ImportFromWkt(wkt)
+    srs = None
+    if wkt is not None:  # None: a layer without CRS
+        srs = osr.SpatialReference()
+        srs.ImportFromWkt(wkt)
     lyr = ds.CreateLayer("g", srs, ogr.wkbPoint)
     for name in ("row", "col", "h"):
         lyr.CreateField(ogr.FieldDefn(name, ogr.OFTReal))
