@@ -12,16 +12,14 @@ import sys
 
 from test_gcp_refine import write_csv
 
-SCRIPT = r"""
-import json, os, sys
-for m in ("shapely", "scipy", "rasterio"):
-    sys.modules[m] = None   # import fails, as when not installed
-plugins, scene_file, gcp_file, kepler_file = sys.argv[1:5]
+#: the start shared by both subprocess scripts: QGIS offscreen with the stub iface,
+#: the plugin loaded from `plugins` as QGIS starts it
+START_QGIS = r"""
 # pytest-qgis's iface stub (as the in-process suite uses); imported before the
 # QgsApplication exists, as pytest loads it, or its slot signatures do not resolve
 from pytest_qgis.mock_qgis_classes import MockMessageBar
 from pytest_qgis.qgis_interface import QgisInterface
-from qgis.core import Qgis, QgsApplication
+from qgis.core import Qgis, QgsApplication, QgsProject, QgsRasterLayer
 app = QgsApplication([], False)   # as the suite runs (qgis_gui_enabled = false)
 app.initQgis()
 sys.path.insert(0, plugins)
@@ -38,6 +36,14 @@ plugin.initGui()                       # as QGIS starts a plugin
 import pbsensor
 assert pbsensor.__file__.startswith(plugins), pbsensor.__file__
 from pushbroom_qgis import core
+"""
+
+SCRIPT = r"""
+import json, os, sys
+for m in ("shapely", "scipy", "rasterio"):
+    sys.modules[m] = None   # import fails, as when not installed
+plugins, scene_file, gcp_file, kepler_file = sys.argv[1:5]
+""" + START_QGIS + r"""
 out = {"load_warnings": list(bar.get_messages(Qgis.Warning)),
        "footprint_tooltip": plugin.actions["footprint"].toolTip(),
        "footprint_enabled": plugin.actions["footprint"].isEnabled(),
@@ -140,25 +146,7 @@ SCRIPT_NO_RASTERIO = r"""
 import json, os, sys
 sys.modules["rasterio"] = None   # import fails, as in a stock QGIS Python
 plugins, scene_file, dem_file = sys.argv[1:4]
-from pytest_qgis.mock_qgis_classes import MockMessageBar
-from pytest_qgis.qgis_interface import QgisInterface
-from qgis.core import Qgis, QgsApplication, QgsProject, QgsRasterLayer
-app = QgsApplication([], False)
-app.initQgis()
-sys.path.insert(0, plugins)
-from qgis.gui import QgsMapCanvas
-from qgis.PyQt.QtWidgets import QMainWindow
-win = QMainWindow()
-bar = MockMessageBar()
-iface = QgisInterface(QgsMapCanvas(win), bar, win)
-import qgis.utils
-qgis.utils.iface = iface
-import pushbroom_qgis
-plugin = pushbroom_qgis.classFactory(iface)
-plugin.initGui()
-import pbsensor
-assert pbsensor.__file__.startswith(plugins), pbsensor.__file__
-from pushbroom_qgis import core
+""" + START_QGIS + r"""
 from pushbroom_qgis.footprint_dialog import FootprintDialog
 out = {"load_warnings": list(bar.get_messages(Qgis.Warning)),
        "dem_problem": core.action_problem("footprint_dem")}
