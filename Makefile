@@ -45,7 +45,12 @@ QGIS_REQUIREMENTS := requirements/qgis.txt
 # proj-bin: Debian's pyproj (used by .venv-qgis via system site-packages) finds
 # /usr/share/proj only through sys.prefix (the venv) or a `proj` executable on PATH;
 # without it every pyproj.CRS() in .venv-qgis raises DataDirError.
-APT_PACKAGES := libgdal-dev gdal-bin python3-qgis qgis-providers python3-venv proj-bin
+# qgis: Debian's QGIS package, for `qgis_process` (the Processing provider's tests run it
+# on the built zip); with --no-install-recommends it adds 6 packages and no X server:
+# qgis_process runs headless under QT_QPA_PLATFORM=offscreen.  Debian's /usr/bin/qgis_process
+# wrapper passes $$QGIS_OPTS of /etc/default/qgis (--noversioncheck, which qgis_process
+# refuses): the tests run /usr/bin/qgis_process.bin.
+APT_PACKAGES := libgdal-dev gdal-bin python3-qgis qgis-providers qgis python3-venv proj-bin
 SUDO := $(if $(filter 0,$(shell id -u)),,sudo)
 
 # QGIS needs a Qt platform plugin and there is no display: without this, QGIS aborts
@@ -251,7 +256,15 @@ bench:
 
 # ---------------------------------------------------------------------------- plugin
 # The QGIS plugin zip for "Install from ZIP": dist/pushbroom_qgis-<version>.zip with
-# metadata.txt, LICENSE and the pbsensor core vendored (pushbroom_qgis/ext/pbsensor).
-.PHONY: plugin
+# metadata.txt, LICENSE and the pbsensor core vendored as the plugin's subpackage
+# (pushbroom_qgis/_vendor/pbsensor), from the files git tracks only.
+#   make plugin PLUGIN_ARGS='--release --set email=... --set repository=...'
+#   make plugin-install QGIS_PLUGINS=~/.local/share/QGIS/QGIS3/profiles/default/python/plugins
+PLUGIN_ARGS ?=
+QGIS_PLUGINS ?= $(HOME)/.local/share/QGIS/QGIS3/profiles/default/python/plugins
+.PHONY: plugin plugin-install
 plugin:
-	$(SYS_PYTHON) scripts/build_plugin.py -o dist
+	$(SYS_PYTHON) scripts/build_plugin.py -o dist $(PLUGIN_ARGS)
+
+plugin-install:
+	$(SYS_PYTHON) scripts/build_plugin.py -o dist $(PLUGIN_ARGS) --install "$(QGIS_PLUGINS)"

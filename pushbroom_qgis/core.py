@@ -3,7 +3,7 @@ modules (shapely, scipy, qpsolvers/OSQP), whether this Python has them in a usab
 version, and how to install them on this platform.  No Qt here.
 
 The pbsensor core itself is not probed: the plugin zip vendors the core it was built
-with (``ext/pbsensor``), so the plugin imports its functions directly.  ``import
+with (``_vendor/pbsensor``), so the plugin imports its functions directly.  ``import
 pbsensor`` needs neither shapely nor scipy (pbsensor imports them inside the functions
 that use them), so every action is offered, and one that lacks a module says what to
 install (:func:`action_problem`).
@@ -14,15 +14,17 @@ from __future__ import annotations
 import importlib.util
 
 #: Core dependencies of pbsensor, checked at plugin load (numpy and pyproj come with
-#: QGIS; scipy and shapely do not on Debian: see :data:`ACTION_MODULES`).
-REQUIRED_MODULES = ("numpy", "pyproj", "scipy", "shapely")
+#: QGIS; scipy does not on Debian: see :data:`ACTION_MODULES`).  shapely is not needed
+#: by the plugin at all.
+REQUIRED_MODULES = ("numpy", "pyproj", "scipy")
 #: Optional: the OSQP solver behind the attitude QP (a scipy fallback exists).
 QP_MODULES = ("qpsolvers", "osqp")
 #: What each action needs beyond numpy (checked at load and before each action).
 ACTION_MODULES = {
-    "footprint": ("shapely",),  # pbsensor.footprint builds the polygon with shapely
-    # the plugin reads the DEM layer through QGIS and passes pbsensor a grid sampler
-    "footprint_dem": ("shapely",),
+    # the polygon is built as a QgsGeometry from pbsensor's GeoJSON (no shapely), the
+    # DEM layer read through QGIS and passed to pbsensor as a grid sampler (no rasterio)
+    "footprint": (),
+    "footprint_dem": (),
     "refine_global": ("scipy",),  # scipy.optimize.least_squares
     "refine_bundle": ("scipy",),  # scipy.stats.chi2 (the chi-square test)
 }
@@ -190,7 +192,7 @@ def methods() -> list:
     global) and the bundle adjustment; the modules they need are checked by
     :func:`method_problem`."""
     # pbsensor: imported when the Refine dialog opens, not when QGIS starts
-    from pbsensor.refine.core import METHODS
+    from ._vendor.pbsensor.refine.core import METHODS
 
     return [*METHODS, "bundle"]
 
@@ -206,7 +208,11 @@ def bundle_platform_problem(scene):
     Supported: Modified UCL Kepler and polynomial platforms, and state vectors (replaced
     by the Kepler platform of the sample at or before row 0, as ``pbsensor bundle``
     does)."""
-    from pbsensor.platforms import PolynomialPlatform, StateVectorEphemeris, UCLKeplerPlatform
+    from ._vendor.pbsensor.platforms import (
+        PolynomialPlatform,
+        StateVectorEphemeris,
+        UCLKeplerPlatform,
+    )
 
     orbit = scene.model.orbit
     if isinstance(orbit, (UCLKeplerPlatform, PolynomialPlatform, StateVectorEphemeris)):

@@ -17,10 +17,10 @@ from typing import Optional, Tuple
 import numpy as np
 from qgis.core import Qgis, QgsRasterLayer, QgsRectangle
 
-from pbsensor.errors import InputError
-from pbsensor.geodesy.lon import wrap_lon_deg
-from pbsensor.gis.dem import grid_sampler
-from pbsensor.gis.footprint import border_samples
+from ._vendor.pbsensor.errors import InputError
+from ._vendor.pbsensor.geodesy.lon import wrap_lon_deg
+from ._vendor.pbsensor.gis.dem import grid_sampler
+from ._vendor.pbsensor.gis.footprint import border_samples
 
 #: Heights (m) at which the scene's ground window is taken: every terrain height on
 #: Earth (the Dead Sea shore to above Everest), so every point the DEM footprint

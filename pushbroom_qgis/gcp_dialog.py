@@ -16,10 +16,9 @@ from qgis.gui import QgsFileWidget
 from qgis.PyQt.QtCore import Qt
 from qgis.PyQt.QtWidgets import QFileDialog, QHeaderView, QTableWidgetItem
 
-from pbsensor.errors import GcpError, PbsensorError
-from pbsensor.io.atomic import write_atomic
-from pbsensor.io.gcps import GcpSet, read_gcps
-
+from ._vendor.pbsensor.errors import GcpError, PbsensorError
+from ._vendor.pbsensor.io.atomic import write_atomic
+from ._vendor.pbsensor.io.gcps import GcpSet, read_gcps
 from .ui import MessagesMixin, guarded_slot, load_form
 
 FORM, BASE = load_form("gcp_dialog")

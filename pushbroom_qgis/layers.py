@@ -34,13 +34,40 @@ def wgs84():
     return QgsCoordinateReferenceSystem(WGS84)
 
 
-def geometry_from_shapely(geom) -> QgsGeometry:
-    """A QgsGeometry equal to a shapely geometry (through WKB: no coordinate rounding)."""
-    import shapely
+def geometry_from_geojson(geom: dict) -> QgsGeometry:
+    """A QgsGeometry of a GeoJSON Polygon or MultiPolygon (dict), with the same doubles
+    (no text round trip, no shapely: Debian 12's QGIS Python has no shapely 2)."""
 
-    g = QgsGeometry()
-    g.fromWkb(shapely.to_wkb(geom))
-    return g
+    def ring(coords):
+        return [QgsPointXY(float(x), float(y)) for x, y, *_ in coords]
+
+    kind, coords = geom["type"], geom["coordinates"]
+    if kind == "Polygon":
+        return QgsGeometry.fromPolygonXY([ring(r) for r in coords])
+    if kind == "MultiPolygon":
+        return QgsGeometry.fromMultiPolygonXY([[ring(r) for r in poly] for poly in coords])
+    raise ValueError(f"not a polygon: {kind}")
+
+
+def gpkg_layer_names(path) -> list:
+    """The layer (table) names of an existing GeoPackage ([] when there is no file)."""
+    if not os.path.exists(path):
+        return []
+    probe = QgsVectorLayer(path, "probe", "ogr")
+    if not probe.isValid():
+        return []
+    return [s.split("!!::!!")[1] for s in probe.dataProvider().subLayers() if "!!::!!" in s]
+
+
+def unique_layer_name(path, base) -> str:
+    """``base``, or ``base_2``, ``base_3``... : the first name that is not yet a table of
+    the GeoPackage at ``path`` (a second footprint never overwrites the first)."""
+    taken = {n.lower() for n in gpkg_layer_names(path)}
+    name, k = base, 1
+    while name.lower() in taken:
+        k += 1
+        name = f"{base}_{k}"
+    return name
 
 
 def _write_gpkg(layer, path, layer_name):
@@ -55,23 +82,24 @@ def _write_gpkg(layer, path, layer_name):
         layer, path, QgsProject.instance().transformContext(), opts
     )
     if err != QgsVectorFileWriter.NoError:
-        from pbsensor.errors import InputError
+        from ._vendor.pbsensor.errors import InputError
 
         raise InputError(f"cannot write the GeoPackage: {msg}", path=path)
     out = QgsVectorLayer(f"{path}|layername={layer_name}", layer.name(), "ogr")
     if not out.isValid():
-        from pbsensor.errors import InputError
+        from ._vendor.pbsensor.errors import InputError
 
         raise InputError("the written GeoPackage layer cannot be opened", path=path)
     return out
 
 
 def footprint_layer(geom, scene, *, name="Footprint", h=None, dem=None, output_path=None):
-    """A polygon layer (memory, or GeoPackage at ``output_path``) holding ``geom``."""
+    """A polygon layer (memory, or GeoPackage at ``output_path``: a new table
+    ``footprint``, ``footprint_2``... beside those already there) holding ``geom``
+    (a QgsGeometry)."""
+    multi = QgsWkbTypes.isMultiType(geom.wkbType())
     layer = QgsVectorLayer(
-        "MultiPolygon?crs=EPSG:4326"
-        if geom.geom_type == "MultiPolygon"
-        else "Polygon?crs=EPSG:4326",
+        "MultiPolygon?crs=EPSG:4326" if multi else "Polygon?crs=EPSG:4326",
         name,
         "memory",
     )
@@ -90,7 +118,7 @@ def footprint_layer(geom, scene, *, name="Footprint", h=None, dem=None, output_p
     pr.addAttributes(fields)
     layer.updateFields()
     f = QgsFeature(layer.fields())
-    f.setGeometry(geometry_from_shapely(geom))
+    f.setGeometry(geom)
     f.setAttributes(
         [
             scene.name,
@@ -110,7 +138,7 @@ def footprint_layer(geom, scene, *, name="Footprint", h=None, dem=None, output_p
     sym.symbolLayer(0).setStrokeWidth(0.6)
     layer.renderer().setSymbol(sym)
     if output_path:
-        out = _write_gpkg(layer, output_path, "footprint")
+        out = _write_gpkg(layer, output_path, unique_layer_name(output_path, "footprint"))
         out.setRenderer(layer.renderer().clone())
         return out
     return layer
@@ -139,7 +167,7 @@ def read_point_layer(layer, id_field, row_field, col_field, h_field=None):
     Returns ``dict(id, row, col, lon_deg, lat_deg, h)`` of lists.  Raises
     ``pbsensor.errors.GcpError`` naming the layer, the feature and the field.
     """
-    from pbsensor.errors import GcpError
+    from ._vendor.pbsensor.errors import GcpError
 
     src = layer.name()
     if layer.geometryType() != QgsWkbTypes.PointGeometry:
@@ -383,7 +411,7 @@ def add_rpc_raster(raster, *, h=0.0, name=None):
     QGIS shows it orthorectified on the fly at height ``h``); returns the layer."""
     from osgeo import gdal
 
-    from pbsensor.errors import RpcError
+    from ._vendor.pbsensor.errors import RpcError
 
     vrt = warped_vrt_path(raster)
     gdal.UseExceptions()

@@ -45,6 +45,17 @@ def log(message, level=Qgis.Info):
 guarded = guard("error")
 
 
+def forget_plugin_modules(package=__package__):
+    """Remove every module of the plugin (its vendored core included) from
+    ``sys.modules``.  QGIS's reloader removes only the modules its import hook saw being
+    imported; a module loaded another way (importlib) would survive an upgrade and mix
+    old and new classes.  So the next load of the plugin imports all of its new code."""
+    import sys
+
+    for name in [n for n in sys.modules if n == package or n.startswith(package + ".")]:
+        del sys.modules[name]
+
+
 class PushbroomPlugin:
     """QGIS plugin object (created by :func:`pushbroom_qgis.classFactory`)."""
 
@@ -97,9 +108,21 @@ class PushbroomPlugin:
         self.result_item = None  # the message bar item with the Undo button
         self.before_refinement = None  # scene the current refinement started from
         self.dependency_message = None
+        self.provider = None  # the Processing provider (initProcessing)
 
     # -- QGIS plugin interface --------------------------------------------------------
+    def initProcessing(self):  # noqa: N802
+        """Register the Processing provider ``pbsensor`` (QGIS calls this also without a
+        GUI, e.g. in ``qgis_process``)."""
+        if self.provider is not None:
+            return
+        from .processing_provider import PbsensorProvider
+
+        self.provider = PbsensorProvider()
+        QgsApplication.processingRegistry().addProvider(self.provider)
+
     def initGui(self):  # noqa: N802
+        self.initProcessing()
         self.toolbar = self.iface.addToolBar(TITLE)
         self.toolbar.setObjectName("PushbroomSensorToolbar")
         slots = {
@@ -145,6 +168,9 @@ class PushbroomPlugin:
         return text
 
     def unload(self):
+        if self.provider is not None:
+            QgsApplication.processingRegistry().removeProvider(self.provider)
+            self.provider = None
         if self.task is not None:
             try:
                 self.task.cancel()
@@ -162,6 +188,7 @@ class PushbroomPlugin:
         if self.toolbar is not None:
             self.toolbar.deleteLater()
             self.toolbar = None
+        forget_plugin_modules()
 
     # -- messages -----------------------------------------------------------------
     def error(self, text):
@@ -296,7 +323,7 @@ class PushbroomPlugin:
         if problem:
             self.error(("A DEM footprint " if dem_layer_id else "Footprint ") + problem)
             return None
-        from pbsensor import footprint
+        from . import ops
 
         dem = sampler = None
         if dem_layer_id:
@@ -308,7 +335,7 @@ class PushbroomPlugin:
                 return None
             sampler = dem_layer_sampler(layer, self.scene)
             dem = sampler.__name__
-        geom = footprint(self.scene, h=h, dem=sampler, tol_px=tol_px)
+        geom, _props = ops.footprint_geometry(self.scene, h=h, dem=sampler, tol_px=tol_px)
         layer = footprint_layer(geom, self.scene, name=name, h=h, dem=dem, output_path=output_path)
         QgsProject.instance().addMapLayer(layer)
         self.layers["footprint"] = layer.id()
@@ -504,8 +531,11 @@ class PushbroomPlugin:
             return None
         import numpy as np
 
-        from pbsensor.gis.residuals import exaggeration_factor, ground_residuals_m, offset_lonlat
-
+        from ._vendor.pbsensor.gis.residuals import (
+            exaggeration_factor,
+            ground_residuals_m,
+            offset_lonlat,
+        )
         from .layers import residual_vector_layer
 
         row, col, h, lon0, lat0 = (
@@ -593,9 +623,8 @@ class PushbroomPlugin:
         """Fit an RPC to the current scene and write it; returns the written path."""
         if not self.require_scene():
             return None
-        from pbsensor import fit_rpc
-        from pbsensor.io import rpc_files as rpc_io
-
+        from ._vendor.pbsensor import fit_rpc
+        from ._vendor.pbsensor.io import rpc_files as rpc_io
         from .layers import add_rpc_raster
 
         rpc, report = fit_rpc(self.scene, height_range=tuple(height_range))
@@ -614,7 +643,7 @@ class PushbroomPlugin:
             if not raster:
                 self.warning("Choose the raster the _RPC.TXT belongs to, to add it to the map.")
             else:
-                from pbsensor.gis.rpc_fit import reference_height
+                from ._vendor.pbsensor.gis.rpc_fit import reference_height
 
                 layer = add_rpc_raster(raster, h=reference_height(self.scene))
                 self.layers["rpc_raster"] = layer.id()

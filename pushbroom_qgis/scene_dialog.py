@@ -28,12 +28,11 @@ import numpy as np
 from qgis.PyQt.QtCore import QTimer
 from qgis.PyQt.QtWidgets import QDialogButtonBox, QFileDialog
 
-import pbsensor
-from pbsensor.errors import PbsensorError
-from pbsensor.io.scene import scene_from_dict, scene_to_dict
-from pbsensor.platforms.circular import sun_synchronous_inclination_deg
-from pbsensor.sensor.instrument import PRESETS, preset
-
+from ._vendor import pbsensor
+from ._vendor.pbsensor.errors import PbsensorError
+from ._vendor.pbsensor.io.scene import scene_from_dict, scene_to_dict
+from ._vendor.pbsensor.platforms.circular import sun_synchronous_inclination_deg
+from ._vendor.pbsensor.sensor.instrument import PRESETS, preset
 from .fields import ERROR_STYLE, OK_STYLE, CoefficientsField, NumberField
 from .ui import MessagesMixin, guarded_slot, load_form
 

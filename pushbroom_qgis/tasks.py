@@ -11,10 +11,10 @@ import numpy as np
 from qgis.core import Qgis, QgsMessageLog, QgsTask
 from qgis.PyQt.QtCore import pyqtSignal
 
-from pbsensor import refine_attitude
-from pbsensor.errors import Cancelled, PbsensorError
-from pbsensor.refine.bundle import bundle_adjust
-from pbsensor.refine.bundle import bundle_input as core_bundle_input
+from ._vendor.pbsensor import refine_attitude
+from ._vendor.pbsensor.errors import Cancelled, PbsensorError
+from ._vendor.pbsensor.refine.bundle import bundle_adjust
+from ._vendor.pbsensor.refine.bundle import bundle_input as core_bundle_input
 
 
 class RefineTask(QgsTask):

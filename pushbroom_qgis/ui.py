@@ -26,7 +26,7 @@ def icon_path(name: str = "icon.png") -> str:
 def one_line(exc) -> str:
     """One message line for any exception: pbsensor's own text for bad input, else the
     exception type and its first line (the traceback goes to the log panel)."""
-    from pbsensor.errors import PbsensorError
+    from ._vendor.pbsensor.errors import PbsensorError
 
     text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
     if isinstance(exc, PbsensorError):
@@ -39,7 +39,7 @@ def one_line(exc) -> str:
 
 
 def log_exception(exc):
-    from pbsensor.errors import PbsensorError
+    from ._vendor.pbsensor.errors import PbsensorError
 
     if not isinstance(exc, PbsensorError):
         QgsMessageLog.logMessage(

@@ -3,7 +3,10 @@ into a plugins folder and loaded the way QGIS loads plugins (qgis.utils), with t
 menu calls of pytest-qgis's stub iface recorded.
 
 Every test of this folder runs against the *installed* plugin and its vendored pbsensor
-(``pushbroom_qgis/ext/pbsensor``), not the checkout.
+(``pushbroom_qgis/_vendor/pbsensor``, the module ``pushbroom_qgis._vendor.pbsensor``), not
+the checkout.  The plugin never makes a top-level ``pbsensor`` importable; for the tests'
+own ``import pbsensor`` the ``installed`` fixture aliases that name (and every submodule)
+to the vendored modules, so test and plugin share one set of classes.
 """
 
 from __future__ import annotations
@@ -136,9 +139,27 @@ def installed(plugins_dir, qgis_iface, menus):
     assert qgis.utils.loadPlugin(PLUGIN)
     assert qgis.utils.startPlugin(PLUGIN)
     plugin = qgis.utils.plugins[PLUGIN]
+    alias_vendored_core()
     yield plugin
     if PLUGIN in qgis.utils.active_plugins:
         qgis.utils.unloadPlugin(PLUGIN)
+
+
+VENDORED = f"{PLUGIN}._vendor.pbsensor"
+
+
+def alias_vendored_core():
+    """``sys.modules['pbsensor...']`` = the installed plugin's vendored modules (all of
+    them imported first, so that no ``pbsensor.x`` is ever loaded a second time)."""
+    import pkgutil
+
+    vendored = importlib.import_module(VENDORED)
+    for info in pkgutil.walk_packages(vendored.__path__, VENDORED + "."):
+        importlib.import_module(info.name)
+    _purge(["pbsensor"])
+    for name, mod in list(sys.modules.items()):
+        if name == VENDORED or name.startswith(VENDORED + "."):
+            sys.modules["pbsensor" + name[len(VENDORED) :]] = mod
 
 
 @pytest.fixture
@@ -268,9 +289,7 @@ def truth(small_scene_doc):
 
 def importable_ext():
     """The vendored pbsensor path inside the installed plugin."""
-    import pbsensor
-
-    return os.path.dirname(pbsensor.__file__)
+    return os.path.dirname(importlib.import_module(VENDORED).__file__)
 
 
 __all__ = ["critical", "process_events", "wait_for", "importlib"]

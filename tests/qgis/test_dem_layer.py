@@ -261,5 +261,5 @@ def test_dem_layer_module_uses_qgis_core_only(installed, plugins_dir):
             mods |= {a.name for a in node.names}
         elif isinstance(node, ast.ImportFrom):
             mods.add("." * node.level + (node.module or ""))
-    qt = {m for m in mods if m.startswith(("qgis", "PyQt", "."))}
+    qt = {m for m in mods if m.startswith(("qgis", "PyQt", ".")) and "_vendor" not in m}
     assert qt == {"qgis.core"}, qt

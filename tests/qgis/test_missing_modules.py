@@ -1,7 +1,7 @@
 """Without shapely, scipy and rasterio (Debian's python3-qgis brings numpy and pyproj,
-not these), the plugin loads, says once what is missing with the install hint of this
-platform, refuses Footprint (with or without a DEM) with that hint, offers only the
-pointwise refinement (global and bundle disabled, with the reason) and runs it.  Without
+not these), the plugin loads, says once what is missing (scipy) with the install hint of
+this platform, draws footprints (QgsGeometry, no shapely) equal to the library's, offers
+only the pointwise refinement (global and bundle disabled, with the reason) and runs it.  Without
 rasterio alone nothing is missing: a DEM footprint reads the raster layer through QGIS
 and equals the library's (rasterio) footprint.  Fresh QGIS processes with the modules
 blocked from import, the plugin loaded from the built zip."""
@@ -33,8 +33,10 @@ qgis.utils.iface = iface
 import pushbroom_qgis
 plugin = pushbroom_qgis.classFactory(iface)
 plugin.initGui()                       # as QGIS starts a plugin
-import pbsensor
+from pushbroom_qgis._vendor import pbsensor
+import pushbroom_qgis._vendor.pbsensor.io.gcps
 assert pbsensor.__file__.startswith(plugins), pbsensor.__file__
+assert "pbsensor" not in sys.modules  # never a top-level pbsensor
 from pushbroom_qgis import core
 """
 
@@ -50,12 +52,15 @@ plugins, scene_file, gcp_file, kepler_file = sys.argv[1:5]
 out = {"load_warnings": list(bar.get_messages(Qgis.Warning)),
        "footprint_tooltip": plugin.actions["footprint"].toolTip(),
        "footprint_enabled": plugin.actions["footprint"].isEnabled(),
-       "hint": core.install_hint(["scipy", "shapely"])}
+       "hint": core.install_hint(["scipy"])}
 bar.clear_messages()
 plugin.set_scene(pbsensor.load_scene(scene_file))
 plugin.actions["footprint"].trigger()
 out["footprint_dialog"] = "footprint" in plugin.dialogs
+layer = plugin.add_footprint(zoom=False)
 out["footprint_errors"] = list(bar.get_messages(Qgis.Critical))
+out["footprint_wkb"] = None if layer is None else bytes(
+    next(layer.getFeatures()).geometry().asWkb()).hex()
 bar.clear_messages()
 g = plugin.gcp_dialog()
 assert g.load_file(gcp_file)
@@ -114,27 +119,26 @@ def test_plugin_without_shapely_scipy_rasterio(installed, plugins_dir, truth, tm
     for key in ("load_warnings", "footprint_errors", "global_errors"):  # "title:text"
         out[key] = [m.split("Pushbroom Sensor:", 1)[-1] for m in out[key]]
     hint = out["hint"]
-    assert hint == core.install_hint(["scipy", "shapely"])
+    assert hint == core.install_hint(["scipy"])
     if core.os_release().get("ID") == "debian":
-        # what apt has (python3-shapely of Debian 12 is 1.8: pip, PEP 668 flag)
         assert "sudo apt install python3-scipy" in hint, hint
-        assert 'pip install --user --break-system-packages "shapely>=2"' in hint, hint
-    # at load: one warning naming each module, what it disables, and the hint
+        assert "pip" not in hint, hint  # Debian 12's scipy is recent enough: no pip
+    # at load: one warning naming scipy, what it disables, and the hint; nothing about
+    # shapely or rasterio (no action needs them)
     assert len(out["load_warnings"]) == 1, out["load_warnings"]
     w = out["load_warnings"][0]
-    assert "rasterio" not in w, w  # no action needs it
-    for text in (
-        "scipy not found: global refinement and bundle adjustment unavailable",
-        "shapely not found: Footprint unavailable",
-        hint,
-    ):
+    assert "rasterio" not in w and "shapely" not in w, w
+    for text in ("scipy not found: global refinement and bundle adjustment unavailable", hint):
         assert text in w, w
-    # Footprint: refused with the hint, no dialog, no traceback
-    assert "needs shapely (not found)" in out["footprint_tooltip"]
-    assert not out["footprint_dialog"]
-    assert out["footprint_errors"] == [
-        "Footprint needs shapely (not found). " + core.install_hint(["shapely"])
-    ]
+    # Footprint works without shapely and equals the library's (shapely, this process)
+    assert "needs" not in out["footprint_tooltip"]
+    assert out["footprint_dialog"] and out["footprint_errors"] == []
+    import shapely
+
+    g = shapely.from_wkb(bytes.fromhex(out["footprint_wkb"]))
+    want = pbsensor.footprint(truth["scene"])
+    a, b = np.asarray(g.exterior.coords), np.asarray(want.exterior.coords)
+    assert a.shape == b.shape and np.abs(a - b).max() <= 1e-7
     # Refine: only pointwise; global and bundle disabled with the reason
     assert out["available"] == ["pointwise"]
     assert out["problems"]["global"] == "global needs scipy (not found). " + core.install_hint(
@@ -146,10 +150,7 @@ def test_plugin_without_shapely_scipy_rasterio(installed, plugins_dir, truth, tm
     assert out["global_errors"] == [
         "The global refinement needs scipy (not found). " + core.install_hint(["scipy"])
     ]
-    assert not out["dem_enabled"]
-    assert out["dem_msg"] == (
-        "A DEM footprint needs shapely (not found). " + core.install_hint(["shapely"])
-    )
+    assert out["dem_enabled"] and out["dem_msg"] == ""
     # and the pointwise refinement still gives the library's answer
     assert out["pointwise_ran"], out["pointwise_error"]
     ref = pbsensor.refine_attitude(

@@ -21,8 +21,10 @@ sys.path.insert(0, plugins)
 import pushbroom_qgis
 from pushbroom_qgis import core
 from pushbroom_qgis.tasks import RefineTask
-import pbsensor
+from pushbroom_qgis._vendor import pbsensor
+import pushbroom_qgis._vendor.pbsensor.io.gcps
 assert pbsensor.__file__.startswith(plugins), pbsensor.__file__
+assert "pbsensor" not in sys.modules  # never a top-level pbsensor
 ok, msg = core.qp_status()
 scene = pbsensor.load_scene(scene_file)
 gcps = pbsensor.io.gcps.read_gcps(gcp_file)
