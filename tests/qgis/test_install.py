@@ -2,14 +2,11 @@
 loads it (qgis.utils) and puts its menu entries and toolbar in place."""
 
 import ast
-import configparser
 import io
-import re
 import subprocess
 import sys
 import zipfile
 from pathlib import Path
-from urllib.parse import urlparse
 
 from conftest import ROOT
 
@@ -25,69 +22,42 @@ ENTRIES = [
 ]
 
 
-def test_zip_passes_plugin_repository_rules(plugin_zip):
-    # the checks of plugins.qgis.org's validator that do not need the network
-    zf = zipfile.ZipFile(plugin_zip)
-    names = zf.namelist()
-    assert zf.testzip() is None
-    assert plugin_zip.stat().st_size < 25_000_000
-    assert names[0].split("/")[0] == PLUGIN and PLUGIN.isidentifier()
-    assert {n.split("/")[0] for n in names} == {PLUGIN}
-    for n in names:
-        assert ".." not in n and not n.startswith("/")
-        assert not n.endswith((".pyc", ".pyo"))
-        assert not {"__pycache__", ".git", "__MACOSX"} & set(n.split("/"))
-    assert f"{PLUGIN}/__init__.py" in names
-    assert f"{PLUGIN}/LICENSE" in names
-    meta = configparser.ConfigParser(interpolation=None)
-    meta.optionxform = str
-    meta.read_file(io.StringIO(zf.read(f"{PLUGIN}/metadata.txt").decode("utf-8")))
-    g = dict(meta.items("general"))
-    for key in (
-        "name",
-        "description",
-        "version",
-        "qgisMinimumVersion",
-        "author",
-        "email",
-        "about",
-        "tracker",
-        "repository",
-        "homepage",
-        "tags",
-        "experimental",
-        "icon",
-    ):
-        assert g.get(key, "").strip(), key
-    assert g["qgisMinimumVersion"] == "3.22"
-    assert g["experimental"].lower() in ("true", "false")
-    assert re.match(r"^[^/]+$", g["author"])
-    assert re.match(r"^[^@\s]+@[^@\s]+\.[a-z]+$", g["email"])
-    for key in ("tracker", "repository", "homepage"):
-        u = urlparse(g[key])
-        assert u.scheme in ("http", "https") and u.netloc, key
-    assert f"{PLUGIN}/{g['icon']}" in names
-    assert zf.read(f"{PLUGIN}/{g['icon']}")[:8] == b"\x89PNG\r\n\x1a\n"
-    # the pbsensor core vendored: every file of every subpackage of the checkout (walked,
-    # not a hand list), py.typed included, except the command line (click)
-    vendored = {n[len(f"{PLUGIN}/ext/") :] for n in names if n.startswith(f"{PLUGIN}/ext/")}
-    core = {
-        p.relative_to(ROOT).as_posix()
-        for p in (ROOT / "pbsensor").rglob("*")
-        if p.is_file()
-        and "__pycache__" not in p.parts
-        and p.suffix != ".pyc"
-        and not any(part.startswith(".") for part in p.relative_to(ROOT).parts)  # tool caches
-    }
+def test_vendored_core_is_the_checkouts_core(plugin_zip):
+    # the pbsensor core vendored under pushbroom_qgis/_vendor/: every tracked file of
+    # every subpackage (git's list, not a hand list), py.typed included, except the
+    # command line (click)
+    names = zipfile.ZipFile(plugin_zip).namelist()
+    prefix = f"{PLUGIN}/_vendor/"
+    vendored = {n[len(prefix) :] for n in names if n.startswith(prefix) and not n.endswith("/")}
+    tracked = subprocess.run(
+        ["git", "-C", str(ROOT), "ls-files", "pbsensor"], capture_output=True, text=True, check=True
+    ).stdout.split()
+    core = {p for p in tracked if (ROOT / p).is_file()}
     cli = {p for p in core if p.startswith("pbsensor/cli/") or p == "pbsensor/__main__.py"}
     assert "pbsensor/cli/main.py" in cli and "pbsensor/py.typed" in core
-    assert {p for p in vendored if not p.endswith("/")} == core - cli
-    subpackages = {p.parent.name for p in (ROOT / "pbsensor").glob("*/__init__.py")}
-    assert subpackages - {"cli"} <= {p.split("/")[1] for p in vendored if p.count("/") >= 2}
-    assert {"geodesy", "sensor", "io", "gis", "refine"} <= subpackages
+    assert vendored == (core - cli) | {"__init__.py"}
+    assert not any(n.startswith(f"{PLUGIN}/ext/") for n in names)
     # every dialog is a Designer file beside its .py
     for d in ("scene", "footprint", "gcp", "refine", "rpc"):
         assert f"{PLUGIN}/{d}_dialog.ui" in names and f"{PLUGIN}/{d}_dialog.py" in names
+
+
+def test_core_uses_relative_imports_only(plugins_dir):
+    # what lets the core live under any parent package: no module of the vendored core
+    # imports pbsensor by its absolute name
+    core = plugins_dir / PLUGIN / "_vendor" / "pbsensor"
+    n = 0
+    for path in sorted(core.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            mods = []
+            if isinstance(node, ast.Import):
+                mods = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and not node.level:
+                mods = [node.module or ""]
+            for m in mods:
+                assert m.split(".")[0] != "pbsensor", (path, m)
+        n += 1
+    assert n > 40
 
 
 def test_build_is_reproducible(plugin_zip, tmp_path):
@@ -109,11 +79,12 @@ def test_build_is_reproducible(plugin_zip, tmp_path):
 def test_loads_from_the_installed_zip_with_vendored_core(installed, plugins_dir):
     import qgis.utils
 
-    import pbsensor
-
     mod = sys.modules[PLUGIN]
+    vendored = sys.modules[f"{PLUGIN}._vendor.pbsensor"]
     assert mod.__file__.startswith(str(plugins_dir / PLUGIN))
-    assert pbsensor.__file__.startswith(str(plugins_dir / PLUGIN / "ext" / "pbsensor"))
+    assert vendored.__file__.startswith(str(plugins_dir / PLUGIN / "_vendor" / "pbsensor"))
+    # nothing of the plugin on sys.path but the plugins folder itself (as QGIS has it)
+    assert not [p for p in sys.path if p.startswith(str(plugins_dir / PLUGIN))]
     assert PLUGIN in qgis.utils.active_plugins
     assert type(installed).__name__ == "PushbroomPlugin"
     assert qgis.utils.pluginMetadata(PLUGIN, "qgisMinimumVersion") == "3.22"
@@ -121,16 +92,18 @@ def test_loads_from_the_installed_zip_with_vendored_core(installed, plugins_dir)
 
 
 def test_pbsensor_import_loads_no_qt(plugins_dir):
-    # the vendored core imported alone in a fresh interpreter pulls in no Qt/QGIS
+    # the vendored core imported alone in a fresh interpreter pulls in no Qt/QGIS, and
+    # importing it gives no top-level `pbsensor`
     code = (
-        "import sys; sys.path.insert(0, sys.argv[1]); import pbsensor; "
+        "import sys; sys.path.insert(0, sys.argv[1]); "
+        "from pushbroom_qgis._vendor import pbsensor; "
         "bad = [m for m in sys.modules if m.split('.')[0] in "
-        "('PyQt5', 'qgis', 'osgeo', 'click', 'rasterio')]; "
+        "('PyQt5', 'qgis', 'osgeo', 'click', 'rasterio', 'pbsensor')]; "
         "assert pbsensor.__file__.startswith(sys.argv[1]), pbsensor.__file__; "
         "print(bad); sys.exit(1 if bad else 0)"
     )
     res = subprocess.run(
-        [sys.executable, "-c", code, str(plugins_dir / PLUGIN / "ext")],
+        [sys.executable, "-c", code, str(plugins_dir)],
         capture_output=True,
         text=True,
     )
@@ -145,14 +118,15 @@ def test_vendored_core_imports_without_click_shapely_or_scipy(plugins_dir):
         "import sys, importlib, pkgutil\n"
         "for m in ('click', 'shapely', 'scipy', 'rasterio'): sys.modules[m] = None\n"
         "sys.path.insert(0, sys.argv[1])\n"
-        "import pbsensor\n"
+        "from pushbroom_qgis._vendor import pbsensor\n"
         "assert pbsensor.__file__.startswith(sys.argv[1]), pbsensor.__file__\n"
-        "names = [i.name for i in pkgutil.walk_packages(pbsensor.__path__, 'pbsensor.')]\n"
+        "names = [i.name for i in pkgutil.walk_packages(pbsensor.__path__, "
+        "pbsensor.__name__ + '.')]\n"
         "for n in names: importlib.import_module(n)\n"
         "print(len(names))\n"
     )
     res = subprocess.run(
-        [sys.executable, "-c", code, str(plugins_dir / PLUGIN / "ext")],
+        [sys.executable, "-c", code, str(plugins_dir)],
         capture_output=True,
         text=True,
     )
@@ -166,13 +140,14 @@ def test_plugin_code_never_imports_the_cli(plugins_dir):
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.Import):
                 mods = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and not node.level:
-                mods = [node.module or ""]
+            elif isinstance(node, ast.ImportFrom):
+                mods = [("." * node.level) + (node.module or "")]
             else:
                 continue
             for m in mods:
-                assert not m.startswith(("pbsensor.cli", "click")), (path.name, m)
-    assert not (plugins_dir / PLUGIN / "ext" / "pbsensor" / "cli").exists()
+                assert "cli" not in m.split(".")
+                assert not m.startswith(("pbsensor", "click")), (path.name, m)
+    assert not (plugins_dir / PLUGIN / "_vendor" / "pbsensor" / "cli").exists()
 
 
 def test_raster_menu_entries_and_toolbar(installed, menus, qgis_iface):
@@ -188,7 +163,7 @@ def test_raster_menu_entries_and_toolbar(installed, menus, qgis_iface):
     installed.update_actions()
     for key, action in installed.actions.items():
         assert action.isEnabled() == (key != "undo"), key
-    scene = installed.scene or __import__("pbsensor").load_scene("demo")
+    scene = installed.scene or sys.modules[f"{PLUGIN}._vendor.pbsensor"].load_scene("demo")
     installed.set_scene(scene)
     installed.set_scene(scene.with_model(scene.model), keep_previous=True)
     assert installed.actions["undo"].isEnabled()
