@@ -109,6 +109,7 @@ class PushbroomPlugin:
         self.before_refinement = None  # scene the current refinement started from
         self.dependency_message = None
         self.provider = None  # the Processing provider (initProcessing)
+        self._restoring = False  # True while the state is read back from a project
 
     # -- QGIS plugin interface --------------------------------------------------------
     def initProcessing(self):  # noqa: N802
@@ -151,6 +152,10 @@ class PushbroomPlugin:
             self.actions[key] = action
         self.update_actions()
         self.check_dependencies()
+        project = QgsProject.instance()
+        project.readProject.connect(self._project_read)
+        project.cleared.connect(self._project_cleared)
+        self._project_signals = True
 
     def check_dependencies(self):
         """Say once (message bar + log) which actions miss a module, with the hint."""
@@ -168,6 +173,17 @@ class PushbroomPlugin:
         return text
 
     def unload(self):
+        if getattr(self, "_project_signals", False):
+            project = QgsProject.instance()
+            for sig, slot in (
+                (project.readProject, self._project_read),
+                (project.cleared, self._project_cleared),
+            ):
+                try:
+                    sig.disconnect(slot)
+                except (TypeError, RuntimeError):
+                    pass
+            self._project_signals = False
         if self.provider is not None:
             QgsApplication.processingRegistry().removeProvider(self.provider)
             self.provider = None
@@ -189,6 +205,48 @@ class PushbroomPlugin:
             self.toolbar.deleteLater()
             self.toolbar = None
         forget_plugin_modules()
+
+    # -- project persistence ----------------------------------------------------------
+    def _project_cleared(self):
+        """A new (or closed) project: no scene, no undo stack, an empty GCP table."""
+        self._restoring = True
+        try:
+            self._drop_result_message()
+            self.previous_scenes.clear()
+            self.refinement = None
+            self.before_refinement = None
+            self.scene = None
+            self.layers.clear()
+            if "gcps" in self.dialogs:
+                self.dialogs["gcps"].set_records([])
+            self.update_actions()
+        finally:
+            self._restoring = False
+
+    @guarded
+    def _project_read(self, *_):
+        """A project was opened: restore the scene and the GCP table it holds."""
+        from . import persist
+
+        self._restoring = True
+        try:
+            scene = persist.load_scene()
+            self.previous_scenes.clear()
+            self.refinement = None
+            self.before_refinement = None
+            self.set_scene(scene)
+            records = persist.load_gcps()
+            if records:
+                self.gcp_dialog().set_records(records)
+        finally:
+            self._restoring = False
+        if scene is not None:
+            self.info(
+                f"Scene '{scene.name or 'unnamed'}' and {len(records)} GCPs restored "
+                "from the project.",
+                Qgis.Info,
+                5,
+            )
 
     # -- messages -----------------------------------------------------------------
     def error(self, text):
@@ -230,6 +288,12 @@ class PushbroomPlugin:
             self._drop_result_message()
         self.scene = scene
         self.update_actions()
+        if not self._restoring:
+            from . import persist
+
+            persist.save_scene(scene)
+        if "gcps" in self.dialogs:  # the live dX, dY, residual follow the current model
+            self.dialogs["gcps"].update_live()
 
     def require_scene(self):
         if self.scene is None:
@@ -594,6 +658,11 @@ class PushbroomPlugin:
         self.before_refinement = None
         if "gcps" in self.dialogs:
             self.dialogs["gcps"].clear_residuals()
+        # the GCP and residual layers showed the undone result: remove them
+        for kind in ("gcps", "residuals"):
+            lid = self.layers.pop(kind, None)
+            if lid and QgsProject.instance().mapLayer(lid) is not None:
+                QgsProject.instance().removeMapLayer(lid)
         self.info("Undone: the previous scene is current again.", Qgis.Info)
 
     # -- Export RPC… ------------------------------------------------------------------

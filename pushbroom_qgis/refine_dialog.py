@@ -55,8 +55,15 @@ class RefineDialog(MessagesMixin, BASE, FORM):
         self.degree = NumberField(
             self.degreeEdit, self.degreeMsg, "Degree", 0, 6, integer=True, on_change=self._changed
         )
-        self.eta.set_value(50.0)
-        self.degree.set_value(3)
+        from . import persist
+
+        # the last choices (QgsSettings pbsensor/refine_*), else the defaults
+        self.eta.set_value(persist.setting("refine_eta_urad", 50.0, float))
+        self.degree.set_value(persist.setting("refine_degree", 3, int))
+        last = persist.setting("refine_method", "pointwise", str)
+        i = self.methodCombo.findData(last)
+        if i >= 0 and not self.problems.get(last):
+            self.methodCombo.setCurrentIndex(i)
         self.methodCombo.currentIndexChanged.connect(self._changed)
         self.gcpCountLabel.setText(
             f"{n_gcps} enabled GCPs from the GCP table; the refined "
@@ -126,4 +133,11 @@ class RefineDialog(MessagesMixin, BASE, FORM):
         if errs:
             self.show_error(errs[0])
             return
+        from . import persist
+
+        v = self.values()
+        persist.set_setting("refine_method", v["method"])
+        if m != "bundle":
+            persist.set_setting("refine_eta_urad", float(v["eta_urad"]))
+            persist.set_setting("refine_degree", int(v["degree"]))
         super().accept()
