@@ -222,5 +222,5 @@ def bundle_platform_problem(scene):
     return (
         f"the scene's platform is a {type(orbit).__name__}: the bundle adjustment "
         "(Rodrigues & Machado 2019) needs a UCL Kepler, polynomial or state-vector "
-        "platform (load such a scene, e.g. examples/cbers2b_hrc/scene_kepler.json)"
+        "platform: load a scene file whose orbit is one of these (in Scene…)"
     )

@@ -61,6 +61,9 @@ class DemGrid:
         """``pbsensor.gis.dem.grid_sampler`` of the grid, named after the DEM."""
         sample = grid_sampler(self.values, self.geotransform, self.crs_wkt)
         sample.__name__ = self.label
+        # nodata pixels read (NaN): lets a "does not cover" message say "nodata holes"
+        sample.nodata_pixels = int(np.isnan(self.values).sum())
+        sample.pixels = int(self.values.size)
         return sample
 
 

@@ -21,6 +21,17 @@ def _fmt(v: float, scale: float, integer: bool) -> str:
     return repr(float(d)) if scale == 1 else f"{d:.12g}"
 
 
+def parse_number(text: str) -> float:
+    """A number typed by a user: spaces ignored, one decimal comma accepted ("2,5" as
+    in many locales); "1,000.5" or "1.000,5" (grouping) are refused, not guessed."""
+    t = text.replace(" ", "").replace("\u00a0", "")
+    if "," in t:
+        if "." in t or t.count(",") > 1:
+            raise ValueError(text)
+        t = t.replace(",", ".")
+    return float(t)
+
+
 def _range_text(lo, hi, lo_open, hi_open, integer):
     def f(x):
         if x is None:
@@ -102,7 +113,7 @@ class NumberField:
         if not t:
             return None if self.optional else f"{self.name}: required, {self.range_text}"
         try:
-            d = float(t.replace(" ", ""))
+            d = parse_number(t)
         except ValueError:
             return f"{self.name}: '{t}' is not a number"
         if not math.isfinite(d):
@@ -133,7 +144,7 @@ class NumberField:
         t = self.text()
         if not t:
             return None
-        return self._from_display(float(t.replace(" ", "")))
+        return self._from_display(parse_number(t))
 
     def validate(self, *_):
         err = self.error() if self.edit.isEnabled() else None

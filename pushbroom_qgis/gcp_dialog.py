@@ -249,7 +249,14 @@ class GcpDialog(MessagesMixin, BASE, FORM):
             return self.import_points(path)
         crs = self.file_crs()
         try:
-            gcps = read_gcps(path, crs=None if crs is None else crs.toWkt())
+            try:
+                gcps = read_gcps(path)
+            except GcpError as exc:
+                # the chosen CRS is for a file that has none (CSV x,y columns): never
+                # over a file's own CRS or lon/lat columns
+                if getattr(exc, "field", None) != "crs" or crs is None:
+                    raise
+                gcps = read_gcps(path, crs=crs.toWkt())
         except PbsensorError as exc:
             if getattr(exc, "field", None) == "crs" and crs is None:
                 self.show_error(

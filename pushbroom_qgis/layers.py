@@ -49,6 +49,22 @@ def geometry_from_geojson(geom: dict) -> QgsGeometry:
     raise ValueError(f"not a polygon: {kind}")
 
 
+def earth_note(scene):
+    """For a scene on a spherical Earth: why its EPSG:4326 label is only a label (None
+    for the WGS 84 ellipsoid)."""
+    from ._vendor.pbsensor import SphericalEarth
+
+    earth = getattr(getattr(scene, "model", None), "earth", None)
+    if isinstance(earth, SphericalEarth):
+        return (
+            "Spherical Earth model (radius "
+            f"{earth.radius_m:.0f} m): the lon/lat are spherical coordinates, labelled "
+            "EPSG:4326 only so that QGIS can draw them; they differ from WGS 84 by up to "
+            "about 0.2° in latitude."
+        )
+    return None
+
+
 def gpkg_layer_names(path) -> list:
     """The layer (table) names of an existing GeoPackage ([] when there is no file)."""
     if not os.path.exists(path):
@@ -98,11 +114,15 @@ def footprint_layer(geom, scene, *, name="Footprint", h=None, dem=None, output_p
     ``footprint``, ``footprint_2``... beside those already there) holding ``geom``
     (a QgsGeometry)."""
     multi = QgsWkbTypes.isMultiType(geom.wkbType())
+    note = earth_note(scene)
     layer = QgsVectorLayer(
         "MultiPolygon?crs=EPSG:4326" if multi else "Polygon?crs=EPSG:4326",
         name,
         "memory",
     )
+    if note:  # Layer Properties ▸ Metadata / the legend tooltip say it
+        layer.setAbstract(note)
+        layer.setTitle(f"{name} (spherical Earth)")
     fields = QgsFields()
     for fname, ftype in (
         ("scene", QVariant.String),
@@ -139,14 +159,35 @@ def footprint_layer(geom, scene, *, name="Footprint", h=None, dem=None, output_p
     layer.renderer().setSymbol(sym)
     if output_path:
         out = _write_gpkg(layer, output_path, unique_layer_name(output_path, "footprint"))
+        out.setAbstract(layer.abstract())
+        out.setTitle(layer.title())
         out.setRenderer(layer.renderer().clone())
         return out
     return layer
 
 
-def zoom_to_layer(canvas, layer):
-    """Zoom the map canvas to ``layer`` (extent transformed to the canvas CRS)."""
+def _antimeridian_extent(layer):
+    """For a layer cut at the antimeridian (parts touching -180° and +180°), the extent
+    of its largest part (the whole-world extent would be useless), else None."""
+    if layer.crs().authid() != "EPSG:4326":
+        return None
     ext = layer.extent()
+    if not (ext.xMinimum() <= -179.999999 and ext.xMaximum() >= 179.999999):
+        return None
+    parts = []
+    for f in layer.getFeatures():
+        g = f.geometry()
+        if g.isMultipart():
+            parts += g.asGeometryCollection()
+    if len(parts) < 2:
+        return None
+    return max(parts, key=lambda g: g.area()).boundingBox()
+
+
+def zoom_to_layer(canvas, layer):
+    """Zoom the map canvas to ``layer`` (extent transformed to the canvas CRS); a layer
+    cut at the antimeridian: to its largest part."""
+    ext = _antimeridian_extent(layer) or layer.extent()
     dest = canvas.mapSettings().destinationCrs()
     if dest.isValid() and dest != layer.crs():
         tr = QgsCoordinateTransform(layer.crs(), dest, QgsProject.instance())

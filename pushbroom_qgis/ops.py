@@ -106,6 +106,20 @@ def polygon_from_ring(lon, lat):
     return _rounded(geom)
 
 
+def dem_holes_error(exc, dem):
+    """``exc`` (pbsensor's "DEM does not cover the scene"), told apart when the DEM layer
+    does cover the scene's window but has nodata pixels there: holes, not coverage."""
+    holes = getattr(dem, "nodata_pixels", 0)
+    if "does not cover" not in str(exc) or not holes:
+        return exc
+    total = max(getattr(dem, "pixels", holes), 1)
+    return InputError(
+        f"{exc} — the DEM layer has nodata holes under the scene ({holes} of {total} "
+        "pixels read are nodata): fill them (Raster ▸ Analysis ▸ Fill nodata) or "
+        "choose a DEM without holes"
+    )
+
+
 def footprint_geometry(source, *, h=None, dem=None, tol_px=0.05, size=None):
     """``(QgsGeometry, properties)`` of the footprint of a scene, model or RPC (lon/lat
     degrees; a MultiPolygon when cut at the antimeridian): pbsensor's border (the stages
@@ -119,7 +133,10 @@ def footprint_geometry(source, *, h=None, dem=None, tol_px=0.05, size=None):
     sample, dem_label = _fp._height_source(opts.dem)
     _fp._check_one_to_one(model, n_rows, n_cols, h_used)
     border = _fp._Border(model, n_rows, n_cols, h_used, sample, dem_label)
-    ring = _fp._border_ring(border, opts)
+    try:
+        ring = _fp._border_ring(border, opts)
+    except InputError as exc:
+        raise dem_holes_error(exc, dem) from None
     geom = polygon_from_ring(ring.lon, ring.lat)
     kind = "MultiPolygon" if geom.isMultipart() else "Polygon"
     props = _fp._properties(source, border, ring, opts, guessed, kind, False)

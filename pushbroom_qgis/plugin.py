@@ -92,6 +92,7 @@ class PushbroomPlugin:
             "/mActionFileSave.svg",
             "Fit an RPC to the current scene and write it into a raster or an _RPC.TXT file",
         ),
+        ("help", "Help", "/mActionHelpContents.svg", "The plugin's help page"),
     )
 
     def __init__(self, iface):
@@ -133,6 +134,7 @@ class PushbroomPlugin:
             "refine": self.open_refine_dialog,
             "undo": self.undo_refinement,
             "rpc": self.open_rpc_dialog,
+            "help": self.open_help,
         }
         parent = self.iface.mainWindow()
         for key, text, icon, tip in self.ACTIONS:
@@ -147,7 +149,7 @@ class PushbroomPlugin:
             action.setStatusTip(tip)
             action.triggered.connect(slots[key])
             self.iface.addPluginToRasterMenu(MENU, action)
-            if key != "undo":
+            if key not in ("undo", "help"):
                 self.toolbar.addAction(action)
             self.actions[key] = action
         self.update_actions()
@@ -405,7 +407,10 @@ class PushbroomPlugin:
         self.layers["footprint"] = layer.id()
         if zoom:
             zoom_to_layer(self.iface.mapCanvas(), layer)
-        self.info(f"Footprint layer '{layer.name()}' added.")
+        from .layers import earth_note
+
+        note = earth_note(self.scene)
+        self.info(f"Footprint layer '{layer.name()}' added." + (f" {note}" if note else ""))
         return layer
 
     # -- GCP table… -------------------------------------------------------------------
@@ -521,7 +526,12 @@ class PushbroomPlugin:
             self.warning("Refinement cancelled: the scene is unchanged.")
             return
         if task.outcome == "error":
-            self.error(task.error_message)
+            msg = task.error_message
+            if "above the bound" in (msg or ""):
+                from .results import bound_hint
+
+                msg += bound_hint(task.scene, task.gcps)
+            self.error(msg)
             return
         if task.scene is not self.scene:  # the scene changed while the task ran
             self.warning("Refinement discarded: the scene was changed while it ran.")
@@ -664,6 +674,23 @@ class PushbroomPlugin:
             if lid and QgsProject.instance().mapLayer(lid) is not None:
                 QgsProject.instance().removeMapLayer(lid)
         self.info("Undone: the previous scene is current again.", Qgis.Info)
+
+    # -- Help ---------------------------------------------------------------------------
+    def help_path(self):
+        import os
+
+        return os.path.join(os.path.dirname(__file__), "help", "index.html")
+
+    @guarded
+    def open_help(self, *_):
+        """Open the help page shipped in the plugin (help/index.html) in the browser."""
+        from qgis.PyQt.QtCore import QUrl
+        from qgis.PyQt.QtGui import QDesktopServices
+
+        url = QUrl.fromLocalFile(self.help_path())
+        if not QDesktopServices.openUrl(url):
+            self.warning(f"Cannot open a browser: the help page is {self.help_path()}")
+        return url
 
     # -- Export RPC… ------------------------------------------------------------------
     @guarded

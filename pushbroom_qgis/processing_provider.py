@@ -302,6 +302,11 @@ class Footprint(_Base):
             f"{props.get('vertices')} vertices, border within "
             f"{props.get('border_max_deviation_px')} px"
         )
+        from .layers import earth_note
+
+        note = earth_note(source)
+        if note:
+            feedback.pushInfo(note)
         feedback.setProgress(100)
         return {"OUTPUT": dest}
 
@@ -572,16 +577,23 @@ class RefineAttitude(_Base):
             feedback.setProgress(5.0 + 85.0 * float(fraction))
             return not feedback.isCanceled()
 
-        ref = self.call(
-            feedback,
-            refine_attitude,
-            scene,
-            gcps,
-            eta_urad=eta,
-            degree=degree,
-            method=method,
-            progress=progress,
-        )
+        try:
+            ref = self.call(
+                feedback,
+                refine_attitude,
+                scene,
+                gcps,
+                eta_urad=eta,
+                degree=degree,
+                method=method,
+                progress=progress,
+            )
+        except QgsProcessingException as exc:
+            if "above the bound" not in str(exc):
+                raise
+            from .results import bound_hint
+
+            raise QgsProcessingException(str(exc) + bound_hint(scene, gcps)) from None
         self.check(feedback, 0.92)
         self.call(feedback, save_scene, ref.scene, out)
         result = {"OUTPUT": out}

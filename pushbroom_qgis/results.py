@@ -112,3 +112,38 @@ def per_gcp(refinement, gcps=None) -> dict:
             "rejected": st.startswith("rejected"),
         }
     return out
+
+
+def bound_hint(scene, gcps) -> str:
+    """A hint for "GCPs rejected: above the bound" when the GCPs are far from where the
+    scene sees them (a wrong CRS, swapped lon/lat, another scene): their median image
+    distance under the current model in pixels and kilometres, or "" when they are near
+    (then the bound, eta, is the thing to check)."""
+    import numpy as np
+
+    from ._vendor.pbsensor.gis.angles import view_angles
+    from .gcp_points import live_residuals
+
+    if scene is None or gcps is None or not len(gcps):
+        return ""
+    recs = [
+        {"row": r, "col": c, "lon_deg": lo, "lat_deg": la, "h": h}
+        for r, c, lo, la, h in zip(gcps.row, gcps.col, gcps.lon_deg, gcps.lat_deg, gcps.h)
+    ]
+    _dx, _dy, res = live_residuals(scene.model, recs)
+    med = float(np.nanmedian(res)) if np.isfinite(res).any() else float("inf")
+    _inc, _az, g_r, g_c = view_angles(
+        scene.model, 0.5 * (scene.n_rows - 1), 0.5 * (scene.n_cols - 1), 0.0
+    )
+    gsd = 0.5 * (g_r + g_c)
+    if np.isfinite(med) and med * gsd < 2000.0:
+        return " The GCPs are near the scene: raise η (the attitude accuracy) if it is too small."
+    where = (
+        f"{med:.0f} px (≈ {med * gsd / 1000.0:.0f} km)"
+        if np.isfinite(med)
+        else "outside what the scene sees"
+    )
+    return (
+        f" The GCPs are {where} from where the scene sees them (median): check their CRS "
+        "(and lon/lat order), their image coordinates, or that the scene is the right one."
+    )

@@ -49,6 +49,13 @@ class RpcDialog(CheckedAcceptMixin, MessagesMixin, BASE, FORM):
         self.txtRadio.toggled.connect(self._changed)
         self.addLayerCheck.toggled.connect(self._changed)
         self.buttonBox.accepted.connect(self.accept)
+        from qgis.PyQt.QtWidgets import QLabel
+
+        self.okReason = QLabel("", self)  # why OK is disabled, next to it
+        self.okReason.setObjectName("okReason")
+        self.okReason.setWordWrap(True)
+        self.okReason.setStyleSheet("color: #a05a00;")
+        self.mainLayout.insertWidget(self.mainLayout.indexOf(self.buttonBox), self.okReason)
         self._changed()
 
     def set_scene(self, scene):
@@ -91,7 +98,14 @@ class RpcDialog(CheckedAcceptMixin, MessagesMixin, BASE, FORM):
         self.hmin.validate()
         self.hmax.validate()
         self.txtFile.setEnabled(self.txtRadio.isChecked())
-        self.buttonBox.button(QDialogButtonBox.Ok).setEnabled(not self._problems())
+        problems = self._problems()
+        ok = self.buttonBox.button(QDialogButtonBox.Ok)
+        ok.setEnabled(not problems)
+        reason = "; ".join(problems) + "." if problems else ""
+        ok.setToolTip(reason)
+        if hasattr(self, "okReason"):
+            self.okReason.setText(reason)
+            self.okReason.setVisible(bool(problems))
 
     def values(self) -> dict:
         """``dict(height_range, raster, rpc_txt, add_layer)``."""

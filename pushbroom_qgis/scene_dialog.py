@@ -101,9 +101,11 @@ ORBIT = [
 ]
 EARTH = [
     ("radius", "radius_m", "Earth radius", 1000, 10_000, dict(scale=1e-3)),
-    ("mu", "mu", "μ", 1e13, 1e16, {}),
+    # what pbsensor accepts: any μ > 0 (the Moon's 4.9e12 too), |J2| <= 1 (physics: J2 of
+    # any body is far below 1)
+    ("mu", "mu", "μ", 0, None, dict(lo_open=True)),
     ("siderealDay", "sidereal_day_s", "Sidereal day", 0, 1e7, dict(lo_open=True)),
-    ("j2", "j2", "J2", -0.1, 0.1, {}),
+    ("j2", "j2", "J2", -1, 1, {}),
 ]
 GUIDANCE = [
     ("roll", "roll_deg", "Roll", -44.9, 44.9, {}),

@@ -166,9 +166,11 @@ def alias_vendored_core():
 def plugin(installed, qgis_new_project, qgis_iface):
     """The running plugin, reset to no scene / empty GCP table, in a new project."""
     import qgis.utils
+    from qgis.core import QgsSettings
 
     import pbsensor  # noqa: F401 - the vendored one (checked in test_install)
 
+    QgsSettings().remove("pbsensor")  # each test starts from no remembered choice
     p = qgis.utils.plugins[PLUGIN]
     p.scene = None
     p.previous_scenes.clear()

@@ -19,6 +19,7 @@ ENTRIES = [
     "Refine attitude",
     "Undo scene change",
     "Export RPC…",
+    "Help",
 ]
 
 
@@ -155,7 +156,9 @@ def test_raster_menu_entries_and_toolbar(installed, menus, qgis_iface):
     assert [a.text() for _n, a in ours] == ENTRIES
     tb = installed.toolbar
     assert tb is not None and tb.windowTitle() == "Pushbroom Sensor"
-    assert [a.text() for a in tb.actions()] == [e for e in ENTRIES if e != "Undo scene change"]
+    assert [a.text() for a in tb.actions()] == [
+        e for e in ENTRIES if e not in ("Undo scene change", "Help")
+    ]
     # every action is enabled (the plugin ships its own core: nothing to probe); undo
     # waits for a scene change (other tests may have left some on the stack of this
     # session's plugin)

@@ -2,7 +2,7 @@
 
 MENU = "&Pushbroom Sensor"
 PLUGIN = "pushbroom_qgis"
-ENTRIES = 6
+ENTRIES = 7
 
 
 def test_unload_removes_entries_and_reload(installed, menus):
