@@ -111,6 +111,7 @@ class PushbroomPlugin:
         self.dependency_message = None
         self.provider = None  # the Processing provider (initProcessing)
         self._restoring = False  # True while the state is read back from a project
+        self.background_tasks = set()  # footprint / RPC fit tasks running
 
     # -- QGIS plugin interface --------------------------------------------------------
     def initProcessing(self):  # noqa: N802
@@ -175,6 +176,11 @@ class PushbroomPlugin:
         return text
 
     def unload(self):
+        for t in list(getattr(self, "background_tasks", ())):
+            try:
+                t.cancel()
+            except RuntimeError:
+                pass
         if getattr(self, "_project_signals", False):
             project = QgsProject.instance()
             for sig, slot in (
@@ -367,7 +373,7 @@ class PushbroomPlugin:
 
     @guarded
     def _footprint_accepted(self, dlg):
-        return self.add_footprint(**dlg.values())
+        return self.add_footprint(**dlg.values(), background=True)
 
     @guarded
     def add_footprint(
@@ -379,8 +385,10 @@ class PushbroomPlugin:
         name="Footprint",
         zoom=True,
         tol_px=0.05,
+        background=False,
     ):
-        """Add the current scene's footprint as a polygon layer; returns the layer."""
+        """Add the current scene's footprint as a polygon layer; returns the layer (with
+        ``background``: the QgsTask computing it, which adds the layer when done)."""
         if not self.require_scene():
             return None
         from .layers import footprint_layer, zoom_to_layer
@@ -399,19 +407,76 @@ class PushbroomPlugin:
             if layer is None:
                 self.error("The DEM layer is no longer in the project.")
                 return None
-            sampler = dem_layer_sampler(layer, self.scene)
+            sampler = dem_layer_sampler(layer, self.scene)  # main thread: QGIS provider
             dem = sampler.__name__
-        geom, _props = ops.footprint_geometry(self.scene, h=h, dem=sampler, tol_px=tol_px)
-        layer = footprint_layer(geom, self.scene, name=name, h=h, dem=dem, output_path=output_path)
-        QgsProject.instance().addMapLayer(layer)
-        self.layers["footprint"] = layer.id()
-        if zoom:
-            zoom_to_layer(self.iface.mapCanvas(), layer)
-        from .layers import earth_note
+        scene = self.scene
 
-        note = earth_note(self.scene)
-        self.info(f"Footprint layer '{layer.name()}' added." + (f" {note}" if note else ""))
-        return layer
+        def finish(geom):
+            layer = footprint_layer(geom, scene, name=name, h=h, dem=dem, output_path=output_path)
+            QgsProject.instance().addMapLayer(layer)
+            self.layers["footprint"] = layer.id()
+            if zoom:
+                zoom_to_layer(self.iface.mapCanvas(), layer)
+            from .layers import earth_note
+
+            note = earth_note(scene)
+            self.info(f"Footprint layer '{layer.name()}' added." + (f" {note}" if note else ""))
+            return layer
+
+        def compute():
+            return ops.footprint_geometry(scene, h=h, dem=sampler, tol_px=tol_px)[0]
+
+        if background:
+            return self._background("Footprint", compute, finish)
+        return finish(compute())
+
+    def _background(self, what, compute, finish):
+        """Run ``compute()`` in a QgsTask (message bar: progress and Cancel), then
+        ``finish(result)`` in the main thread; returns the task."""
+        from qgis.PyQt.QtWidgets import QProgressBar
+
+        from .tasks import FunctionTask
+
+        task = FunctionTask(f"Pushbroom Sensor: {what}", compute)
+        bar = self.iface.messageBar()
+        item = bar.createMessage(TITLE, f"{what}…")
+        progress = QProgressBar(item)
+        progress.setRange(0, 100)
+        cancel = QPushButton("Cancel", item)
+        cancel.clicked.connect(task.cancel)
+        item.layout().addWidget(progress)
+        item.layout().addWidget(cancel)
+
+        def show_progress(v):
+            try:
+                progress.setValue(int(v))
+            except RuntimeError:  # the message was closed
+                pass
+
+        task.progressChanged.connect(show_progress)
+        bar.pushWidget(item, Qgis.Info)
+
+        def done(t):
+            try:
+                bar.popWidget(item)
+            except RuntimeError:
+                pass
+            self.background_tasks.discard(t)
+            if t.outcome == "cancelled":
+                self.warning(f"{what} cancelled: nothing was written or added.")
+            elif t.outcome == "error":
+                self.error(f"{what}: {t.error_message}")
+            else:
+                try:
+                    t.finished_value = finish(t.result)
+                except Exception as exc:  # noqa: BLE001 - the UI boundary, one line
+                    log(traceback.format_exc(), Qgis.Critical)
+                    self.error(str(exc) if "Error" in type(exc).__name__ else repr(exc))
+
+        task.done.connect(done)
+        self.background_tasks.add(task)
+        QgsApplication.taskManager().addTask(task)
+        return task
 
     # -- GCP table… -------------------------------------------------------------------
     def gcp_dialog(self):
@@ -501,7 +566,14 @@ class PushbroomPlugin:
         cancel.clicked.connect(task.cancel)
         item.layout().addWidget(progress)
         item.layout().addWidget(cancel)
-        task.progressChanged.connect(lambda v: progress.setValue(int(v)))
+
+        def show_progress(v):
+            try:
+                progress.setValue(int(v))
+            except RuntimeError:  # the message was closed
+                pass
+
+        task.progressChanged.connect(show_progress)
         bar.pushWidget(item, Qgis.Info)
         task.progress_item = item
 
@@ -710,37 +782,60 @@ class PushbroomPlugin:
 
     @guarded
     def _rpc_accepted(self, dlg):
-        return self.export_rpc(**dlg.values())
+        return self.export_rpc(**dlg.values(), background=True)
 
     @guarded
     def export_rpc(
-        self, *, height_range=(-500.0, 9000.0), raster=None, rpc_txt=None, add_layer=False
+        self,
+        *,
+        height_range=(-500.0, 9000.0),
+        raster=None,
+        rpc_txt=None,
+        add_layer=False,
+        background=False,
     ):
-        """Fit an RPC to the current scene and write it; returns the written path."""
+        """Fit an RPC to the current scene and write it; returns the written path (with
+        ``background``: the QgsTask of the fit, which writes when done)."""
         if not self.require_scene():
             return None
         from ._vendor.pbsensor import fit_rpc
         from ._vendor.pbsensor.io import rpc_files as rpc_io
         from .layers import add_rpc_raster
 
-        rpc, report = fit_rpc(self.scene, height_range=tuple(height_range))
+        scene = self.scene
         if rpc_txt:
-            rpc_io.write_rpc(rpc, rpc_txt, fmt="txt")
-            written = rpc_txt
-        else:
-            rpc_io.write_rpc_into_raster(rpc, raster)
-            written = raster
-        log(str(report))
-        self.info(
-            f"RPC written to {written} (fit: ground→image max {report.g2i_max_px:.2g} px, "
-            f"image→ground max {report.i2g_max_px:.2g} px)."
-        )
-        if add_layer:
-            if not raster:
-                self.warning("Choose the raster the _RPC.TXT belongs to, to add it to the map.")
-            else:
-                from ._vendor.pbsensor.gis.rpc_fit import reference_height
+            from ._vendor.pbsensor.io.atomic import check_writable
 
-                layer = add_rpc_raster(raster, h=reference_height(self.scene))
-                self.layers["rpc_raster"] = layer.id()
-        return written
+            check_writable(rpc_txt)  # before the fit, not after it
+        else:
+            rpc_io.check_rpc_target(raster, n_rows=scene.n_rows, n_cols=scene.n_cols)
+
+        def finish(result):
+            rpc, report = result
+            if rpc_txt:
+                rpc_io.write_rpc(rpc, rpc_txt, fmt="txt")
+                written = rpc_txt
+            else:
+                rpc_io.write_rpc_into_raster(rpc, raster)
+                written = raster
+            log(str(report))
+            self.info(
+                f"RPC written to {written} (fit: ground→image max {report.g2i_max_px:.2g} px, "
+                f"image→ground max {report.i2g_max_px:.2g} px)."
+            )
+            if add_layer:
+                if not raster:
+                    self.warning("Choose the raster the _RPC.TXT belongs to, to add it to the map.")
+                else:
+                    from ._vendor.pbsensor.gis.rpc_fit import reference_height
+
+                    layer = add_rpc_raster(raster, h=reference_height(scene))
+                    self.layers["rpc_raster"] = layer.id()
+            return written
+
+        def compute():
+            return fit_rpc(scene, height_range=tuple(height_range))
+
+        if background:
+            return self._background("RPC fit", compute, finish)
+        return finish(compute())

@@ -166,3 +166,61 @@ def run_bundle(scene, gcps, progress=None):
     new_scene = scene.with_model(res.model)
     tick(1.0)
     return BundleOutcome(new_scene, res, scene.with_model(model), note, ids, before, after, ids[m])
+
+
+class FunctionTask(QgsTask):
+    """``fn(*args, **kwargs)`` in a worker thread (numpy work only: every QGIS layer it
+    needs is read before, in the main thread); ``done(task)`` in the main thread with
+    ``outcome`` "ok" (``result``), "error" (``error_message``: pbsensor's one line) or
+    "cancelled".  pbsensor's footprint and RPC fit have no progress callback: the
+    progress goes 0 → 100 and Cancel discards the result when it arrives."""
+
+    done = pyqtSignal(object)
+
+    def __init__(self, description, fn, *args, **kwargs):
+        super().__init__(description, QgsTask.CanCancel)
+        self.fn, self.args, self.kwargs = fn, args, kwargs
+        self.result = None
+        self.outcome = None
+        self.error_message = None
+        self._finished_once = False
+        self.taskTerminated.connect(self._terminated)
+
+    def run(self):  # worker thread
+        if self.isCanceled():
+            self.outcome = "cancelled"
+            return False
+        self.setProgress(1.0)
+        try:
+            result = self.fn(*self.args, **self.kwargs)
+        except PbsensorError as exc:
+            self.outcome, self.error_message = "error", str(exc)
+            return False
+        except Exception as exc:  # noqa: BLE001 - reported in the main thread
+            self.outcome, self.error_message = "error", f"{type(exc).__name__}: {exc}"
+            QgsMessageLog.logMessage(traceback.format_exc(), "Pushbroom Sensor", Qgis.Critical)
+            return False
+        if self.isCanceled():
+            self.outcome = "cancelled"
+            return False
+        self.result, self.outcome = result, "ok"
+        self.setProgress(100.0)
+        return True
+
+    def _terminated(self):
+        if not self._finished_once:
+            if self.outcome is None:
+                self.outcome = "cancelled"
+            self._finished_once = True
+            self.done.emit(self)
+
+    def finished(self, result):  # main thread
+        if self._finished_once:
+            return
+        if self.outcome is None:
+            self.outcome = "cancelled" if self.isCanceled() else ("ok" if result else "error")
+        self._finished_once = True
+        self.done.emit(self)
+
+    def is_running(self) -> bool:
+        return not self._finished_once

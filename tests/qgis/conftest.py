@@ -234,6 +234,16 @@ def wait_for(pred, timeout=60.0):
         time.sleep(0.01)
 
 
+def settle(timeout=120.0):
+    """Wait until the plugin's background tasks (footprint, RPC fit) are done and their
+    results handled (the dialogs' OK runs them in a QgsTask)."""
+    import qgis.utils
+
+    p = qgis.utils.plugins.get(PLUGIN)
+    wait_for(lambda: not getattr(p, "background_tasks", None), timeout)
+    process_events()
+
+
 @pytest.fixture(scope="session")
 def docs_dir():
     d = ROOT / "docs"
@@ -294,4 +304,4 @@ def importable_ext():
     return os.path.dirname(importlib.import_module(VENDORED).__file__)
 
 
-__all__ = ["critical", "process_events", "wait_for", "importlib"]
+__all__ = ["critical", "process_events", "settle", "wait_for", "importlib"]

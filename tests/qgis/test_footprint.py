@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import critical, process_events
+from conftest import critical, settle
 from qgis.core import QgsProject, QgsRasterLayer, QgsVectorLayer
 from qgis.PyQt.QtWidgets import QDialogButtonBox
 
@@ -30,7 +30,7 @@ def _run(plugin, setup):
     ok = dlg.buttonBox.button(QDialogButtonBox.Ok)
     assert ok.isEnabled(), dlg.messages()
     ok.click()
-    process_events()
+    settle()
     return QgsProject.instance().mapLayer(plugin.layers["footprint"])
 
 
@@ -200,7 +200,7 @@ def test_bad_outputs_are_message_bar_errors(small, tmp_path, bar, no_traceback_d
     dlg = small.dialogs["footprint"]
     setup(dlg)
     dlg.buttonBox.button(QDialogButtonBox.Ok).click()
-    process_events()
+    settle()
     msgs = critical(bar)
     assert len(msgs) == 1 and str(bad) in msgs[0] and "cannot write the GeoPackage" in msgs[0]
     assert not bad.exists() and len(QgsProject.instance().mapLayers()) == before

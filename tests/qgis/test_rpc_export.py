@@ -3,7 +3,7 @@ transformer then agrees with the physical model; the raster is added warped."""
 
 import numpy as np
 import pytest
-from conftest import critical, process_events
+from conftest import critical, settle
 from qgis.core import Qgis, QgsProject
 from qgis.PyQt.QtWidgets import QDialogButtonBox
 
@@ -56,7 +56,7 @@ def _export(plugin, setup):
     ok = dlg.buttonBox.button(QDialogButtonBox.Ok)
     assert ok.isEnabled(), dlg._problems()
     ok.click()
-    process_events()
+    settle()
     return dlg
 
 
@@ -122,4 +122,5 @@ def test_bad_inputs_are_messages(small, tmp_path, bar):
     assert "above the lowest" in dlg.hMaxMsg.text()
     assert not dlg.buttonBox.button(QDialogButtonBox.Ok).isEnabled()
     dlg.accept()  # forced: the message goes to the dialog bar
+    settle()
     assert dlg.isVisible() and dlg.messages(Qgis.Critical)

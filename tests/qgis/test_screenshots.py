@@ -1,7 +1,7 @@
 """Screenshots for the README: each dialog (QWidget.grab, offscreen) and a map with the
 footprint, the RPC-warped image and the GCP residuals (QgsMapRendererParallelJob)."""
 
-from conftest import process_events, wait_for
+from conftest import process_events, settle, wait_for
 from qgis.core import (
     QgsCoordinateReferenceSystem,
     QgsMapRendererParallelJob,
@@ -109,11 +109,13 @@ def test_dialog_and_map_screenshots(plugin, truth, docs_dir):
     rdlg.rasterFile.setFilePath(raster)
     _grab(rdlg, docs_dir / "qgis_rpc_dialog.png")
     rdlg.buttonBox.button(QDialogButtonBox.Ok).click()
+    settle()
     # Footprint
     plugin.actions["footprint"].trigger()
     fdlg = plugin.dialogs["footprint"]
     _grab(fdlg, docs_dir / "qgis_footprint_dialog.png")
     fdlg.buttonBox.button(QDialogButtonBox.Ok).click()
+    settle()
     # GCPs with an outlier, refinement
     t = dict(truth)
     t["lon"] = truth["lon"].copy()

@@ -198,3 +198,32 @@ def test_help_entry_and_page(installed, plugin_zip, menus):
         text = fh.read()
     for anchor in ("scene", "footprint", "gcps", "refine", "rpc", "processing", "deps"):
         assert f'id="{anchor}"' in text
+
+
+def test_footprint_and_rpc_fit_run_in_background_tasks(plugin, truth, tmp_path, bar):
+    from qgis.core import QgsProject, QgsWkbTypes
+
+    from pushbroom_qgis.tasks import FunctionTask
+
+    plugin.set_scene(truth["scene"])
+    task = plugin.add_footprint(h=100.0, zoom=False, background=True)
+    assert isinstance(task, FunctionTask)
+    wait_for(lambda: not task.is_running(), 120)
+    assert task.outcome == "ok"
+    layer = QgsProject.instance().mapLayer(plugin.layers["footprint"])
+    sync = plugin.add_footprint(h=100.0, zoom=False)
+    assert layer.geometryType() == QgsWkbTypes.PolygonGeometry
+    assert next(layer.getFeatures()).geometry().equals(next(sync.getFeatures()).geometry())
+    out = tmp_path / "s_RPC.TXT"
+    t2 = plugin.export_rpc(height_range=(-100.0, 1000.0), rpc_txt=str(out), background=True)
+    wait_for(lambda: not t2.is_running(), 120)
+    assert t2.outcome == "ok" and out.is_file()
+    # cancelled before it ran: nothing written, one warning
+    out2 = tmp_path / "c_RPC.TXT"
+    t3 = plugin.export_rpc(height_range=(-100.0, 1000.0), rpc_txt=str(out2), background=True)
+    t3.cancel()
+    wait_for(lambda: not t3.is_running(), 120)
+    assert t3.outcome == "cancelled" and not out2.exists()
+    from qgis.core import Qgis
+
+    assert any("RPC fit cancelled" in m for m in bar.get_messages(Qgis.Warning))
