@@ -50,7 +50,9 @@ QGIS_REQUIREMENTS := requirements/qgis.txt
 # qgis_process runs headless under QT_QPA_PLATFORM=offscreen.  Debian's /usr/bin/qgis_process
 # wrapper passes $$QGIS_OPTS of /etc/default/qgis (--noversioncheck, which qgis_process
 # refuses): the tests run /usr/bin/qgis_process.bin.
-APT_PACKAGES := libgdal-dev gdal-bin python3-qgis qgis-providers qgis python3-venv proj-bin
+# qttools5-dev-tools: Qt's lrelease, which the translation test compiles the .ts with.
+APT_PACKAGES := libgdal-dev gdal-bin python3-qgis qgis-providers qgis qttools5-dev-tools \
+	python3-venv proj-bin
 SUDO := $(if $(filter 0,$(shell id -u)),,sudo)
 
 # QGIS needs a Qt platform plugin and there is no display: without this, QGIS aborts

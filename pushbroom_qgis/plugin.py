@@ -29,7 +29,7 @@ from qgis.PyQt.QtGui import QIcon
 from qgis.PyQt.QtWidgets import QAction, QPushButton
 
 from . import core
-from .ui import guard, icon_path
+from .ui import guard, icon_path, install_translator, tr, tr_noop
 
 MENU = "&Pushbroom Sensor"
 TITLE = "Pushbroom Sensor"
@@ -61,38 +61,45 @@ class PushbroomPlugin:
 
     ACTIONS = (
         # key, text, theme icon, tooltip
-        ("scene", "Scene…", "icon.png", "Define the scene: sensor preset, orbit, attitude"),
+        (
+            "scene",
+            tr_noop("Scene…"),
+            "icon.png",
+            tr_noop("Define the scene: sensor preset, orbit, attitude"),
+        ),
         (
             "footprint",
-            "Footprint",
+            tr_noop("Footprint"),
             "/mActionAddPolygon.svg",
-            "Add the footprint of the current scene as a polygon layer",
+            tr_noop("Add the footprint of the current scene as a polygon layer"),
         ),
         (
             "gcps",
-            "GCP table…",
+            tr_noop("GCP table…"),
             "/mActionOpenTable.svg",
-            "Ground control points: load, edit, residuals, export",
+            tr_noop("Ground control points: load, edit, residuals, export"),
         ),
         (
             "refine",
-            "Refine attitude",
+            tr_noop("Refine attitude"),
             "/mActionReload.svg",
-            "Refine the attitude of the current scene from the enabled GCPs",
+            tr_noop("Refine the attitude of the current scene from the enabled GCPs"),
         ),
         (
             "undo",
-            "Undo scene change",
+            tr_noop("Undo scene change"),
             "/mActionUndo.svg",
-            "Restore the scene as it was before the last refinement or Scene… edit",
+            tr_noop("Restore the scene as it was before the last refinement or Scene… edit"),
         ),
         (
             "rpc",
-            "Export RPC…",
+            tr_noop("Export RPC…"),
             "/mActionFileSave.svg",
-            "Fit an RPC to the current scene and write it into a raster or an _RPC.TXT file",
+            tr_noop(
+                "Fit an RPC to the current scene and write it into a raster or an _RPC.TXT file"
+            ),
         ),
-        ("help", "Help", "/mActionHelpContents.svg", "The plugin's help page"),
+        ("help", tr_noop("Help"), "/mActionHelpContents.svg", tr_noop("The plugin's help page")),
     )
 
     def __init__(self, iface):
@@ -112,6 +119,7 @@ class PushbroomPlugin:
         self.provider = None  # the Processing provider (initProcessing)
         self._restoring = False  # True while the state is read back from a project
         self.background_tasks = set()  # footprint / RPC fit tasks running
+        self.translator = None  # the QTranslator of i18n/pushbroom_qgis_<locale>.qm
 
     # -- QGIS plugin interface --------------------------------------------------------
     def initProcessing(self):  # noqa: N802
@@ -125,8 +133,10 @@ class PushbroomPlugin:
         QgsApplication.processingRegistry().addProvider(self.provider)
 
     def initGui(self):  # noqa: N802
+        if self.translator is None:
+            self.translator = install_translator()
         self.initProcessing()
-        self.toolbar = self.iface.addToolBar(TITLE)
+        self.toolbar = self.iface.addToolBar(tr(TITLE))
         self.toolbar.setObjectName("PushbroomSensorToolbar")
         slots = {
             "scene": self.open_scene_dialog,
@@ -144,10 +154,10 @@ class PushbroomPlugin:
                 if icon.startswith("/")
                 else QIcon(icon_path(icon))
             )
-            action = QAction(ic, text, parent)
+            action = QAction(ic, tr(text), parent)
             action.setObjectName(f"pushbroom_{key}")
-            action.setToolTip(tip)
-            action.setStatusTip(tip)
+            action.setToolTip(tr(tip))
+            action.setStatusTip(tr(tip))
             action.triggered.connect(slots[key])
             self.iface.addPluginToRasterMenu(MENU, action)
             if key not in ("undo", "help"):
@@ -212,6 +222,11 @@ class PushbroomPlugin:
         if self.toolbar is not None:
             self.toolbar.deleteLater()
             self.toolbar = None
+        if self.translator is not None:
+            from qgis.PyQt.QtCore import QCoreApplication
+
+            QCoreApplication.removeTranslator(self.translator)
+            self.translator = None
         forget_plugin_modules()
 
     # -- project persistence ----------------------------------------------------------
@@ -273,7 +288,7 @@ class PushbroomPlugin:
     def update_actions(self):
         """Enable every action (Undo: while there is a scene change to undo); a missing
         Python module does not disable an action: its tooltip says what to install."""
-        tips = {k: t for k, _x, _i, t in self.ACTIONS}
+        tips = {k: tr(t) for k, _x, _i, t in self.ACTIONS}
         problems = self.module_problems()
         for key, action in self.actions.items():
             action.setEnabled(key != "undo" or bool(self.previous_scenes))
@@ -306,7 +321,7 @@ class PushbroomPlugin:
     def require_scene(self):
         if self.scene is None:
             self.warning(
-                "No scene yet: open Raster ▸ Pushbroom Sensor ▸ Scene… and define one first."
+                tr("No scene yet: open Raster ▸ Pushbroom Sensor ▸ Scene… and define one first.")
             )
             return False
         return True
@@ -340,7 +355,7 @@ class PushbroomPlugin:
         if scene is None:
             return
         if scene is self.scene:
-            self.info("Scene unchanged.", Qgis.Info, 5)
+            self.info(tr("Scene unchanged."), Qgis.Info, 5)
             return
         self.set_scene(scene, keep_previous=True)
         self.before_refinement = None
@@ -405,7 +420,7 @@ class PushbroomPlugin:
 
             layer = QgsProject.instance().mapLayer(dem_layer_id)
             if layer is None:
-                self.error("The DEM layer is no longer in the project.")
+                self.error(tr("The DEM layer is no longer in the project."))
                 return None
             sampler = dem_layer_sampler(layer, self.scene)  # main thread: QGIS provider
             dem = sampler.__name__
@@ -521,13 +536,13 @@ class PushbroomPlugin:
         if not self.require_scene():
             return None
         if self.task is not None and self.task.is_running():
-            self.warning("A refinement is already running.")
+            self.warning(tr("A refinement is already running."))
             return None
         gcps = self.gcp_dialog().gcp_set(enabled_only=False)
         if gcps is None:
             return None
         if not gcps.enabled.any():
-            self.error("No enabled GCP in the table.")
+            self.error(tr("No enabled GCP in the table."))
             return None
         from .tasks import RefineTask
 
@@ -595,7 +610,7 @@ class PushbroomPlugin:
 
     def _apply_refinement(self, task):
         if task.outcome == "cancelled":
-            self.warning("Refinement cancelled: the scene is unchanged.")
+            self.warning(tr("Refinement cancelled: the scene is unchanged."))
             return
         if task.outcome == "error":
             msg = task.error_message
@@ -606,7 +621,7 @@ class PushbroomPlugin:
             self.error(msg)
             return
         if task.scene is not self.scene:  # the scene changed while the task ran
-            self.warning("Refinement discarded: the scene was changed while it ran.")
+            self.warning(tr("Refinement discarded: the scene was changed while it ran."))
             return
         ref = task.refinement
         self.refinement = ref
@@ -732,7 +747,7 @@ class PushbroomPlugin:
     def undo_refinement(self, *_):
         """Restore the scene before the last refinement or Scene… edit."""
         if not self.previous_scenes:
-            self.warning("Nothing to undo.")
+            self.warning(tr("Nothing to undo."))
             return
         self._drop_result_message()
         self.set_scene(self.previous_scenes.pop())
@@ -745,7 +760,7 @@ class PushbroomPlugin:
             lid = self.layers.pop(kind, None)
             if lid and QgsProject.instance().mapLayer(lid) is not None:
                 QgsProject.instance().removeMapLayer(lid)
-        self.info("Undone: the previous scene is current again.", Qgis.Info)
+        self.info(tr("Undone: the previous scene is current again."), Qgis.Info)
 
     # -- Help ---------------------------------------------------------------------------
     def help_path(self):

@@ -596,10 +596,15 @@ class SceneDialog(MessagesMixin, BASE, FORM):
     # -- files and accept -------------------------------------------------------
     @guarded_slot
     def load_file(self, path=None) -> bool:
-        """Load a scene JSON file into the form (errors go to the dialog's message bar)."""
+        """Load a scene into the form: a pbsensor scene JSON, or whatever
+        ``pbsensor.load_scene`` reads (product metadata files, e.g. DIMAP / WorldView
+        XML, once the core reads them); errors go to the dialog's message bar."""
         if path is None:
             path, _ = QFileDialog.getOpenFileName(
-                self, "Load scene", "", "pbsensor scenes (*.json);;All files (*)"
+                self,
+                self.tr("Load scene or product"),
+                "",
+                self.tr("Scenes and products (*.json *.xml *.XML *.dim *.DIM);;All files (*)"),
             )
             if not path:
                 return False

@@ -14,6 +14,41 @@ _HERE = os.path.dirname(os.path.abspath(__file__))
 LOG_TAG = "Pushbroom Sensor"
 
 
+#: the translation context of the plugin's own strings (menu, toolbar, messages)
+TR_CONTEXT = "PushbroomSensor"
+
+
+def tr(text: str) -> str:
+    """``text`` translated (context :data:`TR_CONTEXT`; the ``.qm`` of the user's locale
+    in ``i18n/`` is installed by the plugin)."""
+    from qgis.PyQt.QtCore import QCoreApplication
+
+    return QCoreApplication.translate(TR_CONTEXT, text)
+
+
+def tr_noop(text: str) -> str:
+    """Marks ``text`` for translation where it is defined (a table of labels); it is
+    translated with :func:`tr` where it is shown."""
+    return text
+
+
+def install_translator():
+    """Install ``i18n/pushbroom_qgis_<locale>.qm`` for QGIS's user locale, if there is
+    one; returns the QTranslator (keep a reference) or None."""
+    from qgis.core import QgsSettings
+    from qgis.PyQt.QtCore import QCoreApplication, QTranslator
+
+    locale = str(QgsSettings().value("locale/userLocale", "") or "")[:2]
+    path = os.path.join(_HERE, "i18n", f"pushbroom_qgis_{locale}.qm")
+    if not locale or not os.path.isfile(path):
+        return None
+    translator = QTranslator()
+    if not translator.load(path):
+        return None
+    QCoreApplication.installTranslator(translator)
+    return translator
+
+
 def load_form(name: str):
     """``(FormClass, BaseClass)`` of ``<name>.ui`` in the plugin folder."""
     return uic.loadUiType(os.path.join(_HERE, name + ".ui"))

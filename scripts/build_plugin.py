@@ -371,6 +371,103 @@ def install(zip_path: Path, plugins_dir: Path) -> Path:
     return dest
 
 
+# ------------------------------------------------------------------ translations
+TS_PATH = f"{PLUGIN}/i18n/{PLUGIN}.ts"
+#: translation context of the module-level ``tr()`` of a plugin module (default: ui.tr's)
+TR_CONTEXTS = {"processing_provider.py": "PushbroomProcessing"}
+DEFAULT_TR_CONTEXT = "PushbroomSensor"
+
+
+def _python_messages(path: Path, rel: str):
+    """``(context, text)`` of every ``self.tr("...")``, ``tr("...")`` and
+    ``tr_noop("...")`` with a literal text in a plugin module."""
+    import ast
+
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    out = []
+    module_ctx = TR_CONTEXTS.get(Path(rel).name, DEFAULT_TR_CONTEXT)
+
+    def visit(node, cls):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.ClassDef):
+                visit(child, child.name)
+                continue
+            if isinstance(child, ast.Call) and child.args:
+                f, a = child.func, child.args[0]
+                lit = isinstance(a, ast.Constant) and isinstance(a.value, str)
+                if lit and isinstance(f, ast.Attribute) and f.attr == "tr" and cls:
+                    if isinstance(f.value, ast.Name) and f.value.id == "self":
+                        out.append((cls, a.value))
+                elif lit and isinstance(f, ast.Name) and f.id in ("tr", "tr_noop"):
+                    out.append((module_ctx, a.value))
+            visit(child, cls)
+
+    visit(tree, None)
+    return out
+
+
+def _ui_messages(path: Path):
+    """``(context, text)`` of the translatable strings of a Designer file (context: its
+    form's name, as ``uic`` translates them)."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(path).getroot()
+    top = root.find("widget")
+    ctx = top.get("name") if top is not None else path.stem
+    return [
+        (ctx, el.text)
+        for el in root.iter("string")
+        if el.text and el.text.strip() and el.get("notr") != "true"
+    ]
+
+
+def ts_text(root: Path = ROOT) -> str:
+    """The Qt Linguist template (``.ts``) of every translatable string of the plugin:
+    its ``.py`` (tracked by git) and ``.ui`` files; sorted contexts, messages in order of
+    first appearance, no locations (stable under edits elsewhere)."""
+    from xml.sax.saxutils import escape
+
+    msgs: dict = {}
+    for rel in tracked_files(root):
+        if not rel.startswith(f"{PLUGIN}/") or f"/{VENDOR}/" in rel:
+            continue
+        path = root / rel
+        found = (
+            _python_messages(path, rel)
+            if rel.endswith(".py")
+            else _ui_messages(path)
+            if rel.endswith(".ui")
+            else []
+        )
+        for ctx, text in found:
+            msgs.setdefault(ctx, [])
+            if text not in msgs[ctx]:
+                msgs[ctx].append(text)
+    out = ['<?xml version="1.0" encoding="utf-8"?>', "<!DOCTYPE TS>", '<TS version="2.1">']
+    for ctx in sorted(msgs):
+        out += ["<context>", f"    <name>{escape(ctx)}</name>"]
+        for text in msgs[ctx]:
+            out += [
+                "    <message>",
+                f"        <source>{escape(text)}</source>",
+                '        <translation type="unfinished"></translation>',
+                "    </message>",
+            ]
+        out.append("</context>")
+    out.append("</TS>")
+    return "\n".join(out) + "\n"
+
+
+def update_ts(root: Path = ROOT) -> Path:
+    path = root / TS_PATH
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = ts_text(root)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
 def _key_value(text: str):
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
@@ -404,8 +501,21 @@ def main(argv=None) -> int:
         action="store_true",
         help="refuse to build while e-mail/repository/tracker/homepage are placeholders",
     )
+    ap.add_argument(
+        "--update-ts",
+        action="store_true",
+        help=f"write the translation template {TS_PATH} from the plugin's tr() strings "
+        "and .ui files, and do nothing else",
+    )
     ap.add_argument("--root", default=str(ROOT), help=argparse.SUPPRESS)  # another checkout (tests)
     args = ap.parse_args(argv)
+    if args.update_ts:
+        try:
+            print(update_ts(Path(args.root)))
+        except (BuildError, OSError, SyntaxError) as exc:
+            print(f"Error: {exc}", file=sys.stderr)
+            return 2
+        return 0
     try:
         path = build(
             Path(args.output),
