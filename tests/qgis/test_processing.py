@@ -499,3 +499,89 @@ def test_qgis_process_error_is_one_line(fresh_profile, tmp_path):
     assert "missing.json: no such file" in res.stdout + res.stderr
     assert "Traceback" not in res.stdout + res.stderr
     assert not (tmp_path / "x.gpkg").exists()
+
+
+def test_algorithms_chain_in_a_graphical_model(installed, small_scene_doc, tmp_path):
+    # what the modeler builds: scenefromproduct's OUTPUT feeds footprint's SCENE
+    from qgis.core import (
+        QgsProcessingContext,
+        QgsProcessingModelAlgorithm,
+        QgsProcessingModelChildAlgorithm,
+        QgsProcessingModelChildParameterSource,
+        QgsProcessingModelOutput,
+        QgsProcessingModelParameter,
+        QgsProcessingParameterFile,
+        QgsProject,
+        QgsVectorLayer,
+    )
+
+    import pbsensor
+    from pbsensor.gis.footprint import footprint_feature
+    from pbsensor.io.scene import scene_from_dict
+
+    scene = scene_from_dict(small_scene_doc)
+    sfile = tmp_path / "in.json"
+    pbsensor.save_scene(scene, sfile)
+    model = QgsProcessingModelAlgorithm("chain", "tests")
+    model.addModelParameter(
+        QgsProcessingParameterFile("product", "product"), QgsProcessingModelParameter("product")
+    )
+    a = QgsProcessingModelChildAlgorithm("pbsensor:scenefromproduct")
+    a.setChildId("scene")
+    a.addParameterSources(
+        "SCENE", [QgsProcessingModelChildParameterSource.fromModelParameter("product")]
+    )
+    a.addParameterSources(
+        "OUTPUT", [QgsProcessingModelChildParameterSource.fromStaticValue(str(tmp_path / "s.json"))]
+    )
+    model.addChildAlgorithm(a)
+    b = QgsProcessingModelChildAlgorithm("pbsensor:footprint")
+    b.setChildId("fp")
+    b.addParameterSources(
+        "SCENE", [QgsProcessingModelChildParameterSource.fromChildOutput("scene", "OUTPUT")]
+    )
+    b.addParameterSources("HEIGHT", [QgsProcessingModelChildParameterSource.fromStaticValue(50.0)])
+    out = QgsProcessingModelOutput("footprint")
+    out.setChildId("fp")
+    out.setChildOutputName("OUTPUT")
+    b.setModelOutputs({"footprint": out})
+    model.addChildAlgorithm(b)
+    model.updateDestinationParameters()
+    context = QgsProcessingContext()
+    context.setProject(QgsProject.instance())
+    dest = str(tmp_path / "fp.gpkg")
+    fb = feedback_recorder()
+    res, ok = model.run({"product": str(sfile), "fp:footprint": dest}, context, fb)
+    assert ok, fb.errors
+    layer = QgsVectorLayer(dest, "fp", "ogr")
+    a_ = np.array([(p.x(), p.y()) for p in next(layer.getFeatures()).geometry().asPolygon()[0]])
+    b_ = np.array(footprint_feature(scene, h=50.0)["geometry"]["coordinates"][0])
+    assert a_.shape == b_.shape and np.abs(a_ - b_).max() <= 1e-7
+
+
+def test_batch_of_scenes_through_one_algorithm_instance(installed, small_scene_doc, tmp_path):
+    # batch mode runs createInstance() copies with one parameter set per row
+    from qgis.core import QgsProcessingContext
+
+    import pbsensor
+    from pbsensor.io.rpc_files import read_rpc
+    from pbsensor.io.scene import scene_from_dict
+
+    alg = registry().algorithmById("pbsensor:exportrpc")
+    outs = []
+    for k, alt in enumerate((600e3, 700e3)):
+        doc = json.loads(json.dumps(small_scene_doc))
+        doc["orbit"]["altitude_m"] = alt
+        f = tmp_path / f"s{k}.json"
+        pbsensor.save_scene(scene_from_dict(doc), f)
+        inst = alg.createInstance()
+        inst.initAlgorithm()
+        out = tmp_path / f"s{k}_RPC.TXT"
+        res, ok = inst.run(
+            {"SCENE": str(f), "HEIGHT_MIN": 0.0, "HEIGHT_MAX": 1000.0, "OUTPUT": str(out)},
+            QgsProcessingContext(),
+            feedback_recorder(),
+        )
+        assert ok and res["OUTPUT"] == str(out)
+        outs.append(read_rpc(out))
+    assert outs[0].lat_off != outs[1].lat_off or outs[0].lat_scale != outs[1].lat_scale
