@@ -515,9 +515,22 @@ class GcpDialog(MessagesMixin, BASE, FORM):
         if canvas is None:
             self.show_error("No map canvas.")
             return None
+        from .gcp_points import is_pixel_space, wgs84
+
         self._picked_image = None
-        tool = PointTool(canvas, layer)
-        tool.picked.connect(lambda p: self._image_picked(p))
+        if is_pixel_space(layer):
+            tool = PointTool(canvas, layer)  # pixel coordinates of the raw image
+            tool.picked.connect(lambda p: self._image_picked(p))
+        else:
+            scene = getattr(self.plugin, "scene", None)
+            if scene is None:
+                self.show_error(
+                    f"'{layer.name()}' is georeferenced: its image points come from the "
+                    "current scene's model, and there is no scene yet."
+                )
+                return None
+            tool = PointTool(canvas, wgs84())  # a layer warped with the current model
+            tool.picked.connect(lambda p: self._warped_image_picked(p))
         self._activate(tool)
         self.pickStatus.setText(
             f"Click the image point on '{layer.name()}' (Esc or another tool cancels)."
@@ -556,6 +569,26 @@ class GcpDialog(MessagesMixin, BASE, FORM):
         self.pickStatus.setText(
             f"Image point row {r:.2f}, col {c:.2f}: now click the ground point."
         )
+
+    @guarded_slot
+    def _warped_image_picked(self, point):
+        """A click on a layer warped with the current model: the image point is where the
+        model sees that ground point (at the DEM height, else the scene's reference
+        height)."""
+        from ._vendor.pbsensor.gis.rpc_fit import reference_height
+        from .gcp_points import image_point_of_ground, rowcol_to_pixel
+
+        scene = self.plugin.scene
+        h = self._dem_heights([point.x()], [point.y()])
+        hh = float(h[0]) if h is not None and np.isfinite(h[0]) else reference_height(scene)
+        row, col = image_point_of_ground(scene.model, point.x(), point.y(), hh)
+        if not (np.isfinite(row) and np.isfinite(col)):
+            self.show_error("The scene does not see that point: click inside the image.")
+            return None
+        x, y = rowcol_to_pixel(row, col)
+        from qgis.core import QgsPointXY
+
+        return self._image_picked(QgsPointXY(x, y))
 
     @guarded_slot
     def _ground_picked(self, point):

@@ -206,6 +206,33 @@ def heights_from_dem(layer, lon, lat):
     return np.where(inside, h, np.nan)
 
 
+def is_pixel_space(layer) -> bool:
+    """True for a raster QGIS shows in its own pixel/line space (not georeferenced:
+    extent (0, -height) .. (width, 0) and no CRS); False for a georeferenced layer, e.g.
+    the image warped with the current model (Export RPC… adds one)."""
+    ext = layer.extent()
+    w, h = layer.width(), layer.height()
+    same = (
+        abs(ext.xMinimum()) < 1e-9
+        and abs(ext.yMaximum()) < 1e-9
+        and abs(ext.xMaximum() - w) < 1e-6
+        and abs(ext.yMinimum() + h) < 1e-6
+    )
+    return same and not layer.crs().isValid()
+
+
+def image_point_of_ground(model, lon, lat, h):
+    """(row, col) where ``model`` sees the ground point (lon, lat, h): the image point of
+    a click on a layer warped with that model; ProjectionError-free, NaN when it cannot
+    project."""
+    r, c, st = model.project(
+        np.array([float(lon)]), np.array([float(lat)]), np.array([float(h)]), return_status=True
+    )
+    if np.asarray(st)[0] != 0:
+        return float("nan"), float("nan")
+    return float(r[0]), float(c[0])
+
+
 class PointTool(QgsMapToolEmitPoint):
     """A map tool that emits ``picked(QgsPointXY)`` in the coordinates of ``target``:
     a layer (its layer coordinates: the pixel coordinates of a raw image layer) or a CRS

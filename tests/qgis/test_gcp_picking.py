@@ -266,3 +266,36 @@ def test_pick_a_gcp_on_the_canvas(plugin, truth, tmp_path, canvas):
     assert recs[0]["lat_deg"] == pytest.approx(lat, abs=1e-9)
     assert recs[0]["h"] is None  # no DEM chosen
     assert canvas.mapTool() is not ground_tool  # picking ended
+
+
+def test_pick_the_image_point_on_a_layer_warped_with_the_model(plugin, truth, tmp_path, canvas):
+    from qgis.core import QgsCoordinateReferenceSystem, QgsProject, QgsRectangle
+    from test_rpc_export import make_raster
+
+    from pbsensor.gis.rpc_fit import reference_height
+
+    scene = truth["scene"]
+    plugin.set_scene(scene)
+    raster = make_raster(tmp_path / "img.tif", scene.n_rows, scene.n_cols)
+    plugin.export_rpc(height_range=(-100.0, 1500.0), raster=raster, add_layer=True)
+    warped = QgsProject.instance().mapLayer(plugin.layers["rpc_raster"])
+    from pushbroom_qgis.gcp_points import is_pixel_space
+
+    assert warped is not None and not is_pixel_space(warped)
+    h0 = reference_height(scene)
+    lon0, lat0 = scene.model.localize(700.0, 400.0, h0)
+    canvas.setDestinationCrs(QgsCoordinateReferenceSystem("EPSG:4326"))
+    canvas.setExtent(QgsRectangle(lon0 - 0.01, lat0 - 0.008, lon0 + 0.01, lat0 + 0.008))
+    dlg = gcp_dlg(plugin)
+    dlg.set_records([])
+    dlg.imageLayerCombo.setLayer(warped)
+    tool = dlg.start_picking()
+    p = click(canvas, tool, float(lon0), float(lat0))
+    # the image point: where the current model sees the clicked ground point
+    r_want, c_want = scene.model.project(p.x(), p.y(), h0)
+    assert abs(r_want - 700.0) < 20 and abs(c_want - 400.0) < 20
+    g = click(canvas, canvas.mapTool(), float(lon0) + 0.002, float(lat0))
+    rec = dlg._safe_records_partial()[0]
+    assert rec["row"] == pytest.approx(float(r_want), abs=1e-6)
+    assert rec["col"] == pytest.approx(float(c_want), abs=1e-6)
+    assert rec["lon_deg"] == pytest.approx(g.x(), abs=1e-12)
