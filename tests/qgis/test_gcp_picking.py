@@ -299,3 +299,76 @@ def test_pick_the_image_point_on_a_layer_warped_with_the_model(plugin, truth, tm
     assert rec["row"] == pytest.approx(float(r_want), abs=1e-6)
     assert rec["col"] == pytest.approx(float(c_want), abs=1e-6)
     assert rec["lon_deg"] == pytest.approx(g.x(), abs=1e-12)
+
+
+def test_gcp_table_built_by_clicking_refines_the_scene(plugin, truth, tmp_path, canvas):
+    # the "done when": a GCP table built by clicks on the canvas (image point on
+    # the raw image, ground point on a lon/lat canvas, heights from a DEM) refines the
+    # scene, as the library does with the same points
+    from osgeo import gdal
+    from qgis.core import QgsCoordinateReferenceSystem, QgsProject, QgsRasterLayer, QgsRectangle
+
+    import pbsensor
+
+    scene = truth["scene"]
+    raw = tmp_path / "raw.tif"
+    gdal.GetDriverByName("GTiff").Create(str(raw), scene.n_cols, scene.n_rows, 1).FlushCache()
+    image = QgsRasterLayer(str(raw), "raw image")
+    QgsProject.instance().addMapLayer(image)
+    lon, lat = truth["lon"], truth["lat"]
+    dem_h = plane_dem(
+        tmp_path / "dem.tif", lon.min() - 0.05, lat.min() - 0.05, lon.max() + 0.05, lat.max() + 0.05
+    )
+    dem = QgsRasterLayer(str(tmp_path / "dem.tif"), "dem")
+    QgsProject.instance().addMapLayer(dem)
+    plugin.set_scene(scene)
+    dlg = gcp_dlg(plugin)
+    dlg.set_records([])
+    dlg.imageLayerCombo.setLayer(image)
+    dlg.demCombo.setLayer(dem)
+    # where the perturbed attitude (truth) sees the ground points at the DEM's heights
+    truth_model = scene.model.replace(
+        attitude=scene.model.attitude.corrected(roll=[20e-6, 4e-6], pitch=[-10e-6])
+    )
+    clicks = []
+    for k in range(len(lon)):
+        g_lon, g_lat = float(lon[k]), float(lat[k])
+        h = float(dem_h(g_lon, g_lat))
+        r, c = truth_model.project(g_lon, g_lat, h)
+        if not (5 < r < scene.n_rows - 5 and 5 < c < scene.n_cols - 5):
+            continue  # seen outside the image at the DEM's height
+        canvas.setDestinationCrs(QgsCoordinateReferenceSystem())
+        canvas.setExtent(QgsRectangle(c - 200, -(r + 150), c + 200, -(r - 150)))
+        tool = dlg.start_picking()
+        p = click(canvas, tool, float(c) + 0.5, -(float(r) + 0.5))
+        canvas.setDestinationCrs(QgsCoordinateReferenceSystem("EPSG:4326"))
+        canvas.setExtent(QgsRectangle(g_lon - 0.001, g_lat - 0.0008, g_lon + 0.001, g_lat + 0.0008))
+        q = click(canvas, canvas.mapTool(), g_lon, g_lat)
+        clicks.append((-p.y() - 0.5, p.x() - 0.5, q.x(), q.y()))
+    recs = dlg.records()
+    assert len(recs) == len(clicks) >= 8
+    np.testing.assert_allclose([x["row"] for x in recs], [c[0] for c in clicks], atol=1e-9)
+    np.testing.assert_allclose(
+        [x["h"] for x in recs], dem_h([c[2] for c in clicks], [c[3] for c in clicks]), atol=1e-6
+    )
+    task = plugin.refine(method="pointwise", eta_urad=50.0, degree=2)
+    from conftest import wait_for
+
+    wait_for(lambda: not task.is_running(), 120)
+    assert task.outcome == "ok", task.error_message
+    g = pbsensor.GcpSet.from_arrays(
+        [x["id"] for x in recs],
+        [x["row"] for x in recs],
+        [x["col"] for x in recs],
+        [x["lon_deg"] for x in recs],
+        [x["lat_deg"] for x in recs],
+        [x["h"] for x in recs],
+    )
+    want = pbsensor.refine_attitude(scene, g, eta_urad=50.0, degree=2)
+    np.testing.assert_allclose(
+        plugin.scene.model.attitude.roll, want.scene.model.attitude.roll, atol=1e-12, rtol=0
+    )
+    # the clicks are within a canvas pixel (< 1.5 px) of the truth: the live residual
+    # under the refined model is about that, far below the unrefined one
+    live = np.array(dlg.live_values(), dtype=float)[:, 2]
+    assert live.max() < 3.0
