@@ -528,7 +528,44 @@ class PushbroomPlugin:
 
     @guarded
     def _refine_accepted(self, dlg):
-        return self.refine(**dlg.values())
+        values = dlg.values()
+        if "vendor_rpc" in values:
+            return self.refine_vendor_rpc(**values)
+        return self.refine(**values)
+
+    @guarded
+    def refine_vendor_rpc(self, *, vendor_rpc, rpc_model="shift", output):
+        """Grodecki & Dial's bias correction of a vendor RPC (a raster with RPC metadata
+        or an RPC file) from the enabled GCPs of the table; writes the refitted RPC as an
+        _RPC.TXT file; returns the pbsensor RefineReport."""
+        from ._vendor.pbsensor.io.atomic import check_writable
+        from ._vendor.pbsensor.io.rpc_files import read_rpc, write_rpc
+        from ._vendor.pbsensor.refine.rpc_bias import refine_rpc
+
+        gcps = self.gcp_dialog().gcp_set(enabled_only=True)
+        if gcps is None:
+            return None
+        check_writable(output)
+        rpc = read_rpc(vendor_rpc)
+        new, report = refine_rpc(
+            rpc,
+            gcps.row,
+            gcps.col,
+            gcps.lon_deg,
+            gcps.lat_deg,
+            gcps.h,
+            rpc_model,
+            ids=list(gcps.id),
+            path=gcps.path,
+        )
+        write_rpc(new, output, fmt="txt")
+        log(str(report))
+        d = report.to_dict()
+        self.info(
+            f"Vendor RPC refined ({rpc_model}, {len(gcps)} GCPs): RMS {d['rms_before_px']:.3g} "
+            f"→ {d['rms_after_refit_px']:.3g} px; written to {output}."
+        )
+        return report
 
     @guarded
     def refine(self, *, method="pointwise", eta_urad=50.0, degree=3, wait=False):

@@ -75,7 +75,60 @@ class RefineDialog(MessagesMixin, BASE, FORM):
             self.depsLabel.setStyleSheet("color: #a05a00;")
         self.buttonBox.button(QDialogButtonBox.Ok).setText("Run")
         self.buttonBox.accepted.connect(self.accept)
+        self._add_vendor_rpc()
         self._changed()
+
+    def _add_vendor_rpc(self):
+        """The vendor-RPC refinement: Grodecki & Dial's bias correction of an RPC (a
+        raster with RPC metadata or an RPC file) from the same GCPs, instead of the
+        scene's attitude."""
+        from qgis.gui import QgsFileWidget
+        from qgis.PyQt.QtWidgets import QCheckBox, QComboBox, QGridLayout, QGroupBox, QLabel
+
+        box = QGroupBox(self.tr("Vendor RPC (instead of the scene's attitude)"), self)
+        box.setObjectName("vendorRpcGroup")
+        grid = QGridLayout(box)
+        self.rpcCheck = QCheckBox(self.tr("Refine a vendor RPC with these GCPs"), box)
+        self.rpcFile = QgsFileWidget(box)
+        self.rpcFile.setStorageMode(QgsFileWidget.GetFile)
+        self.rpcFile.setFilter(
+            self.tr(
+                "RPC or raster (*_RPC.TXT *.TXT *.txt *.RPB *.rpb *.XML *.xml *.tif *.TIF);;"
+                "All files (*)"
+            )
+        )
+        self.rpcModel = QComboBox(box)
+        self.rpcModel.addItem(self.tr("shift (2 parameters, ≥ 1 GCP)"), "shift")
+        self.rpcModel.addItem(self.tr("affine (6 parameters, ≥ 3 GCPs)"), "affine")
+        self.rpcOut = QgsFileWidget(box)
+        self.rpcOut.setStorageMode(QgsFileWidget.SaveFile)
+        self.rpcOut.setFilter(self.tr("RPC text (*_RPC.TXT *.TXT *.txt)"))
+        grid.addWidget(self.rpcCheck, 0, 0, 1, 2)
+        for k, (label, w) in enumerate(
+            [
+                (self.tr("Vendor RPC"), self.rpcFile),
+                (self.tr("Correction"), self.rpcModel),
+                (self.tr("Refined RPC file"), self.rpcOut),
+            ],
+            start=1,
+        ):
+            grid.addWidget(QLabel(label, box), k, 0)
+            grid.addWidget(w, k, 1)
+        self.mainLayout.insertWidget(self.mainLayout.indexOf(self.depsLabel), box)
+        self.rpcCheck.toggled.connect(self._changed)
+        self.rpcFile.fileChanged.connect(self._changed)
+        self.rpcOut.fileChanged.connect(self._changed)
+
+    def vendor_rpc(self) -> bool:
+        return hasattr(self, "rpcCheck") and self.rpcCheck.isChecked()
+
+    def _rpc_problems(self):
+        out = []
+        if not self.rpcFile.filePath().strip():
+            out.append(self.tr("Choose the vendor RPC (a raster with RPC metadata or an RPC file)"))
+        if not self.rpcOut.filePath().strip():
+            out.append(self.tr("Choose the refined RPC file"))
+        return out
 
     def available(self) -> list:
         """The methods that can run (enabled in the combo box)."""
@@ -91,6 +144,14 @@ class RefineDialog(MessagesMixin, BASE, FORM):
 
     @guarded_slot
     def _changed(self, *_):
+        if self.vendor_rpc():
+            for w in (self.methodCombo, self.etaEdit, self.degreeEdit):
+                w.setEnabled(False)
+            problems = self._rpc_problems()
+            self.methodMsg.setText("; ".join(problems))
+            self.buttonBox.button(QDialogButtonBox.Ok).setEnabled(not problems)
+            return
+        self.methodCombo.setEnabled(True)
         m = self.methodCombo.currentData()
         why = self.problems.get(m)
         ok, _msg = core.qp_status()
@@ -116,7 +177,14 @@ class RefineDialog(MessagesMixin, BASE, FORM):
         )
 
     def values(self) -> dict:
-        """``dict(method, eta_urad, degree)``."""
+        """``dict(method, eta_urad, degree)``; for a vendor RPC
+        ``dict(vendor_rpc, rpc_model, output)``."""
+        if self.vendor_rpc():
+            return {
+                "vendor_rpc": self.rpcFile.filePath().strip(),
+                "rpc_model": self.rpcModel.currentData(),
+                "output": self.rpcOut.filePath().strip(),
+            }
         return {
             "method": self.methodCombo.currentData(),
             "eta_urad": self.eta.value(),
@@ -125,6 +193,13 @@ class RefineDialog(MessagesMixin, BASE, FORM):
 
     @guarded_slot
     def accept(self):
+        if self.vendor_rpc():
+            problems = self._rpc_problems()
+            if problems:
+                self.show_error(problems[0])
+                return
+            super().accept()
+            return
         m = self.methodCombo.currentData()
         if self.problems.get(m):
             self.show_error(self.problems[m])

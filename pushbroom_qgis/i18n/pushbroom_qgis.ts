@@ -408,6 +408,50 @@
 <context>
     <name>RefineDialog</name>
     <message>
+        <source>Vendor RPC (instead of the scene's attitude)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Refine a vendor RPC with these GCPs</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>RPC or raster (*_RPC.TXT *.TXT *.txt *.RPB *.rpb *.XML *.xml *.tif *.TIF);;All files (*)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>shift (2 parameters, ≥ 1 GCP)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>affine (6 parameters, ≥ 3 GCPs)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>RPC text (*_RPC.TXT *.TXT *.txt)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Vendor RPC</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Correction</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Refined RPC file</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Choose the vendor RPC (a raster with RPC metadata or an RPC file)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Choose the refined RPC file</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Pushbroom Sensor — Refine attitude</source>
         <translation type="unfinished"></translation>
     </message>

@@ -6,7 +6,7 @@ fixes (decimal comma, the summary with one bad cell)."""
 
 import numpy as np
 import pytest
-from conftest import N
+from conftest import N, critical
 from test_gcp_refine import gcp_dlg, utm_epsg, write_csv
 
 
@@ -372,3 +372,43 @@ def test_gcp_table_built_by_clicking_refines_the_scene(plugin, truth, tmp_path, 
     # under the refined model is about that, far below the unrefined one
     live = np.array(dlg.live_values(), dtype=float)[:, 2]
     assert live.max() < 3.0
+
+
+def test_vendor_rpc_refinement_in_the_refine_dialog(plugin, small_scene_doc, tmp_path, bar):
+    from qgis.PyQt.QtWidgets import QDialogButtonBox
+
+    import pbsensor
+    from pbsensor.io.rpc_files import read_rpc, write_rpc
+    from pbsensor.io.scene import scene_from_dict
+    from pbsensor.refine.rpc_bias import refine_rpc
+
+    scene = scene_from_dict(small_scene_doc)
+    plugin.set_scene(scene)
+    rpc, _ = pbsensor.fit_rpc(scene, height_range=(-100.0, 1000.0))
+    vendor = tmp_path / "vendor_RPC.TXT"
+    write_rpc(rpc, vendor)
+    rows = np.array([100.0, 900.0, 1800.0, 400.0, 1500.0])
+    cols = np.array([200.0, 1200.0, 600.0, 1400.0, 100.0])
+    lon, lat = rpc.localize(rows, cols, 120.0)
+    dlg = gcp_dlg(plugin)
+    dlg.set_records([])
+    for k in range(5):  # the vendor RPC is 3 rows down, 1.5 columns left of the truth
+        dlg.add_gcp(rows[k] + 3.0, cols[k] - 1.5, lon[k], lat[k], 120.0)
+    plugin.actions["refine"].trigger()
+    rd = plugin.dialogs["refine"]
+    rd.rpcCheck.setChecked(True)
+    ok = rd.buttonBox.button(QDialogButtonBox.Ok)
+    assert not ok.isEnabled() and "Choose the vendor RPC" in rd.methodMsg.text()
+    rd.rpcFile.setFilePath(str(vendor))
+    out = tmp_path / "refined_RPC.TXT"
+    rd.rpcOut.setFilePath(str(out))
+    assert ok.isEnabled() and not rd.methodCombo.isEnabled()
+    ok.click()
+    assert out.is_file(), critical(bar)
+    new = read_rpc(out)
+    want, _rep = refine_rpc(rpc, rows + 3.0, cols - 1.5, lon, lat, np.full(5, 120.0), "shift")
+    r1, c1 = new.project(lon, lat, 120.0)
+    r2, c2 = want.project(lon, lat, 120.0)
+    np.testing.assert_allclose(r1, r2, atol=1e-9)
+    np.testing.assert_allclose(c1, c2, atol=1e-9)
+    np.testing.assert_allclose(r1, rows + 3.0, atol=1e-3)
