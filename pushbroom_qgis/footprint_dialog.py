@@ -30,8 +30,10 @@ class FootprintDialog(CheckedAcceptMixin, MessagesMixin, BASE, FORM):
         self.tol = NumberField(
             self.tolEdit, self.tolMsg, "Tolerance", 0.001, 10.0, on_change=self._changed
         )
+        from . import persist
+
         self.height.set_value(0.0)
-        self.tol.set_value(0.05)
+        self.tol.set_value(persist.setting("footprint_tol_px", 0.05, float))
         self.demCombo.setFilters(QgsMapLayerProxyModel.RasterLayer)
         self.demCombo.setAllowEmptyLayer(True)
         self.gpkgFile.setStorageMode(QgsFileWidget.SaveFile)
@@ -103,6 +105,13 @@ class FootprintDialog(CheckedAcceptMixin, MessagesMixin, BASE, FORM):
         self.demCombo.setEnabled(self.demRadio.isChecked() and not self._dem_problem)
         self.gpkgFile.setEnabled(self.gpkgRadio.isChecked())
         self.buttonBox.button(QDialogButtonBox.Ok).setEnabled(not self._problems())
+
+    def remember(self):
+        """The border tolerance for next time (QgsSettings pbsensor/footprint_tol_px); the
+        height follows each scene."""
+        from . import persist
+
+        persist.set_setting("footprint_tol_px", float(self.tol.value()))
 
     def values(self) -> dict:
         """``dict(h, dem_layer_id, output_path, name, zoom, tol_px)``."""

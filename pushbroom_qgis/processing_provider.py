@@ -120,10 +120,18 @@ class _Base(QgsProcessingAlgorithm):
 
     def call(self, feedback, fn, *args, **kwargs):
         """``fn(*args, **kwargs)``, with pbsensor's errors as QgsProcessingException."""
+        import warnings
+
         from ._vendor.pbsensor.errors import Cancelled, PbsensorError
 
         try:
-            return fn(*args, **kwargs)
+            with warnings.catch_warnings(record=True) as seen:
+                warnings.simplefilter("always")
+                out = fn(*args, **kwargs)
+            for w in seen:  # pbsensor's warnings go to the algorithm's log
+                text = str(w.message).split("; give size=")[0]
+                feedback.reportError(text, False)
+            return out
         except Cancelled:
             raise QgsProcessingException(tr("Cancelled.")) from None
         except (PbsensorError, ValueError, OSError) as exc:
@@ -194,6 +202,25 @@ def _fields(spec):
     for name, kind in spec:
         fields.append(QgsField(name, kind))
     return fields
+
+
+class _RpcAsScene:
+    """What :func:`.dem_layer.scene_window` needs of a scene (size and a model that
+    localizes), for an RPC: its size, or the one the footprint uses without it
+    (``2 * LINE_OFF + 1`` x ``2 * SAMP_OFF + 1``, as pbsensor's ``image_size``)."""
+
+    def __init__(self, rpc):
+        self.model = rpc
+        self.n_rows, self.n_cols = (int(v) for v in (rpc.extent_rows, rpc.extent_cols))
+
+
+def _window_source(source):
+    """The scene (or an RPC seen as one) whose ground window of the DEM is read."""
+    if hasattr(source, "model"):
+        return source
+    if hasattr(source, "extent_rows") and hasattr(source, "extent_cols"):
+        return _RpcAsScene(source)
+    return None
 
 
 class Footprint(_Base):
@@ -274,8 +301,7 @@ class Footprint(_Base):
         if dem_layer is not None:
             from .dem_layer import dem_layer_sampler
 
-            scene_like = source if hasattr(source, "instrument") else None
-            dem = self.call(feedback, dem_layer_sampler, dem_layer, scene_like)
+            dem = self.call(feedback, dem_layer_sampler, dem_layer, _window_source(source))
             feedback.pushInfo(f"DEM {dem.__name__}")
         self.check(feedback, 0.3)
         geom, props = self.call(feedback, ops.footprint_geometry, source, h=h, dem=dem, tol_px=tol)

@@ -37,8 +37,10 @@ class RpcDialog(CheckedAcceptMixin, MessagesMixin, BASE, FORM):
             self.hMaxEdit, self.hMaxMsg, "Highest height", -1000, 10_000, on_change=self._changed
         )
         self.hmax.extra_check = self._check_order
-        self.hmin.set_value(-500.0)
-        self.hmax.set_value(9000.0)
+        from . import persist
+
+        self.hmin.set_value(persist.setting("rpc_height_min_m", -500.0, float))
+        self.hmax.set_value(persist.setting("rpc_height_max_m", 9000.0, float))
         self.rasterFile.setStorageMode(QgsFileWidget.GetFile)
         self.rasterFile.setFilter(RASTER_FILTER)
         self.txtFile.setStorageMode(QgsFileWidget.SaveFile)
@@ -106,6 +108,13 @@ class RpcDialog(CheckedAcceptMixin, MessagesMixin, BASE, FORM):
         if hasattr(self, "okReason"):
             self.okReason.setText(reason)
             self.okReason.setVisible(bool(problems))
+
+    def remember(self):
+        """The height range for next time (QgsSettings pbsensor/rpc_height_*_m)."""
+        from . import persist
+
+        persist.set_setting("rpc_height_min_m", float(self.hmin.value()))
+        persist.set_setting("rpc_height_max_m", float(self.hmax.value()))
 
     def values(self) -> dict:
         """``dict(height_range, raster, rpc_txt, add_layer)``."""

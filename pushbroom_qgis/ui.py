@@ -139,4 +139,7 @@ class CheckedAcceptMixin:
         if problems:
             self.show_error(problems[0])
             return
+        remember = getattr(self, "remember", None)
+        if remember is not None:  # the choices to offer next time (QgsSettings)
+            remember()
         super().accept()

@@ -101,3 +101,22 @@ def test_undo_removes_the_result_layers(plugin, truth, tmp_path):
     plugin.undo_refinement()
     assert all(QgsProject.instance().mapLayer(i) is None for i in ids)
     assert "gcps" not in plugin.layers and "residuals" not in plugin.layers
+
+
+def test_footprint_tolerance_and_rpc_heights_are_remembered(plugin, truth):
+    from pushbroom_qgis.footprint_dialog import FootprintDialog
+    from pushbroom_qgis.rpc_dialog import RpcDialog
+
+    f = FootprintDialog()
+    f.tolEdit.setText("0.2")
+    f.accept()
+    assert FootprintDialog().tol.value() == 0.2
+    r = RpcDialog()
+    r.set_scene(truth["scene"])
+    r.hMinEdit.setText("-50")
+    r.hMaxEdit.setText("2500")
+    r.txtRadio.setChecked(True)
+    r.addLayerCheck.setChecked(False)
+    r.txtFile.setFilePath("/tmp/x_RPC.TXT")
+    r.accept()
+    assert RpcDialog().values()["height_range"] == (-50.0, 2500.0)

@@ -585,3 +585,63 @@ def test_batch_of_scenes_through_one_algorithm_instance(installed, small_scene_d
         assert ok and res["OUTPUT"] == str(out)
         outs.append(read_rpc(out))
     assert outs[0].lat_off != outs[1].lat_off or outs[0].lat_scale != outs[1].lat_scale
+
+
+def test_footprint_of_an_rpc_on_a_dem_reads_only_its_window(installed, small_scene_doc, tmp_path):
+    from qgis.core import QgsProject, QgsRasterLayer, QgsVectorLayer
+    from test_gcp_picking import plane_dem
+
+    import pbsensor
+    from pbsensor.io.rpc_files import write_rpc
+    from pbsensor.io.scene import scene_from_dict
+    from pushbroom_qgis.dem_layer import scene_window
+    from pushbroom_qgis.processing_provider import _window_source
+
+    scene = scene_from_dict(small_scene_doc)
+    rpc, _ = pbsensor.fit_rpc(scene, height_range=(-100.0, 3000.0))
+    rfile = tmp_path / "v_RPC.TXT"
+    write_rpc(rpc, rfile)
+    lon, lat = scene.model.localize(1000.0, 750.0, 0.0)
+    plane_dem(tmp_path / "dem.tif", lon - 1.0, lat - 1.0, lon + 1.0, lat + 1.0)
+    dem = QgsRasterLayer(str(tmp_path / "dem.tif"), "dem")
+    QgsProject.instance().addMapLayer(dem)
+    window = scene_window(dem, _window_source(pbsensor.io.rpc_files.read_rpc(rfile)))
+    assert window is not None and window[2] * window[3] < 0.1 * dem.width() * dem.height()
+    out = str(tmp_path / "fp.gpkg")
+    res, ok, fb, _ = run("pbsensor:footprint", {"RPC": str(rfile), "DEM": dem.id(), "OUTPUT": out})
+    assert ok, fb.errors
+    f = next(QgsVectorLayer(out, "fp", "ogr").getFeatures())
+    assert f["dem"] and f["rows"] == scene.n_rows
+
+
+def test_refine_far_gcps_get_the_hint_in_processing(installed, truth, tmp_path):
+    from qgis.core import QgsProject
+
+    import pbsensor
+
+    far = dict(truth)
+    far["lon"] = truth["lon"] + 0.2
+    layer = gcp_memory_layer(far)
+    QgsProject.instance().addMapLayer(layer)
+    sfile = tmp_path / "s.json"
+    pbsensor.save_scene(truth["scene"], sfile)
+    res, ok, fb, _ = run(
+        "pbsensor:refineattitude",
+        {"SCENE": str(sfile), "GCPS": layer.id(), "OUTPUT": str(tmp_path / "o.json")},
+    )
+    assert not ok and len(fb.errors) == 1
+    assert "above the bound" in fb.errors[0] and "from where the scene sees them" in fb.errors[0]
+    assert not (tmp_path / "o.json").exists()
+
+
+def test_library_warnings_reach_the_algorithm_log(installed, small_scene_doc, tmp_path):
+    import pbsensor
+    from pbsensor.io.rpc_files import write_rpc
+    from pbsensor.io.scene import scene_from_dict
+
+    rpc, _ = pbsensor.fit_rpc(scene_from_dict(small_scene_doc), height_range=(0.0, 1000.0))
+    rfile = tmp_path / "v_RPC.TXT"  # an _RPC.TXT carries no image size
+    write_rpc(rpc, rfile)
+    res, ok, fb, _ = run("pbsensor:footprint", {"RPC": str(rfile), "OUTPUT": "memory:"})
+    assert ok
+    assert any("does not give the image size" in e and "size=" not in e for e in fb.errors)
