@@ -33,6 +33,7 @@ __all__ = [
     "SceneError",
     "GcpError",
     "RpcError",
+    "ProductError",
     "EphemerisError",
     "BundleError",
     "ProjectionError",
@@ -96,6 +97,12 @@ class GcpError(InputError):
 
 class RpcError(InputError):
     """An invalid or incomplete RPC model."""
+
+
+class ProductError(InputError):
+    """A vendor product metadata file (WorldView ISD, DIMAP V2, DIMAP v1) that cannot
+    give a physical model: unsupported level or profile, missing or inconsistent
+    element, non-monotonic times.  ``field`` is the XML element path."""
 
 
 class ProjectionError(PbsensorError):
