@@ -36,6 +36,7 @@ from ..io.sigmas import _SIGMA_KEYS, DEFAULT_SIGMAS, GROUPS, PARAMETERS
 from ..platforms import PolynomialPlatform, StateVectorEphemeris, UCLKeplerPlatform
 from .adjustment import Adjustment, adjust
 from .checkpoints import CheckPointStats
+from .product import require_ipol_model
 
 __all__ = [
     "KEPLER_PARAMETERS",
@@ -374,6 +375,7 @@ def bundle_adjust(
     >>> res.adjustment.dof, res.adjustment.chi2_accepted
     (138, True)
     """
+    require_ipol_model(model, "bundle adjustment")
     plat, att = model.orbit, model.attitude
     names_all = parameter_names(plat)
     row, col, lon, lat, h = (
@@ -554,6 +556,7 @@ def bundle_input(model):
     >>> type(m.orbit).__name__, note.startswith("state vectors replaced")
     ('UCLKeplerPlatform', True)
     """
+    require_ipol_model(model, "bundle adjustment")
     if isinstance(model.orbit, StateVectorEphemeris):
         k = UCLKeplerPlatform.from_ephemeris(model.orbit, 0.0)
         return (

@@ -52,6 +52,15 @@ from .global_ import GlobalFit, global_refine, ray_distance_residuals
 # (the QGIS plugin reads refine.core.METHODS)
 from .options import BOUNDS, METHODS, REJECTIONS, RefineOptions  # noqa: F401
 from .pointwise import orbital_directions, roll_pitch_from_directions
+from .product import (
+    body_samples,
+    correction_of,
+    edge_tan,
+    is_product_model,
+    pixel_angle_rad,
+    tau_poly_to_time,
+    time_axis,
+)
 from .qp import (
     constraint_matrix,
     fit_bounded_batch,
@@ -429,7 +438,14 @@ def exact_project(
 
 
 def _residuals(model, gcps, X):
-    """Image (px) and ground (m) residuals of GCPs under ``model``."""
+    """Image (px) and ground (m) residuals of GCPs under ``model`` (a product model:
+    with its own localize and project, accurate to well below 1e-3 px)."""
+    if is_product_model(model):
+        prow, pcol = model.project(gcps.lon_deg, gcps.lat_deg, gcps.h)
+        lon, lat, st = model.localize(gcps.row, gcps.col, gcps.h, return_status=True)
+        gnd = model.earth.distance_m(lon, lat, gcps.lon_deg, gcps.lat_deg, gcps.h)
+        gnd = np.where(st == 0, gnd, np.nan)
+        return np.hypot(prow - gcps.row, pcol - gcps.col), gnd
     prow, pcol = exact_project(model, X, gcps.row)
     img = np.hypot(prow - gcps.row, pcol - gcps.col)
     XL, st = exact_localize(model, gcps.row, gcps.col, gcps.h)
@@ -640,12 +656,50 @@ class _Samples:
     range_m: np.ndarray
     sigma: np.ndarray
     usable: np.ndarray
-    s: np.ndarray  # look tangents of the GCP columns
+    s: np.ndarray  # look tangents of the GCP columns (product: body-frame directions)
+    t0: float = 0.0  # time of row 0 (tau = (t - t0) / duration_s)
+
+
+def _product_samples(scene: Scene, gcps: GcpSet, opts: RefineOptions) -> _Samples:
+    """Algorithm 2 on a product model: in its body frame, for a correction composed on
+    top of its own attitude (:mod:`pbsensor.refine.product`)."""
+    model = scene.model
+    t0, T = time_axis(model)
+    X = model.earth.to_cartesian(gcps.lon_deg, gcps.lat_deg, gcps.h).T
+    b = body_samples(model, gcps.row, gcps.col, X)
+    b_roll = (b["roll_pw"] - b["roll_m"]) * 1e6
+    b_pitch = (b["pitch_pw"] - b["pitch_m"]) * 1e6
+    rng_m = np.sqrt(((X - b["S"]) ** 2).sum(axis=1))
+    w = pixel_angle_rad(model)
+    sigma = 1e6 * np.sqrt((opts.gcp_sigma_px * w) ** 2 + (opts.gcp_sigma_m / rng_m) ** 2)
+    return _Samples(
+        duration_s=T,
+        t=b["t"],
+        tau=(b["t"] - t0) / T,
+        X=X,
+        S=b["S"],
+        P=b["B"],
+        roll_m=b["roll_m"],
+        pitch_m=b["pitch_m"],
+        yaw_m=b["yaw_m"],
+        roll_pw=b["roll_pw"],
+        pitch_pw=b["pitch_pw"],
+        pstat=b["pstat"],
+        b_roll=b_roll,
+        b_pitch=b_pitch,
+        range_m=rng_m,
+        sigma=sigma,
+        usable=(b["pstat"] == 0) & gcps.enabled,
+        s=b["u0"],
+        t0=t0,
+    )
 
 
 def _gcp_samples(scene: Scene, gcps: GcpSet, opts: RefineOptions) -> _Samples:
     """The pointwise roll/pitch of every GCP (Algorithm 2) and its sample."""
     model = scene.model
+    if is_product_model(model):
+        return _product_samples(scene, gcps, opts)
     ins = model.instrument
     T = scene.n_rows * ins.dwell_time_s
     t = gcps.row * ins.dwell_time_s
@@ -826,7 +880,7 @@ class _EnergyProblem:
         sel = fit.used
         base = (smp.roll_m[sel], smp.pitch_m[sel], smp.yaw_m[sel])
         args = (smp.S[sel], smp.P[sel], smp.X[sel], smp.s[sel], smp.tau[sel], base)
-        tan_px = scene.model.instrument.tan_per_pixel
+        tan_px = _tan_per_pixel(scene.model)
         sig_g = float(
             np.hypot(opts.gcp_sigma_m, opts.gcp_sigma_px * float(np.median(smp.range_m)) * tan_px)
         )
@@ -914,18 +968,51 @@ def _yaw_fit(
     )
 
 
+def _tan_per_pixel(model) -> float:
+    """``w / f``: of the instrument, or the angle between neighbouring pixels' rays."""
+    if is_product_model(model):
+        return pixel_angle_rad(model)
+    return model.instrument.tan_per_pixel
+
+
+def _to_time(q_urad, smp: _Samples) -> tuple:
+    """µrad coefficients in ``tau`` -> rad coefficients in ``t``."""
+    if smp.t0 == 0.0:
+        return tuple(_coef_to_time(q_urad, smp.duration_s))
+    return tau_poly_to_time(q_urad, smp.t0, smp.duration_s)
+
+
+def _cov_time(cov_urad2, smp: _Samples) -> np.ndarray:
+    """Covariance (µrad², ``tau`` basis) -> rad² in powers of ``t``."""
+    c = np.asarray(cov_urad2, dtype=float)
+    if smp.t0 == 0.0 or c.size == 0:
+        return _cov_to_time(c, smp.duration_s)
+    J = np.array([tau_poly_to_time(e, smp.t0, smp.duration_s) for e in np.eye(c.shape[0])]).T
+    return J @ c @ J.T
+
+
 def _refined_scene(
     scene: Scene, smp: _Samples, fit: _PointwiseFit, sol: _Solution
 ) -> Tuple[Scene, _Solution]:
     """The scene with the corrected attitude, and the solution with its energy (21)
-    after the correction (computed here when no least-squares fit gave it)."""
+    after the correction (computed here when no least-squares fit gave it).  A product
+    model gets the correction composed on top of its own attitude
+    (``with_attitude_correction``)."""
     T = smp.duration_s
-    att = scene.model.attitude.corrected(
-        roll=_coef_to_time(sol.q_roll, T),
-        pitch=_coef_to_time(sol.q_pitch, T),
-        yaw=_coef_to_time(sol.q_yaw, T) if sol.q_yaw.size else (),
-    )
-    new_scene = scene.with_model(scene.model.replace(attitude=att))
+    if is_product_model(scene.model):
+        att = correction_of(scene.model).corrected(
+            roll=_to_time(sol.q_roll, smp),
+            pitch=_to_time(sol.q_pitch, smp),
+            yaw=_to_time(sol.q_yaw, smp) if sol.q_yaw.size else (),
+        )
+        new_scene = scene.with_model(scene.model.with_attitude_correction(att))
+    else:
+        att = scene.model.attitude.corrected(
+            roll=_coef_to_time(sol.q_roll, T),
+            pitch=_coef_to_time(sol.q_pitch, T),
+            yaw=_coef_to_time(sol.q_yaw, T) if sol.q_yaw.size else (),
+        )
+        new_scene = scene.with_model(scene.model.replace(attitude=att))
     if not np.isfinite(sol.energy_after_m2):
         ra, pa, ya = att.angles(smp.t)
         sol = dataclasses.replace(sol, energy_after_m2=_energy(smp, fit.used, ra, pa, ya))
@@ -955,12 +1042,15 @@ def _yaw_warning(scene: Scene, smp: _Samples, sol: _Solution, opts: RefineOption
     eta, or not significant at 2 sigma while not negligible on the ground."""
     if not sol.q_yaw.size:
         return None
-    ins = scene.model.instrument
     sig_y = _sigma_rms_urad(sol.cov_yaw)
     # a yaw error d_omega moves the ground point of a column of look tangent s by
     # about range * s * d_omega: its 1-sigma at the image edges, in metres
     change_y = float(gram_rms(sol.q_yaw))
-    edge = float(np.abs(ins.tan_look(np.array([0.0, scene.n_cols - 1.0]))).max())
+    if is_product_model(scene.model):
+        edge = edge_tan(scene.model)
+    else:
+        ins = scene.model.instrument
+        edge = float(np.abs(ins.tan_look(np.array([0.0, scene.n_cols - 1.0]))).max())
     sig_y_m = 1e-6 * sig_y * float(np.median(smp.range_m)) * edge
     too_big = not sig_y <= opts.eta_urad
     insignificant = not sig_y <= 0.5 * change_y
@@ -1033,12 +1123,12 @@ def _report(
         condition_number=cond_number,
         condition_ratio=cond_ratio,
         ill_conditioned=ill,
-        roll_correction=tuple(_coef_to_time(sol.q_roll, T)),
-        pitch_correction=tuple(_coef_to_time(sol.q_pitch, T)),
-        yaw_correction=tuple(_coef_to_time(sol.q_yaw, T)),
-        cov_roll=_cov_to_time(sol.cov_roll, T),
-        cov_pitch=_cov_to_time(sol.cov_pitch, T),
-        cov_yaw=_cov_to_time(sol.cov_yaw, T),
+        roll_correction=_to_time(sol.q_roll, smp),
+        pitch_correction=_to_time(sol.q_pitch, smp),
+        yaw_correction=_to_time(sol.q_yaw, smp) if sol.q_yaw.size else (),
+        cov_roll=_cov_time(sol.cov_roll, smp),
+        cov_pitch=_cov_time(sol.cov_pitch, smp),
+        cov_yaw=_cov_time(sol.cov_yaw, smp),
         covariance_source=sol.covariance_source,
         sigma_roll_urad=_sigma_rms_urad(sol.cov_roll),
         sigma_pitch_urad=_sigma_rms_urad(sol.cov_pitch),

@@ -56,9 +56,24 @@ def ray_distance_residuals(
     M = P @ R
     Xc = np.einsum("...ji,...j->...i", M, X - S)
     s = np.asarray(tan_look, dtype=float)
+    if s.ndim and s.shape == np.shape(X):  # camera-frame unit directions (a product)
+        e1, e2 = _perpendicular_basis(s)
+        return np.stack([(Xc * e1).sum(axis=-1), (Xc * e2).sum(axis=-1)])
     r1 = Xc[..., 0]
     r2 = (Xc[..., 1] - s * Xc[..., 2]) / np.sqrt(1.0 + s * s)
     return np.stack([r1, r2])
+
+
+def _perpendicular_basis(u: np.ndarray) -> tuple:
+    """Two unit vectors perpendicular to unit directions ``u`` (``(..., 3)``): the
+    camera X axis made orthogonal to ``u``, and ``u`` cross it (for ``u`` along
+    ``(0, s, 1)`` these are the IPOL residual axes ``(1, 0, 0)`` and
+    ``(0, 1, -s) / sqrt(1 + s^2)``)."""
+    e1 = np.zeros_like(u)
+    e1[..., 0] = 1.0
+    e1 = e1 - u * u[..., :1]
+    e1 /= np.linalg.norm(e1, axis=-1)[..., None]
+    return e1, np.cross(u, e1)
 
 
 @dataclass(frozen=True)
@@ -100,7 +115,9 @@ def global_refine(
     S, P, X : ndarray
         Satellite positions ``(n, 3)``, orbital frames ``(n, 3, 3)`` at the GCP times
         and ground points ``(n, 3)`` (Earth-fixed, m).
-    tan_look : ndarray, shape (n,)
+    tan_look : ndarray, shape (n,) or (n, 3)
+        ``w (col - y0) / f``, or (a product model) the unit camera-frame directions of
+        the GCP pixels, ``P`` then being the body -> Earth-fixed matrices.
     tau : ndarray, shape (n,)
         Normalised GCP times ``t / T``.
     base_angles : tuple of 3 ndarray
