@@ -1,0 +1,353 @@
+"""Shared helpers of the product readers: safe XML, strict numbers, UTC times.
+
+* :func:`parse_xml` reads a file of at most ``max_bytes`` with expat and refuses any
+  document type declaration (so no entity, internal or external, is ever expanded:
+  no "billion laughs", no file or network access).  Namespace prefixes are dropped
+  from the tags (``dim:Point`` is ``Point``).
+* :class:`Node` wraps an element with its file and its path from the root
+  (``Dimap_Document/Geometric_Data/.../Point[3]/TIME``); every lookup or conversion
+  that fails raises one :class:`~pbsensor.errors.ProductError` naming the file and
+  that path.
+* Numbers are plain decimal literals only (``-12``, ``3.5``, ``.5e-3``): empty text,
+  ``NaN``, ``inf``, hexadecimal, ``1_000``, non-ASCII digits and values that overflow
+  a double (``1e999``) are refused.
+* Times are UTC ISO 8601 strings (``2018-09-15T18:19:26.678361Z``, with or without
+  ``Z`` or a ``+00:00`` offset, up to 9 fractional digits) turned into integer
+  nanoseconds since 1970, so that differences keep sub-microsecond precision;
+  :func:`seconds_between` gives seconds relative to an epoch.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import re
+from typing import Iterable, List, Optional, Sequence
+from xml.etree.ElementTree import Element, TreeBuilder
+from xml.parsers import expat
+
+import numpy as np
+
+from ..errors import ProductError
+
+__all__ = [
+    "MAX_XML_BYTES",
+    "Node",
+    "parse_xml",
+    "read_head",
+    "parse_number",
+    "parse_utc_ns",
+    "parse_utc",
+    "format_utc_ns",
+    "seconds_between",
+    "column",
+    "times_ns",
+    "check_increasing",
+]
+
+MAX_XML_BYTES = 256 * 1024 * 1024
+"""Largest metadata file read (bytes).  Real DIMAP / ISD files are a few MB; a full
+SPOT 5 ``METADATA.DIM`` lists 12 000 detectors and stays far below this."""
+
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
+_INTEGER = re.compile(r"[+-]?[0-9]+", re.ASCII)
+_UTC = re.compile(
+    r"([0-9]{4})-([0-9]{2})-([0-9]{2})[T ]([0-9]{2}):([0-9]{2}):([0-9]{2})"
+    r"(?:\.([0-9]+))?(Z|[+-]00:?00)?",
+    re.ASCII,
+)
+_EPOCH = _dt.datetime(1970, 1, 1)
+
+
+# ---------------------------------------------------------------------- parsing
+def _local(tag: str) -> str:
+    return tag.rsplit(":", 1)[-1]
+
+
+def read_head(path, n_bytes: int = 4096) -> bytes:
+    """The first ``n_bytes`` of a file (for cheap format detection)."""
+    with open(path, "rb") as f:
+        return f.read(n_bytes)
+
+
+def parse_xml(path, *, max_bytes: int = MAX_XML_BYTES) -> "Node":
+    """Parse an XML file safely and return its root :class:`Node`.
+
+    Raises
+    ------
+    ProductError
+        The file is missing, larger than ``max_bytes``, not well-formed XML, or
+        declares a document type (DTD, entities).
+    """
+    path = os.fspath(path)
+    try:
+        size = os.path.getsize(path)
+    except OSError as exc:
+        raise ProductError(f"cannot read the file: {exc.strerror or exc}", path=path) from None
+    if size > max_bytes:
+        raise ProductError(
+            f"file is {size} bytes, larger than the {max_bytes} bytes a product "
+            "metadata file may have",
+            path=path,
+        )
+    try:
+        with open(path, "rb") as f:
+            data = f.read(max_bytes + 1)
+    except OSError as exc:
+        raise ProductError(f"cannot read the file: {exc.strerror or exc}", path=path) from None
+    if len(data) > max_bytes:
+        raise ProductError(f"file is larger than {max_bytes} bytes", path=path)
+
+    builder = TreeBuilder()
+    parser = expat.ParserCreate()
+    parser.buffer_text = True
+
+    def refuse_doctype(*_args):
+        raise _Refused("a document type declaration (DTD or entities) is not allowed")
+
+    def refuse_entity(*_args):
+        raise _Refused("external entities are not allowed")
+
+    parser.StartDoctypeDeclHandler = refuse_doctype
+    parser.EntityDeclHandler = refuse_doctype
+    parser.ExternalEntityRefHandler = refuse_entity
+    parser.SetParamEntityParsing(expat.XML_PARAM_ENTITY_PARSING_NEVER)
+    parser.StartElementHandler = lambda tag, attrs: builder.start(_local(tag), attrs)
+    parser.EndElementHandler = lambda tag: builder.end(_local(tag))
+    parser.CharacterDataHandler = builder.data
+    try:
+        parser.Parse(data, True)
+        root = builder.close()
+    except _Refused as exc:
+        raise ProductError(f"not a plain XML document: {exc}", path=path) from None
+    except expat.ExpatError as exc:
+        raise ProductError(
+            f"not well-formed XML: {expat.ErrorString(exc.code)} "
+            f"at line {exc.lineno}, column {exc.offset}",
+            path=path,
+        ) from None
+    except AssertionError:  # TreeBuilder.close on an empty document
+        raise ProductError("not well-formed XML: no element found", path=path) from None
+    return Node(root, root.tag, path)
+
+
+class _Refused(Exception):
+    """Internal: a construct the safe parser refuses (turned into ProductError)."""
+
+
+# ---------------------------------------------------------------------- numbers
+def parse_number(text: Optional[str]) -> float:
+    """A finite float from a plain decimal literal, else ``ValueError``."""
+    s = "" if text is None else text.strip()
+    if not s:
+        raise ValueError("empty value, expected a number")
+    if not _NUMBER.fullmatch(s):
+        raise ValueError(f"{s!r} is not a plain decimal number")
+    x = float(s)
+    if not np.isfinite(x):
+        raise ValueError(f"{s!r} overflows a double-precision number")
+    return x
+
+
+def _parse_integer(text: Optional[str]) -> int:
+    s = "" if text is None else text.strip()
+    if not s:
+        raise ValueError("empty value, expected an integer")
+    if not _INTEGER.fullmatch(s):
+        raise ValueError(f"{s!r} is not an integer")
+    return int(s)
+
+
+# ---------------------------------------------------------------------- times
+def parse_utc_ns(text: Optional[str]) -> int:
+    """Integer nanoseconds since 1970-01-01T00:00:00 UTC of an ISO 8601 UTC time.
+
+    Accepts ``YYYY-MM-DDThh:mm:ss[.f…][Z|+00:00]`` (fraction rounded to the
+    nanosecond); anything else raises ``ValueError``.
+
+    >>> parse_utc_ns("1970-01-01T00:00:01.0000005Z")
+    1000000500
+    >>> parse_utc_ns("2018-09-15T18:19:26.678361Z") - parse_utc_ns("2018-09-15T18:19:26.678360")
+    1000
+    """
+    s = "" if text is None else text.strip()
+    m = _UTC.fullmatch(s)
+    if m is None:
+        raise ValueError(f"{s!r} is not a UTC time YYYY-MM-DDThh:mm:ss[.ffffff][Z]")
+    y, mo, d, hh, mm, ss = (int(g) for g in m.groups()[:6])
+    try:
+        whole = _dt.datetime(y, mo, d, hh, mm, ss)
+    except ValueError as exc:
+        raise ValueError(f"{s!r} is not a valid UTC time: {exc}") from None
+    frac = m.group(7) or ""
+    if len(frac) > 9:
+        ns_frac = int(frac[:9]) + (1 if frac[9] >= "5" else 0)
+    else:
+        ns_frac = int(frac.ljust(9, "0")) if frac else 0
+    delta = whole - _EPOCH
+    return (delta.days * 86400 + delta.seconds) * 1_000_000_000 + ns_frac
+
+
+def parse_utc(text: Optional[str]) -> np.datetime64:
+    """The UTC time as ``numpy.datetime64[ns]`` (see :func:`parse_utc_ns`)."""
+    return np.datetime64(parse_utc_ns(text), "ns")
+
+
+def format_utc_ns(ns: int) -> str:
+    """ISO 8601 UTC string of integer nanoseconds since 1970 (µs digits, or ns digits
+    when the value is not a whole microsecond), ending in ``Z``.
+
+    >>> format_utc_ns(parse_utc_ns("2018-09-15T18:19:26.678361Z"))
+    '2018-09-15T18:19:26.678361Z'
+    """
+    ns = int(ns)
+    sec, frac = divmod(ns, 1_000_000_000)
+    stamp = (_EPOCH + _dt.timedelta(seconds=sec)).strftime("%Y-%m-%dT%H:%M:%S")
+    if frac % 1000 == 0:
+        return f"{stamp}.{frac // 1000:06d}Z"
+    return f"{stamp}.{frac:09d}Z"
+
+
+def seconds_between(ns, epoch_ns: int):
+    """Seconds from ``epoch_ns`` to ``ns`` (int or integer array of ns since 1970):
+    the difference is taken in integers, then converted, so no precision is lost."""
+    if isinstance(ns, (int, np.integer)):
+        return (int(ns) - int(epoch_ns)) / 1e9
+    return (np.asarray(ns, dtype=np.int64) - np.int64(epoch_ns)).astype(float) / 1e9
+
+
+# ---------------------------------------------------------------------- nodes
+class Node:
+    """An XML element with the file it came from and its path from the root.
+
+    Element paths in lookups are ``/``-separated tags relative to this node.  Every
+    failure raises :class:`ProductError` with ``path`` = the file and ``field`` = the
+    full element path.
+    """
+
+    __slots__ = ("element", "path", "file")
+
+    def __init__(self, element: Element, path: str, file: str):
+        self.element = element
+        self.path = path
+        self.file = file
+
+    # -- errors
+    def error(self, message: str, sub: Optional[str] = None) -> ProductError:
+        """A :class:`ProductError` about this element (or its sub-path ``sub``)."""
+        field = self.path if not sub else f"{self.path}/{sub}"
+        return ProductError(message, path=self.file, field=field)
+
+    @property
+    def tag(self) -> str:
+        return self.element.tag
+
+    # -- lookup
+    def find(self, sub: str) -> Optional["Node"]:
+        """The element at ``sub`` or None; more than one match is an error."""
+        cur = self
+        for part in sub.split("/"):
+            found = [e for e in cur.element if e.tag == part]
+            if not found:
+                return None
+            if len(found) > 1:
+                raise cur.error(f"element appears {len(found)} times, expected once", part)
+            cur = Node(found[0], f"{cur.path}/{part}", self.file)
+        return cur
+
+    def child(self, sub: str, what: str = "") -> "Node":
+        """The element at ``sub``; missing → ProductError."""
+        node = self.find(sub)
+        if node is None:
+            extra = f" ({what})" if what else ""
+            raise self.error(f"missing element{extra}", sub)
+        return node
+
+    def children(self, tag: str) -> List["Node"]:
+        """Direct children with this tag, paths numbered ``tag[1]``, ``tag[2]`` …"""
+        found = [e for e in self.element if e.tag == tag]
+        return [Node(e, f"{self.path}/{tag}[{i + 1}]", self.file) for i, e in enumerate(found)]
+
+    def has(self, sub: str) -> bool:
+        return self.find(sub) is not None
+
+    # -- values
+    def text(self, sub: Optional[str] = None) -> str:
+        """Stripped text of this element (or of ``sub``); empty → ProductError."""
+        node = self if sub is None else self.child(sub)
+        s = (node.element.text or "").strip()
+        if not s:
+            raise node.error("empty element, expected a value")
+        return s
+
+    def attr(self, name: str, default: Optional[str] = None) -> Optional[str]:
+        v = self.element.get(name)
+        return default if v is None else v.strip()
+
+    def number(self, sub: Optional[str] = None) -> float:
+        """A finite number (plain decimal literal)."""
+        node = self if sub is None else self.child(sub)
+        try:
+            return parse_number(node.element.text)
+        except ValueError as exc:
+            raise node.error(str(exc)) from None
+
+    def integer(self, sub: Optional[str] = None) -> int:
+        node = self if sub is None else self.child(sub)
+        try:
+            return _parse_integer(node.element.text)
+        except ValueError as exc:
+            raise node.error(str(exc)) from None
+
+    def numbers(self, sub: Optional[str] = None, count: Optional[int] = None) -> np.ndarray:
+        """Whitespace/comma-separated numbers; ``count`` checks how many."""
+        node = self if sub is None else self.child(sub)
+        parts = [p for p in re.split(r"[\s,]+", node.element.text or "") if p]
+        if count is not None and len(parts) != count:
+            raise node.error(f"{len(parts)} values given, expected {count}")
+        if not parts:
+            raise node.error("empty element, expected numbers")
+        out = np.empty(len(parts))
+        for i, p in enumerate(parts):
+            try:
+                out[i] = parse_number(p)
+            except ValueError as exc:
+                raise node.error(f"value {i + 1}: {exc}") from None
+        return out
+
+    def utc_ns(self, sub: Optional[str] = None) -> int:
+        """Integer ns since 1970 of a UTC time element."""
+        node = self if sub is None else self.child(sub)
+        try:
+            return parse_utc_ns(node.element.text)
+        except ValueError as exc:
+            raise node.error(str(exc)) from None
+
+    def __repr__(self) -> str:  # pragma: no cover - debugging aid
+        return f"Node({self.path!r})"
+
+
+# ---------------------------------------------------------------------- helpers
+def column(nodes: Sequence[Node], sub: str) -> np.ndarray:
+    """``nodes[i].number(sub)`` for every node, as a float array."""
+    return np.array([n.number(sub) for n in nodes], dtype=float)
+
+
+def times_ns(nodes: Sequence[Node], sub: str) -> np.ndarray:
+    """``nodes[i].utc_ns(sub)`` for every node, as an int64 array."""
+    return np.array([n.utc_ns(sub) for n in nodes], dtype=np.int64)
+
+
+def check_increasing(nodes: Sequence[Node], sub: str, values: Iterable) -> None:
+    """Refuse values (times) that do not strictly increase, naming the element."""
+    v = np.asarray(list(values) if not isinstance(values, np.ndarray) else values)
+    if v.size < 2:
+        return
+    bad = np.flatnonzero(np.diff(v) <= 0)
+    if bad.size:
+        k = int(bad[0]) + 1
+        raise nodes[k].error(
+            f"times must strictly increase: {nodes[k].text(sub)} does not follow "
+            f"{nodes[k - 1].text(sub)}",
+            sub,
+        )
