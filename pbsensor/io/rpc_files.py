@@ -15,7 +15,8 @@ vendor files; readers fall back to LONG/LAT_OFF ± SCALE.
 
 Forms read: the three above, GDAL's metadata of any raster it opens (including its own
 sidecar discovery), and vendor files: DIMAP v2 (Pléiades, SPOT 6/7; they count rows and
-columns from 1, so 1 is subtracted from LINE_OFF/SAMP_OFF as GDAL does), DigitalGlobe
+columns from 1, so 1 is subtracted from LINE_OFF/SAMP_OFF as GDAL does) and Pléiades Neo
+(DIMAP V3, counting from 0: nothing subtracted), DigitalGlobe
 XML (``<RPB>`` section of WorldView ``.XML``), and the IKONOS / Planet text files.
 
 GDAL and rasterio are imported only inside the raster functions.
@@ -157,13 +158,33 @@ def _xml_text(el, tag, path):
     return node.text
 
 
-def parse_rpc_xml(text: Union[str, bytes], path: Union[str, os.PathLike[str], None] = None) -> RPC:
-    """Parse a vendor XML RPC: DIMAP v2 (Pléiades, SPOT 6/7) or DigitalGlobe (``<RPB>``).
+def _dimap_pixel_origin(val, profile: str, path) -> tuple:
+    """(row, col) of the centre of the top-left pixel in a DIMAP RPC's convention.
 
-    DIMAP's LINE_OFF/SAMP_OFF count from 1 (the centre of the top-left pixel is (1, 1));
-    1 is subtracted so that the result follows RPC00B's 0-based convention.  DIMAP's
-    ERR_BIAS_ROW/ERR_BIAS_COL are in pixels while RPC00B's ERR_BIAS is in metres, so
-    they are not copied: ERR_BIAS stays -1 (unknown).
+    DIMAP V2 (Pléiades 1A/1B, SPOT 6/7) counts from 1; DIMAP V3 (Pléiades Neo) from 0,
+    which its ``ImagetoGround_Validity_Domain`` FIRST_ROW/FIRST_COL state (read there,
+    as GDAL does since 3.5); a Neo file without that domain is taken as 0-based.
+    """
+    dom = val.find("ImagetoGround_Validity_Domain")
+    if dom is not None:
+        return tuple(
+            _number(_xml_text(dom, key, path), key, path) for key in ("FIRST_ROW", "FIRST_COL")
+        )
+    if profile.upper().startswith("PNEO"):
+        return 0.0, 0.0
+    return 1.0, 1.0
+
+
+def parse_rpc_xml(text: Union[str, bytes], path: Union[str, os.PathLike[str], None] = None) -> RPC:
+    """Parse a vendor XML RPC: DIMAP (Pléiades, SPOT 6/7, Pléiades Neo) or DigitalGlobe
+    (``<RPB>``).
+
+    DIMAP V2's LINE_OFF/SAMP_OFF count from 1 (the centre of the top-left pixel is
+    (1, 1)), Pléiades Neo's (DIMAP V3: ``GroundtoImage_Values``,
+    ``ImagetoGround_Validity_Domain``) from 0; the origin is subtracted so that the
+    result follows RPC00B's 0-based convention.  DIMAP's ERR_BIAS_ROW/ERR_BIAS_COL are in
+    pixels (V2) while RPC00B's ERR_BIAS is in metres, so they are not copied: ERR_BIAS
+    stays -1 (unknown).
     """
     try:
         root = ET.fromstring(text)
@@ -171,11 +192,16 @@ def parse_rpc_xml(text: Union[str, bytes], path: Union[str, os.PathLike[str], No
         raise RpcError(f"not valid XML: {exc}", path=path) from None
     profile = root.find("Metadata_Identification/METADATA_PROFILE")
     if root.find("Rational_Function_Model") is not None:
-        inv = root.find("Rational_Function_Model/Global_RFM/Inverse_Model")
-        val = root.find("Rational_Function_Model/Global_RFM/RFM_Validity")
+        glob = "Rational_Function_Model/Global_RFM"
+        inv = root.find(f"{glob}/Inverse_Model")
+        if inv is None:
+            inv = root.find(f"{glob}/GroundtoImage_Values")  # DIMAP V3 (Pléiades Neo)
+        val = root.find(f"{glob}/RFM_Validity")
         if inv is None or val is None:
             raise RpcError(
-                "DIMAP RPC without Inverse_Model/RFM_Validity", path=path, field="Global_RFM"
+                "DIMAP RPC without Inverse_Model (or GroundtoImage_Values) and RFM_Validity",
+                path=path,
+                field="Global_RFM",
             )
         md = {}
         for key in COEFF_KEYS:
@@ -186,6 +212,8 @@ def parse_rpc_xml(text: Union[str, bytes], path: Union[str, os.PathLike[str], No
         # DIMAP's ERR_BIAS_ROW/COL are pixels; RPC00B's ERR_BIAS is metres: not mixed,
         # ERR_BIAS/ERR_RAND stay -1 (unknown)
         dom = val.find("Direct_Model_Validity_Domain")
+        if dom is None:
+            dom = val.find("ImagetoGround_Validity_Domain")
         if dom is not None:
             try:
                 first_r = _number(_xml_text(dom, "FIRST_ROW", path), "FIRST_ROW", path)
@@ -196,8 +224,12 @@ def parse_rpc_xml(text: Union[str, bytes], path: Union[str, os.PathLike[str], No
                 extra["n_cols"] = int(round(last_c - first_c + 1))
             except RpcError:
                 pass
-        extra["sensor"] = profile.text if profile is not None and profile.text else "DIMAP"
-        return rpc_from_gdal_metadata(md, path=path, line_offset_shift=1.0, **extra)
+        prof = profile.text.strip() if profile is not None and profile.text else ""
+        extra["sensor"] = prof or "DIMAP"
+        row0, col0 = _dimap_pixel_origin(val, prof, path)
+        md["LINE_OFF"] = repr(_number(md["LINE_OFF"], "LINE_OFF", path) - row0)
+        md["SAMP_OFF"] = repr(_number(md["SAMP_OFF"], "SAMP_OFF", path) - col0)
+        return rpc_from_gdal_metadata(md, path=path, **extra)
     rpb = root.find("RPB/IMAGE")
     if rpb is not None:
         tags = {
