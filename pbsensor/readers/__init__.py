@@ -115,7 +115,8 @@ def detect_product(path) -> Optional[str]:
     """The product format of a metadata file by its content, or None.
 
     Returns ``"worldview"`` (ISD XML root ``isd``, or the ``.IMD`` text form),
-    ``"dimap_v2"`` (``Dimap_Document`` with ``METADATA_FORMAT`` version 2.x or an
+    ``"dimap_v2"`` (``Dimap_Document`` with ``METADATA_FORMAT`` version 2.x — 3.x for
+    Pléiades Neo — or an
     Airbus V2 profile: S6/S7/PHR/PNEO), ``"dimap_v1"`` (``METADATA_FORMAT`` version 1.x,
     SPOT 1–5 profiles) or None.  Only the first 64 KiB are read; ortho or other
     unsupported DIMAP profiles are still detected (the reader then explains why it
@@ -139,7 +140,7 @@ def detect_product(path) -> Optional[str]:
     if fmt and fmt != "DIMAP":
         return None
     version = (info["format_version"] or "").strip()
-    if version.startswith("2"):
+    if version.startswith(("2", "3")):  # Pléiades Neo files say 3.x
         return "dimap_v2"
     if version.startswith("1"):
         return "dimap_v1"

@@ -43,6 +43,7 @@ __all__ = [
     "column",
     "times_ns",
     "check_increasing",
+    "extend_samples",
 ]
 
 MAX_XML_BYTES = 256 * 1024 * 1024
@@ -351,3 +352,46 @@ def check_increasing(nodes: Sequence[Node], sub: str, values: Iterable) -> None:
             f"{nodes[k - 1].text(sub)}",
             sub,
         )
+
+
+def extend_samples(
+    times, values, t_first: float, t_last: float, *, error, max_steps=4, mode="linear"
+):
+    """Samples that cover ``[t_first, t_last]`` (the image rows' times).
+
+    Vendor sample lists sometimes stop a fraction of a sample short of the first or
+    last image line (ASP notes it for Pléiades Neo; the SPOT 5 segment of the
+    fixtures stops 0.02 s and 0.18 s short of its first and last rows).  Up to
+    ``max_steps`` samples are added at each uncovered end, one end interval apart (so
+    the spacing stays regular), their values extrapolated linearly from the two end
+    samples (``mode="linear"``, as ASP does) or held (``"hold"``).  A longer gap raises
+    ``error(message)`` (a callable returning the exception).
+
+    Returns ``(times, values)`` (new arrays when something was added).
+    """
+    t = np.asarray(times, dtype=float)
+    v = np.asarray(values, dtype=float)
+    if t.size < 2:
+        return t, v
+    gaps = (t[0] - t_first, t_last - t[-1])
+    steps = (t[1] - t[0], t[-1] - t[-2])
+    for gap, step in zip(gaps, steps):
+        if gap > max_steps * step:
+            raise error(
+                f"the samples span {t[0]:.6f} .. {t[-1]:.6f} s but the image rows are "
+                f"imaged {t_first:.6f} .. {t_last:.6f} s: they do not cover the image "
+                f"(a gap of {gap:.6f} s, more than {max_steps} sample steps)"
+            )
+    k0 = int(np.ceil(gaps[0] / steps[0] - 1e-9)) if gaps[0] > 0 else 0
+    k1 = int(np.ceil(gaps[1] / steps[1] - 1e-9)) if gaps[1] > 0 else 0
+    if k0 == 0 and k1 == 0:
+        return t, v
+    j0 = np.arange(k0, 0, -1, dtype=float)
+    j1 = np.arange(1, k1 + 1, dtype=float)
+    lin = mode != "hold"
+    d0 = (v[0] - v[1]) if lin else np.zeros_like(v[0])
+    d1 = (v[-1] - v[-2]) if lin else np.zeros_like(v[-1])
+    shape = (-1,) + (1,) * (v.ndim - 1)
+    t = np.concatenate([t[0] - j0 * steps[0], t, t[-1] + j1 * steps[1]])
+    v = np.concatenate([v[0] + j0.reshape(shape) * d0, v, v[-1] + j1.reshape(shape) * d1])
+    return t, v

@@ -48,6 +48,7 @@ strictly increase and numbers that are empty, not plain decimals or not finite.
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Optional
 
@@ -66,6 +67,7 @@ from ._xml import (
     Node,
     check_increasing,
     column,
+    extend_samples,
     format_utc_ns,
     parse_xml,
     seconds_between,
@@ -104,6 +106,7 @@ class DimapV1Product:
     roll_rad: np.ndarray
     attitude_source: str
     """``"corrected"`` (SPOT 5) or ``"aocs"`` (absolute samples + angular speeds)."""
+    look_angles_path: str
     detector_cols: np.ndarray
     psi_x_rad: np.ndarray
     psi_y_rad: np.ndarray
@@ -256,7 +259,7 @@ def _look_angles(config: Node, band: Optional[int], n_cols: int):
         raise items[k].error(
             f"detector {det[k]} outside the image's columns 1..{n_cols} (NCOLS)", "DETECTOR_ID"
         )
-    return det - 1, column(items, "PSI_X"), column(items, "PSI_Y")
+    return la_list.path, det - 1, column(items, "PSI_X"), column(items, "PSI_Y")
 
 
 def _frame(root: Node) -> Optional[np.ndarray]:
@@ -326,7 +329,7 @@ def parse_dimap_v1(path, *, band: Optional[int] = None) -> DimapV1Product:
             )
         at, yaw, pitch, roll = _aocs_attitude(aocs, epoch_ns)
         source = "aocs"
-    det, psi_x, psi_y = _look_angles(config, band, n_cols)
+    la_path, det, psi_x, psi_y = _look_angles(config, band, n_cols)
     name_node = root.find("Dataset_Id/DATASET_NAME")
     name = name_node.text() if name_node is not None else os.path.basename(path)
     return DimapV1Product(
@@ -347,6 +350,7 @@ def parse_dimap_v1(path, *, band: Optional[int] = None) -> DimapV1Product:
         pitch_rad=pitch,
         roll_rad=roll,
         attitude_source=source,
+        look_angles_path=la_path,
         detector_cols=det.astype(float),
         psi_x_rad=psi_x,
         psi_y_rad=psi_y,
@@ -381,13 +385,25 @@ def build_model(
     except EphemerisError as exc:
         rec = f"/Point[{exc.record}]" if exc.record is not None else ""
         raise ProductError(exc.message, path=prod.path, field=eph_path + rec) from None
-    attitude = OrbitalYawPitchRoll(
-        prod.att_times_s, prod.yaw_rad, prod.pitch_rad, prod.roll_rad, platform
+    att_path = _STRIP + (
+        "/Satellite_Attitudes/Corrected_Attitudes/Corrected_Attitude"
+        if prod.attitude_source == "corrected"
+        else "/Satellite_Attitudes/Raw_Attitudes/Aocs_Attitude/Angular_Speeds_List"
     )
-    camera = TabulatedLookAngles(
-        prod.n_cols, prod.detector_cols, prod.psi_x_rad, prod.psi_y_rad, axes="spot"
-    )
-    timing = AffineLineTiming(prod.row0_s, prod.line_period_s)
+
+    def att_error(message):
+        return ProductError(message, path=prod.path, field=att_path)
+
+    ypr = np.stack([prod.yaw_rad, prod.pitch_rad, prod.roll_rad], axis=1)
+    at, ypr = extend_samples(prod.att_times_s, ypr, t_first, t_last, error=att_error, mode="hold")
+    with _as_product_error(prod.path, att_path):
+        attitude = OrbitalYawPitchRoll(at, ypr[:, 0], ypr[:, 1], ypr[:, 2], platform)
+    with _as_product_error(prod.path, prod.look_angles_path):
+        camera = TabulatedLookAngles(
+            prod.n_cols, prod.detector_cols, prod.psi_x_rad, prod.psi_y_rad, axes="spot"
+        )
+    with _as_product_error(prod.path, _STRIP + "/Sensor_Configuration/Time_Stamp"):
+        timing = AffineLineTiming(prod.row0_s, prod.line_period_s)
     return ProductModel(
         camera,
         platform,
@@ -399,6 +415,18 @@ def build_model(
         epoch_utc=format_utc_ns(prod.epoch_ns),
         name=prod.name,
     )
+
+
+@contextmanager
+def _as_product_error(file: str, field: str):
+    """Turn a component's ``ValueError`` (bad values) into a ProductError naming the
+    file and the element the values came from."""
+    try:
+        yield
+    except ProductError:
+        raise
+    except ValueError as exc:
+        raise ProductError(str(exc), path=file, field=field) from None
 
 
 def read_dimap_v1(

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import os
 import re
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Dict, List, Optional, Tuple
 
@@ -56,7 +57,15 @@ from ..sensor.line_of_sight import PolynomialLookAngles
 from ..sensor.line_timing import AffineLineTiming
 from ..sensor.product_model import ProductModel
 from ..sensor.scene import Scene
-from ._xml import Node, check_increasing, format_utc_ns, parse_xml, seconds_between, times_ns
+from ._xml import (
+    Node,
+    check_increasing,
+    extend_samples,
+    format_utc_ns,
+    parse_xml,
+    seconds_between,
+    times_ns,
+)
 
 __all__ = ["read_dimap_v2", "parse_dimap_v2", "DimapV2Product", "PROFILES", "PROFILE_PREFIXES"]
 
@@ -116,6 +125,7 @@ class DimapV2Product:
     poly_scale_s: Optional[float]
     poly_coefs: Optional[np.ndarray]
     band: str
+    look_angles_path: str
     first_col: float
     xlos: np.ndarray
     ylos: np.ndarray
@@ -133,8 +143,8 @@ def _profile(root: Node) -> Tuple[str, str]:
     if fmt.text().upper() != "DIMAP":
         raise fmt.error(f"metadata format is {fmt.text()!r}, expected 'DIMAP'")
     version = fmt.attr("version")
-    if version is not None and not version.startswith("2"):
-        raise fmt.error(f"DIMAP version {version!r}, expected 2.x (DIMAP V2)")
+    if version is not None and not version.startswith(("2", "3")):
+        raise fmt.error(f"DIMAP version {version!r}, expected 2.x (3.x for Pléiades Neo)")
     prof = ident.child("METADATA_PROFILE")
     profile = prof.text().upper()
     if profile not in PROFILES:
@@ -281,7 +291,14 @@ def _look_angles(model: Node, profile: str, band: Optional[str], n_cols: int):
         swath = holder.find("Swath_Range") or calib.find("Swath_Range")
         if swath is not None:
             first_col = float(swath.integer("FIRST_COL") - 1)
-    return band_id, first_col, xlos, ylos
+    return band_id, pla.path, first_col, xlos, ylos
+
+
+def _pixel_origin(root: Node) -> float:
+    """``Geoposition/Raster_CRS/PIXEL_ORIGIN``: DIMAP's index of the first row/col (1
+    when absent)."""
+    node = root.find("Geoposition/Raster_CRS/PIXEL_ORIGIN")
+    return 1.0 if node is None else float(node.integer())
 
 
 def _extent(root: Node) -> Optional[np.ndarray]:
@@ -291,8 +308,9 @@ def _extent(root: Node) -> Optional[np.ndarray]:
     pts = ext.children("Vertex") + ext.children("Center")
     if not pts:
         return None
+    o = _pixel_origin(root)
     return np.array(
-        [[p.number("LON"), p.number("LAT"), p.number("ROW") - 1, p.number("COL") - 1] for p in pts]
+        [[p.number("LON"), p.number("LAT"), p.number("ROW") - o, p.number("COL") - o] for p in pts]
     )
 
 
@@ -344,7 +362,7 @@ def parse_dimap_v2(path, *, band: Optional[str] = None) -> DimapV2Product:
     else:
         want = "Polynomial_Quaternions" if profile == "PHR_SENSOR" else "Quaternion_List"
         raise att.error("missing element (attitude)", want)
-    band_id, first_col, xlos, ylos = _look_angles(model, profile, band, n_cols)
+    band_id, la_path, first_col, xlos, ylos = _look_angles(model, profile, band, n_cols)
     name_node = root.find("Dataset_Identification/DATASET_NAME")
     name = name_node.text() if name_node is not None else os.path.basename(path)
     return DimapV2Product(
@@ -366,6 +384,7 @@ def parse_dimap_v2(path, *, band: Optional[str] = None) -> DimapV2Product:
         poly_scale_s=p_scale,
         poly_coefs=p_coefs,
         band=band_id,
+        look_angles_path=la_path,
         first_col=first_col,
         xlos=xlos,
         ylos=ylos,
@@ -375,13 +394,13 @@ def parse_dimap_v2(path, *, band: Optional[str] = None) -> DimapV2Product:
 
 # ---------------------------------------------------------------------- model
 def _covers(times: np.ndarray, t0: float, t1: float, what: str, node: Node) -> bool:
-    """True when the samples span [t0, t1]; a gap of at most two sample steps is
+    """True when the samples span [t0, t1]; a gap of at most four sample steps is
     bridged by extrapolation (False); more is refused."""
     lo, hi = float(times[0]), float(times[-1])
     if lo <= t0 and hi >= t1:
         return True
     step = float(np.max(np.diff(times)))
-    if lo - t0 > 2 * step or t1 - hi > 2 * step:
+    if lo - t0 > 4 * step or t1 - hi > 4 * step:
         raise node.error(
             f"the {what} samples span {lo:.6f} .. {hi:.6f} s from START but the image "
             f"rows are imaged {t0:.6f} .. {t1:.6f} s: they do not cover the image"
@@ -409,17 +428,23 @@ def build_model(
         rec = f"/Point[{exc.record}]" if exc.record is not None else ""
         raise ProductError(exc.message, path=prod.path, field=eph_node.path + rec) from None
     if prod.poly_coefs is not None:
-        attitude = PolynomialQuaternionAttitude(
-            prod.poly_offset_s, prod.poly_scale_s, prod.poly_coefs
-        )
+        with _as_product_error(prod.path, _MODEL + "/Attitudes/Polynomial_Quaternions"):
+            attitude = PolynomialQuaternionAttitude(
+                prod.poly_offset_s, prod.poly_scale_s, prod.poly_coefs
+            )
     else:
         q_node = _node_at(prod.path, _MODEL + "/Attitudes/Quaternion_List")
-        _covers(prod.quat_times_s, t_first, t_last, "attitude", q_node)
-        attitude = QuaternionAttitude(prod.quat_times_s, prod.quat_wxyz)
-    camera = PolynomialLookAngles(
-        prod.n_cols, prod.first_col, prod.xlos, prod.ylos, axes="dimap_v2"
-    )
-    timing = AffineLineTiming(0.0, prod.line_period_s)
+        qt, qw = extend_samples(
+            prod.quat_times_s, _aligned(prod.quat_wxyz), t_first, t_last, error=q_node.error
+        )
+        with _as_product_error(prod.path, q_node.path):
+            attitude = QuaternionAttitude(qt, qw)
+    with _as_product_error(prod.path, prod.look_angles_path):
+        camera = PolynomialLookAngles(
+            prod.n_cols, prod.first_col, prod.xlos, prod.ylos, axes="dimap_v2"
+        )
+    with _as_product_error(prod.path, _MODEL + "/Time/Time_Stamp/LINE_PERIOD"):
+        timing = AffineLineTiming(0.0, prod.line_period_s)
     return ProductModel(
         camera,
         platform,
@@ -431,6 +456,27 @@ def build_model(
         epoch_utc=format_utc_ns(prod.epoch_ns),
         name=prod.name,
     )
+
+
+def _aligned(q: np.ndarray) -> np.ndarray:
+    """Quaternions with neighbour signs aligned (before extrapolating end samples)."""
+    q = np.array(q, dtype=float)
+    for k in range(1, q.shape[0]):
+        if np.dot(q[k], q[k - 1]) < 0:
+            q[k] = -q[k]
+    return q
+
+
+@contextmanager
+def _as_product_error(file: str, field: str):
+    """Turn a component's ``ValueError`` (bad values) into a ProductError naming the
+    file and the element the values came from."""
+    try:
+        yield
+    except ProductError:
+        raise
+    except ValueError as exc:
+        raise ProductError(str(exc), path=file, field=field) from None
 
 
 def _node_at(file: str, path: str) -> Node:
