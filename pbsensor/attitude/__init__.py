@@ -9,6 +9,10 @@ copy, ``corrected(roll=, pitch=, yaw=)`` — the
   (``polynomial``);
 * :class:`OrbitAttitude` — Rodrigues & Machado's and Popescu's Euler conventions with a
   boresight misalignment (``orbit_attitude``);
+* :class:`QuaternionAttitude`, :class:`PolynomialQuaternionAttitude` — real products'
+  body -> ECEF quaternions (``quaternion``), and :class:`OrbitalYawPitchRoll` — SPOT
+  1–5 yaw/pitch/roll in the orbital frame (``orbital_ypr``); these map to ECEF
+  directly and are used by :class:`pbsensor.sensor.ProductModel`;
 * the IPOL guidance algorithm (Algorithms 5–9), which derives a polynomial attitude
   from a target view (``guidance``; the function is :func:`pbsensor.guidance`).
 
@@ -17,6 +21,15 @@ Layer: imports :mod:`pbsensor.geodesy` and the base modules only (never
 """
 
 from .orbit_attitude import OrbitAttitude
+from .orbital_ypr import OrbitalYawPitchRoll
 from .polynomial import PolynomialAttitude, add_polynomials
+from .quaternion import PolynomialQuaternionAttitude, QuaternionAttitude
 
-__all__ = ["PolynomialAttitude", "OrbitAttitude", "add_polynomials"]
+__all__ = [
+    "PolynomialAttitude",
+    "OrbitAttitude",
+    "add_polynomials",
+    "QuaternionAttitude",
+    "PolynomialQuaternionAttitude",
+    "OrbitalYawPitchRoll",
+]

@@ -1,0 +1,801 @@
+"""The physical model of a real product: :class:`ProductModel`.
+
+A ray of pixel (row, col) leaves the camera centre ``S(t)`` along ``M(t) u(col)``,
+``t = timing.time_s(row)``, ``M(t) = R_att(t) R_corr(t)`` (the product's own
+body -> ECEF attitude, then the refinement's roll/pitch/yaw correction composed in the
+body frame), ``u(col)`` the camera's body-frame line of sight; the optional ray
+corrections (:mod:`pbsensor.sensor.corrections`) then turn it into the geometric ray
+that meets the WGS84 ellipsoid raised by ``h``.
+
+Speed: as in :class:`~pbsensor.sensor.model.PushbroomModel`, every per-row quantity is
+tabulated — the camera centre ``S``, the camera chart axes ``e_along, e_across, e_z``
+in ECEF (:mod:`pbsensor.sensor.line_of_sight`), ``e . S``, the velocity, the camera
+height, the Earth radius under it and ``0.854^(H - 11)`` — as piecewise quadratics in
+the row over cells that never straddle a breakpoint (sample times of the ephemeris and
+attitude, kinks of the line timing), halved until the table matches exact evaluation
+to 1e-6 m and 1e-12 rad.  So:
+
+* ``localize`` = one gather of the cell coefficients, ``d = e_z + a(col) e_along +
+  b(col) e_across``, the corrections (closed forms), one ellipsoid intersection;
+* ``project`` solves ``(e_along - a e_z) . (X - S)(row) = 0`` — the along-ratio of X
+  equals the camera's ``a`` — *exactly on each cell's quadratic* (closed-form root, then
+  the neighbouring cell if the root lies outside), with ``a = a(col(b))`` iterated for a
+  curved detector line; the column follows from the camera's exact inverse of the
+  across-ratio ``b``.  With corrections, the ground point is replaced by its apparent
+  position ``S + |X - S| d_obs`` (``d_obs`` from :meth:`RayCorrections.invert` at the
+  current row), a fixed point that gains ~5 digits per pass.
+
+Rows outside the span of the ephemeris and attitude give NaN and
+``Status.OUT_OF_RANGE``; rays missing the Earth ``MISSED_EARTH``; projections that do
+not converge ``NOT_CONVERGED``; ground points behind the camera ``BEHIND_SENSOR`` or on
+the far side ``OCCLUDED``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._batch import finish, flatten
+from ..attitude.orbital_ypr import OrbitalYawPitchRoll, orbital_ypr_from_dict
+from ..attitude.polynomial import PolynomialAttitude
+from ..attitude.quaternion import quaternion_attitude_from_dict
+from ..enums import Status
+from ..geodesy.lon import wrap_lon_deg
+from ..geodesy.wgs84 import WGS84Earth
+from ..platforms.ephemeris import StateVectorEphemeris
+from .corrections import RayCorrections, ray_corrections_from_dict
+from .line_of_sight import line_of_sight_from_dict
+from .line_timing import line_timing_from_dict
+from .model import _quadratic_cells
+
+__all__ = ["ProductModel", "product_model_from_dict", "product_attitude_from_dict"]
+
+# row-table columns
+_S = (0, 1, 2)
+_EX = (3, 4, 5)
+_EY = (6, 7, 8)
+_EZ = (9, 10, 11)
+_QX, _QY, _QZ = 12, 13, 14
+_V = (15, 16, 17)
+_HK, _RL, _P2 = 18, 19, 20
+_NCOL = 21
+_LOC = tuple(range(12))  # S, axes
+_PRJ = tuple(range(15))  # S, axes, e.S
+_COR = tuple(range(15, 21))  # V, H, R_loc, p2
+
+_CHUNK = 1 << 15
+_POS_TOL_M = 1e-6
+_DIR_TOL = 1e-12
+_MIN_STEP = 0.5  # rows: cells never shorter (unless between two breakpoints)
+
+
+class _Table:
+    """Piecewise quadratics of the row over cells with edges ``edges``."""
+
+    def __init__(self, model, edges):
+        e = np.asarray(edges, dtype=float)
+        self.edges = e
+        self.n_cells = e.size - 1
+        self.size = np.diff(e)
+        self.inv_size = 1.0 / self.size
+        self.lo, self.hi = float(e[0]), float(e[-1])
+        mids = 0.5 * (e[:-1] + e[1:])
+        nodes = np.empty(2 * self.n_cells + 1)
+        nodes[0::2] = e
+        nodes[1::2] = mids
+        v = model._exact_columns(nodes)
+        c0, c1, c2 = _quadratic_cells(v[:, 0:-1:2], v[:, 1::2], v[:, 2::2])
+        self.T = np.concatenate([c0, c1, c2])  # (3 * NCOL, n_cells)
+        self._groups: dict = {}
+        s = self.size
+        self.uniform = bool(s.max() - s.min() <= 1e-9 * s.max())
+        if self.uniform:
+            self.step = float(s.mean())
+            self.inv_step = 1.0 / self.step
+        else:
+            self.ustep = float(s.min()) * (1.0 - 1e-9)
+            nb = int(np.ceil((self.hi - self.lo) / self.ustep)) + 1
+            starts = self.lo + self.ustep * np.arange(nb)
+            self.lut = np.clip(np.searchsorted(e, starts, side="right") - 1, 0, self.n_cells - 1)
+            self.edges_ext = np.append(e, np.inf)
+
+    def group(self, cols):
+        g = self._groups.get(cols)
+        if g is None:
+            idx = [k * _NCOL + c for k in range(3) for c in cols]
+            g = np.ascontiguousarray(self.T[idx])
+            self._groups[cols] = g
+        return g
+
+    def locate(self, rows):
+        """Cell index (int, virtual cells of the end sizes outside) and fraction."""
+        if self.uniform:
+            u = (rows - self.lo) * self.inv_step
+            fi = np.floor(u)
+            return fi.astype(np.intp), u - fi
+        j = np.floor((rows - self.lo) / self.ustep)
+        inside = (j >= 0) & (j < self.lut.size)
+        i = self.lut.take(np.where(inside, j, 0).astype(np.intp))
+        i += rows >= self.edges_ext.take(i + 1)
+        if not inside.all():
+            out = ~inside
+            r = rows[out]
+            s0, s1 = self.size[0], self.size[-1]
+            i[out] = np.where(
+                r < self.lo,
+                np.floor((r - self.lo) / s0),
+                self.n_cells + np.floor((r - self.hi) / s1),
+            ).astype(np.intp)
+        return i, (rows - self.start(i)) * self.inv_size_of(i)
+
+    def start(self, i):
+        if self.uniform:
+            return self.lo + self.step * i
+        inside = (i >= 0) & (i < self.n_cells)
+        st = self.edges.take(np.clip(i, 0, self.n_cells))
+        if not inside.all():
+            st = np.where(i < 0, self.lo + i * self.size[0], st)
+            st = np.where(i >= self.n_cells, self.hi + (i - self.n_cells) * self.size[-1], st)
+        return st
+
+    def size_of(self, i):
+        if self.uniform:
+            return np.full(np.shape(i), self.step)
+        s = self.size.take(np.clip(i, 0, self.n_cells - 1))
+        return s
+
+    def inv_size_of(self, i):
+        if self.uniform:
+            return self.inv_step
+        return self.inv_size.take(np.clip(i, 0, self.n_cells - 1))
+
+    def row(self, i, f):
+        if self.uniform:
+            return self.lo + (i + f) * self.step
+        return self.start(i) + f * self.size_of(i)
+
+    def coeffs(self, model, i, cols):
+        """``(3, len(cols), m)``: C0, C1, C2 of the cells ``i`` (exact outside)."""
+        k = len(cols)
+        inside = (i >= 0) & (i < self.n_cells)
+        if inside.all():
+            return np.take(self.group(cols), i, axis=1).reshape(3, k, -1)
+        C = np.take(self.group(cols), np.clip(i, 0, self.n_cells - 1), axis=1).reshape(3, k, -1)
+        out = ~inside
+        io = i[out]
+        st = self.start(io)
+        sz = self.size_of(io)
+        e = [model._exact_columns(st + q * sz)[list(cols)] for q in (0.0, 0.5, 1.0)]
+        q0, q1, q2 = _quadratic_cells(*e)
+        C[0][:, out] = q0
+        C[1][:, out] = q1
+        C[2][:, out] = q2
+        return C
+
+    def interpolation_error(self, model):
+        k = np.unique(np.linspace(0, self.n_cells - 1, min(self.n_cells, 2048)).astype(int))
+        worst = np.zeros(_NCOL)
+        T = self.T.reshape(3, _NCOL, -1)
+        for q in (0.25, 0.75):
+            exact = model._exact_columns(self.edges[k] + q * self.size[k])
+            approx = T[0][:, k] + q * (T[1][:, k] + q * T[2][:, k])
+            worst = np.maximum(worst, np.abs(exact - approx).max(axis=1))
+        return worst[list(_S)].max(), worst[3:12].max()
+
+
+def _quad_root(H0, H1, H2):
+    """Root of ``H0 + H1 f + H2 f^2`` nearest ``-H0 / H1`` (stable form)."""
+    disc = H1 * H1 - 4.0 * H0 * H2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        q = -0.5 * (H1 + np.copysign(np.sqrt(np.maximum(disc, 0.0)), H1))
+        f = H0 / q
+        lin = -H0 / H1
+    return np.where(disc >= 0, f, lin)
+
+
+def _time_range(component):
+    for name in ("valid_time_range_s", "time_range_s"):
+        tr = getattr(component, name, None)
+        if tr is not None:
+            return float(tr[0]), float(tr[1])
+    return -np.inf, np.inf
+
+
+@dataclass(frozen=True)
+class ProductModel:
+    """Physical model of a real pushbroom product (module notes).
+
+    Parameters
+    ----------
+    camera : PolynomialLookAngles, TabulatedLookAngles or DetectorArrayCamera
+        Body-frame line of sight per column (:mod:`pbsensor.sensor.line_of_sight`).
+    platform : StateVectorEphemeris
+        ECEF positions and velocities (``position_velocity(t, earth)``).
+    attitude : QuaternionAttitude, PolynomialQuaternionAttitude or OrbitalYawPitchRoll
+        Body -> ECEF rotation ``matrix(t)``.
+    timing : AffineLineTiming or PiecewiseLineTiming
+        Row -> time (:mod:`pbsensor.sensor.line_timing`).
+    n_rows : int
+        Image rows.
+    earth : WGS84Earth
+    corrections : RayCorrections
+        Velocity aberration and refraction (off by default).
+    attitude_correction : PolynomialAttitude, optional
+        Roll/pitch/yaw polynomials in ``t`` (s, scene axis) composed in the body frame:
+        ``M(t) = R_att(t) Rx(roll) Ry(pitch) Rz(yaw)``.
+    epoch_utc : str, optional
+        UTC of ``t = 0`` (ISO 8601).
+    name : str
+    """
+
+    camera: Any
+    platform: Any
+    attitude: Any
+    timing: Any
+    n_rows: int
+    earth: Any = WGS84Earth()
+    corrections: RayCorrections = RayCorrections(False, False)
+    attitude_correction: Optional[PolynomialAttitude] = None
+    epoch_utc: Optional[str] = None
+    name: str = ""
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        if int(self.n_rows) != self.n_rows or self.n_rows < 1:
+            raise ValueError(f"n_rows must be a positive integer, got {self.n_rows!r}")
+        object.__setattr__(self, "n_rows", int(self.n_rows))
+
+    # -- basic properties --------------------------------------------------
+    @property
+    def n_cols(self) -> int:
+        return int(self.camera.n_cols)
+
+    @property
+    def extent_rows(self) -> int:
+        return self.n_rows
+
+    @property
+    def duration_s(self) -> float:
+        t = self.timing.time_s(np.array([-0.5, self.n_rows - 0.5]))
+        return float(abs(t[1] - t[0]))
+
+    def time_s(self, row):
+        """Seconds on the scene's time axis of ``row``."""
+        return self.timing.time_s(row)
+
+    def replace(self, **changes: Any) -> "ProductModel":
+        """A new model with some components replaced."""
+        return dataclasses.replace(self, **changes)
+
+    def with_attitude_correction(self, correction: Optional[PolynomialAttitude]) -> "ProductModel":
+        """A new model whose attitude is corrected by ``correction`` (body frame)."""
+        return dataclasses.replace(self, attitude_correction=correction)
+
+    def with_corrections(self, aberration: bool, refraction: bool) -> "ProductModel":
+        return dataclasses.replace(self, corrections=RayCorrections(aberration, refraction))
+
+    # -- exact evaluation --------------------------------------------------
+    def attitude_matrix(self, t):
+        """``M(t)`` body -> ECEF (``t.shape + (3, 3)``), the correction included."""
+        t = np.asarray(t, dtype=float)
+        if isinstance(self.attitude, OrbitalYawPitchRoll):
+            R = self.attitude.matrix(t, self.earth)
+        else:
+            R = self.attitude.matrix(t)
+        if self.attitude_correction is not None:
+            R = R @ self.attitude_correction.matrix(t)
+        return R
+
+    def _exact_columns(self, rows):
+        rows = np.asarray(rows, dtype=float).ravel()
+        t = self.timing.time_s(rows)
+        P, V = self.platform.position_velocity(t, self.earth)
+        M = self.attitude_matrix(t)
+        E = M @ np.asarray(self.camera.chart)
+        pc = np.asarray(getattr(self.camera, "perspective_center_m", (0.0, 0.0, 0.0)))
+        S = P + (M @ pc if np.any(pc) else 0.0)
+        out = np.empty((_NCOL, rows.size))
+        out[0:3] = S.T
+        for k, base in enumerate((3, 6, 9)):
+            out[base : base + 3] = E[:, :, k].T
+            out[12 + k] = np.einsum("ij,ij->j", out[base : base + 3], out[0:3])
+        out[15:18] = V.T
+        with np.errstate(invalid="ignore"):
+            H = self.earth.to_geodetic(out[0:3])[2]
+        out[_HK] = H * 1e-3
+        out[_RL] = np.sqrt((out[0:3] ** 2).sum(axis=0)) - H
+        out[_P2] = np.power(0.8540, out[_HK] - 11.0)
+        return out
+
+    # -- validity and the row table ------------------------------------------
+    @property
+    def valid_rows(self):
+        """(first, last) row where the ephemeris and the attitude give data."""
+        v = self._cache.get("valid")
+        if v is None:
+            a0, a1 = _time_range(self.platform)
+            b0, b1 = _time_range(self.attitude)
+            t0, t1 = max(a0, b0), min(a1, b1)
+            r = np.sort(self.timing.row_of_time(np.array([t0, t1])))
+            v = (float(r[0]), float(r[1]))
+            self._cache["valid"] = v
+        return v
+
+    def _breakpoint_rows(self):
+        rows = [np.asarray(self.timing.breakpoint_rows, dtype=float)]
+        for comp in (self.platform, self.attitude):
+            bp = getattr(comp, "breakpoints_s", None)
+            if bp is not None and len(bp):
+                rows.append(np.asarray(self.timing.row_of_time(np.asarray(bp, float))))
+        r = np.sort(np.concatenate(rows))
+        return r[np.isfinite(r)]
+
+    def _edges(self, lo, hi, bps, step):
+        """Cell edges over [lo, hi]: breakpoints inside, each gap cut evenly."""
+        inner = bps[(bps > lo) & (bps < hi)]
+        knots = np.concatenate([[lo], inner, [hi]])
+        keep = np.concatenate([[True], np.diff(knots) >= _MIN_STEP])  # merge near ones
+        keep[-1] = True
+        knots = knots[keep]
+        if knots.size > 2 and knots[-1] - knots[-2] < _MIN_STEP:
+            knots = np.delete(knots, -2)
+        parts = []
+        for a, b in zip(knots[:-1], knots[1:]):
+            n = max(1, int(np.ceil((b - a) / step - 1e-9)))
+            parts.append(a + (b - a) * np.arange(n) / n)
+        parts.append([knots[-1]])
+        return np.concatenate(parts)
+
+    @property
+    def table(self) -> _Table:
+        tab = self._cache.get("table")
+        if tab is not None:
+            return tab
+        n = self.n_rows
+        margin = max(1024.0, 0.25 * n)
+        lo, hi = -margin, n - 1 + margin
+        v0, v1 = self.valid_rows
+        lo, hi = max(lo, v0), min(hi, v1)
+        if not hi > lo:
+            lo, hi = v0, max(v1, v0 + 1.0)
+        bps = self._breakpoint_rows()
+        # snap the ends outward onto breakpoints (uniform cells when they are uniform)
+        below = bps[(bps <= lo) & (bps >= v0)]
+        above = bps[(bps >= hi) & (bps <= v1)]
+        if below.size:
+            lo = float(below[-1])
+        if above.size:
+            hi = float(above[0])
+        step = 64.0
+        best, best_err, stalls = None, np.inf, 0
+        for _ in range(12):
+            tab = _Table(self, self._edges(lo, hi, bps, step))
+            pos_err, dir_err = tab.interpolation_error(self)
+            if not (pos_err > _POS_TOL_M or dir_err > _DIR_TOL):
+                best = tab
+                break
+            err = max(pos_err / _POS_TOL_M, dir_err / _DIR_TOL)
+            stalls = stalls + 1 if err > 0.5 * best_err else 0
+            if err < best_err:
+                best, best_err = tab, err
+            if stalls >= 2 or step / 2.0 < _MIN_STEP:
+                break
+            step /= 2.0
+        self._cache["table"] = best
+        return best  # type: ignore[return-value]
+
+    def _flag_out_of_range(self, rows, status):
+        v0, v1 = self.valid_rows
+        with np.errstate(invalid="ignore"):
+            out = ~((rows >= v0) & (rows <= v1))
+        status[out & (status != Status.INVALID_INPUT)] = Status.OUT_OF_RANGE
+
+    def _interp(self, rows, cols):
+        tab = self.table
+        i, f = tab.locate(rows)
+        C = tab.coeffs(self, i, cols)
+        return C[0] + f * (C[1] + f * C[2])
+
+    # -- rays ----------------------------------------------------------------
+    def ray(
+        self, row: ArrayLike, col: ArrayLike, *, exact: bool = False, h: ArrayLike = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Camera centre and unit geometric ray direction of image points.
+
+        The corrections (if on) depend weakly on the ground height ``h``.
+        Returns ``S``, ``u`` of shape ``broadcast.shape + (3,)``.
+        """
+        row, col, hh = np.broadcast_arrays(
+            np.asarray(row, float), np.asarray(col, float), np.asarray(h, float)
+        )
+        shape = row.shape
+        r, c, hf = row.ravel(), col.ravel(), hh.ravel()
+        vals = self._exact_columns(r) if exact else self._interp(r, tuple(range(_NCOL)))
+        d = self._directions(vals, c, hf)
+        d /= np.sqrt((d * d).sum(axis=0))
+        return vals[0:3].T.reshape(shape + (3,)), d.T.reshape(shape + (3,))
+
+    def _directions(self, vals, c, h):
+        a, b = self.camera.ratios(c)
+        d = vals[9:12] + a * vals[3:6] + b * vals[6:9]
+        if self.corrections.any:
+            d /= np.sqrt((d * d).sum(axis=0))
+            d = self.corrections.apply(
+                vals[0:3], vals[15:18], vals[_HK], vals[_RL], vals[_P2], d, h
+            )
+        return d
+
+    # -- localize ------------------------------------------------------------
+    def localize(
+        self,
+        row: ArrayLike,
+        col: ArrayLike,
+        h: ArrayLike = 0.0,
+        *,
+        return_status: bool = False,
+        errcheck: bool = False,
+    ) -> tuple:
+        """(row, col, h) -> (lon_deg, lat_deg), NaN + status where it fails."""
+        (r, c, hh), shape, scalar = flatten(row, col, h)
+        n = r.size
+        lon = np.empty(n)
+        lat = np.empty(n)
+        status = np.zeros(n, dtype=np.int8)
+        for lo in range(0, n, _CHUNK):
+            sl = slice(lo, min(n, lo + _CHUNK))
+            self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl])
+        return finish((lon, lat), status, shape, scalar, return_status, errcheck, "localize")
+
+    @staticmethod
+    def _finite_subset(kernel, inputs, outputs, st_out, *extra):
+        good = np.isfinite(inputs[0]) & np.isfinite(inputs[1]) & np.isfinite(inputs[2])
+        st_out[~good] = Status.INVALID_INPUT
+        for o in outputs:
+            o[~good] = np.nan
+        if good.any():
+            sub = [np.empty(int(good.sum())) for _ in outputs]
+            st = np.zeros(int(good.sum()), dtype=np.int8)
+            kernel(*(a[good] for a in inputs), *sub, st, *extra)
+            for o, v in zip(outputs, sub):
+                o[good] = v
+            st_out[good] = st
+
+    def _localize_chunk(self, r, c, h, lon_out, lat_out, st_out):
+        if not np.isfinite(r.sum() + c.sum() + h.sum()):
+            self._finite_subset(self._localize_chunk, (r, c, h), (lon_out, lat_out), st_out)
+            return
+        cols = tuple(range(_NCOL)) if self.corrections.any else _LOC
+        vals = self._interp(r, cols)
+        d = self._directions(vals, c, h)
+        X, st = self.earth.intersect(vals[0:3], d, h)
+        self.earth.surface_lonlat_deg(X, h, out=(lon_out, lat_out))
+        if st.any() or not np.isfinite(lon_out).all():
+            st[~np.isfinite(lon_out) & (st == 0)] = Status.MISSED_EARTH
+            self._flag_out_of_range(r, st)
+            lon_out[st != 0] = np.nan
+            lat_out[st != 0] = np.nan
+        else:
+            v0, v1 = self.valid_rows
+            if r.min() < v0 or r.max() > v1:
+                self._flag_out_of_range(r, st)
+                lon_out[st != 0] = np.nan
+                lat_out[st != 0] = np.nan
+        st_out[:] = st
+
+    # -- project -------------------------------------------------------------
+    @property
+    def initial_projection(self):
+        p0 = self._cache.get("p0")
+        if p0 is None:
+            p0 = _InitialProjection(self)
+            self._cache["p0"] = p0
+        return p0
+
+    def project(
+        self,
+        lon_deg: ArrayLike,
+        lat_deg: ArrayLike,
+        h: ArrayLike = 0.0,
+        *,
+        return_status: bool = False,
+        errcheck: bool = False,
+        tol_px: float = 1e-6,
+        max_iter: int = 30,
+    ) -> tuple:
+        """(lon_deg, lat_deg, h) -> (row, col), NaN + status where it fails."""
+        (lo_, la_, hh), shape, scalar = flatten(lon_deg, lat_deg, h)
+        n = lo_.size
+        row = np.empty(n)
+        col = np.empty(n)
+        status = np.zeros(n, dtype=np.int8)
+        for lo in range(0, n, _CHUNK):
+            sl = slice(lo, min(n, lo + _CHUNK))
+            self._project_chunk(
+                lo_[sl], la_[sl], hh[sl], row[sl], col[sl], status[sl], tol_px, max_iter
+            )
+        return finish((row, col), status, shape, scalar, return_status, errcheck, "project")
+
+    def _valid_cells(self):
+        vc = self._cache.get("valid_cells")
+        if vc is None:
+            tab = self.table
+            v0, v1 = self.valid_rows
+            i0, _ = tab.locate(np.array([v0 + 1e-9]))
+            i1, _ = tab.locate(np.array([v1 - 1e-9]))
+            vc = (int(i0[0]), int(i1[0]))
+            self._cache["valid_cells"] = vc
+        return vc
+
+    def _solve_cells(self, X, i, a, tol_px, max_iter):
+        """Cells and fractions where ``X`` (3, m) lies in the view of the camera.
+
+        Returns ``(i, f, gy, gz, code)``: ``gy``, ``gz`` the across and boresight
+        components of ``X - S`` in the chart frame, ``code`` 0 (converged), 4 (not
+        converged) or 6 (the solution is outside the data span).
+        """
+        tab = self.table
+        cam = self.camera
+        curved = not cam.along_is_constant
+        m = i.size
+        f_out = np.zeros(m)
+        gy_out = np.full(m, np.nan)
+        gz_out = np.full(m, np.nan)
+        code = np.full(m, Status.NOT_CONVERGED, dtype=np.int8)
+        c_lo, c_hi = self._valid_cells()
+        i = np.clip(i, c_lo, c_hi)
+        act = np.arange(m)
+        a = np.broadcast_to(np.asarray(a, dtype=float), (m,)).copy()
+        prev = np.full(m, np.iinfo(np.intp).min)
+        Xa = X
+        ia = i
+        for _ in range(max_iter):
+            C = tab.coeffs(self, ia, _PRJ)  # (3, 15, k)
+            x0, x1, x2 = Xa[0], Xa[1], Xa[2]
+            Gx = C[:, 3] * x0 + C[:, 4] * x1 + C[:, 5] * x2 - C[:, _QX]
+            Gy = C[:, 6] * x0 + C[:, 7] * x1 + C[:, 8] * x2 - C[:, _QY]
+            Gz = C[:, 9] * x0 + C[:, 10] * x1 + C[:, 11] * x2 - C[:, _QZ]
+            aa = a[act]
+            for _k in range(8 if curved else 1):
+                H = Gx - aa * Gz
+                f = _quad_root(H[0], H[1], H[2])
+                if not curved:
+                    break
+                fc = np.clip(f, 0.0, 1.0)
+                gy = Gy[0] + fc * (Gy[1] + fc * Gy[2])
+                gz = Gz[0] + fc * (Gz[1] + fc * Gz[2])
+                a_new = cam.ratios(cam.col_of_across(gy / gz))[0]
+                moved = np.abs(a_new - aa)
+                aa = a_new
+                if not np.any(moved > 1e-15):
+                    break
+            sz = tab.size_of(ia)
+            eps = 1e-3 * tol_px / sz
+            inside = (f >= -eps) & (f <= 1.0 + eps)
+            nan = ~np.isfinite(f)
+            done = inside & ~nan
+            if done.any():
+                k = act[done]
+                fd = np.clip(f[done], 0.0, 1.0)
+                i[k] = ia[done]
+                f_out[k] = fd
+                gy_out[k] = Gy[0][done] + fd * (Gy[1][done] + fd * Gy[2][done])
+                gz_out[k] = Gz[0][done] + fd * (Gz[1][done] + fd * Gz[2][done])
+                code[k] = 0
+            a[act] = aa
+            step = np.where(nan, 0, np.clip(np.floor(f), -1e7, 1e7)).astype(np.intp)
+            new_i = np.clip(ia + step, c_lo, c_hi)
+            stuck = ~done & ~nan & (new_i == ia)  # the root lies beyond the data span
+            if stuck.any():
+                code[act[stuck]] = Status.OUT_OF_RANGE
+            # a point bouncing between two neighbouring cells sits on their edge
+            bounce = ~done & ~nan & ~stuck & (new_i == prev[act])
+            if bounce.any():
+                k = act[bounce]
+                f_b = np.where(f[bounce] > 1.0, 1.0, 0.0)
+                i[k] = ia[bounce]
+                f_out[k] = f_b
+                gy_out[k] = Gy[0][bounce] + f_b * (Gy[1][bounce] + f_b * Gy[2][bounce])
+                gz_out[k] = Gz[0][bounce] + f_b * (Gz[1][bounce] + f_b * Gz[2][bounce])
+                code[k] = 0
+            if nan.any():
+                code[act[nan]] = Status.OUT_OF_RANGE
+            keep = ~done & ~nan & ~stuck & ~bounce
+            prev[act] = ia
+            act = act[keep]
+            if act.size == 0:
+                break
+            ia = new_i[keep]
+            Xa = X[:, act]
+        return i, f_out, gy_out, gz_out, code
+
+    def _project_chunk(self, lon, lat, h, row_out, col_out, st_out, tol_px, max_iter):
+        if not np.isfinite(lon.sum() + lat.sum() + h.sum()):
+            self._finite_subset(
+                self._project_chunk, (lon, lat, h), (row_out, col_out), st_out, tol_px, max_iter
+            )
+            return
+        tab = self.table
+        cam = self.camera
+        X = self.earth.to_cartesian(lon, lat, h)
+        r0 = self.initial_projection(lon, lat, h)
+        i, _ = tab.locate(r0)
+        a0 = cam.ratios(np.array([0.5 * (cam.n_cols - 1)]))[0][0]
+        if self.corrections.any:
+            i, f, gy, gz, code = self._project_corrected(X, h, r0, a0, tol_px, max_iter)
+        else:
+            i, f, gy, gz, code = self._solve_cells(X, i, a0, tol_px, max_iter)
+        row = tab.row(i, f)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            col = cam.col_of_across(gy / gz)
+        st = code.astype(np.int8)
+        # the ray must reach X from the camera's side: boresight component > 0, and
+        # enter the surface at X (not leave it on the far side)
+        S = self._interp(np.where(st == 0, row, 0.0), _S)
+        up = self.earth.up(X)
+        facing = ((X - S) * up).sum(axis=0)
+        st[(st == 0) & ~(gz > 0)] = Status.BEHIND_SENSOR
+        st[(st == 0) & (facing > 0)] = Status.OCCLUDED
+        ok = st == 0
+        if ok.any():
+            sub = np.zeros(int(ok.sum()), dtype=np.int8)
+            self._flag_out_of_range(row[ok], sub)
+            st[ok] = sub
+        bad = st != 0
+        row[bad] = np.nan
+        col[bad] = np.nan
+        row_out[:] = row
+        col_out[:] = col
+        st_out[:] = st
+
+    def _apparent(self, X, h, rows, start=None):
+        """Apparent ground points ``S + |X - S| d_obs`` at ``rows`` (and ``d_obs - g``)."""
+        v = self._interp(rows, tuple(range(_NCOL)))
+        S = v[0:3]
+        g = X - S
+        rho = np.sqrt((g * g).sum(axis=0))
+        g /= rho
+        st = None if start is None else g + start
+        d = self.corrections.invert(
+            S, v[15:18], v[_HK], v[_RL], v[_P2], g, h, start=st, n_iter=2 if start is None else 1
+        )
+        return S + rho * d, d - g
+
+    def _project_corrected(self, X, h, r0, a0, tol_px, max_iter):
+        tab = self.table
+        m = X.shape[1]
+        rows = r0.copy()
+        i, _ = tab.locate(rows)
+        offset = None
+        code = np.zeros(m, dtype=np.int8)
+        f = np.zeros(m)
+        gy = np.full(m, np.nan)
+        gz = np.full(m, np.nan)
+        act = np.arange(m)
+        for it in range(max_iter):
+            Xa, off = self._apparent(X[:, act], h[act], rows[act], start=offset)
+            ii, ff, yy, zz, cc = self._solve_cells(Xa, i[act], a0, tol_px, max_iter)
+            new_rows = tab.row(ii, ff)
+            i[act], f[act], gy[act], gz[act], code[act] = ii, ff, yy, zz, cc
+            moved = np.abs(new_rows - rows[act])
+            rows[act] = new_rows
+            go = (cc == 0) & ~(moved < tol_px)
+            if it == max_iter - 1:
+                code[act[go]] = Status.NOT_CONVERGED
+            act = act[go]
+            offset = off[:, go]
+            if act.size == 0:
+                break
+        return i, f, gy, gz, code
+
+    # -- serialisation -------------------------------------------------------
+    def to_dict(self) -> dict:
+        """Every component (``product_model_from_dict`` reads it back)."""
+        d: dict = {
+            "model": "product",
+            "name": self.name,
+            "epoch_utc": self.epoch_utc,
+            "n_rows": self.n_rows,
+            "camera": self.camera.to_dict(),
+            "platform": self.platform.to_dict(),
+            "attitude": self.attitude.to_dict(),
+            "timing": self.timing.to_dict(),
+            "earth": self.earth.to_dict(),
+            "corrections": self.corrections.to_dict(),
+        }
+        if self.attitude_correction is not None:
+            d["attitude_correction"] = self.attitude_correction.to_dict()
+        return d
+
+
+def _platform_from_dict(d: dict) -> StateVectorEphemeris:
+    if d.get("model") != "state_vectors":
+        raise ValueError(f"unknown product platform model {d.get('model')!r}")
+    return StateVectorEphemeris(
+        tuple(d["times_s"]),
+        tuple(tuple(r) for r in d["positions_m"]),
+        tuple(tuple(r) for r in d["velocities_m_s"]),
+        method=d.get("interpolation", "lagrange"),
+        n_points=d.get("n_points"),
+        extrapolate=bool(d.get("extrapolate", False)),
+        frame=d.get("frame", "nadir"),
+        inertial_velocity=bool(d.get("inertial_velocity", False)),
+    )
+
+
+def product_attitude_from_dict(d: dict, platform: Any = None):
+    """A product attitude from its ``to_dict()`` (SPOT's needs the platform)."""
+    if d.get("model") == "orbital_ypr":
+        return orbital_ypr_from_dict(d, platform)
+    return quaternion_attitude_from_dict(d)
+
+
+def product_model_from_dict(d: dict) -> ProductModel:
+    """The :class:`ProductModel` of :meth:`ProductModel.to_dict`."""
+    platform = _platform_from_dict(d["platform"])
+    e = d.get("earth") or {}
+    earth = WGS84Earth(
+        **{
+            k: e[k]
+            for k in ("semi_major_axis_m", "inverse_flattening", "mu", "omega_rad_s", "j2")
+            if k in e
+        }
+    )
+    corr = d.get("attitude_correction")
+    return ProductModel(
+        camera=line_of_sight_from_dict(d["camera"]),
+        platform=platform,
+        attitude=product_attitude_from_dict(d["attitude"], platform),
+        timing=line_timing_from_dict(d["timing"]),
+        n_rows=d["n_rows"],
+        earth=earth,
+        corrections=ray_corrections_from_dict(d.get("corrections") or {}),
+        attitude_correction=None
+        if corr is None
+        else PolynomialAttitude(
+            tuple(corr["roll"]), tuple(corr["pitch"]), tuple(corr.get("yaw", (0.0,)))
+        ),
+        epoch_utc=d.get("epoch_utc"),
+        name=d.get("name", ""),
+    )
+
+
+class _InitialProjection:
+    """First guess of the row: least-squares quadratic in (lon, lat) at two heights."""
+
+    def __init__(self, model: ProductModel, n: int = 9, heights=(0.0, 5000.0)):
+        rows = np.linspace(0, model.n_rows - 1, n)
+        cols = np.linspace(0, model.n_cols - 1, n)
+        R, C = np.meshgrid(rows, cols, indexing="ij")
+        self.h1, self.h2 = heights
+        self.row_c = 0.5 * (model.n_rows - 1)
+        lon_c, lat_c = model.localize(self.row_c, 0.5 * (model.n_cols - 1), 0.0)
+        self.lon_c = float(lon_c) if np.isfinite(lon_c) else 0.0
+        self.lat_c = float(lat_c) if np.isfinite(lat_c) else 0.0
+        self.coefs = []
+        for hh in heights:
+            lon, lat = model.localize(R.ravel(), C.ravel(), hh)
+            ok = np.isfinite(lon)
+            if ok.sum() < 6:
+                self.coefs.append(None)
+                continue
+            coef, *_ = np.linalg.lstsq(self._design(lon[ok], lat[ok]), R.ravel()[ok], rcond=None)
+            self.coefs.append(coef)
+
+    def _design(self, lon, lat):
+        x = wrap_lon_deg(np.asarray(lon) - self.lon_c)
+        y = np.asarray(lat) - self.lat_c
+        return np.stack([np.ones_like(x), x, y, x * x, y * y, x * y], axis=-1)
+
+    def __call__(self, lon, lat, h):
+        if self.coefs[0] is None or self.coefs[1] is None:
+            return np.full(np.shape(lon), self.row_c)
+        A = self._design(lon, lat)
+        r1 = A @ self.coefs[0]
+        r2 = A @ self.coefs[1]
+        w = (np.asarray(h, dtype=float) - self.h1) / (self.h2 - self.h1)
+        return r1 + (r2 - r1) * w
