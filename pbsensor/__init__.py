@@ -1,12 +1,16 @@
 """pbsensor: physical sensor model for orbiting pushbroom cameras.
 
 Core (numpy, scipy, pyproj only): the camera model of de Franchis et al. (IPOL 2015) —
-localization ``L`` (row, col, h -> lon, lat) and projection ``P`` (the inverse) —, scenes,
-and a GDAL-style :class:`Transformer`.
+localization ``L`` (row, col, h -> lon, lat) and projection ``P`` (the inverse) —, the
+physical models of real products (WorldView, SPOT 6/7, Pléiades, Pléiades Neo, SPOT 1–5:
+:func:`read_product`), scenes, and a GDAL-style :class:`Transformer`.
 
 >>> import pbsensor
 >>> scene = pbsensor.load_scene("demo")
 >>> lon, lat = scene.model.localize(0.0, 0.0, 0.0)
+
+``load_scene`` takes a scene JSON, ``"demo"`` or a product metadata file
+(``pbsensor.load_scene("DIM_SPOT6_P_....XML")``).
 """
 
 from ._version import __version__
@@ -18,6 +22,7 @@ from .errors import (
     GcpError,
     InputError,
     PbsensorError,
+    ProductError,
     ProjectionError,
     RpcError,
     SceneError,
@@ -30,9 +35,11 @@ from .io.gcps import GcpSet, read_gcps
 from .io.scene import load_scene, save_scene
 from .platforms import PolynomialPlatform, StateVectorEphemeris, UCLKeplerPlatform
 from .platforms.circular import CircularOrbit
+from .readers import detect_product, read_product
 from .refine import Refinement, refine_attitude
 from .sensor.instrument import PRESETS, Instrument
 from .sensor.model import PushbroomModel
+from .sensor.product_model import ProductModel
 from .sensor.rpc import RPC
 from .sensor.scene import Scene
 from .sensor.transformer import Transformer
@@ -53,11 +60,15 @@ __all__ = [
     "OrbitAttitude",
     "guidance",
     "PushbroomModel",
+    "ProductModel",
     "Transformer",
     # scenes
     "Scene",
     "load_scene",
     "save_scene",
+    # real products
+    "read_product",
+    "detect_product",
     # products
     "RPC",
     "FitReport",
@@ -75,4 +86,5 @@ __all__ = [
     "GcpError",
     "RpcError",
     "ProjectionError",
+    "ProductError",
 ]

@@ -32,7 +32,12 @@ def _parse_size(ctx, param, text):
 
 @click.command(short_help="Scene footprint as GeoJSON (RFC 7946).")
 @click.option(
-    "--scene", "scene_path", default=None, metavar="demo|FILE", help="Scene JSON file, or 'demo'."
+    "--scene",
+    "scene_path",
+    default=None,
+    metavar="demo|FILE",
+    help="Scene JSON, product metadata file (WorldView .XML, DIMAP DIM_*.XML, SPOT "
+    "METADATA.DIM) or 'demo'.",
 )
 @click.option(
     "--rpc",
@@ -91,6 +96,7 @@ def footprint(scene_path, rpc_path, height_m, dem, tol_px, size, output):
     \b
     Examples:
       pbsensor footprint --scene demo -o demo.geojson
+      pbsensor footprint --scene DIM_SPOT6_P_201809151832.XML -o spot6.geojson
       pbsensor footprint --rpc image.tif --dem dem.tif
       pbsensor footprint --rpc image_RPC.TXT --size 35714x30000
     """

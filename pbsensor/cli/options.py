@@ -93,14 +93,16 @@ def bound_option(f):
 
 
 def scene_option(f):
-    """``--scene demo|FILE`` (default: the built-in demo scene)."""
+    """``--scene demo|FILE`` (default: the built-in demo scene): a scene JSON, a product
+    metadata file or ``demo``."""
     return click.option(
         "--scene",
         "scene_path",
         default="demo",
         show_default=True,
         metavar="demo|FILE",
-        help="Scene JSON file, or 'demo' for the built-in Pléiades scene.",
+        help="Scene JSON, product metadata file (WorldView .XML, DIMAP DIM_*.XML, SPOT "
+        "METADATA.DIM) or 'demo' (the built-in Pléiades scene).",
     )(f)
 
 

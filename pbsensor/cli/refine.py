@@ -124,7 +124,8 @@ _POSITIVE = FiniteFloat(min=0, min_open=True)
     "scene_path",
     required=True,
     metavar="demo|FILE",
-    help="Scene JSON file, or 'demo' for the built-in Pleiades scene.",
+    help="Scene JSON, product metadata file (WorldView .XML, DIMAP DIM_*.XML, SPOT "
+    "METADATA.DIM) or 'demo' (the built-in Pleiades scene).",
 )
 @gcp_options
 @click.option(
@@ -230,6 +231,7 @@ def refine(
       pbsensor refine --scene s.json --gcp gcps.gpkg --method global --refine-yaw -o r.json
       pbsensor refine --scene s.json --gcp gcps.csv --gcp-crs EPSG:32631 -o r.json
       pbsensor refine --scene demo --gcp gcps.csv -o r.json --plot residuals.png
+      pbsensor refine --scene wv_image.XML --gcp gcps.csv -o refined.json
 
     
     A vendor RPC: pbsensor refine-rpc.  A bundle adjustment: pbsensor bundle.
@@ -253,11 +255,7 @@ def refine(
         loss=loss,
     )
     rep = result.report
-    png = (
-        _residual_plot(rep, scene.model.instrument.dwell_time_s, scene.n_rows)
-        if plot_path
-        else None
-    )
+    png = _residual_plot(rep, scene.time_of_row, scene.n_rows) if plot_path else None
     save_scene(result.scene, output)
     if report_path:
         rep.to_csv(report_path)
@@ -267,7 +265,7 @@ def refine(
     click.echo(rep.gcp_table())
 
 
-def _residual_plot(rep, dwell_time_s, n_rows) -> bytes:
+def _residual_plot(rep, time_of_row, n_rows) -> bytes:
     """Image residuals before/after per GCP (bar chart), and the pointwise samples with
     the fitted roll and pitch corrections over the scene."""
 
@@ -291,7 +289,7 @@ def _residual_plot(rep, dwell_time_s, n_rows) -> bytes:
     if (~u).any():
         a2.plot(rep.row[~u], rep.roll_sample_urad[~u], "x", color="k", label="not used")
     rows = np.linspace(0, n_rows - 1, 200)
-    t = rows * dwell_time_s
+    t = time_of_row(rows)
     for coef, color, name in (
         (rep.roll_correction, "tab:blue", "roll"),
         (rep.pitch_correction, "tab:orange", "pitch"),

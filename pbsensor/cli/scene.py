@@ -1,20 +1,42 @@
-"""``pbsensor scene``: write a scene JSON from a sensor preset and a few angles."""
+"""``pbsensor scene``: write a scene JSON from a sensor preset and a few angles, or from
+a vendor product's metadata (``--product``)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import click
+from click.core import ParameterSource
 
 from ..attitude.guidance import ground_track_heading_deg
 from ..errors import SceneError
-from ..io.scene import scene_from_dict, scene_to_dict
+from ..io.scene import product_scene, scene_from_dict, scene_to_dict
 from ..sensor.instrument import PRESETS
 from ..sensor.instrument import preset as get_preset
 from .options import emit, output_option
 
 
-@click.command(short_help="Write a scene JSON from a preset, an orbit and a pointing.")
+@click.command(short_help="Write a scene JSON from a preset and a pointing, or a product.")
+@click.option(
+    "--product",
+    "product_path",
+    default=None,
+    metavar="FILE",
+    help="Read a product's metadata instead (WorldView .XML/.IMD, DIMAP V2 DIM_*.XML, "
+    "SPOT 1-5 METADATA.DIM) and write its self-contained scene (format version 2).",
+)
+@click.option(
+    "--aberration/--no-aberration",
+    default=None,
+    help="With --product: velocity aberration correction of the rays (default: on "
+    "where the vendor's model uses it, i.e. WorldView).",
+)
+@click.option(
+    "--refraction/--no-refraction",
+    default=None,
+    help="With --product: atmospheric refraction correction (default: as --aberration).",
+)
 @click.option(
     "--preset",
     default="pleiades",
@@ -89,6 +111,9 @@ from .options import emit, output_option
 @click.option("--name", default="", help="Scene name.")
 @output_option
 def scene(
+    product_path,
+    aberration,
+    refraction,
     preset,
     focal_length_m,
     pixel_size_m,
@@ -120,7 +145,16 @@ def scene(
     Example (the built-in demo scene):
       pbsensor scene --preset pleiades --roll-deg 5 --pitch-deg 1 --heading-deg 192 \\
           --duration-s 2.5 -o demo.json
+    \b
+    From a product (WorldView, SPOT 6/7, Pléiades, Pléiades Neo, SPOT 1-5):
+      pbsensor scene --product DIM_SPOT6_P_XXXX.XML -o spot6.json
     """
+    if product_path is not None:
+        _product_scene(product_path, aberration, refraction, name, output)
+        return
+    for flag, v in (("--aberration", aberration), ("--refraction", refraction)):
+        if v is not None:
+            raise click.UsageError(f"{flag}/--no-{flag[2:]} applies to --product only")
 
     p = get_preset(preset)
     ins = {"preset": preset}
@@ -168,6 +202,51 @@ def scene(
     }
     s = _from_options(doc)
     emit(json.dumps(scene_to_dict(s), indent=2) + "\n", output)
+
+
+#: the options that build a scene from a preset (refused with --product)
+_PRESET_OPTIONS = (
+    "preset",
+    "focal_length_m",
+    "pixel_size_m",
+    "n_cols",
+    "dwell_time_s",
+    "principal_point_col",
+    "altitude_m",
+    "inclination_deg",
+    "sun_synchronous",
+    "node_lon_deg",
+    "initial_position_deg",
+    "roll_deg",
+    "pitch_deg",
+    "heading_deg",
+    "degree",
+    "duration_s",
+    "n_rows",
+    "start_time",
+)
+
+
+def _product_scene(product_path, aberration, refraction, name, output):
+    """``--product``: the product's scene, written as a version-2 document."""
+    ctx = click.get_current_context()
+    given = [
+        p
+        for p in ctx.command.params
+        if p.name in _PRESET_OPTIONS
+        and ctx.get_parameter_source(p.name) not in (ParameterSource.DEFAULT, None)
+    ]
+    if given:
+        raise click.UsageError(
+            f"{given[0].opts[-1]} does not apply to --product (the product gives the whole model)"
+        )
+    opts = {
+        k: v for k, v in (("aberration", aberration), ("refraction", refraction)) if v is not None
+    }
+    sc = product_scene(product_path, **opts)
+    if name:
+        sc = dataclasses.replace(sc, name=name)
+    emit(json.dumps(scene_to_dict(sc), indent=2) + "\n", output)
 
 
 def _from_options(doc):

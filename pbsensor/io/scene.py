@@ -1,6 +1,9 @@
 """Scene documents: one versioned JSON file that fully describes a model.
 
-Format (``"pbsensor_scene": 1``; see the README for every field)::
+Two formats (both load; the IPOL model is written as version 1, a model read from a
+vendor product as version 2, see ``docs/scene_format.md``).
+
+Version 1 (``"pbsensor_scene": 1``; see the README for every field)::
 
     {
       "pbsensor_scene": 1,
@@ -14,25 +17,48 @@ Format (``"pbsensor_scene": 1``; see the README for every field)::
       "duration_s": 2.5,                              # and/or "n_rows"
       "start_time": "2015-07-11T10:00:00Z"            # optional, UTC
     }
+
+Version 2 (``"pbsensor_scene": 2``): a self-contained product model, every component
+written by its own ``to_dict()`` and read back by its loader::
+
+    {
+      "pbsensor_scene": 2,
+      "name": "...", "sensor": "WV02", "product_path": "/data/x.XML",
+      "epoch_utc": "2013-05-08T14:53:13.000000Z",   # t = 0 of every time below
+      "start_time": "...", "duration_s": 1.0, "n_rows": 22528,
+      "model": {
+        "type": "product",
+        "camera": {...}, "platform": {...}, "attitude": {...}, "timing": {...},
+        "earth": {"model": "wgs84"},
+        "corrections": {"aberration": true, "refraction": true},
+        "attitude_correction": null        # or {"roll": [...], "pitch": [...], "yaw": [...]}
+      }
+    }
+
+``load_scene`` also takes a product metadata file (detected by content,
+:func:`pbsensor.readers.detect_product`) and reads it with
+:func:`pbsensor.readers.read_product`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import json
 import math
 import os
 from pathlib import Path
-from typing import Union
+from typing import Any, Union, cast
 
 from ..attitude.guidance import guidance
 from ..attitude.polynomial import PolynomialAttitude
 from ..errors import SceneError
 from ..geodesy.sphere import SphericalEarth
 from ..platforms.circular import CircularOrbit, sun_synchronous_inclination_deg
+from ..readers import detect_product, read_product
 from ..sensor.instrument import PRESETS, Instrument, preset
 from ..sensor.model import PushbroomModel
-from ..sensor.scene import Scene
+from ..sensor.scene import Scene, is_ipol_model
 from .atomic import write_atomic
 from .scene_models import (
     attitude_from_dict,
@@ -40,11 +66,14 @@ from .scene_models import (
     ephemeris_from_dict,
     kepler_from_dict,
     polynomial_from_dict,
+    product_model_from_dict,
+    product_model_to_dict,
 )
 
 __all__ = [
     "Scene",
     "load_scene",
+    "product_scene",
     "save_scene",
     "scene_from_dict",
     "scene_to_dict",
@@ -53,10 +82,14 @@ __all__ = [
     "PLATFORM_MODELS",
     "ATTITUDE_MODELS",
     "FORMAT_VERSION",
+    "PRODUCT_FORMAT_VERSION",
     "DEMO",
 ]
 
+#: version of the documents of the IPOL model
 FORMAT_VERSION = 1
+#: version of the documents of a product model (:class:`ProductModel`)
+PRODUCT_FORMAT_VERSION = 2
 
 
 #: Earth models known to scene files: name -> from_dict(d, ctx) ("sphere" is built in)
@@ -276,8 +309,14 @@ def scene_from_dict(doc: dict, path: Union[str, os.PathLike[str], None] = None) 
             "missing; this does not look like a pbsensor scene "
             f'(expected "pbsensor_scene": {FORMAT_VERSION})',
         )
-    if version != FORMAT_VERSION:
-        ctx.fail("pbsensor_scene", f"unsupported version {version!r}; expected {FORMAT_VERSION}")
+    if version == PRODUCT_FORMAT_VERSION and not isinstance(version, bool):
+        return _product_scene_from_dict(doc, ctx)
+    if version != FORMAT_VERSION or isinstance(version, bool):
+        ctx.fail(
+            "pbsensor_scene",
+            f"unsupported version {version!r}; expected {FORMAT_VERSION} or "
+            f"{PRODUCT_FORMAT_VERSION}",
+        )
     ctx.check_keys(
         doc,
         (
@@ -394,8 +433,91 @@ def scene_from_dict(doc: dict, path: Union[str, os.PathLike[str], None] = None) 
     )
 
 
+_PRODUCT_KEYS = (
+    "pbsensor_scene",
+    "name",
+    "sensor",
+    "product_path",
+    "epoch_utc",
+    "start_time",
+    "duration_s",
+    "n_rows",
+    "model",
+    "description",
+)
+
+
+def _utc_string(doc, key, ctx):
+    v = doc.get(key)
+    if v is None:
+        return None
+    if not isinstance(v, str):
+        ctx.fail(key, "expected an ISO 8601 UTC time string")
+    try:
+        t = _dt.datetime.fromisoformat(v.replace("Z", "+00:00"))
+    except ValueError:
+        t = None
+        try:  # more than 6 decimals of seconds: check the part Python can read
+            head, frac = v.replace("Z", "").split(".")
+            if frac.isdigit():
+                t = _dt.datetime.fromisoformat(head)
+        except ValueError:
+            t = None
+        if t is None:
+            ctx.fail(key, f"expected an ISO 8601 UTC time, got {v!r}")
+    if t is not None and t.tzinfo is not None and t.utcoffset() != _dt.timedelta(0):
+        ctx.fail(key, "expected a UTC time (suffix Z or +00:00)")
+    return v
+
+
+def _optional_text(doc, key, ctx):
+    v = doc.get(key)
+    if v is not None and not isinstance(v, str):
+        ctx.fail(key, "expected a string")
+    return v
+
+
+def _product_scene_from_dict(doc: dict, ctx: "_Ctx") -> Scene:
+    """Version 2: a product model described component by component."""
+    ctx.check_keys(doc, _PRODUCT_KEYS, "")
+    n_rows = ctx.number(doc, "n_rows", "", positive=True)
+    if n_rows != int(n_rows):
+        ctx.fail("n_rows", f"expected a positive integer, got {n_rows!r}")
+    epoch = _utc_string(doc, "epoch_utc", ctx)
+    start = _utc_string(doc, "start_time", ctx)
+    model = product_model_from_dict(ctx.obj(doc, "model"), ctx, int(n_rows), epoch)
+    duration = ctx.number(doc, "duration_s", "", positive=True, required=False)
+    name = _optional_text(doc, "name", ctx) or ""
+    return Scene(
+        model,
+        name=name,
+        start_time=start,
+        duration_s=duration,
+        sensor=_optional_text(doc, "sensor", ctx),
+        product_path=_optional_text(doc, "product_path", ctx),
+    )
+
+
+def _product_scene_to_dict(scene: Scene) -> dict:
+    doc: dict = {"pbsensor_scene": PRODUCT_FORMAT_VERSION, "name": scene.name}
+    for key in ("sensor", "product_path"):
+        if getattr(scene, key) is not None:
+            doc[key] = str(getattr(scene, key))
+    if scene.epoch_utc is not None:
+        doc["epoch_utc"] = scene.epoch_utc
+    if scene.start_time is not None:
+        doc["start_time"] = scene.start_time
+    doc["duration_s"] = float(cast(float, scene.duration_s))
+    doc["n_rows"] = int(scene.n_rows)
+    doc["model"] = product_model_to_dict(scene.model)
+    return doc
+
+
 def scene_to_dict(scene: Scene) -> dict:
-    """The scene document of ``scene`` (inverse of :func:`scene_from_dict`)."""
+    """The scene document of ``scene`` (inverse of :func:`scene_from_dict`): version 1
+    for the IPOL model, version 2 for a product model."""
+    if not is_ipol_model(scene.model):
+        return _product_scene_to_dict(scene)
     m = scene.model
     doc = {"pbsensor_scene": FORMAT_VERSION, "name": scene.name}
     if scene.instrument_preset and preset(scene.instrument_preset)["instrument"] == m.instrument:
@@ -429,13 +551,30 @@ def demo_scene() -> Scene:
     return scene_from_dict(DEMO, path="<demo>")
 
 
-def load_scene(path_or_name: Union[str, os.PathLike[str]]) -> Scene:
-    """Load a scene from a JSON file, or the built-in scene ``"demo"``.
+def product_scene(path: Union[str, os.PathLike[str]], **options: Any) -> Scene:
+    """:func:`pbsensor.readers.read_product`, with the product's path recorded in the
+    scene (``product_path``) when the reader did not."""
+    sc = read_product(path, **options)
+    if getattr(sc, "product_path", None) is None:
+        sc = dataclasses.replace(sc, product_path=os.fspath(path))
+    return sc
+
+
+def load_scene(path_or_name: Union[str, os.PathLike[str]], **product_options: Any) -> Scene:
+    """Load a scene from a JSON file, a product metadata file, or the built-in scene
+    ``"demo"``.
+
+    A product metadata file (a WorldView ISD ``.XML``, a DIMAP V2 ``DIM_*.XML``, a SPOT
+    1–5 ``METADATA.DIM``) is recognised by its content and read with
+    :func:`pbsensor.readers.read_product` (``product_options``, e.g.
+    ``aberration=False``, are passed to it; they are refused for a scene JSON).
 
     Raises
     ------
     SceneError
         One clear message naming the file, the field and what was expected.
+    ProductError
+        A product file that cannot be modelled (naming the file and the XML element).
 
     Examples
     --------
@@ -445,9 +584,16 @@ def load_scene(path_or_name: Union[str, os.PathLike[str]]) -> Scene:
     """
     if isinstance(path_or_name, Scene):
         return path_or_name
-    if str(path_or_name) == "demo":
+    if str(path_or_name) == "demo" and not product_options:
         return demo_scene()
     p = Path(path_or_name)
+    if p.is_file() and detect_product(p) is not None:
+        return product_scene(p, **product_options)
+    if product_options:
+        raise SceneError(
+            f"options {', '.join(sorted(product_options))} apply to product metadata files only",
+            path=p,
+        )
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:

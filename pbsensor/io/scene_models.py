@@ -5,6 +5,11 @@ parsing context of :mod:`pbsensor.io.scene` (its ``fail(field, message)`` raises
 :class:`~pbsensor.errors.SceneError` naming the file and the field).  They are
 registered by name in :data:`pbsensor.io.scene.EARTH_MODELS`, ``PLATFORM_MODELS`` and
 ``ATTITUDE_MODELS``.
+
+:func:`product_model_from_dict` and :func:`product_model_to_dict` read and write the
+``"model"`` object of a version-2 scene document: a
+:class:`~pbsensor.sensor.product_model.ProductModel`, each component by its own
+``to_dict()`` and loader.
 """
 
 from __future__ import annotations
@@ -14,7 +19,10 @@ import math
 import numpy as np
 
 from ..attitude.orbit_attitude import OrbitAttitude
-from ..errors import EphemerisError
+from ..attitude.orbital_ypr import orbital_ypr_from_dict
+from ..attitude.polynomial import PolynomialAttitude
+from ..attitude.quaternion import quaternion_attitude_from_dict
+from ..errors import EphemerisError, PbsensorError
 from ..geodesy.wgs84 import WGS84Earth
 from ..platforms import (
     FRAME_CONVENTIONS,
@@ -22,6 +30,10 @@ from ..platforms import (
     StateVectorEphemeris,
     UCLKeplerPlatform,
 )
+from ..sensor.corrections import RayCorrections
+from ..sensor.line_of_sight import line_of_sight_from_dict
+from ..sensor.line_timing import line_timing_from_dict
+from ..sensor.product_model import ProductModel
 from .sigmas import validate_sigma
 
 __all__ = [
@@ -30,6 +42,9 @@ __all__ = [
     "polynomial_from_dict",
     "earth_from_dict",
     "attitude_from_dict",
+    "product_model_from_dict",
+    "product_model_to_dict",
+    "PRODUCT_ATTITUDE_MODELS",
 ]
 
 
@@ -220,3 +235,152 @@ def attitude_from_dict(d, ctx):
     if "sigma" in d:
         vals["sigma"] = validate_sigma(d["sigma"], lambda m: ctx.fail("attitude.sigma", m))
     return OrbitAttitude(**vals)
+
+
+# ---------------------------------------------------------------- product models (v2)
+#: attitude models of a product: name -> from_dict(d, platform)
+PRODUCT_ATTITUDE_MODELS: dict = {
+    "quaternions": lambda d, platform: quaternion_attitude_from_dict(d),
+    "polynomial_quaternions": lambda d, platform: quaternion_attitude_from_dict(d),
+    "orbital_ypr": orbital_ypr_from_dict,
+}
+
+_PRODUCT_MODEL_KEYS = (
+    "type",
+    "camera",
+    "platform",
+    "attitude",
+    "timing",
+    "earth",
+    "corrections",
+    "attitude_correction",
+    "name",
+)
+
+
+class _Prefixed:
+    """A parsing context whose field names are moved under ``prefix`` (the platform
+    loaders name their fields ``orbit.*``; in a version-2 document they live under
+    ``model.platform``)."""
+
+    def __init__(self, ctx, old, new):
+        self._ctx, self._old, self._new = ctx, old, new
+
+    def fail(self, field, message):
+        f = field or ""
+        if f == self._old or f.startswith(self._old + "."):
+            f = self._new + f[len(self._old) :]
+        self._ctx.fail(f, message)
+
+    def __getattr__(self, name):
+        return getattr(self._ctx, name)
+
+
+def _component(ctx, field_, build, *args):
+    """``build(*args)``, a refusal of the component's own constructor (ValueError,
+    KeyError, TypeError) becoming a SceneError naming the field."""
+    try:
+        return build(*args)
+    except PbsensorError:
+        raise
+    except KeyError as exc:
+        ctx.fail(field_, f"missing key {exc.args[0]!r}")
+    except (ValueError, TypeError) as exc:
+        ctx.fail(field_, str(exc))
+
+
+def _model_name(d, ctx, field_, known):
+    name = d.get("model")
+    if not (isinstance(name, str) and name in known):
+        ctx.fail(f"{field_}.model", f"unknown model {name!r}; expected one of {', '.join(known)}")
+    return name
+
+
+def product_model_from_dict(d, ctx, n_rows: int, epoch_utc=None):
+    """The :class:`ProductModel` of a version-2 ``"model"`` object."""
+    ctx.check_keys(d, _PRODUCT_MODEL_KEYS, "model")
+    if d.get("type", "product") != "product":
+        ctx.fail("model.type", f"unknown model type {d.get('type')!r}; expected 'product'")
+    earth_d = ctx.obj(d, "earth", "model", required=False)
+    earth = earth_from_dict(earth_d, _Prefixed(ctx, "earth", "model.earth")) if earth_d else None
+    earth = earth if earth is not None else WGS84Earth()
+
+    plat_d = ctx.obj(d, "platform", "model")
+    pctx = _Prefixed(ctx, "orbit", "model.platform")
+    if plat_d.get("model") != "state_vectors":
+        ctx.fail(
+            "model.platform.model",
+            f"unknown product platform {plat_d.get('model')!r}; expected 'state_vectors'",
+        )
+    platform = ephemeris_from_dict(plat_d, pctx, earth)
+
+    cam_d = ctx.obj(d, "camera", "model")
+    camera = _component(ctx, "model.camera", line_of_sight_from_dict, cam_d)
+    tim_d = ctx.obj(d, "timing", "model")
+    timing = _component(ctx, "model.timing", line_timing_from_dict, tim_d)
+    att_d = ctx.obj(d, "attitude", "model")
+    kind = _model_name(att_d, ctx, "model.attitude", sorted(PRODUCT_ATTITUDE_MODELS))
+    attitude = _component(ctx, "model.attitude", PRODUCT_ATTITUDE_MODELS[kind], att_d, platform)
+
+    cor_d = ctx.obj(d, "corrections", "model", required=False) or {}
+    ctx.check_keys(cor_d, ("aberration", "refraction"), "model.corrections")
+    flags = {}
+    for key in ("aberration", "refraction"):
+        v = cor_d.get(key, False)
+        if not isinstance(v, bool):
+            ctx.fail(f"model.corrections.{key}", "expected true or false")
+        flags[key] = v
+    corrections = RayCorrections(flags["aberration"], flags["refraction"])
+
+    corr = None
+    corr_d = d.get("attitude_correction")
+    if corr_d is not None:
+        if not isinstance(corr_d, dict):
+            ctx.fail("model.attitude_correction", "expected an object or null")
+        ctx.check_keys(corr_d, ("roll", "pitch", "yaw"), "model.attitude_correction")
+        corr = PolynomialAttitude(
+            *(
+                ctx.coeffs(corr_d, k, "model.attitude_correction") if k in corr_d else [0.0]
+                for k in ("roll", "pitch", "yaw")
+            )
+        )
+    name = d.get("name", "")
+    if not isinstance(name, str):
+        ctx.fail("model.name", "expected a string")
+    return _component(
+        ctx,
+        "model",
+        lambda: ProductModel(
+            camera,
+            platform,
+            attitude,
+            timing,
+            n_rows,
+            earth=earth,
+            corrections=corrections,
+            attitude_correction=corr,
+            epoch_utc=epoch_utc,
+            name=name,
+        ),
+    )
+
+
+def product_model_to_dict(model) -> dict:
+    """The version-2 ``"model"`` object of a :class:`ProductModel` (every component by
+    its own ``to_dict()``; floats are written with ``repr``, so they reload exactly)."""
+    cor = model.corrections
+    d = {
+        "type": "product",
+        "camera": model.camera.to_dict(),
+        "platform": model.platform.to_dict(),
+        "attitude": model.attitude.to_dict(),
+        "timing": model.timing.to_dict(),
+        "earth": model.earth.to_dict(),
+        "corrections": {"aberration": bool(cor.aberration), "refraction": bool(cor.refraction)},
+        "attitude_correction": (
+            None if model.attitude_correction is None else model.attitude_correction.to_dict()
+        ),
+    }
+    if getattr(model, "name", ""):
+        d["name"] = model.name
+    return d

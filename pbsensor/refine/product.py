@@ -8,7 +8,8 @@ composed in the body frame, ``M(t) = B(t) R(t)`` (``ProductModel.attitude_correc
 a :class:`~pbsensor.attitude.polynomial.PolynomialAttitude`), the way the IPOL model's
 roll and pitch are refined in the orbital frame:
 
-* the role of the orbital frame ``P(t)`` is played by ``B(t)``;
+* the role of the orbital frame ``P(t)`` is played by ``B(t)``
+  (``model.with_attitude_correction(None).attitude_matrix(t)``);
 * the role of the camera direction ``(0, s, 1)`` by the body-frame direction of the
   pixel's ray, ``u0 = M(t)^T d`` with ``d`` the model's own ray (so that the ray
   corrections of the product, velocity aberration and refraction, are kept: a
@@ -115,7 +116,7 @@ def body_samples(model: Any, row: np.ndarray, col: np.ndarray, X: np.ndarray) ->
     S, d = model.ray(row, col)
     S = np.asarray(S, dtype=float).reshape(-1, 3)
     d = np.asarray(d, dtype=float).reshape(-1, 3)
-    B = np.asarray(model.attitude.matrix(t), dtype=float)
+    B = np.asarray(model.with_attitude_correction(None).attitude_matrix(t), dtype=float)
     roll_m, pitch_m, yaw_m = correction_of(model).angles(t)
     M = B @ roll_pitch_yaw_matrix(roll_m, pitch_m, yaw_m)
     u0 = np.einsum("nji,nj->ni", M, d)
