@@ -28,7 +28,8 @@ from xml.parsers import expat
 
 import numpy as np
 
-from ..errors import ProductError
+from ..errors import EphemerisError, ProductError
+from ..platforms.ephemeris import StateVectorEphemeris
 
 __all__ = [
     "MAX_XML_BYTES",
@@ -44,6 +45,7 @@ __all__ = [
     "times_ns",
     "check_increasing",
     "extend_samples",
+    "ephemeris_covering",
 ]
 
 MAX_XML_BYTES = 256 * 1024 * 1024
@@ -395,3 +397,58 @@ def extend_samples(
     t = np.concatenate([t[0] - j0 * steps[0], t, t[-1] + j1 * steps[1]])
     v = np.concatenate([v[0] + j0.reshape(shape) * d0, v, v[-1] + j1.reshape(shape) * d1])
     return t, v
+
+
+def ephemeris_covering(
+    times,
+    positions,
+    velocities,
+    t_first: float,
+    t_last: float,
+    *,
+    file: str,
+    field: str,
+    max_steps=4,
+) -> StateVectorEphemeris:
+    """Lagrange (8-sample) state-vector ephemeris whose samples cover
+    ``[t_first, t_last]``.
+
+    When the samples stop short (by at most ``max_steps`` end intervals), samples are
+    added one end interval apart, evaluated by Lagrange extrapolation of the four end
+    samples; the model then stays valid exactly over the image.  Errors of the state
+    vectors (too few, velocities not matching the positions …) and a longer gap raise
+    a :class:`ProductError` naming ``file`` and ``field`` (the sample list element).
+    """
+    t = np.asarray(times, dtype=float)
+    p = np.asarray(positions, dtype=float)
+    v = np.asarray(velocities, dtype=float)
+
+    def error(message):
+        return ProductError(message, path=file, field=field)
+
+    def build(tt, pp, vv, extrapolate=False, n_points=8):
+        try:
+            return StateVectorEphemeris(
+                tt,
+                pp,
+                vv,
+                method="lagrange",
+                n_points=min(n_points, tt.size),
+                extrapolate=extrapolate,
+            )
+        except EphemerisError as exc:
+            rec = f"/Point[{exc.record}]" if exc.record is not None else ""
+            raise ProductError(exc.message, path=file, field=field + rec) from None
+
+    t_ext, _ = extend_samples(
+        t, np.arange(t.size, dtype=float), t_first, t_last, error=error, max_steps=max_steps
+    )
+    if t_ext.size == t.size:
+        return build(t, p, v)
+    # 4 samples, not 8: a degree-7 extrapolation amplifies the samples' mm-level noise
+    # ~250 times (0.14 m one step beyond SPOT6.XML's samples), degree 3 ~15 times
+    pv = build(t, p, v, extrapolate=True, n_points=4).position_velocity(t_ext, None)
+    k0 = int(np.searchsorted(t_ext, t[0]))
+    P, V = np.array(pv[0]), np.array(pv[1])
+    P[k0 : k0 + t.size], V[k0 : k0 + t.size] = p, v  # the samples themselves, as given
+    return build(t_ext, P, V)

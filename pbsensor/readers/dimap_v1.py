@@ -55,9 +55,8 @@ from typing import Optional
 import numpy as np
 
 from ..attitude.orbital_ypr import OrbitalYawPitchRoll
-from ..errors import EphemerisError, ProductError
+from ..errors import ProductError
 from ..geodesy.wgs84 import WGS84Earth
-from ..platforms.ephemeris import StateVectorEphemeris
 from ..sensor.corrections import RayCorrections
 from ..sensor.line_of_sight import TabulatedLookAngles
 from ..sensor.line_timing import AffineLineTiming
@@ -67,6 +66,7 @@ from ._xml import (
     Node,
     check_increasing,
     column,
+    ephemeris_covering,
     extend_samples,
     format_utc_ns,
     parse_xml,
@@ -363,28 +363,18 @@ def build_model(
     prod: DimapV1Product, *, aberration: bool = False, refraction: bool = False
 ) -> ProductModel:
     """The :class:`ProductModel` of a parsed SPOT 1–5 product."""
-    t_first = prod.row0_s
-    t_last = prod.row0_s + (prod.n_rows - 1) * prod.line_period_s
-    eph_path = _STRIP + "/Ephemeris/Points"
-    lo, hi = float(prod.eph_times_s[0]), float(prod.eph_times_s[-1])
-    if lo > t_first or hi < t_last:
-        raise ProductError(
-            f"the ephemeris spans {lo:.3f} .. {hi:.3f} s but the image rows are imaged "
-            f"{t_first:.3f} .. {t_last:.3f} s (from row 0): it does not cover the image",
-            path=prod.path,
-            field=eph_path,
-        )
-    try:
-        platform = StateVectorEphemeris(
-            prod.eph_times_s,
-            prod.eph_positions,
-            prod.eph_velocities,
-            method="lagrange",
-            n_points=min(8, prod.eph_times_s.size),
-        )
-    except EphemerisError as exc:
-        rec = f"/Point[{exc.record}]" if exc.record is not None else ""
-        raise ProductError(exc.message, path=prod.path, field=eph_path + rec) from None
+    # the image's rows span their pixels' edges, rows -0.5 .. n_rows - 0.5
+    t_first = prod.row0_s - 0.5 * prod.line_period_s
+    t_last = prod.row0_s + (prod.n_rows - 0.5) * prod.line_period_s
+    platform = ephemeris_covering(
+        prod.eph_times_s,
+        prod.eph_positions,
+        prod.eph_velocities,
+        t_first,
+        t_last,
+        file=prod.path,
+        field=_STRIP + "/Ephemeris/Points",
+    )
     att_path = _STRIP + (
         "/Satellite_Attitudes/Corrected_Attitudes/Corrected_Attitude"
         if prod.attitude_source == "corrected"

@@ -49,9 +49,8 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from ..attitude.quaternion import PolynomialQuaternionAttitude, QuaternionAttitude
-from ..errors import EphemerisError, ProductError
+from ..errors import ProductError
 from ..geodesy.wgs84 import WGS84Earth
-from ..platforms.ephemeris import StateVectorEphemeris
 from ..sensor.corrections import RayCorrections
 from ..sensor.line_of_sight import PolynomialLookAngles
 from ..sensor.line_timing import AffineLineTiming
@@ -60,6 +59,7 @@ from ..sensor.scene import Scene
 from ._xml import (
     Node,
     check_increasing,
+    ephemeris_covering,
     extend_samples,
     format_utc_ns,
     parse_xml,
@@ -393,40 +393,22 @@ def parse_dimap_v2(path, *, band: Optional[str] = None) -> DimapV2Product:
 
 
 # ---------------------------------------------------------------------- model
-def _covers(times: np.ndarray, t0: float, t1: float, what: str, node: Node) -> bool:
-    """True when the samples span [t0, t1]; a gap of at most four sample steps is
-    bridged by extrapolation (False); more is refused."""
-    lo, hi = float(times[0]), float(times[-1])
-    if lo <= t0 and hi >= t1:
-        return True
-    step = float(np.max(np.diff(times)))
-    if lo - t0 > 4 * step or t1 - hi > 4 * step:
-        raise node.error(
-            f"the {what} samples span {lo:.6f} .. {hi:.6f} s from START but the image "
-            f"rows are imaged {t0:.6f} .. {t1:.6f} s: they do not cover the image"
-        )
-    return False
-
-
 def build_model(
     prod: DimapV2Product, *, aberration: bool = False, refraction: bool = False
 ) -> ProductModel:
     """The :class:`ProductModel` of a parsed product."""
-    t_first, t_last = 0.0, (prod.n_rows - 1) * prod.line_period_s
-    eph_node = _node_at(prod.path, _MODEL + "/Ephemeris/Point_List")
-    covered = _covers(prod.eph_times_s, t_first, t_last, "ephemeris", eph_node)
-    try:
-        platform = StateVectorEphemeris(
-            prod.eph_times_s,
-            prod.eph_positions,
-            prod.eph_velocities,
-            method="lagrange",
-            n_points=min(8, prod.eph_times_s.size),
-            extrapolate=not covered,
-        )
-    except EphemerisError as exc:
-        rec = f"/Point[{exc.record}]" if exc.record is not None else ""
-        raise ProductError(exc.message, path=prod.path, field=eph_node.path + rec) from None
+    # the image's rows span their pixels' edges, rows -0.5 .. n_rows - 0.5
+    t_first = -0.5 * prod.line_period_s
+    t_last = (prod.n_rows - 0.5) * prod.line_period_s
+    platform = ephemeris_covering(
+        prod.eph_times_s,
+        prod.eph_positions,
+        prod.eph_velocities,
+        t_first,
+        t_last,
+        file=prod.path,
+        field=_MODEL + "/Ephemeris/Point_List",
+    )
     if prod.poly_coefs is not None:
         with _as_product_error(prod.path, _MODEL + "/Attitudes/Polynomial_Quaternions"):
             attitude = PolynomialQuaternionAttitude(
