@@ -50,6 +50,7 @@ __all__ = [
     "LIGHT_SPEED_M_S",
     "EARTH_ROTATION_RAD_S",
     "saastamoinen_k",
+    "ground_factor",
 ]
 
 LIGHT_SPEED_M_S = 299792458.0
@@ -57,16 +58,24 @@ EARTH_ROTATION_RAD_S = 2.0 * np.pi / 86164.0905
 _P2_BASE = 0.8540
 
 
-def saastamoinen_k(H_km, h_km, p2=None):
+def ground_factor(h_km):
+    """``(1 - 0.02257 h)^5.256`` of Saastamoinen's ``K`` (h in km; depends on the
+    ground height only, so callers compute it once per point)."""
+    return np.power(1.0 - 0.02257 * np.asarray(h_km, dtype=float), 5.256)
+
+
+def saastamoinen_k(H_km, h_km, p2=None, B=None):
     """Saastamoinen's ``K`` (rad) for camera height ``H_km`` and ground height ``h_km``;
-    ``p2 = 0.8540^(H - 11)`` may be given (the model tabulates it per row)."""
+    ``p2 = 0.8540^(H - 11)`` (the model tabulates it per row) and ``B =
+    ground_factor(h_km)`` may be given."""
     H_km = np.asarray(H_km, dtype=float)
     h_km = np.asarray(h_km, dtype=float)
     if p2 is None:
         p2 = np.power(_P2_BASE, H_km - 11.0)
+    if B is None:
+        B = ground_factor(h_km)
     inv = 1.0 / (H_km - h_km)
-    base = 1.0 - 0.02257 * h_km
-    return (2335.0 * inv * np.power(base, 5.256) - p2 * (82.2 - 521.0 * inv)) * 1e-6
+    return (2335.0 * inv * B - p2 * (82.2 - 521.0 * inv)) * 1e-6
 
 
 @dataclass(frozen=True)
@@ -92,12 +101,13 @@ class RayCorrections:
     def any(self) -> bool:
         return self.aberration or self.refraction
 
-    def apply(self, S, V, H_km, R_loc, p2, d, h):
+    def apply(self, S, V, H_km, R_loc, p2, d, h, B=None):
         """Geometric directions ``(3, n)`` (not normalised) of the observed unit ``d``.
 
         ``S``, ``V``, ``d``: ``(3, n)``; ``H_km`` (camera height), ``R_loc`` (Earth
         radius under the camera, m), ``p2`` (``0.854^(H - 11)``) and ``h`` (ground
-        height, m): ``(n,)`` or scalars.
+        height, m): ``(n,)`` or scalars; ``B`` = :func:`ground_factor` of ``h`` (km)
+        if known.
         """
         d0, d1, d2 = d[0], d[1], d[2]
         if self.refraction or self.aberration:
@@ -106,7 +116,7 @@ class RayCorrections:
             inv_s = 1.0 / np.sqrt(s2)
             n0, n1, n2 = -S[0] * inv_s, -S[1] * inv_s, -S[2] * inv_s
             cos_a = n0 * d0 + n1 * d1 + n2 * d2
-            K = saastamoinen_k(H_km, np.asarray(h, dtype=float) * 1e-3, p2)
+            K = saastamoinen_k(H_km, np.asarray(h, dtype=float) * 1e-3, p2, B)
             tan2 = (1.0 - cos_a * cos_a) / (cos_a * cos_a)
             da2 = K * K * tan2
             s = (K / cos_a) * (1.0 - da2 / 6.0)
@@ -129,7 +139,7 @@ class RayCorrections:
             d2 = d2 - (v2 - vd * d2) * k
         return np.stack([d0, d1, d2]) if isinstance(d0, np.ndarray) else np.array([d0, d1, d2])
 
-    def invert(self, S, V, H_km, R_loc, p2, g, h, *, start=None, n_iter=2):
+    def invert(self, S, V, H_km, R_loc, p2, g, h, *, start=None, n_iter=2, B=None):
         """Observed unit directions whose :meth:`apply` is along the unit ``g``.
 
         Fixed point ``d <- normalize(d + g - normalize(apply(d)))`` from ``start``
@@ -137,7 +147,7 @@ class RayCorrections:
         """
         d = np.array(g if start is None else start, dtype=float)
         for _ in range(n_iter):
-            F = self.apply(S, V, H_km, R_loc, p2, d, h)
+            F = self.apply(S, V, H_km, R_loc, p2, d, h, B)
             F /= np.sqrt((F * F).sum(axis=0))
             d += g
             d -= F

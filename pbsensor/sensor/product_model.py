@@ -48,7 +48,7 @@ from ..enums import Status
 from ..geodesy.lon import wrap_lon_deg
 from ..geodesy.wgs84 import WGS84Earth
 from ..platforms.ephemeris import StateVectorEphemeris
-from .corrections import RayCorrections, ray_corrections_from_dict
+from .corrections import RayCorrections, ground_factor, ray_corrections_from_dict
 from .line_of_sight import line_of_sight_from_dict
 from .line_timing import line_timing_from_dict
 from .model import _quadratic_cells
@@ -67,6 +67,9 @@ _NCOL = 21
 _LOC = tuple(range(12))  # S, axes
 _PRJ = tuple(range(15))  # S, axes, e.S
 _COR = tuple(range(15, 21))  # V, H, R_loc, p2
+_ALL = tuple(range(_NCOL))
+_LOC_COR = _LOC + _COR  # what a corrected localize needs
+_COR_IN_ALL = [0, 1, 2, 15, 16, 17, 18, 19, 20]  # S, V, H, R_loc, p2
 
 _CHUNK = 1 << 15
 _POS_TOL_M = 1e-6
@@ -399,7 +402,12 @@ class ProductModel:
         tab = self.table
         i, f = tab.locate(rows)
         C = tab.coeffs(self, i, cols)
-        return C[0] + f * (C[1] + f * C[2])
+        out = C[2]
+        out *= f
+        out += C[1]
+        out *= f
+        out += C[0]
+        return out
 
     # -- rays ----------------------------------------------------------------
     def ray(
@@ -420,13 +428,18 @@ class ProductModel:
         d /= np.sqrt((d * d).sum(axis=0))
         return vals[0:3].T.reshape(shape + (3,)), d.T.reshape(shape + (3,))
 
-    def _directions(self, vals, c, h):
+    def _directions(self, vals, c, h, cor=15):
+        """Geometric ray directions from interpolated columns ``vals`` (S, the axes
+        in rows 0-11, V, H, R_loc, p2 from row ``cor``)."""
         a, b = self.camera.ratios(c)
-        d = vals[9:12] + a * vals[3:6] + b * vals[6:9]
+        d = a * vals[3:6]
+        d += vals[9:12]
+        d += b * vals[6:9]
         if self.corrections.any:
             d /= np.sqrt((d * d).sum(axis=0))
+            B = ground_factor(np.asarray(h) * 1e-3) if self.corrections.refraction else None
             d = self.corrections.apply(
-                vals[0:3], vals[15:18], vals[_HK], vals[_RL], vals[_P2], d, h
+                vals[0:3], vals[cor : cor + 3], vals[cor + 3], vals[cor + 4], vals[cor + 5], d, h, B
             )
         return d
 
@@ -469,9 +482,9 @@ class ProductModel:
         if not np.isfinite(r.sum() + c.sum() + h.sum()):
             self._finite_subset(self._localize_chunk, (r, c, h), (lon_out, lat_out), st_out)
             return
-        cols = tuple(range(_NCOL)) if self.corrections.any else _LOC
+        cols = _LOC_COR if self.corrections.any else _LOC
         vals = self._interp(r, cols)
-        d = self._directions(vals, c, h)
+        d = self._directions(vals, c, h, cor=12)
         X, st = self.earth.intersect(vals[0:3], d, h)
         self.earth.surface_lonlat_deg(X, h, out=(lon_out, lat_out))
         if st.any() or not np.isfinite(lon_out).all():
@@ -531,35 +544,35 @@ class ProductModel:
             self._cache["valid_cells"] = vc
         return vc
 
-    def _solve_cells(self, X, i, a, tol_px, max_iter):
+    def _solve_cells(self, X, i, C, a, tol_px, max_iter, cols):
         """Cells and fractions where ``X`` (3, m) lies in the view of the camera.
 
-        Returns ``(i, f, gy, gz, code)``: ``gy``, ``gz`` the across and boresight
-        components of ``X - S`` in the chart frame, ``code`` 0 (converged), 4 (not
-        converged) or 6 (the solution is outside the data span).
+        ``i`` are the starting cells and ``C`` their coefficients ``(3, len(cols), m)``
+        (updated in place when a point moves to another cell).  Returns ``(i, f, gy,
+        gz, code)``: ``gy``, ``gz`` the across and boresight components of ``X - S`` in
+        the chart frame, ``code`` 0 (converged), ``NOT_CONVERGED`` or ``OUT_OF_RANGE``
+        (the solution lies outside the data span).
         """
         tab = self.table
         cam = self.camera
         curved = not cam.along_is_constant
         m = i.size
+        i = i.copy()
         f_out = np.zeros(m)
         gy_out = np.full(m, np.nan)
         gz_out = np.full(m, np.nan)
         code = np.full(m, Status.NOT_CONVERGED, dtype=np.int8)
         c_lo, c_hi = self._valid_cells()
-        i = np.clip(i, c_lo, c_hi)
-        act = np.arange(m)
         a = np.broadcast_to(np.asarray(a, dtype=float), (m,)).copy()
         prev = np.full(m, np.iinfo(np.intp).min)
-        Xa = X
-        ia = i
+        act = None  # None: every point
+        Xa, ia, Ca = X, i, C
         for _ in range(max_iter):
-            C = tab.coeffs(self, ia, _PRJ)  # (3, 15, k)
             x0, x1, x2 = Xa[0], Xa[1], Xa[2]
-            Gx = C[:, 3] * x0 + C[:, 4] * x1 + C[:, 5] * x2 - C[:, _QX]
-            Gy = C[:, 6] * x0 + C[:, 7] * x1 + C[:, 8] * x2 - C[:, _QY]
-            Gz = C[:, 9] * x0 + C[:, 10] * x1 + C[:, 11] * x2 - C[:, _QZ]
-            aa = a[act]
+            Gx = Ca[:, 3] * x0 + Ca[:, 4] * x1 + Ca[:, 5] * x2 - Ca[:, _QX]
+            Gy = Ca[:, 6] * x0 + Ca[:, 7] * x1 + Ca[:, 8] * x2 - Ca[:, _QY]
+            Gz = Ca[:, 9] * x0 + Ca[:, 10] * x1 + Ca[:, 11] * x2 - Ca[:, _QZ]
+            aa = a if act is None else a[act]
             for _k in range(8 if curved else 1):
                 H = Gx - aa * Gz
                 f = _quad_root(H[0], H[1], H[2])
@@ -568,48 +581,47 @@ class ProductModel:
                 fc = np.clip(f, 0.0, 1.0)
                 gy = Gy[0] + fc * (Gy[1] + fc * Gy[2])
                 gz = Gz[0] + fc * (Gz[1] + fc * Gz[2])
-                a_new = cam.ratios(cam.col_of_across(gy / gz))[0]
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    a_new = cam.ratios(cam.col_of_across(gy / gz))[0]
                 moved = np.abs(a_new - aa)
                 aa = a_new
                 if not np.any(moved > 1e-15):
                     break
-            sz = tab.size_of(ia)
-            eps = 1e-3 * tol_px / sz
-            inside = (f >= -eps) & (f <= 1.0 + eps)
+            eps = (1e-3 * tol_px) * tab.inv_size_of(ia)
             nan = ~np.isfinite(f)
-            done = inside & ~nan
-            if done.any():
-                k = act[done]
-                fd = np.clip(f[done], 0.0, 1.0)
-                i[k] = ia[done]
-                f_out[k] = fd
-                gy_out[k] = Gy[0][done] + fd * (Gy[1][done] + fd * Gy[2][done])
-                gz_out[k] = Gz[0][done] + fd * (Gz[1][done] + fd * Gz[2][done])
-                code[k] = 0
-            a[act] = aa
+            done = (f >= -eps) & (f <= 1.0 + eps)
             step = np.where(nan, 0, np.clip(np.floor(f), -1e7, 1e7)).astype(np.intp)
             new_i = np.clip(ia + step, c_lo, c_hi)
-            stuck = ~done & ~nan & (new_i == ia)  # the root lies beyond the data span
-            if stuck.any():
-                code[act[stuck]] = Status.OUT_OF_RANGE
+            rest = ~done & ~nan
+            stuck = rest & (new_i == ia)  # the root lies beyond the data span
             # a point bouncing between two neighbouring cells sits on their edge
-            bounce = ~done & ~nan & ~stuck & (new_i == prev[act])
-            if bounce.any():
-                k = act[bounce]
-                f_b = np.where(f[bounce] > 1.0, 1.0, 0.0)
-                i[k] = ia[bounce]
-                f_out[k] = f_b
-                gy_out[k] = Gy[0][bounce] + f_b * (Gy[1][bounce] + f_b * Gy[2][bounce])
-                gz_out[k] = Gz[0][bounce] + f_b * (Gz[1][bounce] + f_b * Gz[2][bounce])
+            pa = prev if act is None else prev[act]
+            bounce = rest & ~stuck & (new_i == pa)
+            fin = done | bounce
+            fd = np.where(done, np.clip(f, 0.0, 1.0), np.where(f > 1.0, 1.0, 0.0))
+            k = np.flatnonzero(fin) if act is None else act[fin]
+            if k.size:
+                fk = fd[fin]
+                i[k] = ia[fin]
+                f_out[k] = fk
+                gy_out[k] = Gy[0][fin] + fk * (Gy[1][fin] + fk * Gy[2][fin])
+                gz_out[k] = Gz[0][fin] + fk * (Gz[1][fin] + fk * Gz[2][fin])
                 code[k] = 0
-            if nan.any():
-                code[act[nan]] = Status.OUT_OF_RANGE
-            keep = ~done & ~nan & ~stuck & ~bounce
-            prev[act] = ia
-            act = act[keep]
+            idx = np.arange(m) if act is None else act
+            code[idx[stuck | nan]] = Status.OUT_OF_RANGE
+            if act is None:
+                a = aa
+                prev = ia.copy()
+            else:
+                a[act] = aa
+                prev[act] = ia
+            keep = rest & ~stuck & ~bounce
+            act = idx[keep]
             if act.size == 0:
                 break
             ia = new_i[keep]
+            Ca = tab.coeffs(self, ia, cols)
+            C[:, :, act] = Ca
             Xa = X[:, act]
         return i, f_out, gy_out, gz_out, code
 
@@ -621,21 +633,27 @@ class ProductModel:
             return
         tab = self.table
         cam = self.camera
+        corr = self.corrections
         X = self.earth.to_cartesian(lon, lat, h)
         r0 = self.initial_projection(lon, lat, h)
-        i, _ = tab.locate(r0)
+        c_lo, c_hi = self._valid_cells()
+        i, f = tab.locate(r0)
+        i = np.clip(i, c_lo, c_hi)
         a0 = cam.ratios(np.array([0.5 * (cam.n_cols - 1)]))[0][0]
-        if self.corrections.any:
-            i, f, gy, gz, code = self._project_corrected(X, h, r0, a0, tol_px, max_iter)
+        cols = _ALL if corr.any else _PRJ
+        C = tab.coeffs(self, i, cols)
+        if not corr.any:
+            i, f, gy, gz, code = self._solve_cells(X, i, C, a0, tol_px, max_iter, cols)
         else:
-            i, f, gy, gz, code = self._solve_cells(X, i, a0, tol_px, max_iter)
+            i, f, gy, gz, code = self._project_corrected(X, h, i, f, C, a0, tol_px, max_iter)
         row = tab.row(i, f)
         with np.errstate(invalid="ignore", divide="ignore"):
             col = cam.col_of_across(gy / gz)
         st = code.astype(np.int8)
         # the ray must reach X from the camera's side: boresight component > 0, and
         # enter the surface at X (not leave it on the far side)
-        S = self._interp(np.where(st == 0, row, 0.0), _S)
+        fS = f[None, :]
+        S = C[0, 0:3] + fS * (C[1, 0:3] + fS * C[2, 0:3])
         up = self.earth.up(X)
         facing = ((X - S) * up).sum(axis=0)
         st[(st == 0) & ~(gz > 0)] = Status.BEHIND_SENSOR
@@ -652,44 +670,71 @@ class ProductModel:
         col_out[:] = col
         st_out[:] = st
 
-    def _apparent(self, X, h, rows, start=None):
-        """Apparent ground points ``S + |X - S| d_obs`` at ``rows`` (and ``d_obs - g``)."""
-        v = self._interp(rows, tuple(range(_NCOL)))
-        S = v[0:3]
-        g = X - S
-        rho = np.sqrt((g * g).sum(axis=0))
-        g /= rho
-        st = None if start is None else g + start
-        d = self.corrections.invert(
-            S, v[15:18], v[_HK], v[_RL], v[_P2], g, h, start=st, n_iter=2 if start is None else 1
-        )
-        return S + rho * d, d - g
-
-    def _project_corrected(self, X, h, r0, a0, tol_px, max_iter):
+    def _project_corrected(self, X, h, i, f, C, a0, tol_px, max_iter):
+        """The corrected projection: the fixed point on the apparent ground point."""
         tab = self.table
+        corr = self.corrections
         m = X.shape[1]
-        rows = r0.copy()
-        i, _ = tab.locate(rows)
-        offset = None
+        B = ground_factor(h * 1e-3) if corr.refraction else None
+        rows = tab.row(i, f)
         code = np.zeros(m, dtype=np.int8)
-        f = np.zeros(m)
         gy = np.full(m, np.nan)
         gz = np.full(m, np.nan)
         act = np.arange(m)
+        offset = None
+        last = np.full(m, np.inf)
         for it in range(max_iter):
-            Xa, off = self._apparent(X[:, act], h[act], rows[act], start=offset)
-            ii, ff, yy, zz, cc = self._solve_cells(Xa, i[act], a0, tol_px, max_iter)
+            # while most points iterate, iterate them all (no gathers of the arrays)
+            full = act.size > m // 4
+            sel = slice(None) if full else act
+            Ca = C[:, :, sel]
+            fa = f[sel]
+            S = Ca[0, 0:3] + fa * (Ca[1, 0:3] + fa * Ca[2, 0:3])
+            v = Ca[0, 15:21] + fa * (Ca[1, 15:21] + fa * Ca[2, 15:21])
+            g = X[:, sel] - S
+            rho = np.sqrt((g * g).sum(axis=0))
+            g /= rho
+            d = corr.invert(
+                S,
+                v[0:3],
+                v[3],
+                v[4],
+                v[5],
+                g,
+                h[sel],
+                start=None if offset is None else g + offset,
+                n_iter=2 if offset is None else 1,
+                B=None if B is None else B[sel],
+            )
+            Xa = rho * d
+            Xa += S
+            idx = np.arange(m) if full else act
+            ii, ff, yy, zz, cc = self._solve_cells(Xa, i[sel], Ca, a0, tol_px, max_iter, _ALL)
+            if not full:
+                C[:, :, act] = Ca
             new_rows = tab.row(ii, ff)
-            i[act], f[act], gy[act], gz[act], code[act] = ii, ff, yy, zz, cc
-            moved = np.abs(new_rows - rows[act])
-            rows[act] = new_rows
-            go = (cc == 0) & ~(moved < tol_px)
+            moved = np.abs(new_rows - rows[sel])
+            i[sel], f[sel], gy[sel], gz[sel], code[sel], rows[sel] = ii, ff, yy, zz, cc, new_rows
+            # linear convergence (~1e-5 per pass): the next move is moved^2 / last
+            with np.errstate(invalid="ignore", divide="ignore"):
+                nxt = moved * moved / last[sel]
+            go = (cc == 0) & ~(moved < tol_px) & ~((nxt < 1e-3 * tol_px) & (moved < 1e-2))
+            last[idx] = moved
+            offset_all = d - g
             if it == max_iter - 1:
-                code[act[go]] = Status.NOT_CONVERGED
-            act = act[go]
-            offset = off[:, go]
+                code[idx[go]] = Status.NOT_CONVERGED
+            act = idx[go]
             if act.size == 0:
                 break
+            # offsets of the points that go on, indexed like the next pass
+            nxt_full = act.size > m // 4
+            if nxt_full:
+                off = np.zeros((3, m))
+                off[:, idx] = offset_all
+                offset = off
+            else:
+                pos = np.searchsorted(idx, act)
+                offset = offset_all[:, pos]
         return i, f, gy, gz, code
 
     # -- serialisation -------------------------------------------------------
