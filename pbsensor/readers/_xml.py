@@ -356,9 +356,7 @@ def check_increasing(nodes: Sequence[Node], sub: str, values: Iterable) -> None:
         )
 
 
-def extend_samples(
-    times, values, t_first: float, t_last: float, *, error, max_steps=4, mode="linear"
-):
+def extend_samples(times, values, t_first: float, t_last: float, *, error, max_steps=4):
     """Samples that cover ``[t_first, t_last]`` (the image rows' times).
 
     Vendor sample lists sometimes stop a fraction of a sample short of the first or
@@ -366,8 +364,8 @@ def extend_samples(
     fixtures stops 0.02 s and 0.18 s short of its first and last rows).  Up to
     ``max_steps`` samples are added at each uncovered end, one end interval apart (so
     the spacing stays regular), their values extrapolated linearly from the two end
-    samples (``mode="linear"``, as ASP does) or held (``"hold"``).  A longer gap raises
-    ``error(message)`` (a callable returning the exception).
+    samples (as ASP does).  A longer gap raises ``error(message)`` (a callable
+    returning the exception).
 
     Returns ``(times, values)`` (new arrays when something was added).
     """
@@ -390,9 +388,7 @@ def extend_samples(
         return t, v
     j0 = np.arange(k0, 0, -1, dtype=float)
     j1 = np.arange(1, k1 + 1, dtype=float)
-    lin = mode != "hold"
-    d0 = (v[0] - v[1]) if lin else np.zeros_like(v[0])
-    d1 = (v[-1] - v[-2]) if lin else np.zeros_like(v[-1])
+    d0, d1 = v[0] - v[1], v[-1] - v[-2]
     shape = (-1,) + (1,) * (v.ndim - 1)
     t = np.concatenate([t[0] - j0 * steps[0], t, t[-1] + j1 * steps[1]])
     v = np.concatenate([v[0] + j0.reshape(shape) * d0, v, v[-1] + j1.reshape(shape) * d1])

@@ -385,7 +385,7 @@ def build_model(
         return ProductError(message, path=prod.path, field=att_path)
 
     ypr = np.stack([prod.yaw_rad, prod.pitch_rad, prod.roll_rad], axis=1)
-    at, ypr = extend_samples(prod.att_times_s, ypr, t_first, t_last, error=att_error, mode="hold")
+    at, ypr = extend_samples(prod.att_times_s, ypr, t_first, t_last, error=att_error)
     with _as_product_error(prod.path, att_path):
         attitude = OrbitalYawPitchRoll(at, ypr[:, 0], ypr[:, 1], ypr[:, 2], platform)
     with _as_product_error(prod.path, prod.look_angles_path):
