@@ -162,9 +162,10 @@ def _spot5_with(text, block, times, t, polys):
     x0, x1 = get(items[0], "PSI_X"), get(items[-1], "PSI_X")
     y0, y1 = get(items[0], "PSI_Y"), get(items[-1], "PSI_Y")
     f = np.arange(len(items)) / (len(items) - 1)
+    px, py = x0 + (x1 - x0) * f, y0 + (y1 - y0) * f
     lin = "".join(
-        f"<Look_Angles>\n<DETECTOR_ID>{i + 1}</DETECTOR_ID>\n<PSI_X>{float(x0 + (x1 - x0) * f[i])!r}"
-        f"</PSI_X>\n<PSI_Y>{float(y0 + (y1 - y0) * f[i])!r}</PSI_Y>\n</Look_Angles>\n"
+        f"<Look_Angles>\n<DETECTOR_ID>{i + 1}</DETECTOR_ID>\n<PSI_X>{float(px[i])!r}</PSI_X>\n"
+        f"<PSI_Y>{float(py[i])!r}</PSI_Y>\n</Look_Angles>\n"
         for i in range(len(items))
     )
     return out.replace(la, "<Look_Angles_List>\n" + lin + "</Look_Angles_List>"), items
