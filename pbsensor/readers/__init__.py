@@ -27,11 +27,12 @@ from __future__ import annotations
 
 import os
 import re
-from typing import Optional
+from typing import Any, Optional
 from xml.parsers import expat
 
 from ..errors import ProductError
-from ._xml import read_head
+from ..sensor.scene import Scene
+from ._xml import PathLike, read_head
 from .dimap_v1 import read_dimap_v1
 from .dimap_v2 import PROFILE_PREFIXES, read_dimap_v2
 from .worldview import read_worldview
@@ -111,7 +112,7 @@ def _scan_head(head: bytes) -> dict:
     return info
 
 
-def detect_product(path) -> Optional[str]:
+def detect_product(path: PathLike) -> Optional[str]:
     """The product format of a metadata file by its content, or None.
 
     Returns ``"worldview"`` (ISD XML root ``isd``, or the ``.IMD`` text form),
@@ -152,7 +153,7 @@ def detect_product(path) -> Optional[str]:
     return None
 
 
-def read_product(path, **options):
+def read_product(path: PathLike, **options: Any) -> Scene:
     """Read a product metadata file into a :class:`~pbsensor.sensor.scene.Scene`.
 
     ``options`` go to the format's reader (for example ``aberration=False`` for

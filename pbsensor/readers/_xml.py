@@ -22,11 +22,12 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import re
-from typing import Iterable, List, Optional, Sequence
+from typing import Any, Callable, Iterable, List, Optional, Sequence, Tuple, Union, cast
 from xml.etree.ElementTree import Element, TreeBuilder
 from xml.parsers import expat
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import EphemerisError, ProductError
 from ..platforms.ephemeris import StateVectorEphemeris
@@ -48,6 +49,9 @@ __all__ = [
     "ephemeris_covering",
 ]
 
+PathLike = Union[str, "os.PathLike[str]"]
+"""A file path argument."""
+
 MAX_XML_BYTES = 256 * 1024 * 1024
 """Largest metadata file read (bytes).  Real DIMAP / ISD files are a few MB; a full
 SPOT 5 ``METADATA.DIM`` lists 12 000 detectors and stays far below this."""
@@ -67,13 +71,13 @@ def _local(tag: str) -> str:
     return tag.rsplit(":", 1)[-1]
 
 
-def read_head(path, n_bytes: int = 4096) -> bytes:
+def read_head(path: PathLike, n_bytes: int = 4096) -> bytes:
     """The first ``n_bytes`` of a file (for cheap format detection)."""
     with open(path, "rb") as f:
         return f.read(n_bytes)
 
 
-def parse_xml(path, *, max_bytes: int = MAX_XML_BYTES) -> "Node":
+def parse_xml(path: PathLike, *, max_bytes: int = MAX_XML_BYTES) -> "Node":
     """Parse an XML file safely and return its root :class:`Node`.
 
     Raises
@@ -211,7 +215,7 @@ def format_utc_ns(ns: int) -> str:
     return f"{stamp}.{frac:09d}Z"
 
 
-def seconds_between(ns, epoch_ns: int):
+def seconds_between(ns: Any, epoch_ns: int) -> Any:
     """Seconds from ``epoch_ns`` to ``ns`` (int or integer array of ns since 1970):
     the difference is taken in integers, then converted, so no precision is lost."""
     if isinstance(ns, (int, np.integer)):
@@ -356,7 +360,15 @@ def check_increasing(nodes: Sequence[Node], sub: str, values: Iterable) -> None:
         )
 
 
-def extend_samples(times, values, t_first: float, t_last: float, *, error, max_steps=4):
+def extend_samples(
+    times: ArrayLike,
+    values: ArrayLike,
+    t_first: float,
+    t_last: float,
+    *,
+    error: Callable[[str], Exception],
+    max_steps: int = 4,
+) -> Tuple[np.ndarray, np.ndarray]:
     """Samples that cover ``[t_first, t_last]`` (the image rows' times).
 
     Vendor sample lists sometimes stop a fraction of a sample short of the first or
@@ -396,15 +408,15 @@ def extend_samples(times, values, t_first: float, t_last: float, *, error, max_s
 
 
 def ephemeris_covering(
-    times,
-    positions,
-    velocities,
+    times: ArrayLike,
+    positions: ArrayLike,
+    velocities: ArrayLike,
     t_first: float,
     t_last: float,
     *,
     file: str,
     field: str,
-    max_steps=4,
+    max_steps: int = 4,
 ) -> StateVectorEphemeris:
     """Lagrange (8-sample) state-vector ephemeris whose samples cover
     ``[t_first, t_last]``.
@@ -419,15 +431,18 @@ def ephemeris_covering(
     p = np.asarray(positions, dtype=float)
     v = np.asarray(velocities, dtype=float)
 
-    def error(message):
+    def error(message: str) -> ProductError:
         return ProductError(message, path=file, field=field)
 
-    def build(tt, pp, vv, extrapolate=False, n_points=8):
+    def build(
+        tt: np.ndarray, pp: np.ndarray, vv: np.ndarray, extrapolate: bool = False, n_points: int = 8
+    ) -> StateVectorEphemeris:
         try:
+            vec3 = Tuple[Tuple[float, float, float], ...]
             return StateVectorEphemeris(
-                tt,
-                pp,
-                vv,
+                tuple(float(x) for x in tt),
+                cast(vec3, tuple(tuple(float(x) for x in r) for r in pp)),
+                cast(vec3, tuple(tuple(float(x) for x in r) for r in vv)),
                 method="lagrange",
                 n_points=min(n_points, tt.size),
                 extrapolate=extrapolate,

@@ -50,7 +50,7 @@ from __future__ import annotations
 import os
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Optional
+from typing import Iterator, List, Optional, Tuple
 
 import numpy as np
 
@@ -64,6 +64,7 @@ from ..sensor.product_model import ProductModel
 from ..sensor.scene import Scene
 from ._xml import (
     Node,
+    PathLike,
     check_increasing,
     column,
     ephemeris_covering,
@@ -80,6 +81,7 @@ SUPPORTED_LEVELS = ("1A",)
 """``Data_Processing/PROCESSING_LEVEL`` values with raw (detector) geometry."""
 
 _ROOT = "Dimap_Document"
+_Angles = Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 _STRIP = _ROOT + "/Data_Strip"
 
 
@@ -149,7 +151,7 @@ def _identify(root: Node) -> str:
     return profile
 
 
-def _ephemeris(strip: Node, epoch_ns: int):
+def _ephemeris(strip: Node, epoch_ns: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     pts_node = strip.child("Ephemeris/Points")
     points = pts_node.children("Point")
     if len(points) < 2:
@@ -161,7 +163,7 @@ def _ephemeris(strip: Node, epoch_ns: int):
     return seconds_between(tns, epoch_ns), pos, vel
 
 
-def _valid(nodes):
+def _valid(nodes: List[Node]) -> List[Node]:
     """Nodes whose optional OUT_OF_RANGE flag is not Y."""
     out = []
     for n in nodes:
@@ -171,7 +173,7 @@ def _valid(nodes):
     return out
 
 
-def _corrected_attitude(corr: Node, epoch_ns: int):
+def _corrected_attitude(corr: Node, epoch_ns: int) -> _Angles:
     block = corr.child("Corrected_Attitude")
     samples = block.children("Angles")
     if len(samples) < 2:
@@ -185,7 +187,7 @@ def _corrected_attitude(corr: Node, epoch_ns: int):
     return t, column(good, "YAW"), column(good, "PITCH"), column(good, "ROLL")
 
 
-def _aocs_attitude(aocs: Node, epoch_ns: int):
+def _aocs_attitude(aocs: Node, epoch_ns: int) -> _Angles:
     alist = aocs.child("Angles_List")
     absolute = alist.children("Angles")
     if not absolute:
@@ -231,7 +233,9 @@ def _aocs_attitude(aocs: Node, epoch_ns: int):
     return ts, angles[0], angles[1], angles[2]
 
 
-def _look_angles(config: Node, band: Optional[int], n_cols: int):
+def _look_angles(
+    config: Node, band: Optional[int], n_cols: int
+) -> Tuple[str, np.ndarray, np.ndarray, np.ndarray]:
     lst = config.child("Instrument_Look_Angles_List")
     sets = lst.children("Instrument_Look_Angles")
     if not sets:
@@ -282,7 +286,7 @@ def _frame(root: Node) -> Optional[np.ndarray]:
     )
 
 
-def parse_dimap_v1(path, *, band: Optional[int] = None) -> DimapV1Product:
+def parse_dimap_v1(path: PathLike, *, band: Optional[int] = None) -> DimapV1Product:
     """Read every block a SPOT 1–5 level 1A product's model needs, checked, as arrays.
 
     Raises
@@ -381,16 +385,22 @@ def build_model(
         else "/Satellite_Attitudes/Raw_Attitudes/Aocs_Attitude/Angular_Speeds_List"
     )
 
-    def att_error(message):
+    def att_error(message: str) -> ProductError:
         return ProductError(message, path=prod.path, field=att_path)
 
     ypr = np.stack([prod.yaw_rad, prod.pitch_rad, prod.roll_rad], axis=1)
     at, ypr = extend_samples(prod.att_times_s, ypr, t_first, t_last, error=att_error)
     with _as_product_error(prod.path, att_path):
-        attitude = OrbitalYawPitchRoll(at, ypr[:, 0], ypr[:, 1], ypr[:, 2], platform)
+        attitude = OrbitalYawPitchRoll(
+            _floats(at), _floats(ypr[:, 0]), _floats(ypr[:, 1]), _floats(ypr[:, 2]), platform
+        )
     with _as_product_error(prod.path, prod.look_angles_path):
         camera = TabulatedLookAngles(
-            prod.n_cols, prod.detector_cols, prod.psi_x_rad, prod.psi_y_rad, axes="spot"
+            prod.n_cols,
+            _floats(prod.detector_cols),
+            _floats(prod.psi_x_rad),
+            _floats(prod.psi_y_rad),
+            axes="spot",
         )
     with _as_product_error(prod.path, _STRIP + "/Sensor_Configuration/Time_Stamp"):
         timing = AffineLineTiming(prod.row0_s, prod.line_period_s)
@@ -407,8 +417,12 @@ def build_model(
     )
 
 
+def _floats(a: np.ndarray) -> Tuple[float, ...]:
+    return tuple(float(x) for x in np.ravel(a))
+
+
 @contextmanager
-def _as_product_error(file: str, field: str):
+def _as_product_error(file: str, field: str) -> Iterator[None]:
     """Turn a component's ``ValueError`` (bad values) into a ProductError naming the
     file and the element the values came from."""
     try:
@@ -420,7 +434,7 @@ def _as_product_error(file: str, field: str):
 
 
 def read_dimap_v1(
-    path,
+    path: PathLike,
     *,
     band: Optional[int] = None,
     aberration: bool = False,

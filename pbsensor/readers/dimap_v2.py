@@ -44,7 +44,7 @@ import os
 import re
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Dict, List, Optional, Tuple
+from typing import Any, Dict, Iterator, List, Optional, Tuple
 
 import numpy as np
 
@@ -58,6 +58,7 @@ from ..sensor.product_model import ProductModel
 from ..sensor.scene import Scene
 from ._xml import (
     Node,
+    PathLike,
     check_increasing,
     ephemeris_covering,
     extend_samples,
@@ -179,7 +180,7 @@ def _line_period_s(stamp: Node, profile: str) -> float:
     return period
 
 
-def _ephemeris(model: Node, epoch_ns: int):
+def _ephemeris(model: Node, epoch_ns: int) -> Tuple[Node, np.ndarray, np.ndarray, np.ndarray]:
     plist = model.child("Ephemeris/Point_List")
     points = plist.children("Point")
     if len(points) < 2:
@@ -200,7 +201,7 @@ def _ephemeris(model: Node, epoch_ns: int):
     return plist, seconds_between(tns, epoch_ns), pos, vel
 
 
-def _quaternion_list(att: Node, epoch_ns: int):
+def _quaternion_list(att: Node, epoch_ns: int) -> Tuple[np.ndarray, np.ndarray]:
     qlist = att.child("Quaternion_List")
     quats = qlist.children("Quaternion")
     if len(quats) < 2:
@@ -216,7 +217,9 @@ def _quaternion_list(att: Node, epoch_ns: int):
     return seconds_between(tns, epoch_ns), q / norm[:, None]
 
 
-def _polynomial_quaternions(att: Node, start_ns: int, epoch_ns: int):
+def _polynomial_quaternions(
+    att: Node, start_ns: int, epoch_ns: int
+) -> Tuple[float, float, np.ndarray]:
     poly = att.child("Polynomial_Quaternions")
     offset = poly.number("OFFSET")
     scale = poly.number("SCALE")
@@ -257,7 +260,9 @@ def _coefficients(node: Node, stem: str) -> np.ndarray:
     return np.array([node.number(f"{stem}_{k}") for k in range(deg + 1)])
 
 
-def _look_angles(model: Node, profile: str, band: Optional[str], n_cols: int):
+def _look_angles(
+    model: Node, profile: str, band: Optional[str], n_cols: int
+) -> Tuple[str, str, float, np.ndarray, np.ndarray]:
     calib = model.child("Geometric_Calibration/Instrument_Calibration")
     blist = calib.find("Band_Calibration_List")
     if blist is not None:
@@ -314,7 +319,7 @@ def _extent(root: Node) -> Optional[np.ndarray]:
     )
 
 
-def parse_dimap_v2(path, *, band: Optional[str] = None) -> DimapV2Product:
+def parse_dimap_v2(path: PathLike, *, band: Optional[str] = None) -> DimapV2Product:
     """Read every block a DIMAP V2 sensor product's model needs, checked, as arrays.
 
     Raises
@@ -409,21 +414,24 @@ def build_model(
         file=prod.path,
         field=_MODEL + "/Ephemeris/Point_List",
     )
+    attitude: Any
     if prod.poly_coefs is not None:
+        assert prod.poly_offset_s is not None and prod.poly_scale_s is not None
         with _as_product_error(prod.path, _MODEL + "/Attitudes/Polynomial_Quaternions"):
             attitude = PolynomialQuaternionAttitude(
-                prod.poly_offset_s, prod.poly_scale_s, prod.poly_coefs
+                prod.poly_offset_s, prod.poly_scale_s, _tuples(prod.poly_coefs)
             )
     else:
+        assert prod.quat_times_s is not None and prod.quat_wxyz is not None
         q_node = _node_at(prod.path, _MODEL + "/Attitudes/Quaternion_List")
         qt, qw = extend_samples(
             prod.quat_times_s, _aligned(prod.quat_wxyz), t_first, t_last, error=q_node.error
         )
         with _as_product_error(prod.path, q_node.path):
-            attitude = QuaternionAttitude(qt, qw)
+            attitude = QuaternionAttitude(_floats(qt), _tuples(qw))  # type: ignore[arg-type]
     with _as_product_error(prod.path, prod.look_angles_path):
         camera = PolynomialLookAngles(
-            prod.n_cols, prod.first_col, prod.xlos, prod.ylos, axes="dimap_v2"
+            prod.n_cols, prod.first_col, _floats(prod.xlos), _floats(prod.ylos), axes="dimap_v2"
         )
     with _as_product_error(prod.path, _MODEL + "/Time/Time_Stamp/LINE_PERIOD"):
         timing = AffineLineTiming(0.0, prod.line_period_s)
@@ -440,6 +448,14 @@ def build_model(
     )
 
 
+def _floats(a: np.ndarray) -> Tuple[float, ...]:
+    return tuple(float(x) for x in np.ravel(a))
+
+
+def _tuples(a: np.ndarray) -> Tuple[Tuple[float, ...], ...]:
+    return tuple(tuple(float(x) for x in r) for r in np.asarray(a))
+
+
 def _aligned(q: np.ndarray) -> np.ndarray:
     """Quaternions with neighbour signs aligned (before extrapolating end samples)."""
     q = np.array(q, dtype=float)
@@ -450,7 +466,7 @@ def _aligned(q: np.ndarray) -> np.ndarray:
 
 
 @contextmanager
-def _as_product_error(file: str, field: str):
+def _as_product_error(file: str, field: str) -> Iterator[None]:
     """Turn a component's ``ValueError`` (bad values) into a ProductError naming the
     file and the element the values came from."""
     try:
@@ -467,7 +483,7 @@ def _node_at(file: str, path: str) -> Node:
 
 
 def read_dimap_v2(
-    path,
+    path: PathLike,
     *,
     band: Optional[str] = None,
     aberration: bool = False,
