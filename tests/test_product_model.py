@@ -1,0 +1,353 @@
+"""ProductModel and its components against independent facts (closed forms, scipy)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pbsensor.attitude.orbital_ypr import OrbitalYawPitchRoll, spot_orbital_frame, ypr_matrix
+from pbsensor.attitude.polynomial import PolynomialAttitude
+from pbsensor.attitude.quaternion import (
+    PolynomialQuaternionAttitude,
+    QuaternionAttitude,
+    lagrange_weights,
+    quaternion_attitude_from_dict,
+    quaternion_to_matrix,
+)
+from pbsensor.enums import Status
+from pbsensor.geodesy.rotations import roll_pitch_yaw_matrix
+from pbsensor.platforms.ephemeris import StateVectorEphemeris
+from pbsensor.sensor.corrections import LIGHT_SPEED_M_S, RayCorrections, saastamoinen_k
+from pbsensor.sensor.line_of_sight import (
+    DetectorArrayCamera,
+    PolynomialLookAngles,
+    TabulatedLookAngles,
+    line_of_sight_from_dict,
+)
+from pbsensor.sensor.line_timing import (
+    AffineLineTiming,
+    PiecewiseLineTiming,
+    line_timing_from_dict,
+)
+from pbsensor.sensor.product_model import ProductModel, product_model_from_dict
+
+Rotation = pytest.importorskip("scipy.spatial.transform").Rotation
+
+
+# ---------------------------------------------------------------------- quaternions
+def test_quaternion_matrix_matches_scipy():
+    rng = np.random.default_rng(1)
+    q = rng.normal(size=(50, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    ours = quaternion_to_matrix(q)  # (w, x, y, z)
+    ref = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()  # scipy: (x, y, z, w)
+    assert np.abs(ours - ref).max() < 1e-14
+
+
+def test_quaternion_attitude_sign_flips_and_interpolation():
+    # a steady rotation about an oblique axis, samples with random sign flips
+    axis = np.array([1.0, -2.0, 0.5]) / np.linalg.norm([1.0, -2.0, 0.5])
+    t = np.arange(20.0) * 0.5
+    ang = 0.3 + 0.02 * t
+    q = np.column_stack([np.cos(ang / 2), np.sin(ang / 2)[:, None] * axis])
+    flips = np.where(np.random.default_rng(2).random(20) < 0.5, -1.0, 1.0)
+    att = QuaternionAttitude(t, q * flips[:, None])
+    tt = np.linspace(0.0, t[-1], 77)
+    ref = Rotation.from_rotvec((0.3 + 0.02 * tt)[:, None] * axis).as_matrix()
+    assert np.abs(att.matrix(tt) - ref).max() < 1e-12
+    assert np.isnan(att.matrix(t[-1] + 0.1)).all()
+    again = quaternion_attitude_from_dict(att.to_dict())
+    assert np.abs(again.matrix(tt) - att.matrix(tt)).max() == 0.0
+
+
+def test_lagrange_exact_on_polynomials_uneven_clamped():
+    rng = np.random.default_rng(3)
+    T = np.cumsum(rng.uniform(0.5, 2.0, 30))
+    coef = rng.normal(size=8)
+    f = np.polynomial.polynomial.polyval((T - T.mean()) / 10, coef)
+    t = np.concatenate([[T[0], T[0] + 0.01, T[-1] - 0.01, T[-1]], rng.uniform(T[0], T[-1], 50)])
+    idx, L = lagrange_weights(T, t, 8)
+    got = (L * f[idx]).sum(axis=1)
+    want = np.polynomial.polynomial.polyval((t - T.mean()) / 10, coef)
+    assert np.abs(got - want).max() < 1e-9 * np.abs(want).max()
+    assert idx.min() == 0 and idx.max() == T.size - 1  # windows clamped at both ends
+
+
+def test_ephemeris_lagrange8_uneven_exact_on_polynomial_motion():
+    rng = np.random.default_rng(4)
+    T = np.cumsum(rng.uniform(0.5, 1.5, 16))
+    T -= T[0]
+    # a degree-7 motion in each axis around an orbit-like position (m, m/s)
+    c = rng.normal(size=(3, 8)) * np.array([1e3, 7e3, 1.0, 1e-2, 1e-4, 1e-6, 1e-8, 1e-10])
+    c[:, 0] += [7.0e6, 0.0, 1.0e5]
+
+    def pv(t):
+        p = np.stack([np.polynomial.polynomial.polyval(t, ci) for ci in c], -1)
+        dc = [np.polynomial.polynomial.polyder(ci) for ci in c]
+        v = np.stack([np.polynomial.polynomial.polyval(t, d) for d in dc], -1)
+        return p, v
+
+    P, V = pv(T)
+    eph = StateVectorEphemeris(T, P, V, method="lagrange")
+    assert eph.n_points == 8
+    t = rng.uniform(T[0], T[-1], 200)
+    S, W = eph.position_velocity(t)
+    Pt, Vt = pv(t)
+    assert np.abs(S - Pt).max() < 1e-5
+    assert np.abs(W - Vt).max() < 1e-7
+
+
+def test_polynomial_quaternions():
+    c = np.array(
+        [
+            [0.9, 0.01, 0.0, 0.0],
+            [0.1, 0.0, 1e-3, 0.0],
+            [0.2, -0.01, 0.0, 1e-4],
+            [0.3, 0.0, 0.0, 0.0],
+        ]
+    )
+    att = PolynomialQuaternionAttitude(100.0, 10.0, c)
+    t = np.array([90.0, 100.0, 125.0])
+    u = (t - 100.0) / 10.0
+    q = np.stack([np.polynomial.polynomial.polyval(u, ck) for ck in c], -1)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    ref = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()
+    assert np.abs(att.matrix(t) - ref).max() < 1e-14
+    assert np.abs(quaternion_attitude_from_dict(att.to_dict()).matrix(t) - ref).max() < 1e-14
+
+
+# ---------------------------------------------------------------------- orbital ypr
+def test_ypr_matrix_is_a_rotation_and_small_angle_form():
+    M = ypr_matrix(0.3, -0.2, 0.1)
+    assert np.abs(M @ M.T - np.eye(3)).max() < 1e-15
+    assert abs(np.linalg.det(M) - 1.0) < 1e-15
+    assert np.abs(ypr_matrix(0.0, 0.0, 0.0) - np.eye(3)).max() == 0.0
+    P = np.array([7.0e6, 0.0, 0.0])
+    V = np.array([0.0, 7.5e3, 0.0])
+    F = spot_orbital_frame(P, V)
+    # Z2 radial, X2 = V x Z2 (= -z here), Y2 = Z2 x X2
+    assert np.allclose(F[:, 2], [1, 0, 0]) and np.allclose(F[:, 0], [0, 0, -1])
+    assert np.allclose(F[:, 1], np.cross(F[:, 2], F[:, 0]))
+
+
+# ---------------------------------------------------------------------- timing
+def test_line_timing_round_trips_and_reverse():
+    aff = AffineLineTiming(2.0, -5e-5)
+    r = np.linspace(-100.0, 3e4, 31)
+    assert np.abs(aff.row_of_time(aff.time_s(r)) - r).max() < 1e-9
+    pw = PiecewiseLineTiming([0.0, 1000.0, 5000.0], [0.0, 0.05, 0.25002])
+    assert np.abs(pw.row_of_time(pw.time_s(r)) - r).max() < 1e-7
+    assert pw.breakpoint_rows.tolist() == [1000.0]
+    assert float(pw.time_s(-1000.0)) == pytest.approx(-0.05)  # end slope extended
+    rev = PiecewiseLineTiming([0.0, 1000.0, 5000.0], [0.0, -0.05, -0.25002])
+    assert rev.is_decreasing
+    assert np.abs(rev.row_of_time(rev.time_s(r)) - r).max() < 1e-7
+    for tl in (aff, pw, rev):
+        assert np.array_equal(line_timing_from_dict(tl.to_dict()).time_s(r), tl.time_s(r))
+    with pytest.raises(ValueError):
+        PiecewiseLineTiming([0.0, 1.0, 2.0], [0.0, 1.0, 0.5])
+
+
+# ---------------------------------------------------------------------- cameras
+def test_cameras_invert_and_directions():
+    poly = PolynomialLookAngles(1000, 0.0, [-0.02, 4e-5, 1e-10], [0.003, 1e-7], "dimap_v2")
+    tab = TabulatedLookAngles(
+        1000, [0.0, 500.0, 999.0], [0.001, 0.0012, 0.0011], [-0.02, 0.0, 0.0199], "spot"
+    )
+    det = DetectorArrayCamera(1000, 13246.0, -0.259, 140.7, 0.01, 0.008, (0.9, 0.1, -0.2, 0.3))
+    cols = np.linspace(-10.0, 1010.0, 23)
+    for cam in (poly, tab, det):
+        a, b = cam.ratios(cols)
+        assert np.abs(cam.col_of_across(b) - cols).max() < 1e-8
+        u = cam.directions(cols)
+        assert np.abs((u * u).sum(axis=0) - 1).max() < 1e-15
+        C = cam.chart
+        assert np.abs(C.T @ C - np.eye(3)).max() < 1e-15
+        again = line_of_sight_from_dict(cam.to_dict())
+        assert np.abs(again.directions(cols) - u).max() == 0.0
+    # the conventions, written out
+    c = 123.0
+    x = c - 0.0
+    tx = -0.02 + 4e-5 * x + 1e-10 * x * x
+    ty = 0.003 + 1e-7 * x
+    want = np.array([ty, -tx, 1.0]) / np.linalg.norm([ty, -tx, 1.0])
+    assert np.abs(poly.directions(c)[:, 0] - want).max() < 1e-15
+    px, py = tab.angles(250.0)
+    w = np.array([-np.tan(py), np.tan(px), -1.0])
+    assert np.abs(tab.directions(250.0)[:, 0] - w / np.linalg.norm(w)).max() < 1e-15
+    th = 0.01
+    dcam = np.array([-0.259 + c * 0.008 * np.sin(th), 140.7 - c * 0.008 * np.cos(th), 13246.0])
+    q = np.array([0.9, 0.1, -0.2, 0.3]) / np.linalg.norm([0.9, 0.1, -0.2, 0.3])
+    dbody = Rotation.from_quat(q[[1, 2, 3, 0]]).apply(dcam)
+    assert np.abs(det.directions(c)[:, 0] - dbody / np.linalg.norm(dbody)).max() < 1e-15
+
+
+# ---------------------------------------------------------------------- corrections
+def test_aberration_magnitude_is_v_over_c():
+    c = RayCorrections(aberration=True)
+    S = np.array([[7.0e6], [0.0], [0.0]])
+    V = np.array([[0.0], [0.0], [7.5e3]])  # along z; the Earth-rotation term is along y
+    d = np.array([[-1.0], [0.0], [0.0]])
+    g = c.apply(S, V, np.array([600.0]), np.array([6.4e6]), np.array([1.0]), d, 0.0)
+    g = g[:, 0] / np.linalg.norm(g[:, 0])
+    ang = np.arctan2(np.hypot(g[1], g[2]), -g[0])
+    rho_omega = 6.0e5 * 2 * np.pi / 86164.0905  # range 7e6 - 6.4e6 m
+    assert ang == pytest.approx(np.hypot(7.5e3, rho_omega) / LIGHT_SPEED_M_S, rel=1e-9)
+    assert g[2] < 0  # the geometric ray lies behind the apparent one
+    # Earth-rotation term: with V = 0 the shift is omega_E * rho / c (rho = 7e6 - 6.4e6)
+    g2 = c.apply(S, 0 * V, np.array([600.0]), np.array([6.4e6]), np.array([1.0]), d, 0.0)
+    ang2 = np.arctan2(np.hypot(g2[1, 0], g2[2, 0]), -g2[0, 0])
+    assert ang2 == pytest.approx(2 * np.pi / 86164.0905 * 6.0e5 / LIGHT_SPEED_M_S, rel=1e-9)
+
+
+def test_refraction_turns_toward_nadir_by_k_tan_alpha():
+    c = RayCorrections(refraction=True)
+    S = np.array([[7.0e6], [0.0], [0.0]])
+    alpha = 0.3
+    d = np.array([[-np.cos(alpha)], [np.sin(alpha)], [0.0]])
+    H = np.array([620.0])
+    g = c.apply(S, np.zeros((3, 1)), H, np.array([6.38e6]), np.power(0.854, H - 11), d, 500.0)
+    new_alpha = np.arctan2(g[1, 0], -g[0, 0])
+    K = saastamoinen_k(620.0, 0.5)
+    assert 1e-7 < K < 1e-4
+    assert alpha - new_alpha == pytest.approx(K * np.tan(alpha), rel=1e-9)
+    assert abs(np.linalg.norm(g[:, 0]) - 1) < 1e-15
+
+
+def test_corrections_invert():
+    c = RayCorrections(True, True)
+    rng = np.random.default_rng(5)
+    n = 50
+    S = np.array([7.0e6, 1e5, 2e5])[:, None] + rng.normal(size=(3, n)) * 1e4
+    V = np.array([0.0, 1e3, 7.4e3])[:, None] + rng.normal(size=(3, n))
+    d = -S / np.linalg.norm(S, axis=0) + rng.normal(size=(3, n)) * 0.1
+    d /= np.linalg.norm(d, axis=0)
+    args = (
+        S,
+        V,
+        np.full(n, 620.0),
+        np.full(n, 6.37e6),
+        np.full(n, 0.854**609),
+    )
+    g = c.apply(*args, d, 300.0)
+    g /= np.linalg.norm(g, axis=0)
+    back = c.invert(*args, g, 300.0)
+    assert np.abs(back - d).max() < 1e-14
+
+
+# ---------------------------------------------------------------------- a product model
+def _synthetic(reverse=False, attitude_kind="quaternions", timing_kind="affine", n_rows=3000):
+    """A WorldView-like product on a Keplerian-ish arc (positions from a circular
+    orbit, exact velocities), nadir-looking quaternions with a small drift."""
+    r0, w = 7.1e6, 1.06e-3
+    T = np.arange(-20.0, 20.0 + 1e-9, 0.5)
+    inc = np.radians(98.0)
+
+    def pos(t):
+        u = w * t
+        p = np.stack([np.cos(u), np.sin(u) * np.cos(inc), np.sin(u) * np.sin(inc)], -1) * r0
+        v = np.stack([-np.sin(u), np.cos(u) * np.cos(inc), np.cos(u) * np.sin(inc)], -1) * r0 * w
+        # Earth-fixed: remove the Earth's rotation
+        om = 7.292115e-5
+        c, s = np.cos(om * t), np.sin(om * t)
+        pe = np.stack([c * p[:, 0] + s * p[:, 1], -s * p[:, 0] + c * p[:, 1], p[:, 2]], -1)
+        ve = np.stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], v[:, 2]], -1)
+        ve += om * np.stack([pe[:, 1], -pe[:, 0], 0 * pe[:, 2]], -1)
+        return pe, ve
+
+    P, V = pos(T)
+    eph = StateVectorEphemeris(T, P, V, method="lagrange")
+    # body: z to nadir, x along-track
+    z = -P / np.linalg.norm(P, axis=1, keepdims=True)
+    y = np.cross(z, V)
+    y /= np.linalg.norm(y, axis=1, keepdims=True)
+    x = np.cross(y, z)
+    R = np.stack([x, y, z], -1)
+    tilt = Rotation.from_euler("xyz", np.stack([0.2 + 0.001 * T, 0.05 + 0 * T, 0.01 * T], -1))
+    Rb = R @ tilt.as_matrix()
+    q = Rotation.from_matrix(Rb).as_quat()[:, [3, 0, 1, 2]]
+    if attitude_kind == "quaternions":
+        att = QuaternionAttitude(T, q)
+    else:
+        raise ValueError(attitude_kind)
+    period = 5e-4 * (-1 if reverse else 1)
+    if timing_kind == "affine":
+        timing = AffineLineTiming(0.0, period)
+    else:
+        timing = PiecewiseLineTiming([0.0, 1000.0, 2500.0], [0.0, 1000 * period, 2500.5 * period])
+    cam = PolynomialLookAngles(2000, 0.0, [-0.01, 1e-5, 2e-11], [0.002, 1e-7, 1e-11])
+    return ProductModel(cam, eph, att, timing, n_rows)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {},
+        {"reverse": True},
+        {"timing_kind": "piecewise"},
+        {"reverse": True, "timing_kind": "piecewise"},
+    ],
+)
+@pytest.mark.parametrize("corr", [(False, False), (True, True)])
+def test_product_model_localize_matches_exact_and_project_inverts(kw, corr):
+    m = _synthetic(**kw).with_corrections(*corr)
+    rng = np.random.default_rng(6)
+    n = 4000
+    row = rng.uniform(-50, m.n_rows + 50, n)
+    col = rng.uniform(-20, m.n_cols + 20, n)
+    h = rng.uniform(-200, 4000, n)
+    lon, lat, st = m.localize(row, col, h, return_status=True)
+    assert (st == 0).all()
+    # exact evaluation (no table) gives the same ground point
+    S, u = m.ray(row, col, exact=True, h=h)
+    X = m.earth.to_cartesian(lon, lat, h)
+    off = np.cross((X.T - S), u)
+    assert np.abs(off).max() < 2e-6 * 1e3  # metres off the exact ray (table: 1e-6 m, 1e-12 rad)
+    r2, c2, st2 = m.project(lon, lat, h, return_status=True)
+    assert (st2 == 0).all()
+    assert np.abs(r2 - row).max() < 1e-6
+    assert np.abs(c2 - col).max() < 1e-6
+
+
+def test_reverse_scan_mirrors():
+    fwd = _synthetic()
+    rev = _synthetic(reverse=True)
+    rows = np.array([10.0, 500.0, 2900.0])
+    a = fwd.localize(rows, 100.0, 0.0)
+    b = rev.localize(-rows, 100.0, 0.0)  # time t = -row * period
+    assert np.abs(np.array(a) - np.array(b)).max() < 1e-9
+
+
+def test_attitude_correction_composes_in_body_frame():
+    m = _synthetic()
+    corr = PolynomialAttitude([1e-5, 2e-7], [-3e-6], [0.0])
+    mc = m.with_attitude_correction(corr)
+    t = m.time_s(np.array([100.0]))
+    want = m.attitude.matrix(t) @ roll_pitch_yaw_matrix(*corr.angles(t))
+    assert np.abs(mc.attitude_matrix(t) - want).max() < 1e-15
+    lon, lat = mc.localize(100.0, 500.0, 0.0)
+    assert np.hypot(*np.subtract(m.localize(100.0, 500.0, 0.0), (lon, lat))) > 1e-5
+    r, c = mc.project(lon, lat, 0.0)
+    assert abs(r - 100.0) < 1e-6 and abs(c - 500.0) < 1e-6
+    again = product_model_from_dict(mc.to_dict())
+    assert np.abs(np.array(again.localize(100.0, 500.0, 0.0)) - (lon, lat)).max() == 0.0
+
+
+def test_status_out_of_range_missed_invalid():
+    m = _synthetic()
+    v0, v1 = m.valid_rows
+    lon, lat, st = m.localize([v1 + 10.0, 100.0, np.nan], [0.0, 1e7, 0.0], 0.0, return_status=True)
+    assert st.tolist() == [Status.OUT_OF_RANGE, Status.MISSED_EARTH, Status.INVALID_INPUT]
+    assert np.isnan(lon).all()
+    # a ground point whose row lies beyond the ephemeris
+    far = m.localize(v1 - 5.0, 100.0, 0.0)
+    assert np.isfinite(far).all()
+    lon2, lat2 = m.localize(1500.0, 1000.0, 0.0)
+    r, c, st = m.project([lon2, lon2 + 180.0], [lat2, -lat2], 0.0, return_status=True)
+    assert st[0] == 0 and st[1] != 0 and np.isnan(r[1])
+    # a ground point beyond the end of the ephemeris, along the track
+    a = np.array(m.localize(v1 - 1005.0, 1000.0, 0.0))
+    b = np.array(m.localize(v1 - 5.0, 1000.0, 0.0))
+    beyond = b + (b - a) * 3.0
+    r, c, st = m.project(beyond[0], beyond[1], 0.0, return_status=True)
+    assert st == Status.OUT_OF_RANGE and np.isnan(r)
