@@ -61,54 +61,44 @@ _IMD_TEXT = re.compile(rb'\A\s*version\s*=\s*"[^"\n]*"\s*;')
 _IMD_KEYS = re.compile(rb"(?m)^\s*(?:BEGIN_GROUP|satId|productOrderId|generationTime)\s*=")
 
 
-class _Done(Exception):
-    pass
-
-
 def _scan_head(head: bytes) -> dict:
-    """Root tag and the DIMAP identification fields found in the head of a file."""
+    """Root tag and the DIMAP identification fields found in the head of a file (a
+    document type declaration or entity stops the scan: such files are not products)."""
     info: dict = {"root": None, "format": None, "format_version": None, "profile": None}
-    stack: list = []
     text: list = []
 
     def start(tag, attrs):
         tag = tag.rsplit(":", 1)[-1]
         if info["root"] is None:
             info["root"] = tag
-        stack.append(tag)
         text.clear()
-        if tag == "METADATA_FORMAT":
+        if tag == "METADATA_FORMAT" and info["format_version"] is None:
             info["format_version"] = attrs.get("version")
 
     def end(tag):
         tag = tag.rsplit(":", 1)[-1]
-        value = "".join(text).strip()
-        if tag == "METADATA_FORMAT":
-            info["format"] = value
-        elif tag == "METADATA_PROFILE":
-            info["profile"] = value
-        if stack:
-            stack.pop()
+        if tag == "METADATA_FORMAT" and info["format"] is None:
+            info["format"] = "".join(text).strip()
+        elif tag == "METADATA_PROFILE" and info["profile"] is None:
+            info["profile"] = "".join(text).strip()
         text.clear()
-        if info["format"] is not None and info["profile"] is not None:
-            raise _Done
-        if info["root"] not in ("Dimap_Document", "DIMAP_Document"):
-            raise _Done  # not DIMAP: the root tag is all we need
+
+    def refuse(*_args):
+        raise ValueError("document type declaration")
 
     parser = expat.ParserCreate()
     parser.StartElementHandler = start
     parser.EndElementHandler = end
     parser.CharacterDataHandler = text.append
-
-    def refuse(*_a):
-        raise _Done
-
+    parser.StartDoctypeDeclHandler = refuse
     parser.EntityDeclHandler = refuse
     parser.SetParamEntityParsing(expat.XML_PARAM_ENTITY_PARSING_NEVER)
     try:
         parser.Parse(head, False)
-    except (_Done, expat.ExpatError):
-        pass
+    except ValueError:
+        return {"root": None, "format": None, "format_version": None, "profile": None}
+    except expat.ExpatError:
+        pass  # a head that is not XML, or XML cut mid-element: what was read stands
     return info
 
 

@@ -109,11 +109,15 @@ def parse_xml(path: PathLike, *, max_bytes: int = MAX_XML_BYTES) -> "Node":
     parser = expat.ParserCreate()
     parser.buffer_text = True
 
-    def refuse_doctype(*_args):
-        raise _Refused("a document type declaration (DTD or entities) is not allowed")
+    def refuse_doctype(*_args: Any) -> None:
+        raise ProductError(
+            "not a plain XML document: a document type declaration (DTD or entities) "
+            "is not allowed",
+            path=path,
+        )
 
-    def refuse_entity(*_args):
-        raise _Refused("external entities are not allowed")
+    def refuse_entity(*_args: Any) -> int:
+        raise ProductError("not a plain XML document: external entities are not allowed", path=path)
 
     parser.StartDoctypeDeclHandler = refuse_doctype
     parser.EntityDeclHandler = refuse_doctype
@@ -125,8 +129,6 @@ def parse_xml(path: PathLike, *, max_bytes: int = MAX_XML_BYTES) -> "Node":
     try:
         parser.Parse(data, True)
         root = builder.close()
-    except _Refused as exc:
-        raise ProductError(f"not a plain XML document: {exc}", path=path) from None
     except expat.ExpatError as exc:
         raise ProductError(
             f"not well-formed XML: {expat.ErrorString(exc.code)} "
@@ -136,10 +138,6 @@ def parse_xml(path: PathLike, *, max_bytes: int = MAX_XML_BYTES) -> "Node":
     except AssertionError:  # TreeBuilder.close on an empty document
         raise ProductError("not well-formed XML: no element found", path=path) from None
     return Node(root, root.tag, path)
-
-
-class _Refused(Exception):
-    """Internal: a construct the safe parser refuses (turned into ProductError)."""
 
 
 # ---------------------------------------------------------------------- numbers
