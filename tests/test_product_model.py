@@ -351,3 +351,33 @@ def test_status_out_of_range_missed_invalid():
     beyond = b + (b - a) * 3.0
     r, c, st = m.project(beyond[0], beyond[1], 0.0, return_status=True)
     assert st == Status.OUT_OF_RANGE and np.isnan(r)
+
+
+def test_spot_orbital_ypr_model_round_trip():
+    base = _synthetic()
+    eph = base.platform
+    T = np.arange(-10.0, 10.0 + 1e-9, 0.125)
+    yaw = 0.01 + 1e-4 * T
+    pitch = -0.02 + 1e-5 * T
+    roll = 0.15 + 2e-4 * T
+    att = OrbitalYawPitchRoll(T, yaw, pitch, roll, eph)
+    t = np.array([-3.3, 0.0, 7.77])
+    P, V = eph.position_velocity(t)
+    want = spot_orbital_frame(P, V) @ ypr_matrix(
+        np.interp(t, T, yaw), np.interp(t, T, pitch), np.interp(t, T, roll)
+    )
+    assert np.abs(att.matrix(t) - want).max() < 1e-15
+    cols = np.arange(0.0, 3000.0, 100.0)
+    cam = TabulatedLookAngles(3000, cols, 0.001 + 1e-8 * cols, -0.05 + 3.3e-5 * cols, "spot")
+    m = ProductModel(cam, eph, att, AffineLineTiming(-5.0, 7.5e-4), 8000)
+    rng = np.random.default_rng(8)
+    row = rng.uniform(0, 7999, 2000)
+    col = rng.uniform(0, 2999, 2000)
+    lon, lat, st = m.localize(row, col, 100.0, return_status=True)
+    assert (st == 0).all()
+    r2, c2, st2 = m.project(lon, lat, 100.0, return_status=True)
+    assert (st2 == 0).all()
+    assert np.abs(r2 - row).max() < 1e-6 and np.abs(c2 - col).max() < 1e-6
+    # the table cells sit on the 8 Hz attitude samples (uneven in rows: not uniform)
+    again = product_model_from_dict(m.to_dict())
+    assert np.abs(np.array(again.localize(row, col, 100.0)) - (lon, lat)).max() < 1e-12

@@ -161,9 +161,10 @@ def _sibling(path: Path, ext: str) -> Optional[Path]:
     return None
 
 
-def read_worldview_blocks(path) -> Dict[str, Node]:
+def read_worldview_blocks(path, required=("IMD", "EPH", "ATT", "GEO")) -> Dict[str, Node]:
     """The ISD blocks (``IMD``, ``EPH``, ``ATT``, ``GEO``, ``RPB``) as nodes, from
-    the XML or from the separate files next to ``path``."""
+    the XML or from the separate files next to ``path``; a missing block of
+    ``required`` is an error, others are left out."""
     p = Path(os.fspath(path))
     try:
         head = read_head(p, 512)
@@ -177,12 +178,16 @@ def read_worldview_blocks(path) -> Dict[str, Node]:
         for name in _BLOCKS:
             node = root.find(name)
             if node is None:
-                raise root.error(f"missing block {name}", name)
+                if name in required:
+                    raise root.error(f"missing block {name}", name)
+                continue
             blocks[name] = node
         return blocks
     blocks = {}
     for name in _BLOCKS:
         f = _sibling(p, "." + name)
+        if f is None and name not in required:
+            continue
         if f is None:
             raise ProductError(
                 f"missing the .{name} file of the separate-file product next to it",
@@ -409,7 +414,7 @@ _RPB_COEFS = {
 
 def read_worldview_rpc(path) -> RPC:
     """The vendor RPC (``RPB`` block) of a WorldView product, 0-based lines/samples."""
-    blocks = read_worldview_blocks(path)
+    blocks = read_worldview_blocks(path, required=("IMD", "RPB"))
     rpb = blocks["RPB"]
     img = rpb.child("IMAGE")
     kw: dict = {k: img.number(v) for k, v in _RPB_FIELDS.items()}
