@@ -1,4 +1,9 @@
-"""Benchmark of the GIS products (issue 4): RPC fit, footprint, geolocation grid.
+"""Benchmark of the GIS products (issue 4): RPC fit, footprint, geolocation grid; and
+of the real products (issue 10): ``localize``/``project`` throughput of a WorldView
+ProductModel against the demo scene in the same run (target: within 2x).
+
+Run ``python benchmarks/bench_products.py`` for everything, ``... real`` for the real
+products part only (``PBSENSOR_SHARED`` locates the fixtures).
 
 Targets: fit <= 1 s with max error <= 1e-4 px, footprint <= 50 ms, full Pléiades-size
 scene (35714 x 30000 px) geolocation grid at step 32 <= 5 s.  Prints the figures; run
@@ -165,5 +170,59 @@ def main():
     )
 
 
+def _throughput(model, n_rows, n_cols, n=300_000, repeat=5, seed=10):
+    """Best-of points/s of localize and project (random points, h in [0, 1000] m)."""
+    rng = np.random.default_rng(seed)
+    row = rng.uniform(0, n_rows - 1, n)
+    col = rng.uniform(0, n_cols - 1, n)
+    h = rng.uniform(0.0, 1000.0, n)
+    lon, lat = model.localize(row[:16], col[:16], h[:16])  # tables and P0 built here
+    model.project(lon, lat, h[:16])
+    tl, _, (lon, lat) = best_of(lambda: model.localize(row, col, h), repeat)
+    tp, _, (r2, c2) = best_of(lambda: model.project(lon, lat, h), repeat)
+    err = float(np.nanmax(np.hypot(r2 - row, c2 - col)))
+    return n / tl, n / tp, err
+
+
+def bench_real_products():
+    """WorldView product model vs the demo scene, same run, as ratios."""
+    from pathlib import Path
+
+    from pbsensor.readers.worldview import read_worldview
+
+    shared = Path(os.environ.get("PBSENSOR_SHARED", Path(__file__).resolve().parents[2] / "shared"))
+    if not (shared / "data").is_dir():
+        shared = Path("/work/shared")
+    path = shared / "data" / "real_metadata" / "worldview" / "wv_test1.xml"
+    demo = pbsensor.load_scene("demo")
+    t = time.perf_counter()
+    wv = read_worldview(path).model
+    t_read = time.perf_counter() - t
+    t = time.perf_counter()
+    tab = wv.table
+    t_tab = time.perf_counter() - t
+    print(
+        f"real products: {path.name} ({wv.n_rows} x {wv.n_cols} px) read in "
+        f"{t_read * 1e3:.0f} ms, row table {tab.n_cells} cells built in {t_tab * 1e3:.0f} ms"
+    )
+    d = _throughput(demo.model, demo.n_rows, demo.n_cols)
+    rows = [("demo scene (sphere)", d)]
+    for label, m in (
+        ("WorldView, aberration + refraction", wv),
+        ("WorldView, no corrections", wv.with_corrections(False, False)),
+    ):
+        rows.append((label, _throughput(m, m.n_rows, m.n_cols)))
+    for label, (loc, prj, err) in rows:
+        print(
+            f"  {label:36s} localize {loc:9.3e} pt/s ({d[0] / loc:4.2f}x demo)   "
+            f"project {prj:9.3e} pt/s ({d[1] / prj:4.2f}x demo)   round trip {err:.1e} px"
+        )
+    print("  (target: product within 2x of the demo's time per point)")
+
+
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:] == ["real"]:
+        bench_real_products()
+    else:
+        main()
+        bench_real_products()
