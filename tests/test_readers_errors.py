@@ -485,7 +485,10 @@ def test_detection_reads_content_not_names(tmp_path):
     wv = REAL / "worldview" / "wv_test1.xml"
     assert detect_product(wv) == "worldview"
     imd = tmp_path / "x.dat"
-    imd.write_text('version = "28.4";\ngenerationTime = 2015-01-01T00:00:00.000000Z;\n')
+    imd.write_text(
+        'version = "28.4";\ngenerationTime = 2015-01-01T00:00:00.000000Z;\n'
+        'productOrderId = "052254911010_01_P001";\nBEGIN_GROUP = BAND_P\n'
+    )
     assert detect_product(imd) == "worldview"
     # a Pléiades Neo head (DIMAP 3.x) and a DIMAP without version
     neo = _sub(_text(SPOT6), r'<METADATA_FORMAT version="2.12">', '<METADATA_FORMAT version="3.0">')

@@ -26,7 +26,6 @@ the reverse.
 from __future__ import annotations
 
 import os
-import re
 from typing import Any, Optional
 from xml.parsers import expat
 
@@ -35,6 +34,7 @@ from ..sensor.scene import Scene
 from ._xml import PathLike, read_head
 from .dimap_v1 import read_dimap_v1
 from .dimap_v2 import PROFILE_PREFIXES, read_dimap_v2
+from .worldview import detect as _is_worldview_head
 from .worldview import read_worldview
 
 __all__ = [
@@ -57,8 +57,6 @@ SUPPORTED = (
 )
 
 _HEAD_BYTES = 65536
-_IMD_TEXT = re.compile(rb'\A\s*version\s*=\s*"[^"\n]*"\s*;')
-_IMD_KEYS = re.compile(rb"(?m)^\s*(?:BEGIN_GROUP|satId|productOrderId|generationTime)\s*=")
 
 
 def _scan_head(head: bytes) -> dict:
@@ -105,7 +103,8 @@ def _scan_head(head: bytes) -> dict:
 def detect_product(path: PathLike) -> Optional[str]:
     """The product format of a metadata file by its content, or None.
 
-    Returns ``"worldview"`` (ISD XML root ``isd``, or the ``.IMD`` text form),
+    Returns ``"worldview"`` (ISD XML root ``isd``, or the separate ``.IMD``/``.EPH``/…
+    text files as :func:`pbsensor.readers.worldview.detect` recognises them),
     ``"dimap_v2"`` (``Dimap_Document`` with ``METADATA_FORMAT`` version 2.x — 3.x for
     Pléiades Neo — or an
     Airbus V2 profile: S6/S7/PHR/PNEO), ``"dimap_v1"`` (``METADATA_FORMAT`` version 1.x,
@@ -119,12 +118,10 @@ def detect_product(path: PathLike) -> Optional[str]:
         head = read_head(path, _HEAD_BYTES)
     except OSError:
         return None
-    if _IMD_TEXT.match(head) and _IMD_KEYS.search(head):
-        return "worldview"
     info = _scan_head(head)
     root = info["root"]
-    if root == "isd":
-        return "worldview"
+    if root == "isd" or (root is None and _is_worldview_head(head)):
+        return "worldview"  # the ISD XML, or the separate .IMD/.EPH/... text files
     if root not in ("Dimap_Document", "DIMAP_Document"):
         return None
     fmt = (info["format"] or "").upper()
