@@ -238,3 +238,15 @@ def test_spot1_4_integration_is_exact_for_linear_rates(tmp_path, text5):
         (p4.roll_rad, p5.roll_rad),
     ):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)
+
+
+def test_empty_corrected_block_falls_back_to_aocs(tmp_path, text5):
+    text = re.sub(
+        r"<Corrected_Attitude>.*?</Corrected_Attitude>",
+        "<Corrected_Attitude></Corrected_Attitude>",
+        text5,
+        count=1,
+        flags=re.S,
+    )
+    p = parse_dimap_v1(_write(tmp_path, text, "empty_corrected.xml"))
+    assert p.attitude_source == "aocs" and p.yaw_rad.size == 578

@@ -238,9 +238,18 @@ def test_several_bands_need_a_choice(tmp_path):
     text = _text(SPOT6)
     band = re.search(r"<Band_Calibration>.*?</Band_Calibration>", text, re.S).group(0)
     text = text.replace(band, band + band.replace("<BAND_ID>P<", "<BAND_ID>B0<"))
-    bad = _write(tmp_path, text)
-    _expect(bad, parse_dimap_v2, "Band_Calibration_List", "2 bands are calibrated.*P, B0")
+    # equal look angles: no ambiguity, the first band
+    same = _write(tmp_path, text, "same.xml")
+    assert parse_dimap_v2(same).band == "P"
+    other = band.replace("<BAND_ID>P<", "<BAND_ID>B0<").replace(
+        "<XLOS_0>-0.02675", "<XLOS_0>-0.02676"
+    )
+    bad = _write(tmp_path, _text(SPOT6).replace(band, band + other))
+    _expect(
+        bad, parse_dimap_v2, "Band_Calibration_List", "2 bands are calibrated differently.*P, B0"
+    )
     assert parse_dimap_v2(bad, band="B0").band == "B0"
+    assert parse_dimap_v2(bad, band="B0").xlos[0] == -0.02676844533
     _expect(bad, lambda p: parse_dimap_v2(p, band="B9"), "Band_Calibration_List", "'B9' not found")
 
 

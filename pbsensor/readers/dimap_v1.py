@@ -163,6 +163,10 @@ def _ephemeris(strip: Node, epoch_ns: int) -> Tuple[np.ndarray, np.ndarray, np.n
     return seconds_between(tns, epoch_ns), pos, vel
 
 
+def _has_samples(node: Optional[Node], tag: str) -> bool:
+    return node is not None and len(node.children(tag)) >= 2
+
+
 def _valid(nodes: List[Node]) -> List[Node]:
     """Nodes whose optional OUT_OF_RANGE flag is not Y."""
     out = []
@@ -321,18 +325,20 @@ def parse_dimap_v1(path: PathLike, *, band: Optional[int] = None) -> DimapV1Prod
     eph_t, eph_p, eph_v = _ephemeris(strip, epoch_ns)
     atts = strip.child("Satellite_Attitudes")
     corr = atts.find("Corrected_Attitudes")
-    if corr is not None:
+    aocs = atts.find("Raw_Attitudes/Aocs_Attitude")
+    corrected = corr.find("Corrected_Attitude") if corr is not None else None
+    if corr is not None and (aocs is None or _has_samples(corrected, "Angles")):
+        # SPOT 5 (an empty corrected block with AOCS data falls through to SPOT 1-4's way)
         at, yaw, pitch, roll = _corrected_attitude(corr, epoch_ns)
         source = "corrected"
-    else:
-        aocs = atts.find("Raw_Attitudes/Aocs_Attitude")
-        if aocs is None:
-            raise atts.error(
-                "missing element (neither Corrected_Attitudes nor Raw_Attitudes/Aocs_Attitude)",
-                "Corrected_Attitudes",
-            )
+    elif aocs is not None:
         at, yaw, pitch, roll = _aocs_attitude(aocs, epoch_ns)
         source = "aocs"
+    else:
+        raise atts.error(
+            "missing element (neither Corrected_Attitudes nor Raw_Attitudes/Aocs_Attitude)",
+            "Corrected_Attitudes",
+        )
     la_path, det, psi_x, psi_y = _look_angles(config, band, n_cols)
     name_node = root.find("Dataset_Id/DATASET_NAME")
     name = name_node.text() if name_node is not None else os.path.basename(path)

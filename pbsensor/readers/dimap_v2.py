@@ -260,6 +260,14 @@ def _coefficients(node: Node, stem: str) -> np.ndarray:
     return np.array([node.number(f"{stem}_{k}") for k in range(deg + 1)])
 
 
+def _look_angle_text(band: Node) -> tuple:
+    """The look-angle coefficients of a Band_Calibration as text (to compare bands)."""
+    pla = band.find("Polynomial_Look_Angles")
+    if pla is None:
+        return ()
+    return tuple((e.tag, (e.text or "").strip()) for e in pla.element)
+
+
 def _look_angles(
     model: Node, profile: str, band: Optional[str], n_cols: int
 ) -> Tuple[str, str, float, np.ndarray, np.ndarray]:
@@ -271,12 +279,12 @@ def _look_angles(
             raise blist.error("missing element", "Band_Calibration")
         ids = [b.text("BAND_ID") if b.has("BAND_ID") else str(i + 1) for i, b in enumerate(bands)]
         if band is None:
-            if len(bands) > 1:
+            if len(bands) > 1 and len({_look_angle_text(b) for b in bands}) > 1:
                 raise blist.error(
-                    f"{len(bands)} bands are calibrated ({', '.join(ids)}): choose one "
-                    "with the reader's band option"
+                    f"{len(bands)} bands are calibrated differently ({', '.join(ids)}): "
+                    "choose one with the reader's band option"
                 )
-            chosen, band_id = bands[0], ids[0]
+            chosen, band_id = bands[0], ids[0]  # one band, or bands with equal angles
         else:
             if band not in ids:
                 raise blist.error(f"band {band!r} not found; bands are {', '.join(ids)}")
