@@ -13,6 +13,7 @@ from _shared import SHARED
 
 import pbsensor
 from pbsensor.io.scene import scene_from_dict, scene_to_dict
+from pbsensor.refine.product import pixel_angle_rad
 from pbsensor.sensor.product_model import ProductModel
 
 REAL = SHARED / "data" / "real_metadata"
@@ -29,6 +30,31 @@ def _grid(scene, n=7):
     r = np.linspace(0.0, scene.n_rows - 1.0, n)
     c = np.linspace(0.0, scene.n_cols - 1.0, n)
     return [a.ravel() for a in np.meshgrid(r, c, indexing="ij")]
+
+
+def _ray_px(sc, m0, m1, r, c):
+    """How far apart the rays of two models are, in pixels: the angle between their
+    directions over the angle of one pixel, plus the distance between their origins
+    over the ground size of a pixel (1e-9 px of a 0.5 m WorldView pixel is 0.5 nm,
+    below the resolution of Earth-fixed coordinates in double precision, so ground
+    points cannot be compared to that accuracy; rays can)."""
+    S0, d0 = m0.ray(r, c)
+    S1, d1 = m1.ray(r, c)
+    ifov = pixel_angle_rad(m0)
+    ang = np.linalg.norm(np.cross(d0, d1), axis=-1)
+    rng = np.linalg.norm(m0.earth.to_cartesian(*m0.localize(r, c, 0.0), 0.0).T - S0, axis=-1)
+    return ang / ifov + np.linalg.norm(S1 - S0, axis=-1) / (rng * ifov)
+
+
+def _ground_px(sc, lon0, lat0, lon1, lat1, h):
+    """Distance between ground points, in pixels (the ground size of the centre pixel)."""
+    e = sc.model.earth
+    rc, cc = 0.5 * (sc.n_rows - 1), 0.5 * (sc.n_cols - 1)
+    lo, la = sc.model.localize([rc, rc, rc + 1], [cc, cc + 1, cc], h)
+    X = e.to_cartesian(lo, la, h)
+    px_m = min(np.linalg.norm(X[:, 1] - X[:, 0]), np.linalg.norm(X[:, 2] - X[:, 0]))
+    d = e.to_cartesian(lon1, lat1, h) - e.to_cartesian(lon0, lat0, h)
+    return np.sqrt((d * d).sum(axis=0)) / px_m
 
 
 def test_fixtures_are_there():
@@ -66,20 +92,19 @@ def test_v2_round_trip_is_the_same_model(product, tmp_path):
     h = 250.0
     lon0, lat0 = sc.model.localize(r, c, h)
     lon1, lat1 = back.model.localize(r, c, h)
-    # the same model: the ground points agree, in pixels, to 1e-9
-    rr, cc = sc.model.project(lon1, lat1, h)
+    assert np.isfinite(lon0).all()
+    # the same model: the rays agree to 1e-9 px, the ground points to 1e-8 px
+    assert _ray_px(sc, sc.model, back.model, r, c).max() <= 1e-9
+    assert _ground_px(sc, lon0, lat0, lon1, lat1, h).max() <= 1e-8
     rr0, cc0 = sc.model.project(lon0, lat0, h)
-    assert np.isfinite(rr).all()
-    assert np.abs(np.hypot(rr - rr0, cc - cc0)).max() <= 1e-9
     rb, cb = back.model.project(lon0, lat0, h)
-    assert np.abs(np.hypot(rb - rr0, cb - cc0)).max() <= 1e-9
+    assert np.abs(np.hypot(rb - rr0, cb - cc0)).max() <= 1e-5  # project's tolerance
     # and through a file
     p = tmp_path / "s.json"
     pbsensor.save_scene(sc, p)
     again = pbsensor.load_scene(p)
     assert json.loads(p.read_text())["pbsensor_scene"] == 2
-    ra, ca = again.model.project(lon0, lat0, h)
-    assert np.abs(np.hypot(ra - rr0, ca - cc0)).max() <= 1e-9
+    assert _ray_px(sc, sc.model, again.model, r, c).max() <= 1e-9
 
 
 def test_v2_keeps_the_attitude_correction_and_corrections(product):
@@ -92,8 +117,7 @@ def test_v2_keeps_the_attitude_correction_and_corrections(product):
     assert back.model.corrections == sc.model.corrections
     r, c = _grid(sc, 3)
     lon, lat = m.localize(r, c, 0.0)
-    lonb, latb = back.model.localize(r, c, 0.0)
-    assert np.array_equal(lon, lonb) and np.array_equal(lat, latb)
+    assert _ray_px(sc, m, back.model, r, c).max() <= 1e-9
     # and the correction moves the ground points (it is applied)
     lon0, lat0 = sc.model.localize(r, c, 0.0)
     assert np.abs(lon - lon0).max() > 1e-6

@@ -27,6 +27,7 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
+from ..enums import Status
 from ..errors import InputError, ProjectionError
 from ..geodesy.lon import wrap_lon_deg
 from ..io.atomic import atomic_path, check_writable
@@ -112,9 +113,13 @@ def geolocation_grid(
     lon, lat, st = model.localize(rows[:, None], cols[None, :], hh, return_status=True)
     st = np.asarray(st)
     if st.any():
+        bad = np.argwhere(st != 0)[0]
         raise ProjectionError(
-            f"geolocation grid: {int((st != 0).sum())} nodes cannot be "
-            "localized (rays miss the Earth)"
+            f"geolocation grid: {int((st != 0).sum())} nodes cannot be localized "
+            f"(first: row {rows[bad[0]]:g}, col {cols[bad[1]]:g}: "
+            f"{Status.describe(st[tuple(bad)])}); the grid reaches the next multiple of "
+            "the step beyond the last row and column: a step dividing n_rows - 1 and "
+            "n_cols - 1 keeps it inside"
         )
     lon = _continuous_longitudes(np.asarray(lon, dtype=float))
     lat = np.asarray(lat)

@@ -666,7 +666,7 @@ def _product_samples(scene: Scene, gcps: GcpSet, opts: RefineOptions) -> _Sample
     model = scene.model
     t0, T = time_axis(model)
     X = model.earth.to_cartesian(gcps.lon_deg, gcps.lat_deg, gcps.h).T
-    b = body_samples(model, gcps.row, gcps.col, X)
+    b = body_samples(model, gcps.row, gcps.col, X, gcps.h)
     b_roll = (b["roll_pw"] - b["roll_m"]) * 1e6
     b_pitch = (b["pitch_pw"] - b["pitch_m"]) * 1e6
     rng_m = np.sqrt(((X - b["S"]) ** 2).sum(axis=1))

@@ -104,8 +104,9 @@ def edge_tan(model: Any) -> float:
     return float(np.max(sin / cos))
 
 
-def body_samples(model: Any, row: np.ndarray, col: np.ndarray, X: np.ndarray) -> dict:
-    """Algorithm 2 in the body frame at GCPs (``X`` ``(n, 3)``, Earth-fixed).
+def body_samples(model: Any, row: np.ndarray, col: np.ndarray, X: np.ndarray, h: Any = 0.0) -> dict:
+    """Algorithm 2 in the body frame at GCPs (``X`` ``(n, 3)``, Earth-fixed, at heights
+    ``h``: the ray corrections of the product depend weakly on the ground height).
 
     Returns a dict: ``t`` (s), ``S`` ray origins and ``B`` body -> Earth-fixed matrices
     at the GCP times, ``u0`` the body-frame directions of the GCP pixels before the
@@ -113,7 +114,7 @@ def body_samples(model: Any, row: np.ndarray, col: np.ndarray, X: np.ndarray) ->
     pitch_pw, pstat`` the pointwise roll/pitch of Result 4 (rad) and their status.
     """
     t = np.asarray(model.time_s(row), dtype=float)
-    S, d = model.ray(row, col)
+    S, d = model.ray(row, col, h=h)
     S = np.asarray(S, dtype=float).reshape(-1, 3)
     d = np.asarray(d, dtype=float).reshape(-1, 3)
     B = np.asarray(model.with_attitude_correction(None).attitude_matrix(t), dtype=float)
