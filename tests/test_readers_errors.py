@@ -310,6 +310,11 @@ V1_CASES = {
         "Look_Angles[300]/DETECTOR_ID",
         "outside the image's columns 1..200",
     ),
+    "detectors that do not span NCOLS": (
+        (r"<NCOLS>300</NCOLS>", "<NCOLS>600</NCOLS>"),
+        "Instrument_Look_Angles[1]/Look_Angles_List",
+        "detectors 1..300 but the image has columns 1..600",
+    ),
     "non-monotonic ephemeris": (
         (r"<TIME>2008-03-04T12:29:27.000000</TIME>", "<TIME>2008-03-04T12:28:00.000000</TIME>"),
         "Points/Point[3]/TIME",

@@ -41,7 +41,8 @@ detector misalignment tables COSI-Corr applies (not in the metadata).
 Refused, each with one :class:`~pbsensor.errors.ProductError` naming the file and the
 element: processing levels other than 1A (1B and 2A/ortho products are resampled: a
 detector model does not describe their pixels), other profiles or formats, missing
-blocks, inconsistent counts (detector ids outside ``NCOLS``), times that do not
+blocks, inconsistent counts (listed detectors that do not span columns 1..``NCOLS``,
+as a SPOT 5 THR image of 24 000 columns with 12 000 detectors would), times that do not
 strictly increase and numbers that are empty, not plain decimals or not finite.
 """
 
@@ -266,6 +267,12 @@ def _look_angles(
         k = 0 if det[0] < 1 else len(items) - 1
         raise items[k].error(
             f"detector {det[k]} outside the image's columns 1..{n_cols} (NCOLS)", "DETECTOR_ID"
+        )
+    if det[0] != 1 or det[-1] != n_cols:
+        raise la_list.error(
+            f"the look angles list detectors {det[0]}..{det[-1]} but the image has columns "
+            f"1..{n_cols} (NCOLS): they must span them (SPOT 5 lists every detector, "
+            "SPOT 1-4 the first and the last)"
         )
     return la_list.path, det - 1, column(items, "PSI_X"), column(items, "PSI_Y")
 
