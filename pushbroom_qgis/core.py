@@ -208,6 +208,11 @@ def bundle_platform_problem(scene):
     does)."""
     from pbsensor.platforms import PolynomialPlatform, StateVectorEphemeris, UCLKeplerPlatform
 
+    if getattr(scene.model, "instrument", None) is None:
+        return (
+            "the scene is a vendor product's model (its own attitude and line of sight): "
+            "the bundle adjustment needs the IPOL model; refine its attitude instead"
+        )
     orbit = scene.model.orbit
     if isinstance(orbit, (UCLKeplerPlatform, PolynomialPlatform, StateVectorEphemeris)):
         if not all(hasattr(scene.model.attitude, k) for k in ("roll", "pitch", "yaw")):

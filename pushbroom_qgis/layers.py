@@ -94,7 +94,7 @@ def footprint_layer(geom, scene, *, name="Footprint", h=None, dem=None, output_p
     f.setAttributes(
         [
             scene.name,
-            scene.instrument.name,
+            scene.sensor or getattr(scene.instrument, "name", "") or "",
             scene.n_rows,
             scene.n_cols,
             None if h is None or dem else float(h),
