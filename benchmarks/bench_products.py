@@ -170,18 +170,53 @@ def main():
     )
 
 
-def _throughput(model, n_rows, n_cols, n=300_000, repeat=5, seed=10):
-    """Best-of points/s of localize and project (random points, h in [0, 1000] m)."""
+def _points(n_rows, n_cols, n, seed):
     rng = np.random.default_rng(seed)
-    row = rng.uniform(0, n_rows - 1, n)
-    col = rng.uniform(0, n_cols - 1, n)
-    h = rng.uniform(0.0, 1000.0, n)
-    lon, lat = model.localize(row[:16], col[:16], h[:16])  # tables and P0 built here
-    model.project(lon, lat, h[:16])
-    tl, _, (lon, lat) = best_of(lambda: model.localize(row, col, h), repeat)
-    tp, _, (r2, c2) = best_of(lambda: model.project(lon, lat, h), repeat)
-    err = float(np.nanmax(np.hypot(r2 - row, c2 - col)))
-    return n / tl, n / tp, err
+    return (
+        rng.uniform(0, n_rows - 1, n),
+        rng.uniform(0, n_cols - 1, n),
+        rng.uniform(0.0, 1000.0, n),
+    )
+
+
+def _interleaved(models, n=300_000, repeat=7):
+    """Best-of points/s of localize and project for each model, the models timed in
+    turn within each repetition (the load of a shared machine drifts: interleaving keeps
+    the ratios fair).  Returns [(localize pt/s, project pt/s, round-trip px)]."""
+    pts = [_points(m.n_rows, m.n_cols, n, 10 + k) for k, m in enumerate(models)]
+    grounds = []
+    for m, (row, col, h) in zip(models, pts):
+        lon, lat = m.localize(row, col, h)  # tables and P0 built here
+        m.project(lon[:16], lat[:16], h[:16])
+        grounds.append((lon, lat))
+    best_l = [np.inf] * len(models)
+    best_p = [np.inf] * len(models)
+    err = [0.0] * len(models)
+    for _ in range(repeat):
+        for k, m in enumerate(models):
+            row, col, h = pts[k]
+            t = time.perf_counter()
+            m.localize(row, col, h)
+            best_l[k] = min(best_l[k], time.perf_counter() - t)
+            t = time.perf_counter()
+            r2, c2 = m.project(grounds[k][0], grounds[k][1], h)
+            best_p[k] = min(best_p[k], time.perf_counter() - t)
+            err[k] = float(np.nanmax(np.hypot(r2 - row, c2 - col)))
+    return [(n / a, n / b, e) for a, b, e in zip(best_l, best_p, err)]
+
+
+class _Sized:
+    """The demo scene's model with the n_cols attribute of a product model."""
+
+    def __init__(self, scene):
+        self.model = scene.model
+        self.n_rows, self.n_cols = scene.n_rows, scene.n_cols
+
+    def localize(self, *a, **k):
+        return self.model.localize(*a, **k)
+
+    def project(self, *a, **k):
+        return self.model.project(*a, **k)
 
 
 def bench_real_products():
@@ -194,7 +229,7 @@ def bench_real_products():
     if not (shared / "data").is_dir():
         shared = Path("/work/shared")
     path = shared / "data" / "real_metadata" / "worldview" / "wv_test1.xml"
-    demo = pbsensor.load_scene("demo")
+    demo = _Sized(pbsensor.load_scene("demo"))
     t = time.perf_counter()
     wv = read_worldview(path).model
     t_read = time.perf_counter() - t
@@ -205,19 +240,19 @@ def bench_real_products():
         f"real products: {path.name} ({wv.n_rows} x {wv.n_cols} px) read in "
         f"{t_read * 1e3:.0f} ms, row table {tab.n_cells} cells built in {t_tab * 1e3:.0f} ms"
     )
-    d = _throughput(demo.model, demo.n_rows, demo.n_cols)
-    rows = [("demo scene (sphere)", d)]
-    for label, m in (
-        ("WorldView, aberration + refraction", wv),
-        ("WorldView, no corrections", wv.with_corrections(False, False)),
-    ):
-        rows.append((label, _throughput(m, m.n_rows, m.n_cols)))
-    for label, (loc, prj, err) in rows:
+    labels = [
+        "demo scene (sphere)",
+        "WorldView, aberration + refraction",
+        "WorldView, no corrections",
+    ]
+    res = _interleaved([demo, wv, wv.with_corrections(False, False)])
+    d = res[0]
+    for label, (loc, prj, err) in zip(labels, res):
         print(
             f"  {label:36s} localize {loc:9.3e} pt/s ({d[0] / loc:4.2f}x demo)   "
             f"project {prj:9.3e} pt/s ({d[1] / prj:4.2f}x demo)   round trip {err:.1e} px"
         )
-    print("  (target: product within 2x of the demo's time per point)")
+    print("  (time per point relative to the demo scene, same run, interleaved; target <= 2x)")
 
 
 if __name__ == "__main__":

@@ -270,7 +270,9 @@ class PolynomialQuaternionAttitude:
         return d
 
 
-def quaternion_attitude_from_dict(d: dict):
+def quaternion_attitude_from_dict(
+    d: dict,
+) -> "QuaternionAttitude | PolynomialQuaternionAttitude":
     """The attitude a ``to_dict()`` describes (``"quaternions"`` or
     ``"polynomial_quaternions"``)."""
     kind = d.get("model")

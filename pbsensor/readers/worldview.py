@@ -36,7 +36,7 @@ from __future__ import annotations
 import os
 import re
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Any, Dict, List, Optional
 from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
@@ -98,7 +98,7 @@ def _odl_value(tokens, k, path, key):
     t = tokens[k]
     if t != "(":
         return t.strip('"'), k + 1
-    items = []
+    items: list = []
     k += 1
     while True:
         if k >= len(tokens):
@@ -161,7 +161,9 @@ def _sibling(path: Path, ext: str) -> Optional[Path]:
     return None
 
 
-def read_worldview_blocks(path, required=("IMD", "EPH", "ATT", "GEO")) -> Dict[str, Node]:
+def read_worldview_blocks(
+    path: Any, required: tuple = ("IMD", "EPH", "ATT", "GEO")
+) -> Dict[str, Node]:
     """The ISD blocks (``IMD``, ``EPH``, ``ATT``, ``GEO``, ``RPB``) as nodes, from
     the XML or from the separate files next to ``path``; a missing block of
     ``required`` is an error, others are left out."""
@@ -228,7 +230,7 @@ def _image_node(imd: Node) -> Node:
     return node
 
 
-def _sampled(block: Node, list_tag: str, width: int, epoch_ns: int):
+def _sampled(block: Node, list_tag: str, width: int, epoch_ns: int) -> tuple:
     n = block.integer("NUMPOINTS")
     if n < 2:
         raise block.error(f"NUMPOINTS is {n}, at least 2 samples needed", "NUMPOINTS")
@@ -248,7 +250,7 @@ def _sampled(block: Node, list_tag: str, width: int, epoch_ns: int):
     return t, rows[:, 1:]
 
 
-def _timing(image: Node, epoch_ns: int):
+def _timing(image: Node, epoch_ns: int) -> Any:
     tlc_s = seconds_between(image.utc_ns("TLCTIME"), epoch_ns)
     n = image.integer("NUMTLC")
     pairs = _rows_of(image, "TLCLIST", n, 2)
@@ -260,7 +262,7 @@ def _timing(image: Node, epoch_ns: int):
         if rate is None or not rate > 0:
             raise image.error("one TLC pair needs a positive AVGLINERATE", "AVGLINERATE")
         period = (-1.0 if reverse else 1.0) / rate
-        timing = AffineLineTiming(tlc_s + pairs[0, 1] - pairs[0, 0] * period, period)
+        timing: Any = AffineLineTiming(tlc_s + pairs[0, 1] - pairs[0, 0] * period, period)
     else:
         try:
             timing = PiecewiseLineTiming(tuple(pairs[:, 0]), tuple(tlc_s + pairs[:, 1]))
@@ -321,7 +323,7 @@ def _camera(geo: Node, band: str, n_cols: int) -> DetectorArrayCamera:
         raise arr.error(str(exc)) from None
 
 
-def _imd_size(imd: Node):
+def _imd_size(imd: Node) -> tuple:
     n_rows = imd.integer("NUMROWS")
     n_cols = imd.integer("NUMCOLUMNS")
     if n_rows < 1 or n_cols < 1:
@@ -329,7 +331,7 @@ def _imd_size(imd: Node):
     return n_rows, n_cols
 
 
-def read_worldview(path, *, aberration: bool = True, refraction: bool = True) -> Scene:
+def read_worldview(path: Any, *, aberration: bool = True, refraction: bool = True) -> Scene:
     """The :class:`Scene` (a :class:`ProductModel`) of a WorldView ISD product.
 
     Parameters
@@ -385,7 +387,7 @@ def read_worldview(path, *, aberration: bool = True, refraction: bool = True) ->
     t = timing.time_s(np.array([-0.5, n_rows - 0.5]))
     t0 = float(min(t))
     return Scene(
-        model=model,  # type: ignore[arg-type]
+        model=model,
         name=name,
         start_time=format_utc_ns(epoch_ns + int(round(t0 * 1e9))),
         duration_s=float(abs(t[1] - t[0])),
@@ -412,7 +414,7 @@ _RPB_COEFS = {
 }
 
 
-def read_worldview_rpc(path) -> RPC:
+def read_worldview_rpc(path: Any) -> RPC:
     """The vendor RPC (``RPB`` block) of a WorldView product, 0-based lines/samples."""
     blocks = read_worldview_blocks(path, required=("IMD", "RPB"))
     rpb = blocks["RPB"]

@@ -33,7 +33,7 @@ Axis conventions (``axes``) of the look angles:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Tuple
+from typing import Any, Tuple
 
 import numpy as np
 
@@ -87,7 +87,7 @@ class _Camera:
     def ratios(self, col):  # pragma: no cover - overridden
         raise NotImplementedError
 
-    def directions(self, col) -> np.ndarray:
+    def directions(self, col: Any) -> np.ndarray:
         """Unit body-frame lines of sight, shape ``(3, n)`` for ``n`` columns."""
         col = np.atleast_1d(np.asarray(col, dtype=float)).ravel()
         a, b = self.ratios(col)
@@ -116,7 +116,7 @@ class PolynomialLookAngles(_Camera):
     coefs_across: Tuple[float, ...]
     coefs_along: Tuple[float, ...]
     axes: str = "dimap_v2"
-    chart: np.ndarray = field(default=None, init=False, repr=False, compare=False)  # type: ignore[assignment]
+    chart: np.ndarray = field(default=None, init=False, repr=False, compare=False)  # type: ignore[arg-type]
 
     def __post_init__(self):
         object.__setattr__(self, "n_cols", _n_cols(self.n_cols, "PolynomialLookAngles"))
@@ -193,7 +193,7 @@ class TabulatedLookAngles(_Camera):
     psi_along_rad: Tuple[float, ...]
     psi_across_rad: Tuple[float, ...]
     axes: str = "spot"
-    chart: np.ndarray = field(default=None, init=False, repr=False, compare=False)  # type: ignore[assignment]
+    chart: np.ndarray = field(default=None, init=False, repr=False, compare=False)  # type: ignore[arg-type]
     _arr: tuple = field(default=(), init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -276,7 +276,7 @@ class DetectorArrayCamera(_Camera):
     pitch_mm: float
     camera_to_body_wxyz: Tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
     perspective_center_m: Tuple[float, float, float] = (0.0, 0.0, 0.0)
-    chart: np.ndarray = field(default=None, init=False, repr=False, compare=False)  # type: ignore[assignment]
+    chart: np.ndarray = field(default=None, init=False, repr=False, compare=False)  # type: ignore[arg-type]
     _ab: tuple = field(default=(), init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -340,7 +340,9 @@ class DetectorArrayCamera(_Camera):
         }
 
 
-def line_of_sight_from_dict(d: dict):
+def line_of_sight_from_dict(
+    d: dict,
+) -> "PolynomialLookAngles | TabulatedLookAngles | DetectorArrayCamera":
     """The camera a ``to_dict()`` describes."""
     kind = d.get("model")
     if kind == "polynomial_look_angles":

@@ -71,7 +71,7 @@ _ALL = tuple(range(_NCOL))
 _LOC_COR = _LOC + _COR  # what a corrected localize needs
 _COR_IN_ALL = [0, 1, 2, 15, 16, 17, 18, 19, 20]  # S, V, H, R_loc, p2
 
-_CHUNK = 1 << 15
+_CHUNK = 1 << 14
 _POS_TOL_M = 1e-6
 _DIR_TOL = 1e-12
 _MIN_STEP = 0.5  # rows: cells never shorter (unless between two breakpoints)
@@ -588,8 +588,20 @@ class ProductModel:
                 if not np.any(moved > 1e-15):
                     break
             eps = (1e-3 * tol_px) * tab.inv_size_of(ia)
-            nan = ~np.isfinite(f)
             done = (f >= -eps) & (f <= 1.0 + eps)
+            if act is None and done.all():  # the usual case: every root in its cell
+                np.clip(f, 0.0, 1.0, out=f_out)
+                gy_out = Gy[2] * f_out
+                gy_out += Gy[1]
+                gy_out *= f_out
+                gy_out += Gy[0]
+                gz_out = Gz[2] * f_out
+                gz_out += Gz[1]
+                gz_out *= f_out
+                gz_out += Gz[0]
+                code[:] = 0
+                break
+            nan = ~np.isfinite(f)
             step = np.where(nan, 0, np.clip(np.floor(f), -1e7, 1e7)).astype(np.intp)
             new_i = np.clip(ia + step, c_lo, c_hi)
             rest = ~done & ~nan
@@ -772,7 +784,7 @@ def _platform_from_dict(d: dict) -> StateVectorEphemeris:
     )
 
 
-def product_attitude_from_dict(d: dict, platform: Any = None):
+def product_attitude_from_dict(d: dict, platform: Any = None) -> Any:
     """A product attitude from its ``to_dict()`` (SPOT's needs the platform)."""
     if d.get("model") == "orbital_ypr":
         return orbital_ypr_from_dict(d, platform)
@@ -812,7 +824,7 @@ def product_model_from_dict(d: dict) -> ProductModel:
 class _InitialProjection:
     """First guess of the row: least-squares quadratic in (lon, lat) at two heights."""
 
-    def __init__(self, model: ProductModel, n: int = 9, heights=(0.0, 5000.0)):
+    def __init__(self, model: ProductModel, n: int = 9, heights: tuple = (0.0, 5000.0)) -> None:
         rows = np.linspace(0, model.n_rows - 1, n)
         cols = np.linspace(0, model.n_cols - 1, n)
         R, C = np.meshgrid(rows, cols, indexing="ij")
@@ -821,7 +833,7 @@ class _InitialProjection:
         lon_c, lat_c = model.localize(self.row_c, 0.5 * (model.n_cols - 1), 0.0)
         self.lon_c = float(lon_c) if np.isfinite(lon_c) else 0.0
         self.lat_c = float(lat_c) if np.isfinite(lat_c) else 0.0
-        self.coefs = []
+        self.coefs: list = []
         for hh in heights:
             lon, lat = model.localize(R.ravel(), C.ravel(), hh)
             ok = np.isfinite(lon)
