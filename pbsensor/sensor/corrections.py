@@ -101,6 +101,22 @@ class RayCorrections:
     def any(self) -> bool:
         return self.aberration or self.refraction
 
+    def prepare(self, S, V, H_km, R_loc, p2, h, B=None):
+        """The per-point quantities of :meth:`apply` that do not depend on the ray
+        direction (nadir, ``K``, ``|S|^2``, the sphere radius), computed once for the
+        iterations of :meth:`invert`."""
+        h = np.asarray(h, dtype=float)
+        s2 = S[0] * S[0] + S[1] * S[1] + S[2] * S[2]
+        nadir = K = R2 = None
+        if self.refraction:
+            inv_s = -1.0 / np.sqrt(s2)
+            nadir = (S[0] * inv_s, S[1] * inv_s, S[2] * inv_s)
+            K = saastamoinen_k(H_km, h * 1e-3, p2, B)
+        if self.aberration:
+            R = R_loc + h
+            R2 = R * R - s2
+        return (S, V, nadir, K, R2)
+
     def apply(self, S, V, H_km, R_loc, p2, d, h, B=None):
         """Geometric directions ``(3, n)`` (not normalised) of the observed unit ``d``.
 
@@ -109,34 +125,39 @@ class RayCorrections:
         height, m): ``(n,)`` or scalars; ``B`` = :func:`ground_factor` of ``h`` (km)
         if known.
         """
+        return self.apply_prepared(self.prepare(S, V, H_km, R_loc, p2, h, B), d)
+
+    def apply_prepared(self, prep, d):
+        """:meth:`apply` with the quantities of :meth:`prepare`."""
+        S, V, nadir, K, R2 = prep
         d0, d1, d2 = d[0], d[1], d[2]
-        if self.refraction or self.aberration:
-            s2 = S[0] * S[0] + S[1] * S[1] + S[2] * S[2]
         if self.refraction:
-            inv_s = 1.0 / np.sqrt(s2)
-            n0, n1, n2 = -S[0] * inv_s, -S[1] * inv_s, -S[2] * inv_s
-            cos_a = n0 * d0 + n1 * d1 + n2 * d2
-            K = saastamoinen_k(H_km, np.asarray(h, dtype=float) * 1e-3, p2, B)
-            tan2 = (1.0 - cos_a * cos_a) / (cos_a * cos_a)
-            da2 = K * K * tan2
-            s = (K / cos_a) * (1.0 - da2 / 6.0)
-            cd = 1.0 - da2 * (0.5 - da2 / 24.0)
-            w = cd - s * cos_a
+            n0, n1, n2 = nadir
+            cos_a = n0 * d0
+            cos_a += n1 * d1
+            cos_a += n2 * d2
+            kc = K / cos_a
+            da2 = kc * kc - K * K  # (K tan alpha)^2
+            s = kc * (1.0 - da2 / 6.0)
+            w = 1.0 - da2 * (0.5 - da2 / 24.0) - s * cos_a
             d0, d1, d2 = d0 * w + s * n0, d1 * w + s * n1, d2 * w + s * n2
         if self.aberration:
-            b = S[0] * d0 + S[1] * d1 + S[2] * d2
-            R = R_loc + np.asarray(h, dtype=float)
-            disc = b * b - s2 + R * R
+            b = S[0] * d0
+            b += S[1] * d1
+            b += S[2] * d2
+            disc = b * b + R2
             rho = -b - np.sqrt(np.maximum(disc, 0.0))
             rw = rho * EARTH_ROTATION_RAD_S
+            k = 1.0 / LIGHT_SPEED_M_S
             v0 = V[0] + rw * d1
             v1 = V[1] - rw * d0
             v2 = V[2]
             vd = v0 * d0 + v1 * d1 + v2 * d2
-            k = 1.0 / LIGHT_SPEED_M_S
-            d0 = d0 - (v0 - vd * d0) * k
-            d1 = d1 - (v1 - vd * d1) * k
-            d2 = d2 - (v2 - vd * d2) * k
+            vd *= k
+            g = 1.0 + vd  # d - (v - (v.d) d) / c = d (1 + v.d / c) - v / c
+            d0 = d0 * g - v0 * k
+            d1 = d1 * g - v1 * k
+            d2 = d2 * g - v2 * k
         return np.stack([d0, d1, d2]) if isinstance(d0, np.ndarray) else np.array([d0, d1, d2])
 
     def invert(self, S, V, H_km, R_loc, p2, g, h, *, start=None, n_iter=2, B=None):
@@ -145,9 +166,10 @@ class RayCorrections:
         Fixed point ``d <- normalize(d + g - normalize(apply(d)))`` from ``start``
         (default ``g``); ``n_iter`` = 2 reaches 1e-14 rad from ``g`` itself.
         """
+        prep = self.prepare(S, V, H_km, R_loc, p2, h, B)
         d = np.array(g if start is None else start, dtype=float)
         for _ in range(n_iter):
-            F = self.apply(S, V, H_km, R_loc, p2, d, h, B)
+            F = self.apply_prepared(prep, d)
             F /= np.sqrt((F * F).sum(axis=0))
             d += g
             d -= F

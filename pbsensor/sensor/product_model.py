@@ -201,6 +201,14 @@ def _quad_root(H0, H1, H2):
     return np.where(disc >= 0, f, lin)
 
 
+def _ground_factor(h):
+    """Refraction's height factor of ground heights ``h`` (m), once for constant h."""
+    h = np.asarray(h, dtype=float)
+    if h.ndim and h.size > 1 and h.min() == h.max():
+        return np.full(h.shape, ground_factor(h.flat[0] * 1e-3))
+    return ground_factor(h * 1e-3)
+
+
 def _time_range(component):
     for name in ("valid_time_range_s", "time_range_s"):
         tr = getattr(component, name, None)
@@ -437,7 +445,7 @@ class ProductModel:
         d += b * vals[6:9]
         if self.corrections.any:
             d /= np.sqrt((d * d).sum(axis=0))
-            B = ground_factor(np.asarray(h) * 1e-3) if self.corrections.refraction else None
+            B = _ground_factor(h) if self.corrections.refraction else None
             d = self.corrections.apply(
                 vals[0:3], vals[cor : cor + 3], vals[cor + 3], vals[cor + 4], vals[cor + 5], d, h, B
             )
@@ -687,7 +695,7 @@ class ProductModel:
         tab = self.table
         corr = self.corrections
         m = X.shape[1]
-        B = ground_factor(h * 1e-3) if corr.refraction else None
+        B = _ground_factor(h) if corr.refraction else None
         rows = tab.row(i, f)
         code = np.zeros(m, dtype=np.int8)
         gy = np.full(m, np.nan)
