@@ -158,7 +158,7 @@ def _xml_text(el, tag, path):
     return node.text
 
 
-def _dimap_pixel_origin(val, profile: str, path) -> tuple:
+def _dimap_pixel_origin(val: ET.Element, profile: str, path: Any) -> tuple:
     """(row, col) of the centre of the top-left pixel in a DIMAP RPC's convention.
 
     DIMAP V2 (Pléiades 1A/1B, SPOT 6/7) counts from 1; DIMAP V3 (Pléiades Neo) from 0,

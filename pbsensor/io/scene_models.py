@@ -15,6 +15,7 @@ registered by name in :data:`pbsensor.io.scene.EARTH_MODELS`, ``PLATFORM_MODELS`
 from __future__ import annotations
 
 import math
+from typing import Any, Optional
 
 import numpy as np
 
@@ -296,7 +297,9 @@ def _model_name(d, ctx, field_, known):
     return name
 
 
-def product_model_from_dict(d, ctx, n_rows: int, epoch_utc=None):
+def product_model_from_dict(
+    d: dict, ctx: Any, n_rows: int, epoch_utc: Optional[str] = None
+) -> ProductModel:
     """The :class:`ProductModel` of a version-2 ``"model"`` object."""
     ctx.check_keys(d, _PRODUCT_MODEL_KEYS, "model")
     if d.get("type", "product") != "product":
@@ -338,12 +341,11 @@ def product_model_from_dict(d, ctx, n_rows: int, epoch_utc=None):
         if not isinstance(corr_d, dict):
             ctx.fail("model.attitude_correction", "expected an object or null")
         ctx.check_keys(corr_d, ("roll", "pitch", "yaw"), "model.attitude_correction")
-        corr = PolynomialAttitude(
-            *(
-                ctx.coeffs(corr_d, k, "model.attitude_correction") if k in corr_d else [0.0]
-                for k in ("roll", "pitch", "yaw")
-            )
+        roll, pitch, yaw = (
+            tuple(ctx.coeffs(corr_d, k, "model.attitude_correction")) if k in corr_d else (0.0,)
+            for k in ("roll", "pitch", "yaw")
         )
+        corr = PolynomialAttitude(roll, pitch, yaw)
     name = d.get("name", "")
     if not isinstance(name, str):
         ctx.fail("model.name", "expected a string")
@@ -365,7 +367,7 @@ def product_model_from_dict(d, ctx, n_rows: int, epoch_utc=None):
     )
 
 
-def product_model_to_dict(model) -> dict:
+def product_model_to_dict(model: ProductModel) -> dict:
     """The version-2 ``"model"`` object of a :class:`ProductModel` (every component by
     its own ``to_dict()``; floats are written with ``repr``, so they reload exactly)."""
     cor = model.corrections
