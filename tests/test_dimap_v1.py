@@ -73,6 +73,7 @@ def test_spot5_scene(spot5):
     assert detect_product(SPOT5) == "dimap_v1"
     m = spot5.model
     assert (m.n_rows, m.n_cols) == (96168, 300)
+    assert spot5.sensor == "SPOT 5 HRS 1" and spot5.product_path == str(SPOT5)
     # row 0 = SCENE_CENTER_TIME - (48085 - 1) line periods, to the microsecond
     center = parse_utc_ns("2008-03-04T12:31:39.349737")
     row0 = center - round(48084 * 7.5199705115e-04 * 1e9)

@@ -77,6 +77,7 @@ def test_spot6_scene(spot6):
     assert (m.n_rows, m.n_cols) == (25533, 25669)
     assert spot6.start_time == "2018-09-15T18:19:26.678361Z" == m.epoch_utc
     assert spot6.name == "SEN_SPOT6_20180915_181926300_000"
+    assert spot6.sensor == "SPOT 6" and spot6.product_path == str(SPOT6)
     assert spot6.duration_s == pytest.approx(25533 * 229.110269e-6, rel=1e-12)
     # row 0 at START, the last row at START + 25532 line periods (<= END)
     assert float(m.time_s(0.0)) == 0.0

@@ -94,6 +94,7 @@ class DimapV1Product:
     path: str
     profile: str
     mission_index: int
+    sensor: str
     name: str
     n_rows: int
     n_cols: int
@@ -310,6 +311,8 @@ def parse_dimap_v1(path: PathLike, *, band: Optional[int] = None) -> DimapV1Prod
     profile = _identify(root)
     src = root.child("Dataset_Sources/Source_Information/Scene_Source")
     mission = src.integer("MISSION_INDEX")
+    words = [(src.element.findtext(k) or "").strip() for k in ("INSTRUMENT", "INSTRUMENT_INDEX")]
+    sensor = " ".join(w for w in [f"SPOT {mission}", *words] if w)  # provenance only
     if not 1 <= mission <= 5:
         raise src.error(f"SPOT mission {mission}, expected 1 to 5", "MISSION_INDEX")
     dims = root.child("Raster_Dimensions")
@@ -353,6 +356,7 @@ def parse_dimap_v1(path: PathLike, *, band: Optional[int] = None) -> DimapV1Prod
         path=path,
         profile=profile,
         mission_index=mission,
+        sensor=sensor,
         name=name,
         n_rows=n_rows,
         n_cols=n_cols,
@@ -482,4 +486,6 @@ def read_dimap_v1(
         name=prod.name,
         start_time=format_utc_ns(prod.epoch_ns),
         duration_s=prod.n_rows * prod.line_period_s,
+        sensor=prod.sensor,
+        product_path=prod.path,
     )

@@ -307,6 +307,20 @@ def _look_angles(
     return band_id, pla.path, first_col, xlos, ylos
 
 
+def _mission(root: Node) -> Optional[str]:
+    """``MISSION MISSION_INDEX`` of the first strip source (``"SPOT 6"``,
+    ``"PLEIADES 1A"``); None when absent (provenance only: never an error)."""
+    sources = root.find("Dataset_Sources")
+    for src in sources.children("Source_Identification") if sources is not None else []:
+        strip = src.find("Strip_Source")
+        if strip is None:
+            continue
+        words = [(strip.element.findtext(k) or "").strip() for k in ("MISSION", "MISSION_INDEX")]
+        if words[0]:
+            return " ".join(w for w in words if w)
+    return None
+
+
 def _pixel_origin(root: Node) -> float:
     """``Geoposition/Raster_CRS/PIXEL_ORIGIN``: DIMAP's index of the first row/col (1
     when absent)."""
@@ -381,7 +395,7 @@ def parse_dimap_v2(path: PathLike, *, band: Optional[str] = None) -> DimapV2Prod
     return DimapV2Product(
         path=path,
         profile=profile,
-        sensor=sensor,
+        sensor=_mission(root) or sensor,
         name=name,
         n_rows=n_rows,
         n_cols=n_cols,
@@ -527,4 +541,6 @@ def read_dimap_v2(
         name=prod.name,
         start_time=format_utc_ns(prod.epoch_ns),
         duration_s=prod.n_rows * prod.line_period_s,
+        sensor=prod.sensor,
+        product_path=prod.path,
     )
