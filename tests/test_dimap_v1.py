@@ -251,3 +251,20 @@ def test_empty_corrected_block_falls_back_to_aocs(tmp_path, text5):
     )
     p = parse_dimap_v1(_write(tmp_path, text, "empty_corrected.xml"))
     assert p.attitude_source == "aocs" and p.yaw_rad.size == 578
+
+
+def test_aocs_speeds_follow_the_corrected_attitude(tmp_path, text5):
+    """Sign convention of the SPOT 1-4 path, checked on the SPOT 5 fixture, which has
+    both: its raw AOCS angular speeds, integrated as for SPOT 1-4, move like its
+    corrected yaw/pitch/roll (same signs), so both feed the same M(yaw, pitch, roll)."""
+    corrected = parse_dimap_v1(SPOT5)
+    text = re.sub(r"<Corrected_Attitudes>.*?</Corrected_Attitudes>", "", text5, count=1, flags=re.S)
+    aocs = parse_dimap_v1(_write(tmp_path, text, "aocs.xml"))
+    assert aocs.attitude_source == "aocs"
+    t = corrected.att_times_s
+    for name, min_corr in (("pitch_rad", 0.99), ("roll_rad", 0.95), ("yaw_rad", 0.5)):
+        a = getattr(corrected, name)
+        b = np.interp(t, aocs.att_times_s, getattr(aocs, name))
+        da = a - np.polyval(np.polyfit(t, a, 1), t)  # the motion, without the offsets
+        db = b - np.polyval(np.polyfit(t, b, 1), t)
+        assert np.corrcoef(da, db)[0, 1] > min_corr, name

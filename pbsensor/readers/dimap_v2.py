@@ -167,7 +167,7 @@ def _line_period_s(stamp: Node, profile: str) -> float:
     if unit is None:
         scale = PROFILES[profile][1]
     else:
-        key = unit.strip().lower() if unit.strip() not in ("µs", "μs") else unit.strip()
+        key = unit.strip().lower()
         if key not in _UNITS:
             raise lp.error(
                 f"unknown unit {unit!r} of the line period; expected one of "
@@ -269,7 +269,7 @@ def _look_angle_text(band: Node) -> tuple:
 
 
 def _look_angles(
-    model: Node, profile: str, band: Optional[str], n_cols: int
+    model: Node, profile: str, band: Optional[str]
 ) -> Tuple[str, str, float, np.ndarray, np.ndarray]:
     calib = model.child("Geometric_Calibration/Instrument_Calibration")
     blist = calib.find("Band_Calibration_List")
@@ -389,7 +389,7 @@ def parse_dimap_v2(path: PathLike, *, band: Optional[str] = None) -> DimapV2Prod
     else:
         want = "Polynomial_Quaternions" if profile == "PHR_SENSOR" else "Quaternion_List"
         raise att.error("missing element (attitude)", want)
-    band_id, la_path, first_col, xlos, ylos = _look_angles(model, profile, band, n_cols)
+    band_id, la_path, first_col, xlos, ylos = _look_angles(model, profile, band)
     name_node = root.find("Dataset_Identification/DATASET_NAME")
     name = name_node.text() if name_node is not None else os.path.basename(path)
     return DimapV2Product(
