@@ -155,9 +155,11 @@ class RayCorrections:
             vd = v0 * d0 + v1 * d1 + v2 * d2
             vd *= k
             g = 1.0 + vd  # d - (v - (v.d) d) / c = d (1 + v.d / c) - v / c
-            d0 = d0 * g - v0 * k
-            d1 = d1 * g - v1 * k
-            d2 = d2 * g - v2 * k
+            out = np.empty((3,) + np.shape(g))
+            for o, dk, vk in zip(out, (d0, d1, d2), (v0, v1, v2)):
+                np.multiply(dk, g, out=o)
+                o -= vk * k
+            return out
         return np.stack([d0, d1, d2]) if isinstance(d0, np.ndarray) else np.array([d0, d1, d2])
 
     def invert(self, S, V, H_km, R_loc, p2, g, h, *, start=None, n_iter=2, B=None):
