@@ -31,6 +31,10 @@ image column per detector) into a :class:`~pbsensor.sensor.product_model.Product
   (rad), ``u1 = normalize(−tan ψY, tan ψX, −1)``; SPOT 5 lists every detector,
   SPOT 1–4 the first and the last; columns in between are interpolated linearly.
   Mirror steering is already in these angles.
+* the model is valid over the image's pixel edges, rows -0.5 .. ``NROWS`` - 0.5:
+  sample lists that stop short of them (by at most 4 sample steps; the fixture's
+  corrected attitudes stop 0.02 s and 0.18 s short) get extrapolated end samples
+  (ephemeris: Lagrange on the 4 end samples; angles: linear); a longer gap is refused.
 * no velocity-aberration or refraction correction by default (the vendor model has
   none); ``aberration=True`` / ``refraction=True`` switch them on.
 

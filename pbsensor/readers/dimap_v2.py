@@ -21,7 +21,11 @@ Reads a primary (sensor geometry) product's ``DIM_*.XML`` — profile ``S6_SENSO
   ``u = normalize(tan ψY, −tan ψX, 1)``, with ``c = col`` (0-based) for SPOT 6/7 and
   Neo and ``c = col − (FIRST_COL − 1)`` for Pléiades 1A/1B (``Swath_Range``), as ASP
   found against the products.
-* rows and columns are 0-based image array indices, integer = pixel centre.
+* rows and columns are 0-based image array indices, integer = pixel centre.  The
+  model is valid over the image's pixel edges, rows -0.5 .. ``NROWS`` - 0.5: sample
+  lists that stop short of them (by at most 4 sample steps, as Neo's often do) get
+  extrapolated end samples (ephemeris: Lagrange on the 4 end samples; quaternions:
+  linear, as ASP does); a longer gap is refused.
 * no velocity-aberration or refraction correction by default (the vendor model has
   none); ``aberration=True`` / ``refraction=True`` switch them on.
 
