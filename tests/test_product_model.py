@@ -236,11 +236,15 @@ def test_corrections_invert():
 
 
 # ---------------------------------------------------------------------- a product model
-def _synthetic(reverse=False, attitude_kind="quaternions", timing_kind="affine", n_rows=3000):
+def _synthetic(
+    reverse=False, attitude_kind="quaternions", timing_kind="affine", n_rows=3000, uneven=False
+):
     """A WorldView-like product on a Keplerian-ish arc (positions from a circular
     orbit, exact velocities), nadir-looking quaternions with a small drift."""
     r0, w = 7.1e6, 1.06e-3
     T = np.arange(-20.0, 20.0 + 1e-9, 0.5)
+    if uneven:  # jittered sample times (SPOT 6/7 ephemerides are uneven)
+        T = T + np.random.default_rng(9).uniform(-0.2, 0.2, T.size)
     inc = np.radians(98.0)
 
     def pos(t):
@@ -286,11 +290,14 @@ def _synthetic(reverse=False, attitude_kind="quaternions", timing_kind="affine",
         {"reverse": True},
         {"timing_kind": "piecewise"},
         {"reverse": True, "timing_kind": "piecewise"},
+        {"uneven": True},
     ],
 )
 @pytest.mark.parametrize("corr", [(False, False), (True, True)])
 def test_product_model_localize_matches_exact_and_project_inverts(kw, corr):
     m = _synthetic(**kw).with_corrections(*corr)
+    # cells never straddle a breakpoint; uneven ones give uneven cells (the LUT path)
+    assert m.table.uniform == (not kw.get("uneven") and kw.get("timing_kind") != "piecewise")
     rng = np.random.default_rng(6)
     n = 4000
     row = rng.uniform(-50, m.n_rows + 50, n)
