@@ -177,8 +177,10 @@ def test_refine_a_product_from_the_cli(tmp_path):
     _gcp_csv(g, r + 3.0, c - 2.0, lon, lat, h)
     out = tmp_path / "refined.json"
     rep = tmp_path / "report.csv"
-    res = run(["refine", "--scene", WV, "--gcp", g, "-o", out, "--report", rep])
+    plot = tmp_path / "r.png"
+    res = run(["refine", "--scene", WV, "--gcp", g, "-o", out, "--report", rep, "--plot", plot])
     assert res.exit_code == 0, res.output
+    assert rep.exists() and plot.read_bytes()[:4] == b"\x89PNG"
     back = pbsensor.load_scene(out)
     assert back.model.attitude_correction is not None
     rc = rng.uniform(0.1, 0.9, 40) * (sc.n_rows - 1)

@@ -129,6 +129,24 @@ def test_spot6_known_correction_is_recovered(spot6):
     assert res.report.rmse_image_after_px < 1e-3
 
 
+def test_spot6_yaw_correction_is_refined(spot6):
+    """refine_yaw: the energy (21) over roll, pitch and yaw corrections, in the body
+    frame; a 200 µrad yaw (about the look axis) is recovered to 2 %."""
+    sc = spot6
+    truth = PolynomialAttitude([4e-6], [-3e-6], [2e-4])
+    t_model = sc.model.with_attitude_correction(truth)
+    r, c = _points(sc.n_rows, sc.n_cols, 20, 12, margin=0.05)
+    h = np.full(r.shape, 836.0)
+    lon, lat = t_model.localize(r, c, h)
+    gcps = GcpSet.from_arrays([f"p{k}" for k in range(20)], r, c, lon, lat, h)
+    res = pbsensor.refine_attitude(
+        sc, gcps, degree=1, refine_yaw=True, yaw_degree=0, eta_urad=500.0
+    )
+    got = res.scene.model.attitude_correction
+    assert got.yaw[0] == pytest.approx(2e-4, rel=0.02)
+    assert res.report.rmse_image_after_px < 0.05 < 2.0 < res.report.rmse_image_before_px
+
+
 def test_refined_product_scene_reloads_with_its_correction(spot6, tmp_path):
     sc = spot6
     gcps = _shifted_gcps(sc.model.localize, sc.n_rows, sc.n_cols, 8, 7, 836.0)
