@@ -21,6 +21,7 @@ from pbsensor.errors import BundleError
 from pbsensor.io.gcps import GcpSet
 from pbsensor.io.rpc_files import read_rpc
 from pbsensor.refine.bundle import bundle_adjust
+from pbsensor.sensor.line_timing import AffineLineTiming
 
 REAL = SHARED / "data" / "real_metadata"
 WV = REAL / "worldview" / "wv_test1.xml"
@@ -145,6 +146,34 @@ def test_spot6_yaw_correction_is_refined(spot6):
     got = res.scene.model.attitude_correction
     assert got.yaw[0] == pytest.approx(2e-4, rel=0.02)
     assert res.report.rmse_image_after_px < 0.05 < 2.0 < res.report.rmse_image_before_px
+
+
+def test_reverse_scan_refines_to_the_same_correction(spot6):
+    """The SPOT 6 acquisition as a reverse scan (row r' = N - 1 - r: the line period is
+    negative, time decreases with the row, row 0 is the last line acquired): the same
+    GCPs give the same correction on the time axis, and the check points come back."""
+    sc = spot6
+    n = sc.n_rows
+    tim = sc.model.timing
+    rev_model = sc.model.replace(timing=AffineLineTiming(float(tim.time_s(n - 1.0)), -tim.period_s))
+    rev = sc.with_model(rev_model)
+    truth = PolynomialAttitude([4e-6, 1e-6], [-3e-6, 5e-7], [0.0])
+    r, c = _points(n, sc.n_cols, 10, 13)
+    h = np.full(r.shape, 836.0)
+    lon, lat = sc.model.with_attitude_correction(truth).localize(r, c, h)
+    ids = [f"p{k}" for k in range(10)]
+    fwd = pbsensor.refine_attitude(sc, GcpSet.from_arrays(ids, r, c, lon, lat, h), degree=1)
+    bwd = pbsensor.refine_attitude(
+        rev, GcpSet.from_arrays(ids, n - 1.0 - r, c, lon, lat, h), degree=1
+    )
+    assert float(rev_model.time_s(0.0)) > float(rev_model.time_s(1.0))
+    t = sc.model.time_s(np.linspace(0, n - 1, 7))
+    a = fwd.scene.model.attitude_correction.angles(t)
+    b = bwd.scene.model.attitude_correction.angles(t)
+    for k in range(2):
+        assert np.abs(np.asarray(a[k]) - np.asarray(b[k])).max() < 1e-10  # rad
+        assert np.abs(np.asarray(b[k]) - np.asarray(truth.angles(t)[k])).max() < 1e-9
+    assert bwd.report.rmse_image_after_px < 1e-3 < 1.0 < bwd.report.rmse_image_before_px
 
 
 def test_refined_product_scene_reloads_with_its_correction(spot6, tmp_path):
