@@ -154,6 +154,13 @@ def wv_doc():
             "true or false",
         ),
         (lambda d: d["model"].update(colour=1), "model.colour", "unknown key"),
+        (lambda d: d["model"]["platform"].update(colour=1), "model.platform.colour", "unknown key"),
+        (
+            lambda d: d["model"]["platform"].update(n_points=-2),
+            "model.platform.n_points",
+            "positive",
+        ),
+        (lambda d: d["model"]["earth"].update(mu=-1), "model.earth.mu", "positive"),
         (lambda d: d.update(n_rows=-3), "n_rows", "positive"),
         (lambda d: d.update(epoch_utc="yesterday"), "epoch_utc", "ISO 8601"),
         (

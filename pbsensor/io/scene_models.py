@@ -14,6 +14,7 @@ registered by name in :data:`pbsensor.io.scene.EARTH_MODELS`, ``PLATFORM_MODELS`
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Optional
 
@@ -274,6 +275,10 @@ class _Prefixed:
         self._ctx.fail(f, message)
 
     def __getattr__(self, name):
+        # the context's helpers (number, check_keys, ...) report through self.fail
+        attr = getattr(type(self._ctx), name, None)
+        if callable(attr):
+            return functools.partial(attr, self)
         return getattr(self._ctx, name)
 
 
