@@ -34,7 +34,9 @@ each iteration gains ~5 digits).
 >>> S = np.array([[7.0e6], [0.0], [0.0]]); V = np.array([[0.0], [7.5e3], [0.0]])
 >>> d = np.array([[-1.0], [0.0], [0.0]])
 >>> g = c.apply(S, V, np.array([621.863]), np.array([6378137.0]), np.array([1.0]), d, 0.0)
->>> round(float(np.arctan2(-g[1, 0], -g[0, 0]) * 299792458.0 / 7.5e3), 3)  # ~ v / c
+>>> ang = float(np.arctan2(-g[1, 0], -g[0, 0]))    # v / c, v = V + rho omega_E
+>>> rho = 7.0e6 - 6378137.0
+>>> round(ang * 299792458.0 / (7.5e3 + rho * 2 * np.pi / 86164.0905), 9)
 1.0
 """
 

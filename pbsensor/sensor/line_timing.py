@@ -13,7 +13,7 @@ Rows are 0-based image lines, integer = pixel centre.  Both classes have
 cell straddle one) and ``to_dict()``; :func:`line_timing_from_dict` reads the dict back.
 
 >>> tl = PiecewiseLineTiming([0.0, 100.0, 200.0], [0.0, -0.01, -0.03])
->>> float(tl.time_s(150.0)), float(tl.row_of_time(-0.02))
+>>> round(float(tl.time_s(150.0)), 12), round(float(tl.row_of_time(-0.02)), 9)
 (-0.02, 150.0)
 >>> tl.is_decreasing, tl.breakpoint_rows.tolist()
 (True, [100.0])
@@ -41,7 +41,7 @@ class AffineLineTiming:
     """``t(row) = t0_s + row * period_s``; ``period_s`` may be negative (reverse scan).
 
     >>> tl = AffineLineTiming(1.5, 1e-4)
-    >>> float(tl.time_s(10.0)), float(tl.row_of_time(1.5 + 2e-3))
+    >>> round(float(tl.time_s(10.0)), 12), round(float(tl.row_of_time(1.5 + 2e-3)), 9)
     (1.501, 20.0)
     """
 

@@ -210,11 +210,15 @@ def _ground_factor(h):
 
 
 def _time_range(component):
-    for name in ("valid_time_range_s", "time_range_s"):
-        tr = getattr(component, name, None)
-        if tr is not None:
-            return float(tr[0]), float(tr[1])
-    return -np.inf, np.inf
+    """Where a component gives data: ``valid_time_range_s`` if it has one (None:
+    unbounded, e.g. an extrapolating ephemeris), else ``time_range_s``."""
+    if hasattr(component, "valid_time_range_s"):
+        tr = component.valid_time_range_s
+    else:
+        tr = getattr(component, "time_range_s", None)
+    if tr is None:
+        return -np.inf, np.inf
+    return float(tr[0]), float(tr[1])
 
 
 @dataclass(frozen=True)
@@ -546,8 +550,9 @@ class ProductModel:
         if vc is None:
             tab = self.table
             v0, v1 = self.valid_rows
-            i0, _ = tab.locate(np.array([v0 + 1e-9]))
-            i1, _ = tab.locate(np.array([v1 - 1e-9]))
+            big = 1e9  # rows: "unbounded" for an unbounded span
+            i0, _ = tab.locate(np.array([max(v0, -big) + 1e-9]))
+            i1, _ = tab.locate(np.array([min(v1, big) - 1e-9]))
             vc = (int(i0[0]), int(i1[0]))
             self._cache["valid_cells"] = vc
         return vc
