@@ -129,6 +129,11 @@ V2_CASES = {
         "Quaternion_List/Quaternion[2]/TIME",
         "strictly increase",
     ),
+    "unnormalised quaternion": (
+        (r"<Q0>0.4408006788225401<", "<Q0>1.4408006788225401<"),
+        "Quaternion_List/Quaternion[1]",
+        "quaternion norm 1.6.*expected 1",
+    ),
     "NaN coefficient": (
         (r"<XLOS_1>[^<]*<", "<XLOS_1>NaN<"),
         "Polynomial_Look_Angles/XLOS_1",
