@@ -32,7 +32,7 @@ Reads a primary (sensor geometry) product's ``DIM_*.XML`` — profile ``S6_SENSO
 Not used: DIMAP's ``Direct_Model`` / ``Inverse_Model`` polynomials (the physical model
 is computed exactly instead of approximated), the RPC file, the
 ``Located_Geometric_Values`` (their times do not follow the line-time model) and the
-``Instrument_Biases`` block (zero in the products seen; ASP ignores it too).
+``Instrument_Biases`` block (zero in the SPOT 6 fixture; ASP ignores it too).
 
 Refused, each with one :class:`~pbsensor.errors.ProductError` naming the file and the
 element: ortho-rectified or projected profiles (``*_ORTHO``, ``*_PROJECTED`` …), any
