@@ -20,7 +20,12 @@ The tree::
     │   └── BundleError       bundle adjustment cannot be done
     ├── ProjectionError       errcheck=True and some points failed
     ├── OptionError           a function's options that do not fit (also a ValueError)
-    └── Cancelled             a progress callback asked to stop
+    ├── Cancelled             a progress callback asked to stop
+    └── LimitError            an input past a physical or resource limit (also a ValueError)
+
+    Interrupted (a BaseException, like KeyboardInterrupt): SIGINT or SIGTERM arrived;
+    raised by the command line's signal handler so that every temporary file is removed
+    on the way out (exit status 128 + signal number).
 """
 
 from __future__ import annotations
@@ -38,6 +43,8 @@ __all__ = [
     "ProjectionError",
     "OptionError",
     "Cancelled",
+    "LimitError",
+    "Interrupted",
 ]
 
 
@@ -121,3 +128,24 @@ class OptionError(PbsensorError, ValueError):
 
 class Cancelled(PbsensorError):
     """A long computation was cancelled through its ``progress`` callback."""
+
+
+class LimitError(InputError, ValueError):
+    """An input past a limit of :mod:`pbsensor._limits`: a number too long, a nesting
+    too deep, a height below the Earth's centre, a grid too large for the machine ...
+    The message names the limit and, where it is legitimate to go past it, how."""
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM arrived during a command (not an ``Exception``: nothing may
+    catch it by accident; the temporary files are removed on the way out).
+
+    Parameters
+    ----------
+    signum : int
+        The signal number (2 SIGINT, 15 SIGTERM).
+    """
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+        super().__init__(f"interrupted by signal {signum}")

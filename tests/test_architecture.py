@@ -29,6 +29,7 @@ LAYERS = {
     "enums": 0,
     "_batch": 0,
     "_validate": 0,
+    "_limits": 0,
     "geodesy": 1,
     "attitude": 2,
     "platforms": 2,
@@ -41,7 +42,7 @@ LAYERS = {
     "__init__": 9,
     "__main__": 9,
 }
-BASE = {"_version", "errors", "enums", "_batch", "_validate"}
+BASE = {"_version", "errors", "enums", "_batch", "_validate", "_limits"}
 
 #: Third-party stacks that may be imported inside a function (optional or heavy); every
 #: such import carries a one-line reason (a comment on its line or just above it).

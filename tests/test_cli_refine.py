@@ -510,16 +510,17 @@ def test_simulate_cli_json_and_plot(tmp_path):
 
 
 def _usage_error(r, command, *needles, warning=None):
-    """A bad option: click's usage error (usage line, hint, one ``Error:`` line), exit
-    status 2, no traceback, nothing on stdout; after the line ``warning`` if given."""
+    """A bad option: click's usage error as one ``Error:`` line that points at the
+    command's --help, exit status 2, no traceback, nothing on stdout; after the line
+    ``warning`` if given."""
     assert r.exit_code == 2, r.output
     assert r.stdout == "" and "Traceback" not in r.output
     lines = r.stderr.splitlines()
     if warning is not None:
         assert lines[0] == warning, r.stderr
         lines = lines[1:]
-    assert lines[0].startswith(f"Usage: pbsensor {command} "), r.stderr
-    assert lines[-1].startswith("Error: "), r.stderr
+    assert len(lines) == 1 and lines[0].startswith("Error: "), r.stderr
+    assert lines[0].endswith(f"(see: pbsensor {command} --help)"), r.stderr
     for n in needles:
         assert n in lines[-1], lines[-1]
     return lines[-1]

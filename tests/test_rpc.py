@@ -523,7 +523,7 @@ def test_cli_rpc_dem(tmp_path, demo_scene):
         res = CliRunner().invoke(cli, ["rpc", "--scene", "demo", "-o", str(out), *args])
         assert res.exit_code == 2 and msg in res.stderr and not out.exists(), res.output
         lines = res.stderr.strip().splitlines()
-        assert lines[0].startswith("Usage: ") if usage else len(lines) == 1
+        assert len(lines) == 1 and ("--help" in lines[0]) == usage  # usage errors: one line
 
 
 def test_blocked_qr_least_squares_matches_lapack():

@@ -26,6 +26,7 @@ from ..refine.bundle import (
 )
 from ..refine.checkpoints import check_point_stats
 from .options import gcp_options
+from .safety import files
 
 
 def bundle_workflow(
@@ -167,6 +168,10 @@ def _sigmas(ctx, param, value):
     default=None,
     metavar="FILE.json",
     help="Write the adjustment (parameters, covariance, statistics) as JSON.",
+)
+@files(
+    inputs={"--scene": "scene_path", "--gcp": "gcp_path", "--check": "check_path"},
+    outputs={"-o": "output", "--report": "report_path"},
 )
 def bundle(scene_path, gcp_path, gcp_crs, check_path, sigmas, output, report_path):
     """Bundle adjustment of a scene (Rodrigues & Machado 2019, §3).

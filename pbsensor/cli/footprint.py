@@ -11,6 +11,7 @@ from ..io.atomic import check_writable
 from ..io.rpc_files import read_rpc
 from ..io.scene import load_scene
 from .options import FiniteFloat, emit, output_option
+from .safety import files
 from .words import in_cli_words
 
 
@@ -75,6 +76,9 @@ def _parse_size(ctx, param, text):
     "with a warning.",
 )
 @output_option
+@files(
+    inputs={"--scene": "scene_path", "--rpc": "rpc_path", "--dem": "dem"}, outputs={"-o": "output"}
+)
 def footprint(scene_path, rpc_path, height_m, dem, tol_px, size, output):
     """Write the footprint of a scene or an RPC as GeoJSON.
 

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import click
 
-from ..gis.geoloc import write_geolocation
+from ..gis.geoloc import lonlat_path, write_geolocation
 from ..io.scene import load_scene
 from .options import FiniteFloat, scene_option
+from .safety import files
 
 
 @click.command(short_help="Geolocation arrays (lon/lat grid) and a GDAL GEOLOCATION VRT.")
@@ -40,6 +41,10 @@ from .options import FiniteFloat, scene_option
     required=True,
     metavar="GEOLOC.VRT",
     help="The VRT to write (the grid goes to <stem>_lonlat.tif beside it).",
+)
+@files(
+    inputs={"--scene": "scene_path", "--image": "image"},
+    outputs={"-o": "output", "-o (its grid)": lambda kw: lonlat_path(kw["output"])},
 )
 def geoloc(scene_path, step, height_m, image, output):
     """Write lon/lat tie-point grids and a VRT with GDAL's GEOLOCATION metadata.

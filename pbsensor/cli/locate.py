@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from .options import FiniteFloat, map_points_csv, output_option, scene_option
+from .safety import files
 
 
 @click.command(short_help="Localize image points: row, col, h -> lon, lat.")
@@ -19,6 +20,7 @@ from .options import FiniteFloat, map_points_csv, output_option, scene_option
 )
 @output_option
 @click.argument("input_path", metavar="[INPUT]", required=False, default="-")
+@files(inputs={"--scene": "scene_path", "INPUT": "input_path"}, outputs={"-o": "output"})
 def locate(scene_path, height_m, output, input_path):
     """Localize image points (the localization function L of the IPOL paper).
 

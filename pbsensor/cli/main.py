@@ -5,7 +5,9 @@ when used, so ``pbsensor --help`` stays fast.  The error rule of every command: 
 option is one of click's own exceptions (a usage error, exit status 2; an option that
 belongs to another command is named as such); every :class:`PbsensorError` raised by a
 command becomes one line on stderr and exit status 2 (no traceback), in the command
-line's words (:mod:`pbsensor.cli.words`).
+line's words (:mod:`pbsensor.cli.words`).  ``LazyGroup.main`` runs every command
+through :func:`pbsensor.cli.safety.run`: usage errors one line too, signals, a failing
+standard output, Python warnings (see there).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import click
 
 from .._version import __version__
 from ..errors import PbsensorError
+from . import safety
 from .words import in_cli_words
 
 #: command name -> "module:attribute"
@@ -45,6 +48,13 @@ class LazyGroup(click.Group):
             return None
         mod_name, attr = target.split(":")
         return getattr(importlib.import_module(mod_name), attr)
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        """Every error one line (:mod:`pbsensor.cli.safety`); ``standalone_mode=False``
+        keeps click's own behaviour (exceptions raised to the caller)."""
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        return safety.run(super().main, args, prog_name, complete_var, extra)
 
     def invoke(self, ctx):
         try:

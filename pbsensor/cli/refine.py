@@ -26,9 +26,11 @@ from ..io.gcps import read_gcps
 from ..io.scene import load_scene, save_scene
 from ..refine import refine_attitude
 from ..refine.options import LOSSES, METHODS
+from ..refine.report import RefinementReport
 from .bundle import bundle
 from .options import FiniteFloat, bound_option, gcp_options, rejection_option
 from .refine_rpc import refine_rpc
+from .safety import files
 from .words import in_cli_words
 
 #: the release that drops the old spellings
@@ -198,6 +200,17 @@ _POSITIVE = FiniteFloat(min=0, min_open=True)
     default=None,
     metavar="FILE.png",
     help="Residual plot (PNG; needs matplotlib).",
+)
+@files(
+    inputs={"--scene": "scene_path", "--gcp": "gcp_path"},
+    outputs={
+        "-o": "output",
+        "--report": "report_path",
+        "--report (its summary)": lambda kw: (
+            kw["report_path"] and RefinementReport.summary_path(kw["report_path"])
+        ),
+        "--plot": "plot_path",
+    },
 )
 def refine(
     scene_path,

@@ -21,6 +21,7 @@ from ..io.gcps import read_gcps
 from ..io.rpc_files import check_rpc_target, read_rpc, write_rpc, write_rpc_into_raster
 from ..refine import rpc_bias
 from .options import gcp_options
+from .safety import files
 
 
 def refine_rpc_workflow(
@@ -182,6 +183,11 @@ def _sidecar_output(ctx, param, value):
     default=None,
     metavar="FILE.json",
     help="Write the report (residuals before/after, the correction) as JSON.",
+)
+@files(
+    inputs={"--rpc": "rpc_path", "--gcp": "gcp_path"},
+    outputs={"-o": "output", "--report": "report_path"},
+    in_place={"--rpc (updated in place)": lambda kw: None if kw["output"] else kw["rpc_path"]},
 )
 def refine_rpc(rpc_path, gcp_path, gcp_crs, model, output, report_path):
     """Correct the bias of a vendor RPC from ground control points.

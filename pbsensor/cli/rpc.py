@@ -21,6 +21,7 @@ from ..io.rpc_files import (
 )
 from ..io.scene import load_scene
 from .options import scene_option
+from .safety import files
 
 
 def _height_range(ctx, param, value):
@@ -75,6 +76,11 @@ def _height_range(ctx, param, value):
     "scene sees (nodata ignored), plus a 10 % margin (at least 50 m).",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the fit report as JSON.")
+@files(
+    inputs={"--scene": "scene_path", "--dem": "dem"},
+    outputs={"-o": "output", "--rpb": "rpb"},
+    in_place={"--into": "into"},
+)
 def rpc(scene_path, output, rpb, into, height_range, dem, as_json):
     """Fit a terrain-independent RPC00B to the scene's physical model.
 

@@ -12,6 +12,7 @@ from ..io.scene import scene_from_dict, scene_to_dict
 from ..sensor.instrument import PRESETS
 from ..sensor.instrument import preset as get_preset
 from .options import emit, output_option
+from .safety import files
 
 
 @click.command(short_help="Write a scene JSON from a preset, an orbit and a pointing.")
@@ -88,6 +89,7 @@ from .options import emit, output_option
 )
 @click.option("--name", default="", help="Scene name.")
 @output_option
+@files(outputs={"-o": "output"})
 def scene(
     preset,
     focal_length_m,

@@ -18,6 +18,7 @@ from ..refine.options import LAYOUTS, METHODS, NOISES
 from ..refine.simulate import plot_simulation, validate_simulation
 from ..refine.simulate import simulate as run
 from .options import bound_option, rejection_option
+from .safety import files
 
 
 def _floats(n):
@@ -197,6 +198,7 @@ def _points(ctx, param, text):
     metavar="FILE",
     help="Write Figure 9 for the first trial (PNG).",
 )
+@files(outputs={"--plot": "plot_path"})
 def simulate(
     preset,
     view_deg,

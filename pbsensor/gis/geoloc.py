@@ -32,7 +32,7 @@ from ..geodesy.lon import wrap_lon_deg
 from ..io.atomic import atomic_path, check_writable
 from ._common import image_size, reference_height
 
-__all__ = ["GeolocationGrid", "geolocation_grid", "write_geolocation"]
+__all__ = ["GeolocationGrid", "geolocation_grid", "write_geolocation", "lonlat_path"]
 
 
 @dataclass(frozen=True)
@@ -233,6 +233,16 @@ _GDAL_TYPES = {
 }
 
 
+def lonlat_path(vrt_path) -> Path:
+    """The grid file :func:`write_geolocation` writes beside the VRT.
+
+    >>> lonlat_path("out/g.vrt").as_posix()
+    'out/g_lonlat.tif'
+    """
+    vrt = Path(vrt_path)
+    return vrt.with_name(vrt.stem + "_lonlat.tif")
+
+
 def write_geolocation(
     source, vrt_path, *, step: int = 32, h: Optional[float] = None, image=None, check: bool = True
 ) -> GeolocationGrid:
@@ -259,7 +269,7 @@ def write_geolocation(
     import rasterio
 
     vrt = Path(vrt_path)
-    tif = vrt.with_name(vrt.stem + "_lonlat.tif")
+    tif = lonlat_path(vrt)
     check_writable(vrt, tif)  # both outputs, before anything is computed or written
     bands, dtype = None, "Byte"
     model_size = image_size(source)

@@ -2,6 +2,18 @@
 
 A command that fails half-way never leaves a half-written file, and never replaces a
 good file with a broken one.
+
+Policies (the command line's output rule, see :mod:`pbsensor.io.outputs`):
+
+* **symbolic links are followed**: writing ``link -> data/out.csv`` writes
+  ``data/out.csv`` atomically (temporary beside the target, renamed onto it) and keeps
+  the link;
+* **a read-only file is refused**, never replaced (the rename would succeed in a
+  writable folder: :func:`check_writable` refuses first);
+* every live temporary file is listed in :data:`LIVE_TEMPORARIES`, so that a signal
+  handler can remove them (:func:`remove_live_temporaries`);
+* inside a :class:`~pbsensor.io.outputs.OutputGuard`, the renames are deferred and
+  done together when the guard closes (``_DEFERRED``).
 """
 
 from __future__ import annotations
@@ -10,11 +22,33 @@ import os
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator, Optional, Union
+from typing import Callable, Iterator, List, Optional, Set, Union
 
 from ..errors import InputError
 
-__all__ = ["atomic_path", "write_atomic", "check_writable"]
+__all__ = [
+    "atomic_path",
+    "write_atomic",
+    "check_writable",
+    "LIVE_TEMPORARIES",
+    "remove_live_temporaries",
+]
+
+#: every temporary file :func:`atomic_path` created and has not yet renamed or removed
+LIVE_TEMPORARIES: Set[str] = set()
+
+#: stack of deferral hooks: ``hook(tmp, final)`` takes over the rename (an open guard)
+_DEFERRED: List[Callable[[Path, Path], None]] = []
+
+
+def remove_live_temporaries() -> None:
+    """Delete every live temporary file (signal handlers and guards call it)."""
+    for name in list(LIVE_TEMPORARIES):
+        try:
+            os.unlink(name)
+        except OSError:
+            pass
+        LIVE_TEMPORARIES.discard(name)
 
 
 def _umask() -> int:
@@ -47,7 +81,7 @@ def atomic_path(
     >>> (d / "a.txt").read_text()
     'hello'
     """
-    path = Path(path)
+    path = Path(os.path.realpath(path))  # a symbolic link is followed (module docstring)
     check_writable(path)
     try:
         fd, tmp_name = tempfile.mkstemp(
@@ -57,17 +91,23 @@ def atomic_path(
         )
     except OSError as exc:
         raise InputError(f"cannot write: {exc.strerror or exc}", path=path) from None
+    LIVE_TEMPORARIES.add(tmp_name)
     os.close(fd)
     tmp = Path(tmp_name)
     try:
         yield tmp
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
-        os.replace(tmp, path)
+        if _DEFERRED:
+            _DEFERRED[-1](tmp, path)  # the guard renames it with the others, or removes it
+        else:
+            os.replace(tmp, path)
+            LIVE_TEMPORARIES.discard(tmp_name)
     except BaseException:
         try:
             tmp.unlink()
         except OSError:
             pass
+        LIVE_TEMPORARIES.discard(tmp_name)
         raise
 
 
@@ -79,14 +119,20 @@ def check_writable(*paths: Union[str, os.PathLike[str], None]) -> None:
     for p in paths:
         if p is None or str(p) == "-":
             continue
-        p = Path(p)
+        shown = p
+        p = Path(os.path.realpath(p)) if os.path.exists(p) else Path(p)
         folder = p.parent if str(p.parent) else Path(".")
         if p.is_dir():
-            raise InputError("is a folder; expected a file name", path=p)
+            raise InputError("is a folder; expected a file name", path=shown)
+        if os.path.lexists(p) and not p.exists():
+            raise InputError("is a broken symbolic link; expected a file name", path=shown)
+        if p.exists() and (not os.access(p, os.W_OK) or not p.stat().st_mode & 0o222):
+            # the mode bits too: os.access says yes to root for a read-only file
+            raise InputError("cannot write: the file is read-only (not replaced)", path=shown)
         if not folder.is_dir():
-            raise InputError(f"cannot write: folder {str(folder)!r} does not exist", path=p)
+            raise InputError(f"cannot write: folder {str(folder)!r} does not exist", path=shown)
         if not os.access(folder, os.W_OK | os.X_OK):
-            raise InputError(f"cannot write: no permission to write in {str(folder)!r}", path=p)
+            raise InputError(f"cannot write: no permission to write in {str(folder)!r}", path=shown)
 
 
 def write_atomic(path: Union[str, os.PathLike[str]], data: Union[str, bytes]) -> None:

@@ -1,0 +1,238 @@
+"""The command line's safety net: one error line, signals, standard output, warnings.
+
+:func:`run` is what ``pbsensor`` runs around every command (``LazyGroup.main`` calls
+it), and :func:`guard` is the one call a command makes to declare its files.  The rules:
+
+* **one line per error, exit status 2**: a usage error (click's ``Usage: … Try … Error:``
+  block) becomes ``Error: <message> (see: pbsensor CMD --help)``; a
+  :class:`~pbsensor.errors.PbsensorError` becomes ``Error: <file>, record <n>, field
+  '<f>': <what>``; an ``OverflowError``, ``RecursionError``, ``MemoryError`` or
+  ``ValueError`` escaping from hostile input becomes ``Error: invalid input: …``
+  (``PBSENSOR_TRACEBACK=1`` shows the traceback instead, for debugging);
+* **signals**: SIGINT and SIGTERM raise :class:`~pbsensor.errors.Interrupted`, so every
+  temporary file is removed on the way out (:mod:`pbsensor.io.outputs`); exit status
+  130 (SIGINT) or 143 (SIGTERM), one line ``Error: interrupted by SIGTERM; nothing
+  written``;
+* **standard output**: a full or failing stdout (``> /dev/full``, EIO) is one error
+  line and exit status 2; a closed pipe (``pbsensor locate … | head -1``) ends the
+  command silently with exit status 141 (128 + SIGPIPE), the Unix convention of
+  ``yes | head``;
+* **warnings**: a Python warning (rasterio's ``NotGeoreferencedWarning``, numpy's
+  ``RuntimeWarning``, …) never reaches stderr as the two-line Python format: the
+  georeferencing notices of rasterio/GDAL are dropped (pbsensor checks the CRS itself),
+  any other becomes one ``Warning: …`` line.
+"""
+
+from __future__ import annotations
+
+import errno
+import functools
+import os
+import signal
+import sys
+import warnings
+from contextlib import contextmanager
+from typing import Any, Callable, Iterator, Mapping, Optional, Union
+
+import click
+
+from ..errors import Interrupted, PbsensorError
+from ..io.atomic import remove_live_temporaries
+from ..io.outputs import OutputGuard
+from .words import in_cli_words
+
+__all__ = ["run", "guard", "files", "one_line"]
+
+_SIGNAL_NAMES = {signal.SIGINT: "SIGINT", signal.SIGTERM: "SIGTERM"}
+
+#: warnings that say a raster has no georeferencing: pbsensor decides that itself
+_QUIET_WARNINGS = ("NotGeoreferencedWarning",)
+
+
+def one_line(text: str) -> str:
+    """``text`` on one line (its lines joined with ``"; "``), never empty.
+
+    >>> one_line("a\\n\\n  b ")
+    'a; b'
+    """
+    parts = [p.strip() for p in str(text).splitlines() if p.strip()]
+    return "; ".join(parts) or "(no message)"
+
+
+def guard(
+    inputs: Optional[Mapping[str, object]] = None,
+    outputs: Optional[Mapping[str, object]] = None,
+    in_place: Optional[Mapping[str, object]] = None,
+) -> OutputGuard:
+    """The :class:`~pbsensor.io.outputs.OutputGuard` of a command, labels being its
+    option names (``{"-o": output, "--report": report}``): open it first, with every
+    file the command reads and writes."""
+    return OutputGuard(inputs=inputs, outputs=outputs, in_place=in_place)
+
+
+#: a parameter name of the command, or a function of its parameters (a derived file)
+FileSpec = Union[str, Callable[[Mapping[str, Any]], object]]
+
+
+def files(
+    inputs: Optional[Mapping[str, FileSpec]] = None,
+    outputs: Optional[Mapping[str, FileSpec]] = None,
+    in_place: Optional[Mapping[str, FileSpec]] = None,
+):
+    """Decorator of a command's function: run it inside :func:`guard` with the files
+    named by its parameters.
+
+    Each mapping goes from a label (the option, e.g. ``"-o"``) to the name of the
+    function's parameter holding the path, or to a function of all the parameters
+    (for derived files: ``lambda kw: summary_path(kw["report_path"])``).
+
+    Examples
+    --------
+    >>> @files(inputs={"INPUT": "src"}, outputs={"-o": "dst"})
+    ... def copy(src, dst):
+    ...     return dst
+    >>> try:
+    ...     copy(src="/tmp/x.csv", dst="/tmp/../tmp/x.csv")
+    ... except PbsensorError as exc:
+    ...     print(exc.message)
+    is also an input (INPUT); refusing to overwrite an input
+    """
+
+    def pick(spec_map, kw):
+        out = {}
+        for label, spec in (spec_map or {}).items():
+            value = spec(kw) if callable(spec) else kw.get(spec)
+            if value is not None:
+                out[label] = value
+        return out
+
+    def decorate(func):
+        @functools.wraps(func)
+        def wrapper(*args, **kw):
+            with guard(pick(inputs, kw), pick(outputs, kw), pick(in_place, kw)):
+                return func(*args, **kw)
+
+        return wrapper
+
+    return decorate
+
+
+def _raise_interrupted(signum, frame):
+    remove_live_temporaries()  # also those created but not yet under a handler
+    raise Interrupted(signum)
+
+
+@contextmanager
+def _signals() -> Iterator[None]:
+    old = {}
+    for sig in _SIGNAL_NAMES:
+        try:
+            old[sig] = signal.signal(sig, _raise_interrupted)
+        except ValueError:  # not the main thread (e.g. a test runner's worker)
+            pass
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def _showwarning(message, category, filename, lineno, file=None, line=None):
+    if category.__name__ in _QUIET_WARNINGS:
+        return
+    click.echo(f"Warning: {one_line(in_cli_words(str(message)))}", err=True)
+
+
+def _error(text: str) -> None:
+    try:
+        click.echo(f"Error: {one_line(text)}", err=True)
+    except OSError:  # stderr gone too: nothing left to tell
+        pass
+
+
+def _stdout_failed(exc: OSError) -> int:
+    try:  # no second failure (and message) when Python flushes stdout at exit
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+    if exc.errno == errno.EPIPE:
+        return 128 + signal.SIGPIPE
+    _error(f"cannot write to standard output: {exc.strerror or exc}")
+    return 2
+
+
+def _usage_line(exc: click.UsageError) -> str:
+    msg = exc.format_message()
+    ctx = exc.ctx
+    if ctx is not None:
+        msg = f"{one_line(msg)} (see: {ctx.command_path} --help)"
+    return msg
+
+
+def run(main, args, prog_name, complete_var, extra) -> None:
+    """Run the click entry point ``main`` (``click.Group.main`` bound to the group) with
+    the rules of the module docstring; exits with the status."""
+
+    debug = bool(os.environ.get("PBSENSOR_TRACEBACK"))
+    status = 0
+    with warnings.catch_warnings(), _signals():
+        warnings.showwarning = _showwarning
+        warnings.simplefilter("default")
+        try:
+            rv = main(
+                args=args,
+                prog_name=prog_name,
+                complete_var=complete_var,
+                standalone_mode=False,
+                **extra,
+            )
+            status = rv if isinstance(rv, int) else 0
+            sys.stdout.flush()
+        except Interrupted as exc:
+            remove_live_temporaries()
+            name = _SIGNAL_NAMES.get(exc.signum, str(exc.signum))
+            _error(f"interrupted by {name}; no output written")
+            status = 128 + exc.signum
+        except KeyboardInterrupt:  # SIGINT outside our handler (e.g. a C extension)
+            remove_live_temporaries()
+            _error("interrupted by SIGINT; no output written")
+            status = 130
+        except click.exceptions.Abort:
+            _error("aborted")
+            status = 1
+        except click.exceptions.Exit as exc:
+            status = exc.exit_code
+        except click.UsageError as exc:
+            _error(_usage_line(exc))
+            status = 2
+        except click.ClickException as exc:
+            _error(exc.format_message())
+            status = exc.exit_code if exc.exit_code else 2
+        except PbsensorError as exc:
+            _error(in_cli_words(str(exc)))
+            status = 2
+        except OSError as exc:
+            if exc.errno in (errno.EPIPE, errno.ENOSPC, errno.EIO) and _is_stdout(exc):
+                status = _stdout_failed(exc)
+            else:
+                if debug:
+                    raise
+                name = f"{exc.filename}: " if exc.filename else ""
+                _error(f"{name}{exc.strerror or exc}")
+                status = 2
+        except (OverflowError, RecursionError, MemoryError, ValueError) as exc:
+            if debug:
+                raise
+            what = {
+                RecursionError: "nested too deeply",
+                MemoryError: "too large for this machine's memory",
+            }.get(type(exc), str(exc))
+            _error(f"invalid input: {in_cli_words(what)}")
+            status = 2
+    sys.exit(status)
+
+
+def _is_stdout(exc: OSError) -> bool:
+    """An OSError with no file name is one of standard output's (click.echo, flush)."""
+    return exc.filename is None
