@@ -71,6 +71,7 @@ __all__ = [
     "check_height",
     "check_height_range",
     "check_lon_lat",
+    "check_scene_size",
     "resource_limit",
     "check_resource",
 ]
@@ -81,6 +82,8 @@ LAT_MAX_DEG = 90.0
 LON_MAX_DEG = 360.0
 ALTITUDE_MIN_M = 80_000.0
 ALTITUDE_MAX_M = 1.0e8
+EARTH_POLAR_RADIUS_M = 6_356_752.0
+MIN_ORBIT_SPEED_M_S = 100.0
 DWELL_MIN_S = 1.0e-7
 DWELL_MAX_S = 10.0
 MAX_ROWS = 2**31 - 1
@@ -121,7 +124,7 @@ def parse_number(
         raise error(msg, path=path, record=record, field=field)
 
     if isinstance(value, bool):
-        fail(f"expected a number, got {value!r}")
+        fail(f"expected a finite number, got {json.dumps(value)}")
     if isinstance(value, int):
         if abs(value) >= 10**MAX_INT_DIGITS:
             fail(f"integer of more than {MAX_INT_DIGITS} digits; expected a number")
@@ -132,7 +135,7 @@ def parse_number(
         return value
     if not isinstance(value, str) or not text_ok:
         shown = json.dumps(value)[:40] if isinstance(value, str) else repr(value)[:40]
-        fail(f"expected a number, got {shown}")
+        fail(f"expected a finite number, got {shown}")
     text = value.strip()
     if text == "":
         fail("empty value; expected a number")
@@ -261,6 +264,24 @@ def check_lon_lat(lon, lat, *, path=None, fields=("lon", "lat"), records=None) -
                 record=(records[k] if records is not None else k + 1),
                 field=name,
             )
+
+
+def check_scene_size(n_rows: int, dwell_time_s: float, duration_s=None, *, path=None) -> None:
+    """A scene of at most :data:`MAX_ROWS` rows lasting at most :data:`MAX_DURATION_S`."""
+    if n_rows > MAX_ROWS:
+        raise LimitError(
+            f"{n_rows} rows is more than 2^31 - 1 (the 32-bit row index of GDAL and numpy)",
+            path=path,
+            field="n_rows",
+        )
+    duration = n_rows * dwell_time_s if duration_s is None else duration_s
+    if duration > MAX_DURATION_S:
+        raise LimitError(
+            f"a scene of {duration:.6g} s is longer than {MAX_DURATION_S:g} s (6 hours, "
+            "more than 3 orbits); split it into scenes",
+            path=path,
+            field="duration_s" if duration_s is not None else "n_rows",
+        )
 
 
 def resource_limit(name: str) -> int:

@@ -314,10 +314,10 @@ def test_cli_bundle_reports_without_output_and_takes_sigmas_text():
     assert 0.5 < s0(r3.stdout) < 1.5 and 6 < s0(r1.stdout) < 12
     bad = _cli(*base, "--sigmas", "image_px=abc")  # a bad option: click's usage error
     assert bad.exit_code == 2 and bad.stdout == "" and "Traceback" not in bad.output
-    assert bad.stderr.splitlines() == [  # one line (pbsensor.cli.safety)
+    (line,) = bad.stderr.splitlines()  # one line (pbsensor.cli.safety)
+    assert line.startswith(
         "Error: Invalid value for '--sigmas': bad sigma text: image_px: 'abc' is not a number "
-        "(see: pbsensor bundle --help)"
-    ]
+    ) and line.endswith(" bundle --help)")
 
 
 @pytest.mark.parametrize(

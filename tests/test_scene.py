@@ -73,7 +73,7 @@ def test_preset_with_override_is_saved_as_values():
         (lambda d: d.pop("pbsensor_scene"), "pbsensor_scene", "missing"),
         (lambda d: d.update(pbsensor_scene=2), "pbsensor_scene", "unsupported version"),
         (lambda d: d["orbit"].update(altitude_m="high"), "orbit.altitude_m", "finite number"),
-        (lambda d: d["orbit"].update(altitude_m=-5), "orbit.altitude_m", "positive"),
+        (lambda d: d["orbit"].update(altitude_m=-5), "orbit.altitude_m", "in [80000"),
         (lambda d: d["orbit"].update(inclination_deg=200), "orbit.inclination_deg", "[0.0, 180.0]"),
         (lambda d: d["instrument"].update(preset="landsat"), "instrument.preset", "unknown preset"),
         (

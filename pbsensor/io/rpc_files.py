@@ -113,12 +113,21 @@ def parse_rpc_txt(text: str, path: Union[str, os.PathLike[str], None] = None) ->
     """
     md = {}
     coeff: dict[str, dict[int, str]] = {k: {} for k in COEFF_KEYS}
+    seen: dict[str, int] = {}
     for lineno, line in enumerate(text.splitlines(), start=1):
         if ":" not in line:
             continue
         key, _, value = line.partition(":")
         key = re.sub(r"[^A-Za-z0-9_]", "", key).upper()
         value = value.strip()
+        if key in seen:
+            raise RpcError(
+                f"appears twice (lines {seen[key]} and {lineno}); expected once",
+                path=path,
+                record=lineno,
+                field=key,
+            )
+        seen[key] = lineno
         m = re.fullmatch(r"(LINE|SAMP)_(NUM|DEN)_COEFF_(\d+)", key)
         if m:
             i = int(m.group(3))
@@ -145,6 +154,8 @@ def parse_rpb(text: str, path: Union[str, os.PathLike[str], None] = None) -> RPC
     md = {}
     for m in re.finditer(r"(\w+)[ \t]*=[ \t]*(\([^)]*\)|[^;\n]*);", text):
         name = m.group(1).lower()
+        if name in inv and inv[name] in md:
+            raise RpcError("appears twice; expected once", path=path, field=m.group(1))
         if name in inv:
             md[inv[name]] = m.group(2).strip().strip("()").replace("\n", " ")
     return rpc_from_gdal_metadata(md, path=path)

@@ -25,6 +25,17 @@ import os
 from pathlib import Path
 from typing import Union
 
+from .._limits import (
+    ALTITUDE_MAX_M,
+    ALTITUDE_MIN_M,
+    DWELL_MAX_S,
+    DWELL_MIN_S,
+    MAX_DEGREE,
+    check_resource,
+    check_scene_size,
+    loads_json,
+    parse_number,
+)
 from ..attitude.guidance import guidance
 from ..attitude.polynomial import PolynomialAttitude
 from ..errors import SceneError
@@ -105,10 +116,7 @@ class _Ctx:
             if default is not None or not required:
                 return default
             self.fail(field, "missing; expected a number")
-        v = d[key]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            self.fail(field, f"expected a finite number, got {json.dumps(v)}")
-        v = float(v)
+        v = parse_number(d[key], path=self.path, field=field, text_ok=False, error=SceneError)
         if positive and v <= 0:
             self.fail(field, f"expected a positive number, got {v!r}")
         if lo is not None and v < lo or hi is not None and v > hi:
@@ -181,6 +189,12 @@ def _parse_instrument(d, ctx):
         vals[key] = ctx.number(
             d, key, "instrument", positive=True, default=base.get(key), required=not base
         )
+    if not DWELL_MIN_S <= vals["dwell_time_s"] <= DWELL_MAX_S:
+        ctx.fail(
+            "instrument.dwell_time_s",
+            f"expected a line period in [{DWELL_MIN_S:g}, {DWELL_MAX_S:g}] s, "
+            f"got {vals['dwell_time_s']!r}",
+        )
     nc = ctx.number(
         d, "n_cols", "instrument", positive=True, default=base.get("n_cols"), required=not base
     )
@@ -239,7 +253,14 @@ def _parse_orbit(d, ctx, earth, preset_entry):
         "orbit",
     )
     pe = preset_entry or {}
-    alt = ctx.number(d, "altitude_m", "orbit", positive=True, default=pe.get("altitude_m"))
+    alt = ctx.number(
+        d,
+        "altitude_m",
+        "orbit",
+        default=pe.get("altitude_m"),
+        lo=ALTITUDE_MIN_M,
+        hi=ALTITUDE_MAX_M,
+    )
     if d.get("sun_synchronous", False) is True:
         if "inclination_deg" in d:
             ctx.fail(
@@ -310,6 +331,7 @@ def scene_from_dict(doc: dict, path: Union[str, os.PathLike[str], None] = None) 
     if n_rows is None:
         n_rows = max(1, int(round(duration / dt)))
     n_rows = int(n_rows)
+    check_scene_size(n_rows, dt, duration, path=path)
     if duration is not None and abs(n_rows * dt - duration) > dt:
         ctx.fail("n_rows", f"{n_rows} rows of {dt} s do not match duration_s = {duration}")
 
@@ -342,6 +364,14 @@ def scene_from_dict(doc: dict, path: Union[str, os.PathLike[str], None] = None) 
             if v != int(v) or v < (0 if key == "degree" else 2):
                 ctx.fail(f"attitude.guidance.{key}", f"expected a non-negative integer, got {v!r}")
             guid[key] = int(v)
+        check_resource(
+            "guidance samples",
+            guid["n_samples"],
+            path=path,
+            field="attitude.guidance.n_samples",
+        )
+        if guid["degree"] > MAX_DEGREE:
+            ctx.fail("attitude.guidance.degree", f"expected a degree of at most {MAX_DEGREE}")
         if guid["n_samples"] < guid["degree"] + 1:
             ctx.fail("attitude.guidance.n_samples", "expected at least degree + 1 samples")
         guid["h0"] = ctx.number(g, "h0", "attitude.guidance", default=0.0)
@@ -454,10 +484,5 @@ def load_scene(path_or_name: Union[str, os.PathLike[str]]) -> Scene:
         raise SceneError("no such file (or use the built-in scene 'demo')", path=p) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise SceneError(f"cannot read: {exc}", path=p) from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise SceneError(
-            f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", path=p
-        ) from None
+    doc = loads_json(text, path=p, error=SceneError)  # bounded nesting and numbers
     return scene_from_dict(doc, path=p)

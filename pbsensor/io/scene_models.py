@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from .._limits import ALTITUDE_MAX_M, ALTITUDE_MIN_M, EARTH_POLAR_RADIUS_M, MIN_ORBIT_SPEED_M_S
 from ..attitude.orbit_attitude import OrbitAttitude
 from ..errors import EphemerisError
 from ..geodesy.wgs84 import WGS84Earth
@@ -87,6 +88,21 @@ def _rows(d, key, ctx, n=None):
     return out
 
 
+def _check_state(position, velocity, ctx, pos_field, vel_field):
+    """A satellite state: at least :data:`~pbsensor._limits.ALTITUDE_MIN_M` above a
+    sphere of the Earth's polar radius, at most the farthest altitude, and moving."""
+    r = math.sqrt(sum(x * x for x in position))
+    v = math.sqrt(sum(x * x for x in velocity))
+    if not EARTH_POLAR_RADIUS_M + ALTITUDE_MIN_M <= r <= EARTH_POLAR_RADIUS_M + ALTITUDE_MAX_M:
+        ctx.fail(
+            pos_field,
+            f"a satellite {r:.6g} m from the Earth's centre; expected an orbit "
+            f"({ALTITUDE_MIN_M:g} m to {ALTITUDE_MAX_M:g} m above the Earth)",
+        )
+    if not v >= MIN_ORBIT_SPEED_M_S:
+        ctx.fail(vel_field, f"a speed of {v:.6g} m/s; a satellite moves (> 100 m/s)")
+
+
 def _sigma(d, ctx):
     if "sigma" not in d:
         return {}
@@ -148,6 +164,7 @@ def kepler_from_dict(d, ctx, earth=None):
     )
     x0 = _vector(d, "position_m", ctx)
     v0 = _vector(d, "velocity_m_s", ctx)
+    _check_state(x0, v0, ctx, "orbit.position_m", "orbit.velocity_m_s")
     t0 = ctx.number(d, "t0_s", "orbit", default=0.0)
     kw = _frame_opts(d, ctx)
     kw.update(_sigma(d, ctx))
@@ -171,6 +188,13 @@ def polynomial_from_dict(d, ctx, earth=None):
             ctx.fail(
                 f"orbit.{key}", "the x, y and z rows must have the same number of coefficients"
             )
+    _check_state(
+        [r[0] for r in pos],
+        [r[0] for r in vel],
+        ctx,
+        "orbit.position_m[*][0]",
+        "orbit.velocity_m_s[*][0]",
+    )
     t_ref = ctx.number(d, "t_ref_s", "orbit", default=0.0)
     kw = _frame_opts(d, ctx)
     kw.update(_sigma(d, ctx))

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._batch import finish, flatten
+from .._limits import parse_number
 from ..enums import Status
 from ..errors import RpcError
 from ..geodesy.lon import wrap_lon_deg
@@ -588,16 +589,31 @@ def rpc_to_gdal_metadata(rpc: RPC) -> dict:
     return md
 
 
+#: the unit words a vendor RPC text may put after a value (IKONOS: ``+005124.00 pixels``)
+_RPC_UNITS = {
+    "pixel",
+    "pixels",
+    "degree",
+    "degrees",
+    "deg",
+    "meter",
+    "meters",
+    "metre",
+    "metres",
+    "m",
+}
+
+
 def _number(text, key, path, record=None):
-    m = re.match(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)", str(text))
-    if not m:
+    m = re.fullmatch(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z]*)\s*", str(text))
+    if not m or (m.group(2) and m.group(2).lower() not in _RPC_UNITS):
         raise RpcError(
             f"expected a number, got {str(text).strip()[:40]!r}",
             path=path,
             record=record,
             field=key,
         )
-    return float(m.group(1))
+    return parse_number(m.group(1), path=path, record=record, field=key, error=RpcError)
 
 
 def rpc_from_gdal_metadata(
