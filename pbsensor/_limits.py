@@ -134,15 +134,17 @@ def parse_number(
             fail(f"expected a finite number, got {value!r}")
         return value
     if not isinstance(value, str) or not text_ok:
-        shown = json.dumps(value)[:40] if isinstance(value, str) else repr(value)[:40]
+        shown = repr(value[:40]) if isinstance(value, str) else repr(value)[:40]
         fail(f"expected a finite number, got {shown}")
     text = value.strip()
     if text == "":
         fail("empty value; expected a number")
     if len(text) > MAX_NUMBER_CHARS:
         fail(f"a number text of {len(text)} characters (more than {MAX_NUMBER_CHARS})")
+    if text.lower().lstrip("+-") in ("nan", "inf", "infinity"):
+        fail(f"expected a finite number, got {text!r}")
     if not _NUMBER.fullmatch(text):
-        fail(f"expected a number, got {text!r}")
+        fail(f"expected a number, got {text[:40]!r}")
     v = float(text)
     if not math.isfinite(v):
         fail(f"expected a finite number, got {text!r}")
@@ -221,15 +223,26 @@ def loads_json(text: str, *, path=None, error: Type[InputError] = InputError, wh
     return doc
 
 
-def check_height(h, *, path=None, record=None, field: Optional[str] = "h") -> None:
+def check_height(
+    h,
+    *,
+    path=None,
+    record=None,
+    field: Optional[str] = "h",
+    records=None,
+    error: Type[InputError] = LimitError,
+) -> None:
     """Refuse heights outside [:data:`H_MIN_M`, :data:`H_MAX_M`] (and non-finite ones);
     ``h`` is a number or an array (the first bad element is named, 1-based)."""
     a = np.atleast_1d(np.asarray(h, dtype=float))
     bad = np.flatnonzero(~((a >= H_MIN_M) & (a <= H_MAX_M)))
     if bad.size:
         k = int(bad[0])
-        rec = record if record is not None or a.size == 1 else k + 1
-        raise LimitError(
+        if records is not None:
+            rec = records[k]
+        else:
+            rec = record if record is not None or np.ndim(h) == 0 else k + 1
+        raise error(
             f"height {float(a[k])!r} m is outside [{H_MIN_M:g}, {H_MAX_M:g}] m "
             "(below the deepest trench, or above 100 km: not a ground point)",
             path=path,
@@ -251,14 +264,22 @@ def check_height_range(lo: float, hi: float, *, reference: Optional[float] = Non
         )
 
 
-def check_lon_lat(lon, lat, *, path=None, fields=("lon", "lat"), records=None) -> None:
+def check_lon_lat(
+    lon,
+    lat,
+    *,
+    path=None,
+    fields=("lon", "lat"),
+    records=None,
+    error: Type[InputError] = LimitError,
+) -> None:
     """Refuse a latitude outside [-90, 90] or a longitude outside [-360, 360] degrees."""
     for a, lim, name in ((lat, LAT_MAX_DEG, fields[1]), (lon, LON_MAX_DEG, fields[0])):
         arr = np.atleast_1d(np.asarray(a, dtype=float))
         bad = np.flatnonzero(~(np.abs(arr) <= lim))
         if bad.size:
             k = int(bad[0])
-            raise LimitError(
+            raise error(
                 f"{float(arr[k])!r} is outside [-{lim:g}, {lim:g}] degrees",
                 path=path,
                 record=(records[k] if records is not None else k + 1),

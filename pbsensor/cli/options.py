@@ -16,6 +16,7 @@ import sys
 import click
 import numpy as np
 
+from .._limits import check_height, check_lon_lat
 from ..enums import Status
 from ..errors import InputError
 from ..io.atomic import write_atomic
@@ -149,9 +150,13 @@ def map_points_csv(scene_path, input_path, output, height_m, inputs, outputs, fm
     optional ``h``), call ``scene.model.<method>``, report failed points on stderr and
     write the CSV with the ``outputs`` columns added."""
 
+    check_height(height_m, field="height")
     scene = load_scene(scene_path)
     text, source = read_text(input_path)
     header, records, cols = read_points_csv(text, source, list(inputs), {"h": height_m})
+    check_height(cols["h"], path=source, records=None)
+    if method == "project":
+        check_lon_lat(cols["lon"], cols["lat"], path=source)
     a, b, status = getattr(scene.model, method)(
         cols[inputs[0]], cols[inputs[1]], cols["h"], return_status=True
     )

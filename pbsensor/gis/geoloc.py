@@ -27,6 +27,7 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
+from .._limits import check_height, check_resource
 from ..errors import InputError, ProjectionError
 from ..geodesy.lon import wrap_lon_deg
 from ..io.atomic import atomic_path, check_writable
@@ -108,6 +109,10 @@ def geolocation_grid(
     model = getattr(source, "model", source)
     n_rows, n_cols = image_size(source)
     hh = reference_height(source) if h is None else float(h)
+    check_height(hh, field="h")
+    n_nodes = (math.ceil((n_rows - 1) / step) + 1) * (math.ceil((n_cols - 1) / step) + 1)
+    # before any allocation (the interpolation check costs 2 more grids of cell centres)
+    check_resource("grid nodes", n_nodes, field="step")
     rows, cols = _nodes(n_rows, step), _nodes(n_cols, step)
     lon, lat, st = model.localize(rows[:, None], cols[None, :], hh, return_status=True)
     st = np.asarray(st)

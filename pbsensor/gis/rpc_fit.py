@@ -14,6 +14,7 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
+from .._limits import check_height_range
 from ..enums import Status
 from ..errors import RpcError
 from ..geodesy.lon import wrap_lon_deg
@@ -302,6 +303,8 @@ def _height_range(source, opts: RpcFitOptions) -> Tuple[float, float]:
         return parse_height_range(dem_height_range(source, opts.dem))
     if opts.height_range is None:
         return (-500.0, 9000.0)
+    # a given range: ground heights only, and the scene's own working height inside it
+    check_height_range(*opts.height_range, reference=reference_height(source))
     return opts.height_range
 
 

@@ -33,8 +33,6 @@ only when needed.
 from __future__ import annotations
 
 import csv
-import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Optional, Union, cast
@@ -42,6 +40,7 @@ from typing import TYPE_CHECKING, Any, Optional, Union, cast
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._limits import MAX_CSV_FIELD, check_height, check_lon_lat, loads_json, parse_number
 from ..errors import GcpError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -210,28 +209,12 @@ _TRUE = {"1", "true", "yes", "y", "t", "on"}
 _FALSE = {"0", "false", "no", "n", "f", "off"}
 
 
-def _number(value, path, record, fieldname):
-    if isinstance(value, bool):
-        raise GcpError(
-            f"expected a number, got {value!r}", path=path, record=record, field=fieldname
-        )
-    if isinstance(value, (int, float)):
-        v = float(value)
-    else:
-        text = "" if value is None else str(value).strip()
-        if text == "":
-            raise GcpError(
-                "empty value; expected a number", path=path, record=record, field=fieldname
-            )
-        try:
-            v = float(text)
-        except ValueError:
-            raise GcpError(
-                f"expected a number, got {text!r}", path=path, record=record, field=fieldname
-            ) from None
-    if not math.isfinite(v):
-        raise GcpError(f"{v!r} is not a finite number", path=path, record=record, field=fieldname)
-    return v
+def _number(value, path, record, fieldname, text_ok=True):
+    """A strict finite number (:func:`pbsensor._limits.parse_number`); a GeoJSON
+    property or coordinate must be a JSON number (``text_ok=False``)."""
+    return parse_number(
+        value, path=path, record=record, field=fieldname, text_ok=text_ok, error=GcpError
+    )
 
 
 def _flag(value, path, record):
@@ -396,6 +379,8 @@ def _finish(path, ids, rows, cols, xs, ys, hs, enabled, records, crs, columns="x
         lon, lat = _to_lonlat(xs, ys, crs, path, records, columns=columns)
     else:
         lon, lat = np.asarray(xs, float), np.asarray(ys, float)
+    check_lon_lat(lon, lat, path=path, records=records, error=GcpError)
+    check_height(hs, path=path, records=records, error=GcpError)
     g = GcpSet(ids, rows, cols, lon, lat, hs, path=path, enabled=enabled, record=records)
     g.validate()
     return g
@@ -415,6 +400,23 @@ _ALIASES = {
 }
 
 
+def _csv_records(reader, path):
+    """``reader``'s records, a CSV error (a field over the size limit, a stray quote)
+    being one :class:`GcpError`."""
+    k = 0
+    try:
+        for k, rec in enumerate(reader):
+            if any(len(f) > MAX_CSV_FIELD for f in rec):
+                raise GcpError(
+                    f"a field of more than {MAX_CSV_FIELD} characters",
+                    path=path,
+                    record=k or "header",
+                )
+            yield rec
+    except csv.Error as exc:
+        raise GcpError(f"not valid CSV: {exc}", path=path, record=k + 1) from None
+
+
 def _read_csv(path: Path, crs: Any) -> GcpSet:
     p = str(path)
     try:
@@ -429,7 +431,7 @@ def _read_csv(path: Path, crs: Any) -> GcpSet:
         delim = dialect.delimiter
     except csv.Error:
         delim = ","
-    reader = csv.reader(lines, delimiter=delim)
+    reader = _csv_records(csv.reader(lines, delimiter=delim), p)
     header = [c.strip().lower() for c in next(reader)]
     header = [_ALIASES.get(c, c) for c in header]
     dup = [c for c in header if header.count(c) > 1]
@@ -480,16 +482,29 @@ def _read_csv(path: Path, crs: Any) -> GcpSet:
 def _read_geojson(path: Path, crs: Any) -> GcpSet:
     p = str(path)
     try:
-        doc = json.loads(path.read_text(encoding="utf-8-sig"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as exc:
         raise GcpError(f"not valid GeoJSON: {exc}", path=p) from None
+    doc = loads_json(text, path=p, error=GcpError, what="GeoJSON")
     if not isinstance(doc, dict) or doc.get("type") not in ("FeatureCollection", "Feature"):
         raise GcpError("expected a GeoJSON FeatureCollection", path=p, field="type")
     feats = doc.get("features") if doc["type"] == "FeatureCollection" else [doc]
     if not isinstance(feats, list):
         raise GcpError("'features' must be a list", path=p, field="features")
-    if crs is None and isinstance(doc.get("crs"), dict):
-        name = (doc["crs"].get("properties") or {}).get("name")
+    legacy = doc.get("crs")
+    if legacy is not None and not (
+        isinstance(legacy, dict)
+        and isinstance(legacy.get("properties", {}), dict)
+        and isinstance(legacy.get("properties", {}).get("name", ""), str)
+    ):
+        raise GcpError(
+            'expected a legacy GeoJSON crs object {"type": "name", "properties": '
+            '{"name": "EPSG:..."}}',
+            path=p,
+            field="crs",
+        )
+    if crs is None and isinstance(legacy, dict):
+        name = (legacy.get("properties") or {}).get("name")
         if name:
             crs = name
     rows: list[float]
@@ -522,13 +537,13 @@ def _read_geojson(path: Path, crs: Any) -> GcpSet:
                 raise GcpError(
                     f"missing property {key!r}", path=p, record=k, field=f"properties.{key}"
                 )
-            out.append(_number(props[key], p, k, f"properties.{key}"))
-        xs.append(_number(coords[0], p, k, "geometry.coordinates[0]"))
-        ys.append(_number(coords[1], p, k, "geometry.coordinates[1]"))
+            out.append(_number(props[key], p, k, f"properties.{key}", text_ok=False))
+        xs.append(_number(coords[0], p, k, "geometry.coordinates[0]", text_ok=False))
+        ys.append(_number(coords[1], p, k, "geometry.coordinates[1]", text_ok=False))
         if "h" in props:
-            hs.append(_number(props["h"], p, k, "properties.h"))
+            hs.append(_number(props["h"], p, k, "properties.h", text_ok=False))
         elif len(coords) >= 3:
-            hs.append(_number(coords[2], p, k, "geometry.coordinates[2]"))
+            hs.append(_number(coords[2], p, k, "geometry.coordinates[2]", text_ok=False))
         else:
             raise GcpError(
                 "no height: give property 'h' or a 3rd coordinate",

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 import os
 import sys
 from pathlib import Path
@@ -12,6 +11,7 @@ from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
+from .._limits import parse_number
 from ..errors import InputError
 
 __all__ = ["read_points_csv", "format_points_csv"]
@@ -61,6 +61,14 @@ def read_points_csv(
         raise InputError(f"not valid CSV: {exc}", path=source) from None
     names = [h.strip() for h in header]
     lower = [h.lower() for h in names]
+    dup = next((n for k, n in enumerate(lower) if n and n in lower[:k]), None)
+    if dup is not None:
+        raise InputError(
+            "appears twice in the header; expected each column once",
+            path=source,
+            record="header",
+            field=names[lower.index(dup)],
+        )
     index = {}
     for col in list(required) + list(optional):
         if col.lower() in lower:
@@ -84,20 +92,7 @@ def read_points_csv(
                     f"has {len(rec)} fields, the header has {len(names)}", path=source, record=n
                 )
             for key, j in index.items():
-                s = rec[j].strip()
-                try:
-                    v = float(s)
-                except ValueError:
-                    raise InputError(
-                        f"expected a number, got {s!r}", path=source, record=n, field=names[j]
-                    ) from None
-                if not math.isfinite(v):
-                    raise InputError(
-                        f"expected a finite number, got {s!r}",
-                        path=source,
-                        record=n,
-                        field=names[j],
-                    )
+                v = parse_number(rec[j], path=source, record=n, field=names[j])
                 values[key].append(v)
             records.append(rec)
     except csv.Error as exc:
