@@ -89,6 +89,7 @@ DWELL_MAX_S = 10.0
 MAX_ROWS = 2**31 - 1
 MAX_DURATION_S = 21_600.0
 MAX_DEGREE = 20
+MIN_BUNDLE_GCPS = 3
 MAX_JSON_DEPTH = 64
 MAX_INT_DIGITS = 30
 MAX_NUMBER_CHARS = 64
@@ -254,7 +255,8 @@ def check_height(
 def check_height_range(lo: float, hi: float, *, reference: Optional[float] = None, path=None):
     """A height range inside the height limits that contains ``reference`` (the scene's
     reference height) when given."""
-    check_height([lo, hi], path=path, field="height range")
+    for h in (lo, hi):
+        check_height(h, path=path, field="height range")
     if reference is not None and not lo <= reference <= hi:
         raise LimitError(
             f"the height range [{lo:g}, {hi:g}] m does not contain the scene's reference "

@@ -11,6 +11,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from .._limits import H_MAX_M, H_MIN_M
 from ..errors import InputError, PbsensorError
 from ..geodesy.lon import wrap_lon_deg
 from ._common import _localize, _model_of, image_size
@@ -115,6 +116,13 @@ def grid_sampler(values, geotransform, crs_wkt: Optional[str] = None):
     return sample
 
 
+def _ground_only(z):
+    """DEM values outside the ground heights of :mod:`pbsensor._limits` (an unflagged
+    nodata such as 3.4e38 or -32768) become NaN: no height there."""
+    with np.errstate(invalid="ignore"):
+        return np.where((z >= H_MIN_M) & (z <= H_MAX_M), z, np.nan)
+
+
 def _dem_sampler(dem):
     """A vectorized bilinear sampler ``f(lon, lat) -> (h, inside)`` of a DEM file
     (read with rasterio, sampled by :func:`grid_sampler`)."""
@@ -127,10 +135,12 @@ def _dem_sampler(dem):
     except (RasterioIOError, OSError) as exc:
         raise InputError(f"cannot open DEM: {str(exc).splitlines()[0]}", path=dem) from None
     with ds:
+        if ds.crs is None:  # never guessed as lon/lat
+            raise InputError("DEM has no CRS (assign one, e.g. gdal_edit.py -a_srs)", path=dem)
         band = ds.read(1, masked=True)
         tr = ds.transform
         crs = ds.crs
-    arr = np.ma.filled(band.astype(float), np.nan)
+    arr = _ground_only(np.ma.filled(band.astype(float), np.nan))
     # rasterio's affine (a, b, c, d, e, f) -> GDAL's (c, a, b, f, d, e)
     gt = (tr.c, tr.a, tr.b, tr.f, tr.d, tr.e)
     return grid_sampler(arr, gt, None if crs is None else crs.to_wkt())
@@ -275,7 +285,7 @@ def _dem_min_max(source, dem, h_lo, h_hi, n=21, max_chunk=1 << 22):
             if from_dem is not None:
                 x, y = from_dem.transform(x, y)
             x = ref + wrap_lon_deg(np.asarray(x) - ref)
-            zz = np.ma.filled(z.astype(float), np.nan)
+            zz = _ground_only(np.ma.filled(z.astype(float), np.nan))
             keep = contains_xy(hull, x, np.asarray(y)) & np.isfinite(zz)
             if keep.any():
                 zmin = min(zmin, float(zz[keep].min()))

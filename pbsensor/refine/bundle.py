@@ -31,6 +31,7 @@ from typing import Dict, Optional, Sequence
 
 import numpy as np
 
+from .._limits import MIN_BUNDLE_GCPS
 from ..errors import BundleError, GcpError
 from ..io.sigmas import _SIGMA_KEYS, DEFAULT_SIGMAS, GROUPS, PARAMETERS
 from ..platforms import PolynomialPlatform, StateVectorEphemeris, UCLKeplerPlatform
@@ -389,6 +390,13 @@ def bundle_adjust(
             raise GcpError(
                 f"{name} is not a finite number", path=path, record=f"id {ids[bad[0]]}", field=name
             )
+    if n < MIN_BUNDLE_GCPS:
+        raise BundleError(
+            f"{n} GCPs; a bundle adjustment needs at least {MIN_BUNDLE_GCPS} (the 6 "
+            "exterior-orientation unknowns of a resection need 3 points, 2 observations "
+            "each)",
+            path=path,
+        )
     unknown = [f for f in fixed if f not in names_all]
     if unknown:
         raise BundleError(

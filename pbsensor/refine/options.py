@@ -20,6 +20,7 @@ from typing import Any, Callable, Optional, Tuple, Union
 
 import numpy as np
 
+from .._limits import MAX_DEGREE, MAX_DURATION_S, RESOURCES, resource_limit
 from .._validate import is_integer, set_frozen
 from ..errors import OptionError
 from ..sensor.instrument import Instrument
@@ -107,6 +108,11 @@ class RefineOptions:
             raise OptionError("eta_urad must be a positive number")
         if int(self.degree) != self.degree or self.degree < 0:
             raise OptionError("degree must be a non-negative integer")
+        if self.degree > MAX_DEGREE:
+            raise OptionError(
+                f"degree: at most {MAX_DEGREE} (a higher degree is ill-conditioned), "
+                f"got {self.degree!r}"
+            )
         if self.n_constraints < 50:
             raise OptionError("n_constraints (m of eq. 38) must be at least 50")
         if not is_integer(self.n_constraints):
@@ -153,6 +159,13 @@ def _finite(name: str, value: Any, *, low=None, low_open=False, integer=False) -
     if low is not None and (v <= low if low_open else v < low):
         raise OptionError(f"{name}: must be {'>' if low_open else '>='} {low:g}, got {value!r}")
     return v
+
+
+def _at_most(name: str, value: Any, limit: float, env: Optional[str] = None) -> None:
+    """A resource or physical limit of :mod:`pbsensor._limits` (``name: ...``)."""
+    if float(value) > limit:
+        how = f" (set {env} to go past it)" if env else ""
+        raise OptionError(f"{name}: at most {limit:g}, got {value!r}{how}")
 
 
 def n_rows_for(instrument: Instrument, duration_s: float) -> int:
@@ -283,6 +296,11 @@ class SimulationOptions:
 
     def _check_numbers(self) -> None:
         _finite("trials", self.trials, low=1, integer=True)
+        _at_most("trials", self.trials, resource_limit("trials"), RESOURCES["trials"][1])
+        _at_most("degree", self.degree, MAX_DEGREE)
+        if self.fit_degree is not None:
+            _at_most("fit_degree", self.fit_degree, MAX_DEGREE)
+        _at_most("duration_s", self.duration_s, MAX_DURATION_S)
         _finite("seed", self.seed, low=0, integer=True)
         _finite("degree", self.degree, low=0, integer=True)
         if self.fit_degree is not None:
@@ -304,6 +322,8 @@ class SimulationOptions:
             if self.n_gcp is None:
                 raise OptionError("n_gcp: give points or n_gcp")
             _finite("n_gcp", self.n_gcp, low=1, integer=True)
+            limit = resource_limit("GCPs per trial")
+            _at_most("n_gcp", self.n_gcp, limit, RESOURCES["GCPs per trial"][1])
             return
         if self.n_gcp is not None:
             raise OptionError("points: give points or n_gcp, not both")
