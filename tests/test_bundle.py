@@ -368,8 +368,10 @@ def test_cli_bundle_warns_when_the_gcps_do_not_determine_the_solution(tmp_path):
         "--check",
         str(EX / "check43.csv"),
     )
-    assert r.exit_code == 0
-    assert "WARNING" in r.stdout and "do not determine" in r.stdout
+    # two GCPs: refused (issue 13: it "succeeded" on the a-priori constraints alone)
+    assert r.exit_code == 2 and r.stdout == ""
+    (line,) = r.stderr.splitlines()
+    assert "too few observations: 2 GCPs" in line and "at least 3" in line
     # the well-determined case has no such warning
     r70 = _cli(
         "bundle",

@@ -204,7 +204,10 @@ def test_cli_far_out_gcp_exit_2_one_line_nothing_written(tmp_path, demo_rpc):
 
     write_rpc(demo_rpc, tmp_path / "demo_RPC.TXT")
     r, c, lon, lat, h = (a.copy() for a in _good_gcps(demo_rpc))
-    for bad_lon, msg in ((500.0, "not a longitude"), (10.0, "outside the RPC's domain")):
+    for bad_lon, msg, rec in (
+        (500.0, "is outside [-360, 360] degrees", "record 2"),  # the GCP reader's limit
+        (10.0, "outside the RPC's domain", "record id g1"),
+    ):
         lon2 = lon.copy()
         lon2[1] = bad_lon
         _write_csv(tmp_path / "g.csv", r, c, lon2, lat, h)
@@ -224,4 +227,4 @@ def test_cli_far_out_gcp_exit_2_one_line_nothing_written(tmp_path, demo_rpc):
         assert res.exit_code == 2 and not out.exists()
         err = res.stderr.strip().splitlines()
         assert len(err) == 1 and msg in err[0], res.stderr
-        assert "g.csv" in err[0] and "record id g1" in err[0] and "field 'lon'" in err[0]
+        assert "g.csv" in err[0] and rec in err[0] and "field 'lon'" in err[0]

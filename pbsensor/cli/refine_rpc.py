@@ -20,7 +20,7 @@ from ..io.atomic import check_writable, write_atomic
 from ..io.gcps import read_gcps
 from ..io.rpc_files import check_rpc_target, read_rpc, write_rpc, write_rpc_into_raster
 from ..refine import rpc_bias
-from .options import gcp_options
+from .options import FiniteFloat, gcp_options
 from .safety import files
 
 
@@ -32,6 +32,7 @@ def refine_rpc_workflow(
     output: Optional[str] = None,
     report: Optional[str] = None,
     gcp_crs: Optional[str] = None,
+    gcp_sigma_px: float = 1.0,
 ) -> str:
     """What ``pbsensor refine-rpc --rpc FILE --gcp GCPS`` runs; returns the text report.
 
@@ -54,6 +55,10 @@ def refine_rpc_workflow(
         Write the report as JSON to this path.
     gcp_crs : str, optional
         CRS of the GCP coordinates when the file does not say.
+    gcp_sigma_px : float
+        Stated accuracy of the GCPs' image coordinates (px): the floor of the outlier
+        rule and the yardstick of the RMS warning
+        (:func:`pbsensor.refine.rpc_bias.refine_rpc`).
 
     Returns
     -------
@@ -120,7 +125,12 @@ def refine_rpc_workflow(
         model,
         ids=list(gcps.id),
         path=gcp,
+        gcp_sigma_px=gcp_sigma_px,
     )
+    for i, why in rep.rejected:
+        click.echo(f"Warning: GCP {i} rejected: {why}", err=True)
+    for w in rep.warnings:
+        click.echo(f"Warning: {w}", err=True)
     text = str(rep)
     if output is None:
         write_rpc_into_raster(new, rpc)
@@ -169,6 +179,15 @@ def _sidecar_output(ctx, param, value):
     help="Bias model in image space: a shift (>= 1 GCP) or an affine map (>= 3 GCPs).",
 )
 @click.option(
+    "--gcp-sigma-px",
+    "gcp_sigma_px",
+    type=FiniteFloat(min=0, min_open=True),
+    default=1.0,
+    show_default=True,
+    help="Stated accuracy of the GCPs' image coordinates (px): outliers are judged "
+    "against it, and an RMS after correction far above it is a warning.",
+)
+@click.option(
     "-o",
     "--output",
     default=None,
@@ -189,7 +208,7 @@ def _sidecar_output(ctx, param, value):
     outputs={"-o": "output", "--report": "report_path"},
     in_place={"--rpc (updated in place)": lambda kw: None if kw["output"] else kw["rpc_path"]},
 )
-def refine_rpc(rpc_path, gcp_path, gcp_crs, model, output, report_path):
+def refine_rpc(rpc_path, gcp_path, gcp_crs, model, gcp_sigma_px, output, report_path):
     """Correct the bias of a vendor RPC from ground control points.
 
     Fits the image-space bias of Grodecki & Dial (2003) -- a shift, or an affine map
@@ -214,5 +233,6 @@ def refine_rpc(rpc_path, gcp_path, gcp_crs, model, output, report_path):
             output=output,
             report=report_path,
             gcp_crs=gcp_crs,
+            gcp_sigma_px=gcp_sigma_px,
         )
     )

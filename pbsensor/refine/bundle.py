@@ -392,7 +392,8 @@ def bundle_adjust(
             )
     if n < MIN_BUNDLE_GCPS:
         raise BundleError(
-            f"{n} GCPs; a bundle adjustment needs at least {MIN_BUNDLE_GCPS} (the 6 "
+            f"too few observations: {n} GCPs; a bundle adjustment needs at least "
+            f"{MIN_BUNDLE_GCPS} (the 6 "
             "exterior-orientation unknowns of a resection need 3 points, 2 observations "
             "each)",
             path=path,

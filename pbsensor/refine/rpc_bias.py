@@ -9,6 +9,19 @@ The vendor RPC's ground->image function ``f`` is corrected in image space::
 The corrected model is then refitted as a new RPC00B on a terrain-independent grid
 (image grid × height layers over HEIGHT_OFF ± HEIGHT_SCALE), so the correction lives
 inside the coefficients and any RPC reader (GDAL, QGIS) uses it.
+
+Outliers: the rule of the attitude refinement (:mod:`pbsensor.refine.core`, the
+``noise`` rule's post-fit test).  While the fit is redundant enough to tell an outlier
+from the others (at least two more GCPs than parameters), the GCP with the largest
+externally studentised residual is rejected when it exceeds ``k_post`` (4) sigmas,
+sigma being the larger of the stated GCP accuracy ``gcp_sigma_px`` and the spread of
+the *other* GCPs' residuals (so that an error shared by all does not reject them); at
+most 20 % of the GCPs (at least one).  A GCP still beyond ``k_post`` once that budget is
+spent, or an RMS after the correction more than 10 times what the stated accuracy
+explains (too many outliers for the rule, which then sees a large spread of all GCPs),
+means that no consistent set remains: an error.  The report lists every rejected GCP
+with its reason, and warns when the RMS after the correction is more than 3 times what
+the stated accuracy explains.
 """
 
 from __future__ import annotations
@@ -23,7 +36,16 @@ from ..geodesy.lon import wrap_lon_deg
 from ..gis.rpc_fit import FitReport, check_rpc, fit_rpc
 from ..sensor.rpc import RPC
 
-__all__ = ["MODELS", "CorrectedRPC", "RefineReport", "refine_rpc", "MARGIN"]
+__all__ = ["MODELS", "CorrectedRPC", "RefineReport", "refine_rpc", "MARGIN", "K_POST"]
+
+#: rejection threshold (sigmas) of the externally studentised residual, as in core
+K_POST = 4.0
+#: most GCPs the rejection may remove (fraction; at least one)
+REJECT_BUDGET = 0.2
+#: the RMS after correction warns beyond this many times sigma * sqrt(2) (row and col)
+RMS_WARN_FACTOR = 3.0
+#: ... and is an error (no consistent set of GCPs) beyond this many times
+RMS_ERROR_FACTOR = 10.0
 
 MODELS = ("shift", "affine")
 
@@ -85,6 +107,13 @@ class RefineReport:
     after_refit_px: np.ndarray  # (n, 2) measured - refitted RPC
     params: dict
     refit: FitReport
+    used: np.ndarray = None  # (n,) bool: kept by the outlier rule
+    rejected: Tuple[Tuple[str, str], ...] = ()  # (id, reason)
+    warnings: Tuple[str, ...] = ()
+    gcp_sigma_px: float = 1.0
+
+    def _used(self):
+        return np.ones(len(self.ids), bool) if self.used is None else np.asarray(self.used)
 
     @staticmethod
     def _rms(e):
@@ -103,28 +132,41 @@ class RefineReport:
                     "after_col_px": float(a[1]),
                     "refit_row_px": float(f[0]),
                     "refit_col_px": float(f[1]),
+                    "used": bool(u),
                 }
-                for i, b, a, f in zip(self.ids, self.before_px, self.after_px, self.after_refit_px)
+                for i, b, a, f, u in zip(
+                    self.ids, self.before_px, self.after_px, self.after_refit_px, self._used()
+                )
             ],
-            "rms_before_px": self._rms(self.before_px),
-            "rms_after_px": self._rms(self.after_px),
-            "rms_after_refit_px": self._rms(self.after_refit_px),
+            "rms_before_px": self._rms(self.before_px[self._used()]),
+            "rms_after_px": self._rms(self.after_px[self._used()]),
+            "rms_after_refit_px": self._rms(self.after_refit_px[self._used()]),
             "refit": self.refit.to_dict(),
+            "gcp_sigma_px": self.gcp_sigma_px,
+            "rejected": [{"id": i, "reason": r} for i, r in self.rejected],
+            "warnings": list(self.warnings),
         }
 
     def __str__(self) -> str:
+        used = self._used()
         lines = [
-            f"RPC bias correction ({self.model}, Grodecki & Dial 2003) from {len(self.ids)} GCPs",
+            f"RPC bias correction ({self.model}, Grodecki & Dial 2003) from "
+            f"{int(used.sum())} GCPs"
+            + (f" ({len(self.rejected)} rejected)" if self.rejected else ""),
             "  " + ", ".join(f"{k} = {v:.6g}" for k, v in self.params.items()),
             f"  {'id':>10} {'before row':>11} {'before col':>11} {'after row':>10} "
             f"{'after col':>10}",
         ]
+        why = dict(self.rejected)
         for i, b, a in zip(self.ids, self.before_px, self.after_refit_px):
-            lines.append(f"  {str(i):>10} {b[0]:11.4f} {b[1]:11.4f} {a[0]:10.4f} {a[1]:10.4f}")
+            note = f"  rejected: {why[i]}" if i in why else ""
+            lines.append(
+                f"  {str(i):>10} {b[0]:11.4f} {b[1]:11.4f} {a[0]:10.4f} {a[1]:10.4f}{note}"
+            )
         lines.append(
-            f"  RMS (px): before {self._rms(self.before_px):.4f}, after "
-            f"{self._rms(self.after_px):.4f}, new RPC "
-            f"{self._rms(self.after_refit_px):.4f}"
+            f"  RMS (px, GCPs used): before {self._rms(self.before_px[used]):.4f}, after "
+            f"{self._rms(self.after_px[used]):.4f}, new RPC "
+            f"{self._rms(self.after_refit_px[used]):.4f}"
         )
         lines.append(
             f"  new RPC vs corrected model: max {self.refit.g2i_max_px:.2e} px "
@@ -134,7 +176,18 @@ class RefineReport:
 
 
 def refine_rpc(
-    rpc: RPC, row, col, lon_deg, lat_deg, h, model: str = "shift", *, ids=None, path=None
+    rpc: RPC,
+    row,
+    col,
+    lon_deg,
+    lat_deg,
+    h,
+    model: str = "shift",
+    *,
+    ids=None,
+    path=None,
+    gcp_sigma_px: float = 1.0,
+    k_post: float = K_POST,
 ) -> Tuple[RPC, RefineReport]:
     """Estimate an image-space bias correction of ``rpc`` from GCPs and refit it.
 
@@ -149,6 +202,11 @@ def refine_rpc(
         one line).
     ids : sequence, optional
         GCP labels for the report.
+    gcp_sigma_px : float
+        Stated accuracy (1 sigma, px, per axis) of the GCPs' image coordinates: the
+        floor of the outlier test and the yardstick of the RMS warning.
+    k_post : float
+        Rejection threshold of the externally studentised residual (module docstring).
 
     Returns
     -------
@@ -162,8 +220,8 @@ def refine_rpc(
         Naming the GCP file, record and field, for a GCP outside the RPC's domain
         (image coordinates more than 10 % of the image size outside it; lon/lat more
         than 10 % of the domain's span outside MIN/MAX_LONG/LAT, or LONG/LAT_OFF ±
-        SCALE; a height far outside HEIGHT_OFF ± HEIGHT_SCALE), and for a correction
-        larger than half the image.
+        SCALE; a height far outside HEIGHT_OFF ± HEIGHT_SCALE), for a correction
+        larger than half the image, and when no consistent set of GCPs remains.
 
     Examples
     --------
@@ -218,23 +276,24 @@ def refine_rpc(
             record=f"id {ids[k]}",
             field="lon/lat/h",
         )
+    if not (np.isfinite(gcp_sigma_px) and gcp_sigma_px > 0):
+        raise GcpError(f"GCP accuracy must be a positive number of pixels, got {gcp_sigma_px!r}")
     dr, dc = row - rp, col - cp
     before = np.stack([dr, dc], axis=1)
+    rn = (rp - rpc.line_off) / rpc.line_scale
+    cn = (cp - rpc.samp_off) / rpc.samp_scale
+    D = np.ones((n, 1)) if model == "shift" else np.stack([np.ones(n), rn, cn], axis=1)
+    if model == "affine" and np.linalg.matrix_rank(D, tol=1e-9) < 3:
+        raise GcpError("the affine correction needs GCPs that are not all on one line", path=path)
+    used, rejected = _robust_fit(D, dr, dc, ids, gcp_sigma_px, k_post, path)
+    xr, *_ = np.linalg.lstsq(D[used], dr[used], rcond=None)
+    xc, *_ = np.linalg.lstsq(D[used], dc[used], rcond=None)
     if model == "shift":
-        a0, b0 = float(dr.mean()), float(dc.mean())
+        a0, b0 = float(xr[0]), float(xc[0])
         t, A = (a0, b0), ((0.0, 0.0), (0.0, 0.0))
         params = {"row_shift_px": a0, "col_shift_px": b0}
     else:
         # normalised design for conditioning, converted back to pixel units
-        rn = (rp - rpc.line_off) / rpc.line_scale
-        cn = (cp - rpc.samp_off) / rpc.samp_scale
-        D = np.stack([np.ones(n), rn, cn], axis=1)
-        if np.linalg.matrix_rank(D, tol=1e-9) < 3:
-            raise GcpError(
-                "the affine correction needs GCPs that are not all on one line", path=path
-            )
-        xr, *_ = np.linalg.lstsq(D, dr, rcond=None)
-        xc, *_ = np.linalg.lstsq(D, dc, rcond=None)
         a1, a2 = xr[1] / rpc.line_scale, xr[2] / rpc.samp_scale
         b1, b2 = xc[1] / rpc.line_scale, xc[2] / rpc.samp_scale
         a0 = xr[0] - a1 * rpc.line_off - a2 * rpc.samp_off
@@ -270,7 +329,85 @@ def refine_rpc(
     )
     r3, c3 = new.project(lon, lat, hh)
     after_refit = np.stack([row - r3, col - c3], axis=1)
-    return new, RefineReport(model, ids, before, after, after_refit, params, refit)
+    warnings = []
+    rms = RefineReport._rms(after[used])
+    expected = gcp_sigma_px * np.sqrt(2.0)
+    if rms > RMS_ERROR_FACTOR * expected:
+        raise GcpError(
+            f"no consistent set of GCPs: the RMS after correction of the {int(used.sum())} "
+            f"kept is {rms:.3g} px, {rms / expected:.3g} times what a GCP accuracy of "
+            f"{gcp_sigma_px:g} px explains; check the GCP file (or the stated accuracy)",
+            path=path,
+        )
+    if rms > RMS_WARN_FACTOR * expected:
+        warnings.append(
+            f"the RMS after correction, {rms:.3g} px, is {rms / expected:.3g} times what a "
+            f"GCP accuracy of {gcp_sigma_px:g} px explains: check the GCPs (or their "
+            "stated accuracy)"
+        )
+    rep = RefineReport(
+        model,
+        ids,
+        before,
+        after,
+        after_refit,
+        params,
+        refit,
+        used=used,
+        rejected=tuple(rejected),
+        warnings=tuple(warnings),
+        gcp_sigma_px=float(gcp_sigma_px),
+    )
+    return new, rep
+
+
+def _robust_fit(D, dr, dc, ids, sigma, k_post, path):
+    """The outlier rule of the module docstring: ``(used, [(id, reason), ...])``.
+
+    Externally studentised residuals of the least-squares fit of ``dr`` and ``dc`` on
+    the design ``D`` (the worse of the two axes), floored by the stated accuracy."""
+    n, p = D.shape
+    used = np.ones(n, bool)
+    rejected = []
+    budget = max(1, int(REJECT_BUDGET * n))
+    while True:
+        nu = int(used.sum())
+        if nu < p + 2:  # one outlier among p + 1 GCPs cannot be told from the others
+            return used, rejected
+        Du = D[used]
+        Q = np.linalg.qr(Du)[0]
+        lev = np.minimum((Q * Q).sum(axis=1), 1.0 - 1e-9)
+        dof = nu - p
+        z = np.zeros(nu)
+        worst_px = np.zeros(nu)
+        for b in (dr[used], dc[used]):
+            x, *_ = np.linalg.lstsq(Du, b, rcond=None)
+            e = b - Du @ x
+            rss = float(e @ e)
+            s_i = np.sqrt(np.maximum(rss - e * e / (1.0 - lev), 0.0) / max(dof - 1.0, 1.0))
+            zi = np.abs(e) / (np.maximum(sigma, s_i) * np.sqrt(1.0 - lev))
+            worst_px = np.where(zi > z, np.abs(e), worst_px)
+            z = np.maximum(z, zi)
+        k = int(np.argmax(z))
+        if not z[k] > k_post:
+            return used, rejected
+        idx = np.flatnonzero(used)[k]
+        if len(rejected) >= budget:
+            raise GcpError(
+                f"no consistent set of GCPs: after rejecting {len(rejected)} (the most "
+                f"allowed, 20 %), this GCP is still {z[k]:.3g} sigmas off "
+                f"({worst_px[k]:.3g} px); check the GCP file",
+                path=path,
+                record=f"id {ids[idx]}",
+            )
+        used[idx] = False
+        rejected.append(
+            (
+                ids[idx],
+                f"residual {worst_px[k]:.3g} px is {z[k]:.3g} sigmas off the others' fit "
+                f"(limit {k_post:g})",
+            )
+        )
 
 
 #: how far (fraction of the image size, or of the RPC's ground scales) a GCP may lie
