@@ -109,8 +109,8 @@ _NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
 def parse_number(
     value: Any,
     *,
-    path=None,
-    record=None,
+    path: Any = None,
+    record: Any = None,
     field: Optional[str] = None,
     text_ok: bool = True,
     error: Type[InputError] = InputError,
@@ -121,7 +121,7 @@ def parse_number(
     JSON string is never a number).  Raises ``error`` naming the file, record and field.
     """
 
-    def fail(msg):
+    def fail(msg: str) -> None:
         raise error(msg, path=path, record=record, field=field)
 
     if isinstance(value, bool):
@@ -152,14 +152,14 @@ def parse_number(
     return v
 
 
-def _parse_int(text: str):
+def _parse_int(text: str) -> int:
     digits = len(text.lstrip("+-"))
     if digits > MAX_INT_DIGITS:
         raise ValueError(f"an integer of {digits} digits (more than {MAX_INT_DIGITS})")
     return int(text)
 
 
-def _parse_float(text: str):
+def _parse_float(text: str) -> float:
     if len(text) > MAX_NUMBER_CHARS:
         raise ValueError(f"a number of {len(text)} characters (more than {MAX_NUMBER_CHARS})")
     v = float(text)
@@ -168,11 +168,11 @@ def _parse_float(text: str):
     return v
 
 
-def _parse_constant(text: str):
+def _parse_constant(text: str) -> float:
     raise ValueError(f"{text} is not a number (JSON has no NaN or Infinity)")
 
 
-def _no_duplicates(pairs):
+def _no_duplicates(pairs: Any) -> dict:
     out = {}
     for k, v in pairs:
         if k in out:
@@ -181,7 +181,7 @@ def _no_duplicates(pairs):
     return out
 
 
-def _depth(doc) -> int:
+def _depth(doc: Any) -> int:
     """Nesting depth of a parsed JSON document (iterative: no recursion)."""
     deepest, stack = 0, [(doc, 1)]
     while stack:
@@ -194,7 +194,9 @@ def _depth(doc) -> int:
     return deepest
 
 
-def loads_json(text: str, *, path=None, error: Type[InputError] = InputError, what="JSON"):
+def loads_json(
+    text: str, *, path: Any = None, error: Type[InputError] = InputError, what: str = "JSON"
+) -> Any:
     """``json.loads`` with the limits: nesting, integer digits, finite numbers, no NaN,
     no duplicate key; raises ``error`` (one line, naming ``path``)."""
 
@@ -225,12 +227,12 @@ def loads_json(text: str, *, path=None, error: Type[InputError] = InputError, wh
 
 
 def check_height(
-    h,
+    h: Any,
     *,
-    path=None,
-    record=None,
+    path: Any = None,
+    record: Any = None,
     field: Optional[str] = "h",
-    records=None,
+    records: Any = None,
     error: Type[InputError] = LimitError,
 ) -> None:
     """Refuse heights outside [:data:`H_MIN_M`, :data:`H_MAX_M`] (and non-finite ones);
@@ -252,7 +254,9 @@ def check_height(
         )
 
 
-def check_height_range(lo: float, hi: float, *, reference: Optional[float] = None, path=None):
+def check_height_range(
+    lo: float, hi: float, *, reference: Optional[float] = None, path: Any = None
+) -> None:
     """A height range inside the height limits that contains ``reference`` (the scene's
     reference height) when given."""
     for h in (lo, hi):
@@ -267,12 +271,12 @@ def check_height_range(lo: float, hi: float, *, reference: Optional[float] = Non
 
 
 def check_lon_lat(
-    lon,
-    lat,
+    lon: Any,
+    lat: Any,
     *,
-    path=None,
-    fields=("lon", "lat"),
-    records=None,
+    path: Any = None,
+    fields: Any = ("lon", "lat"),
+    records: Any = None,
     error: Type[InputError] = LimitError,
 ) -> None:
     """Refuse a latitude outside [-90, 90] or a longitude outside [-360, 360] degrees."""
@@ -289,21 +293,28 @@ def check_lon_lat(
             )
 
 
-def check_scene_size(n_rows: int, dwell_time_s: float, duration_s=None, *, path=None) -> None:
-    """A scene of at most :data:`MAX_ROWS` rows lasting at most :data:`MAX_DURATION_S`."""
-    if n_rows > MAX_ROWS:
-        raise LimitError(
-            f"{n_rows} rows is more than 2^31 - 1 (the 32-bit row index of GDAL and numpy)",
-            path=path,
-            field="n_rows",
-        )
+def check_scene_size(
+    n_rows: int,
+    dwell_time_s: float,
+    duration_s: Optional[float] = None,
+    *,
+    path: Any = None,
+    error: Type[InputError] = LimitError,
+) -> None:
+    """A scene lasting at most :data:`MAX_DURATION_S` of at most :data:`MAX_ROWS` rows."""
     duration = n_rows * dwell_time_s if duration_s is None else duration_s
     if duration > MAX_DURATION_S:
-        raise LimitError(
+        raise error(
             f"a scene of {duration:.6g} s is longer than {MAX_DURATION_S:g} s (6 hours, "
             "more than 3 orbits); split it into scenes",
             path=path,
             field="duration_s" if duration_s is not None else "n_rows",
+        )
+    if n_rows > MAX_ROWS:
+        raise error(
+            f"{n_rows} rows is more than 2^31 - 1 (the 32-bit row index of GDAL and numpy)",
+            path=path,
+            field="n_rows",
         )
 
 
@@ -316,7 +327,7 @@ def resource_limit(name: str) -> int:
     return default
 
 
-def check_resource(name: str, value, *, path=None, field: Optional[str] = None) -> None:
+def check_resource(name: str, value: Any, *, path: Any = None, field: Optional[str] = None) -> None:
     """Refuse ``value`` above :func:`resource_limit` ``(name)``, before any allocation;
     the message names the limit and how to raise it."""
     limit = resource_limit(name)

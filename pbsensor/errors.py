@@ -75,7 +75,8 @@ class InputError(PbsensorError):
         record: int | str | None = None,
         field: str | None = None,
     ) -> None:
-        self.message = message
+        # one line, always: a newline quoted from the input is shown as \n
+        self.message = message.replace("\r", "\\r").replace("\n", "\\n")
         self.path = None if path is None else str(path)
         self.record = record
         self.field = field

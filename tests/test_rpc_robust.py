@@ -103,9 +103,7 @@ def _write(path, r, c, lon, lat, h):
     path.write_text("\n".join(lines) + "\n")
 
 
-def test_cli_reports_the_rejected_gcp_and_exits_2_when_nothing_is_consistent(
-    tmp_path, demo_rpc
-):
+def test_cli_reports_the_rejected_gcp_and_exits_2_when_nothing_is_consistent(tmp_path, demo_rpc):
     write_rpc(demo_rpc, tmp_path / "in_RPC.TXT")
     r, c, lon, lat, h = _gcps(demo_rpc)
     r = r.copy()

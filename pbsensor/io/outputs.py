@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Iterable, List, Mapping, Optional, Tuple, Union
+from typing import Any, Iterable, List, Mapping, Optional, Tuple, Union
 
 from ..errors import InputError
 from . import atomic
@@ -151,7 +151,7 @@ class OutputGuard:
         atomic._DEFERRED.append(self._defer)
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         atomic._DEFERRED.remove(self._defer)
         pending, self._pending = self._pending, []
         if exc_type is None:

@@ -331,7 +331,7 @@ def scene_from_dict(doc: dict, path: Union[str, os.PathLike[str], None] = None) 
     if n_rows is None:
         n_rows = max(1, int(round(duration / dt)))
     n_rows = int(n_rows)
-    check_scene_size(n_rows, dt, duration, path=path)
+    check_scene_size(n_rows, dt, duration, path=path, error=SceneError)
     if duration is not None and abs(n_rows * dt - duration) > dt:
         ctx.fail("n_rows", f"{n_rows} rows of {dt} s do not match duration_s = {duration}")
 
