@@ -176,6 +176,7 @@ def test_each_command_has_only_its_own_options_and_examples():
         "--gcp",
         "--gcp-crs",
         "--model",
+        "--gcp-sigma-px",
         "-o",
         "--output",
         "--report",

@@ -89,6 +89,7 @@ def _check(case, res, before, after, folder):
     [pytest.param(c, id=c.id, marks=[pytest.mark.slow] if c.slow else []) for c in CASES],
 )
 def test_corpus(case, library, tmp_path, monkeypatch):
+    """One case of the corpus (the module docstring says what is checked)."""
     folder = tmp_path / "case"
     corpus.prepare(case, library, folder)
     monkeypatch.chdir(folder)
@@ -96,6 +97,8 @@ def test_corpus(case, library, tmp_path, monkeypatch):
     res = CliRunner().invoke(cli, [case.command, *case.args], prog_name="pbsensor")
     after = corpus.digest(folder)
     unchanged = _check(case, res, before, after, folder)
+    if case.id.endswith("-baseline"):  # the good command line works (else nothing is tested)
+        assert res.exit_code == 0, (case.id, res.stderr)
     TALLY["cases"] += 1
     TALLY["exit_0" if res.exit_code == 0 else "clean_errors"] += 1
     TALLY["inputs_unchanged"] += bool(unchanged or res.exit_code == 0)

@@ -100,7 +100,14 @@ def bundle_workflow(
         cp = read_gcps(check, crs=gcp_crs)
         _check_gcps_in_scene(model, *_gcp_arrays(cp), cp.path)
     r, c, lo, la, hh, ids = _gcp_arrays(g)
-    res = bundle_adjust(model, r, c, lo, la, hh, ids=ids, sigmas=sigmas, fixed=fixed, path=g.path)
+    try:
+        res = bundle_adjust(
+            model, r, c, lo, la, hh, ids=ids, sigmas=sigmas, fixed=fixed, path=g.path
+        )
+    except BundleError as exc:  # about the scene's platform: name the scene file
+        if exc.path is not None or not (exc.field or "").startswith("orbit"):
+            raise
+        raise BundleError(exc.message, path=scene, field=exc.field) from None
     label = "Modified UCL Kepler" if isinstance(model.orbit, UCLKeplerPlatform) else "Polynomial"
     checks = None
     if cp is not None:

@@ -6,6 +6,7 @@ import warnings
 
 import click
 
+from .._limits import check_height
 from ..gis.footprint import footprint_geojson
 from ..io.atomic import check_writable
 from ..io.rpc_files import read_rpc
@@ -106,6 +107,8 @@ def footprint(scene_path, rpc_path, height_m, dem, tol_px, size, output):
     if size is not None and rpc_path is None:
         raise click.UsageError("--size applies to --rpc only (a scene knows its size)")
     check_writable(output)
+    if height_m is not None:
+        check_height(height_m, field="height")
     if scene_path is not None:
         source = load_scene(scene_path)
     else:

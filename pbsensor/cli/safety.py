@@ -143,9 +143,16 @@ def _showwarning(message, category, filename, lineno, file=None, line=None):
     click.echo(f"Warning: {one_line(in_cli_words(str(message)))}", err=True)
 
 
+#: longest error line (a 5000-character option value is not echoed whole)
+MAX_LINE = 1000
+
+
 def _error(text: str) -> None:
+    line = one_line(text)
+    if len(line) > MAX_LINE:
+        line = line[: MAX_LINE - 30] + " … (" + f"{len(line)} characters)"
     try:
-        click.echo(f"Error: {one_line(text)}", err=True)
+        click.echo(f"Error: {line}", err=True)
     except OSError:  # stderr gone too: nothing left to tell
         pass
 

@@ -31,6 +31,7 @@ from .._limits import (
     DWELL_MAX_S,
     DWELL_MIN_S,
     MAX_DEGREE,
+    check_height,
     check_resource,
     check_scene_size,
     loads_json,
@@ -375,6 +376,7 @@ def scene_from_dict(doc: dict, path: Union[str, os.PathLike[str], None] = None) 
         if guid["n_samples"] < guid["degree"] + 1:
             ctx.fail("attitude.guidance.n_samples", "expected at least degree + 1 samples")
         guid["h0"] = ctx.number(g, "h0", "attitude.guidance", default=0.0)
+        check_height(guid["h0"], path=path, field="attitude.guidance.h0", error=SceneError)
         try:
             attitude = guidance(
                 instrument,

@@ -333,11 +333,12 @@ def build_library(lib: Path) -> Path:
     c = np.array([200.0, 29000.0, 15000.0, 25000.0, 4000.0, 14000.0, 9000.0, 21000.0])
     lon, lat = demo.model.localize(r, c, 0.0)
     rows = ["id,row,col,lon,lat,h"] + [
-        f"g{i},{r[i]!r},{c[i]!r},{float(lon[i])!r},{float(lat[i])!r},0" for i in range(r.size)
+        f"g{i},{float(r[i])!r},{float(c[i])!r},{float(lon[i])!r},{float(lat[i])!r},0"
+        for i in range(r.size)
     ]
     (lib / "gcp.csv").write_text("\n".join(rows) + "\n")
     pts = ["row,col,lon,lat,h"] + [
-        f"{r[i]!r},{c[i]!r},{float(lon[i])!r},{float(lat[i])!r},0" for i in range(3)
+        f"{float(r[i])!r},{float(c[i])!r},{float(lon[i])!r},{float(lat[i])!r},0" for i in range(3)
     ]
     (lib / "points.csv").write_text("\n".join(pts) + "\n")
     rpc, _ = pbsensor.fit_rpc(demo)
