@@ -655,6 +655,12 @@ def rpc_from_gdal_metadata(
         if len(items) != 20:
             raise RpcError(f"expected 20 coefficients, got {len(items)}", path=path, field=key)
         kw[_FIELD[key]] = tuple(_number(v, key, path) for v in items)
+        if key.endswith("_DEN_COEFF") and not any(kw[_FIELD[key]]):
+            raise RpcError(
+                "every denominator coefficient is zero (the RPC divides by zero)",
+                path=path,
+                field=key,
+            )
     for key in ("ERR_BIAS", "ERR_RAND"):
         if key in md and str(md[key]).strip():
             kw[key.lower()] = _number(md[key], key, path)

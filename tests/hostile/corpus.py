@@ -55,6 +55,15 @@ BASELINE: Dict[str, List[str]] = {
     "geoloc": ["--scene", "<scene>", "--step", "2048", "-o", "out.vrt"],
 }
 
+#: more baselines of a command (another mode): label -> (command, arguments)
+ALT_BASELINES: Dict[str, Tuple[str, List[str]]] = {
+    "footprint-rpc": ("footprint", ["--rpc", "<rpc>", "-o", "out.geojson"]),
+    "refine-rpc-into": ("refine-rpc", ["--rpc", "<raster_rpc>", "--gcp", "<gcp>"]),
+}
+
+#: slots whose file a run rewrites on purpose when it succeeds (in-place updates)
+IN_PLACE_SLOTS = {"refine-rpc-into": ["--rpc"]}
+
 #: optional input slots a command gets hostile files in, on top of its baseline's
 OPTIONAL_SLOTS = {
     "rpc": ["--dem", "--into"],
@@ -269,6 +278,10 @@ HOSTILE: Dict[str, Dict[str, Callable[[Path], bytes]]] = {
         "unit_garbage": _rpc_text(_replace_key("LAT_OFF", "12.5 degrees north")),
         "missing_key": _rpc_text(lambda ln: [x for x in ln if not x.startswith("LAT_SCALE")]),
         "xml_garbage": _text("<?xml version='1.0'?><Dimap_Document><Rational_Function_Model/>"),
+        "dimap_nan": lambda lib: _dimap("NaN"),
+        "dimap_empty": lambda lib: _dimap(""),
+        "dimap_1e999": lambda lib: _dimap("1e999"),
+        "dimap_bigint": lambda lib: _dimap(BIG_INT),
     },
     "dem": {
         "no_crs": _raster("no_crs"),
@@ -291,7 +304,26 @@ SUFFIX = {
     "rpc": "_RPC.TXT",
     "dem": ".tif",
     "raster": ".tif",
+    "raster_rpc": ".tif",
 }
+
+
+def suffix_of(role: str, kind: str) -> str:
+    """The file suffix of a role's hostile file (XML kinds of an RPC: ``.XML``)."""
+    if role == "rpc" and kind.startswith(("dimap_", "xml_")):
+        return ".XML"
+    return SUFFIX.get(role, "")
+
+
+def _dimap(value: str) -> bytes:
+    """The shared Pléiades DIMAP RPC (read, never copied into the repository) with its
+    first line-numerator coefficients (direct and inverse) replaced by ``value``."""
+    import re
+
+    from _shared import VENDOR_DIR
+
+    text = Path(VENDOR_DIR, "rpc_PLEIADES.xml").read_text(encoding="utf-8")
+    return re.sub(r"<LINE_NUM_COEFF_1>[^<]*<", f"<LINE_NUM_COEFF_1>{value}<", text).encode()
 
 
 def _kepler(lib: Path, **change) -> bytes:
@@ -323,7 +355,7 @@ def build_library(lib: Path) -> Path:
     from rasterio.transform import from_origin
 
     import pbsensor
-    from pbsensor.io.rpc_files import write_rpc
+    from pbsensor.io.rpc_files import write_rpc, write_rpc_into_raster
     from pbsensor.io.scene import save_scene
 
     lib.mkdir(parents=True, exist_ok=True)
@@ -375,9 +407,11 @@ def build_library(lib: Path) -> Path:
         sparse_ok=True,
     ):
         pass
+    shutil.copyfile(lib / "raster.tif", lib / "raster_rpc.tif")
+    write_rpc_into_raster(rpc, lib / "raster_rpc.tif")
     for role, table in HOSTILE.items():
         for name, make in table.items():
-            (lib / f"{role}.{name}{SUFFIX[role]}").write_bytes(make(lib))
+            (lib / f"{role}.{name}{suffix_of(role, name)}").write_bytes(make(lib))
     for name, make in GENERIC.items():
         if make is not None:
             (lib / f"generic.{name}").write_bytes(make(lib))
@@ -497,24 +531,28 @@ def cases() -> List[Case]:
     from pbsensor.cli.main import COMMANDS
 
     out: List[Case] = []
-    for command in sorted(COMMANDS):
-        base, files = _materialise(command, _baseline(command))
+    runs = [(c, c, _baseline(c)) for c in sorted(COMMANDS)]
+    runs += [(lab, c, list(a)) for lab, (c, a) in ALT_BASELINES.items() if c in COMMANDS]
+    for label, command, baseline in runs:
+        base, files = _materialise(command, baseline)
         params = _params(command)
         names = {n for p in params for n in _option_names(p)}
         slots = [s for s in INPUT_ROLES if s in names and (_slot_index(base, s) is not None)]
         slots += [s for s in OPTIONAL_SLOTS.get(command, []) if s in names and s not in slots]
         in_place_slots = {"--into"}
-        outs = _outputs(base)
-        out.append(Case(f"{command}-baseline", command, base, dict(files), outs, slow=True))
+        outs = _outputs(base) + [
+            base[i] for s_ in IN_PLACE_SLOTS.get(label, []) if (i := _slot_index(base, s_))
+        ]
+        out.append(Case(f"{label}-baseline", command, base, dict(files), outs, slow=True))
         # 1. hostile files in every input slot
         for slot in slots:
             role = INPUT_ROLES[slot]
             kinds = [(f"generic.{k}", k) for k in GENERIC] + [
-                (f"{role}.{k}{SUFFIX[role]}", k) for k in HOSTILE.get(role, {})
+                (f"{role}.{k}{suffix_of(role, k)}", k) for k in HOSTILE.get(role, {})
             ]
             for lib_name, kind in kinds:
                 name = f"bad_{slot.strip('-')}" + (
-                    "" if kind in ("directory", "missing") else SUFFIX.get(role, "")
+                    "" if kind in ("directory", "missing") else suffix_of(role, kind)
                 )
                 fs = dict(files)
                 fs[name] = {
@@ -526,7 +564,7 @@ def cases() -> List[Case]:
                 ip = [name] if slot in in_place_slots else []
                 out.append(
                     Case(
-                        f"{command}-{slot.strip('-')}-{kind}",
+                        f"{label}-{slot.strip('-')}-{kind}",
                         command,
                         args,
                         fs,
@@ -545,7 +583,7 @@ def cases() -> List[Case]:
                     continue
                 out.append(
                     Case(
-                        f"{command}-{o.strip('-')}-onto-{slot.strip('-')}",
+                        f"{label}-{o.strip('-')}-onto-{slot.strip('-')}",
                         command,
                         _with_slot(base, o, target),
                         dict(files),
@@ -557,7 +595,7 @@ def cases() -> List[Case]:
                 if o2 != o and _slot_index(base, o2) is not None:
                     out.append(
                         Case(
-                            f"{command}-{o.strip('-')}-same-as-{o2.strip('-')}",
+                            f"{label}-{o.strip('-')}-same-as-{o2.strip('-')}",
                             command,
                             _with_slot(base, o, base[_slot_index(base, o2)]),
                             dict(files),
@@ -583,7 +621,7 @@ def cases() -> List[Case]:
                     fs["link.out"] = f"<link:{first}>"
                 out.append(
                     Case(
-                        f"{command}-{o.strip('-')}-{trouble}",
+                        f"{label}-{o.strip('-')}-{trouble}",
                         command,
                         _with_slot(base, o, name),
                         fs,
@@ -595,7 +633,7 @@ def cases() -> List[Case]:
             if command == "refine" and o in names:
                 out.append(
                     Case(
-                        f"{command}-{o.strip('-')}-onto-derived-summary",
+                        f"{label}-{o.strip('-')}-onto-derived-summary",
                         command,
                         _with_slot(base, o, derived),
                         dict(files),
@@ -616,8 +654,8 @@ def cases() -> List[Case]:
                     must_fail=True,
                 )
             )
-        # 3. hostile values of number and text options
-        for p in params:
+        # 3. hostile values of number and text options (once per command)
+        for p in params if label == command else []:
             if not isinstance(p, click.Option) or p.is_flag or p.opts[0] in SKIP_OPTIONS:
                 continue
             if set(p.opts) & (set(INPUT_ROLES) | set(OUTPUT_OPTIONS)):
@@ -633,7 +671,7 @@ def cases() -> List[Case]:
             for v in values:
                 out.append(
                     Case(
-                        f"{command}-{p.opts[-1].strip('-')}={v[:20]}",
+                        f"{label}-{p.opts[-1].strip('-')}={v[:20]}",
                         command,
                         _with_slot(base, p.opts[-1], v),
                         dict(files),
