@@ -347,6 +347,20 @@ def test_accepted_garbage_is_refused(tmp_path):
     assert os.listdir(tmp_path) == []
 
 
+def test_number_options_are_strict():
+    """click takes what Python's float()/int() take (``1_000``); pbsensor does not, for
+    every command's number options (``LazyGroup.get_command``)."""
+    for args in (
+        ["locate", "--height", "1_000"],
+        ["scene", "--n-cols", "1_000"],
+        ["geoloc", "--step", "1_0", "-o", "g.vrt"],
+        ["simulate", "--trials", "1_000"],
+    ):
+        res = _run(args, input="row,col\n0,0\n")
+        assert res.exit_code == 2 and "'1_" in res.stderr, (args, res.stderr)
+        assert len(res.stderr.splitlines()) == 1
+
+
 def test_error_format_usage_errors_are_one_line():
     for args in (["locate", "--bogus"], ["locate", "--plot", "x"], ["nosuch"], ["refine"]):
         res = _run(args)

@@ -47,7 +47,7 @@ class LazyGroup(click.Group):
         if target is None:
             return None
         mod_name, attr = target.split(":")
-        return getattr(importlib.import_module(mod_name), attr)
+        return safety.strict_numbers(getattr(importlib.import_module(mod_name), attr))
 
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         """Every error one line (:mod:`pbsensor.cli.safety`); ``standalone_mode=False``

@@ -25,9 +25,11 @@ it), and :func:`guard` is the one call a command makes to declare its files.  Th
 
 from __future__ import annotations
 
+import copy
 import errno
 import functools
 import os
+import re
 import signal
 import sys
 import warnings
@@ -41,7 +43,7 @@ from ..io.atomic import remove_live_temporaries
 from ..io.outputs import OutputGuard
 from .words import in_cli_words
 
-__all__ = ["run", "guard", "files", "one_line"]
+__all__ = ["run", "guard", "files", "one_line", "strict_numbers"]
 
 _SIGNAL_NAMES = {signal.SIGINT: "SIGINT", signal.SIGTERM: "SIGTERM"}
 
@@ -57,6 +59,41 @@ def one_line(text: str) -> str:
     """
     parts = [p.strip() for p in str(text).splitlines() if p.strip()]
     return "; ".join(parts) or "(no message)"
+
+
+_INT_TEXT = re.compile(r"\s*[+-]?\d+\s*")
+_FLOAT_TEXT = re.compile(r"\s*[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?\s*")
+
+
+def _strict(param_type: click.ParamType) -> click.ParamType:
+    """A copy of a click number type that refuses what Python's ``int()``/``float()``
+    take but a number is not: ``1_000``, ``nan``, ``inf``, `` ١٢ `` (other digits)."""
+    is_int = isinstance(param_type, click.types.IntParamType)
+    pattern = _INT_TEXT if is_int else _FLOAT_TEXT
+    new = copy.copy(param_type)
+    convert = param_type.convert
+
+    def strict_convert(value, param, ctx):
+        if isinstance(value, str) and not pattern.fullmatch(value):
+            kind = "an integer" if is_int else "a finite number"
+            new.fail(f"{value[:40]!r} is not {kind}.", param, ctx)
+        return convert(value, param, ctx)
+
+    new.convert = strict_convert  # type: ignore[method-assign]
+    new._pbsensor_strict = True  # type: ignore[attr-defined]
+    return new
+
+
+def strict_numbers(command: click.Command) -> click.Command:
+    """Make every number option and argument of ``command`` strict (:func:`_strict`);
+    ``LazyGroup.get_command`` calls it, so commands added later are covered too."""
+    for p in command.params:
+        t = p.type
+        if isinstance(t, (click.types.IntParamType, click.types.FloatParamType)) and not getattr(
+            t, "_pbsensor_strict", False
+        ):
+            p.type = _strict(t)
+    return command
 
 
 def guard(
