@@ -107,6 +107,19 @@ def guard(
     return OutputGuard(inputs=inputs, outputs=outputs, in_place=in_place)
 
 
+#: parameter names that always hold an input file, declared or not
+IMPLICIT_INPUTS = (
+    "scene_path",
+    "gcp_path",
+    "check_path",
+    "rpc_path",
+    "dem",
+    "dem_path",
+    "image",
+    "image_path",
+    "input_path",
+)
+
 #: a parameter name of the command, or a function of its parameters (a derived file)
 FileSpec = Union[str, Callable[[Mapping[str, Any]], object]]
 
@@ -146,7 +159,12 @@ def files(
     def decorate(func):
         @functools.wraps(func)
         def wrapper(*args, **kw):
-            with guard(pick(inputs, kw), pick(outputs, kw), pick(in_place, kw)):
+            ins = pick(inputs, kw)
+            declared = set((inputs or {}).values()) | set((in_place or {}).values())
+            for name in IMPLICIT_INPUTS:  # an input option added later is guarded too
+                if name in kw and name not in declared and kw[name] is not None:
+                    ins[name] = kw[name]
+            with guard(ins, pick(outputs, kw), pick(in_place, kw)):
                 return func(*args, **kw)
 
         return wrapper

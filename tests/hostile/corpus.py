@@ -537,8 +537,10 @@ def cases() -> List[Case]:
         base, files = _materialise(command, baseline)
         params = _params(command)
         names = {n for p in params for n in _option_names(p)}
+        # every input option of the command: in the baseline, optional, or added later
         slots = [s for s in INPUT_ROLES if s in names and (_slot_index(base, s) is not None)]
         slots += [s for s in OPTIONAL_SLOTS.get(command, []) if s in names and s not in slots]
+        slots += [s for s in INPUT_ROLES if s in names and s not in slots]
         in_place_slots = {"--into"}
         outs = _outputs(base) + [
             base[i] for s_ in IN_PLACE_SLOTS.get(label, []) if (i := _slot_index(base, s_))
