@@ -6,11 +6,13 @@ import warnings
 
 import click
 
+from .._limits import check_height
 from ..gis.footprint import footprint_geojson
 from ..io.atomic import check_writable
 from ..io.rpc_files import read_rpc
 from ..io.scene import load_scene
 from .options import FiniteFloat, emit, output_option
+from .safety import files
 from .words import in_cli_words
 
 
@@ -80,6 +82,9 @@ def _parse_size(ctx, param, text):
     "with a warning.",
 )
 @output_option
+@files(
+    inputs={"--scene": "scene_path", "--rpc": "rpc_path", "--dem": "dem"}, outputs={"-o": "output"}
+)
 def footprint(scene_path, rpc_path, height_m, dem, tol_px, size, output):
     """Write the footprint of a scene or an RPC as GeoJSON.
 
@@ -108,6 +113,8 @@ def footprint(scene_path, rpc_path, height_m, dem, tol_px, size, output):
     if size is not None and rpc_path is None:
         raise click.UsageError("--size applies to --rpc only (a scene knows its size)")
     check_writable(output)
+    if height_m is not None:
+        check_height(height_m, field="height")
     if scene_path is not None:
         source = load_scene(scene_path)
     else:

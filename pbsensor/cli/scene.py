@@ -15,6 +15,7 @@ from ..io.scene import product_scene, scene_from_dict, scene_to_dict
 from ..sensor.instrument import PRESETS
 from ..sensor.instrument import preset as get_preset
 from .options import emit, output_option
+from .safety import files
 
 
 @click.command(short_help="Write a scene JSON from a preset and a pointing, or a product.")
@@ -110,6 +111,7 @@ from .options import emit, output_option
 )
 @click.option("--name", default="", help="Scene name.")
 @output_option
+@files(outputs={"-o": "output"})
 def scene(
     product_path,
     aberration,
