@@ -118,6 +118,7 @@ IMPLICIT_INPUTS = (
     "image",
     "image_path",
     "input_path",
+    "product_path",
 )
 
 #: a parameter name of the command, or a function of its parameters (a derived file)
@@ -163,13 +164,25 @@ def files(
             declared = set((inputs or {}).values()) | set((in_place or {}).values())
             for name in IMPLICIT_INPUTS:  # an input option added later is guarded too
                 if name in kw and name not in declared and kw[name] is not None:
-                    ins[name] = kw[name]
+                    ins[_option_label(name)] = kw[name]
             with guard(ins, pick(outputs, kw), pick(in_place, kw)):
                 return func(*args, **kw)
 
         return wrapper
 
     return decorate
+
+
+def _option_label(name: str) -> str:
+    """How the user wrote the parameter ``name``: its longest option (``--product``) or
+    its metavar (``POINTS``) when a click command is running, else ``name`` itself."""
+    ctx = click.get_current_context(silent=True)
+    for param in ctx.command.params if ctx is not None else ():
+        if param.name == name:
+            if isinstance(param, click.Option):
+                return max(param.opts, key=len)
+            return param.human_readable_name
+    return name
 
 
 def _raise_interrupted(signum, frame):
