@@ -314,9 +314,10 @@ def test_cli_bundle_reports_without_output_and_takes_sigmas_text():
     assert 0.5 < s0(r3.stdout) < 1.5 and 6 < s0(r1.stdout) < 12
     bad = _cli(*base, "--sigmas", "image_px=abc")  # a bad option: click's usage error
     assert bad.exit_code == 2 and bad.stdout == "" and "Traceback" not in bad.output
-    assert bad.stderr.splitlines()[-1] == (
-        "Error: Invalid value for '--sigmas': bad sigma text: image_px: 'abc' is not a number"
-    )
+    (line,) = bad.stderr.splitlines()  # one line (pbsensor.cli.safety)
+    assert line.startswith(
+        "Error: Invalid value for '--sigmas': bad sigma text: image_px: 'abc' is not a number "
+    ) and line.endswith(" bundle --help)")
 
 
 @pytest.mark.parametrize(
@@ -367,8 +368,10 @@ def test_cli_bundle_warns_when_the_gcps_do_not_determine_the_solution(tmp_path):
         "--check",
         str(EX / "check43.csv"),
     )
-    assert r.exit_code == 0
-    assert "WARNING" in r.stdout and "do not determine" in r.stdout
+    # two GCPs: refused (issue 13: it "succeeded" on the a-priori constraints alone)
+    assert r.exit_code == 2 and r.stdout == ""
+    (line,) = r.stderr.splitlines()
+    assert "too few observations: 2 GCPs" in line and "at least 3" in line
     # the well-determined case has no such warning
     r70 = _cli(
         "bundle",

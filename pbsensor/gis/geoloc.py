@@ -27,12 +27,14 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
+from .._limits import check_height, check_resource
+from ..enums import Status
 from ..errors import InputError, ProjectionError
 from ..geodesy.lon import wrap_lon_deg
 from ..io.atomic import atomic_path, check_writable
 from ._common import image_size, reference_height
 
-__all__ = ["GeolocationGrid", "geolocation_grid", "write_geolocation"]
+__all__ = ["GeolocationGrid", "geolocation_grid", "write_geolocation", "lonlat_path"]
 
 
 @dataclass(frozen=True)
@@ -108,13 +110,21 @@ def geolocation_grid(
     model = getattr(source, "model", source)
     n_rows, n_cols = image_size(source)
     hh = reference_height(source) if h is None else float(h)
+    check_height(hh, field="h")
+    n_nodes = (math.ceil((n_rows - 1) / step) + 1) * (math.ceil((n_cols - 1) / step) + 1)
+    # before any allocation (the interpolation check costs 2 more grids of cell centres)
+    check_resource("grid nodes", n_nodes, field="step")
     rows, cols = _nodes(n_rows, step), _nodes(n_cols, step)
     lon, lat, st = model.localize(rows[:, None], cols[None, :], hh, return_status=True)
     st = np.asarray(st)
     if st.any():
+        bad = np.argwhere(st != 0)[0]
         raise ProjectionError(
-            f"geolocation grid: {int((st != 0).sum())} nodes cannot be "
-            "localized (rays miss the Earth)"
+            f"geolocation grid: {int((st != 0).sum())} nodes cannot be localized "
+            f"(first: row {rows[bad[0]]:g}, col {cols[bad[1]]:g}: "
+            f"{Status.describe(st[tuple(bad)])}); the grid reaches the next multiple of "
+            "the step beyond the last row and column: a step dividing n_rows - 1 and "
+            "n_cols - 1 keeps it inside"
         )
     lon = _continuous_longitudes(np.asarray(lon, dtype=float))
     lat = np.asarray(lat)
@@ -233,6 +243,16 @@ _GDAL_TYPES = {
 }
 
 
+def lonlat_path(vrt_path) -> Path:
+    """The grid file :func:`write_geolocation` writes beside the VRT.
+
+    >>> lonlat_path("out/g.vrt").as_posix()
+    'out/g_lonlat.tif'
+    """
+    vrt = Path(vrt_path)
+    return vrt.with_name(vrt.stem + "_lonlat.tif")
+
+
 def write_geolocation(
     source, vrt_path, *, step: int = 32, h: Optional[float] = None, image=None, check: bool = True
 ) -> GeolocationGrid:
@@ -259,7 +279,7 @@ def write_geolocation(
     import rasterio
 
     vrt = Path(vrt_path)
-    tif = vrt.with_name(vrt.stem + "_lonlat.tif")
+    tif = lonlat_path(vrt)
     check_writable(vrt, tif)  # both outputs, before anything is computed or written
     bands, dtype = None, "Byte"
     model_size = image_size(source)

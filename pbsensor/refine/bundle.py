@@ -31,11 +31,13 @@ from typing import Dict, Optional, Sequence
 
 import numpy as np
 
+from .._limits import MIN_BUNDLE_GCPS
 from ..errors import BundleError, GcpError
 from ..io.sigmas import _SIGMA_KEYS, DEFAULT_SIGMAS, GROUPS, PARAMETERS
 from ..platforms import PolynomialPlatform, StateVectorEphemeris, UCLKeplerPlatform
 from .adjustment import Adjustment, adjust
 from .checkpoints import CheckPointStats
+from .product import require_ipol_model
 
 __all__ = [
     "KEPLER_PARAMETERS",
@@ -374,6 +376,7 @@ def bundle_adjust(
     >>> res.adjustment.dof, res.adjustment.chi2_accepted
     (138, True)
     """
+    require_ipol_model(model, "bundle adjustment")
     plat, att = model.orbit, model.attitude
     names_all = parameter_names(plat)
     row, col, lon, lat, h = (
@@ -389,6 +392,14 @@ def bundle_adjust(
             raise GcpError(
                 f"{name} is not a finite number", path=path, record=f"id {ids[bad[0]]}", field=name
             )
+    if n < MIN_BUNDLE_GCPS:
+        raise BundleError(
+            f"too few observations: {n} GCPs; a bundle adjustment needs at least "
+            f"{MIN_BUNDLE_GCPS} (the 6 "
+            "exterior-orientation unknowns of a resection need 3 points, 2 observations "
+            "each)",
+            path=path,
+        )
     unknown = [f for f in fixed if f not in names_all]
     if unknown:
         raise BundleError(
@@ -554,6 +565,7 @@ def bundle_input(model):
     >>> type(m.orbit).__name__, note.startswith("state vectors replaced")
     ('UCLKeplerPlatform', True)
     """
+    require_ipol_model(model, "bundle adjustment")
     if isinstance(model.orbit, StateVectorEphemeris):
         k = UCLKeplerPlatform.from_ephemeris(model.orbit, 0.0)
         return (

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._batch import finish, flatten
+from .._limits import parse_number
 from ..enums import Status
 from ..errors import RpcError
 from ..geodesy.lon import wrap_lon_deg
@@ -588,16 +589,31 @@ def rpc_to_gdal_metadata(rpc: RPC) -> dict:
     return md
 
 
+#: the unit words a vendor RPC text may put after a value (IKONOS: ``+005124.00 pixels``)
+_RPC_UNITS = {
+    "pixel",
+    "pixels",
+    "degree",
+    "degrees",
+    "deg",
+    "meter",
+    "meters",
+    "metre",
+    "metres",
+    "m",
+}
+
+
 def _number(text, key, path, record=None):
-    m = re.match(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)", str(text))
-    if not m:
+    m = re.fullmatch(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z]*)\s*", str(text))
+    if not m or (m.group(2) and m.group(2).lower() not in _RPC_UNITS):
         raise RpcError(
             f"expected a number, got {str(text).strip()[:40]!r}",
             path=path,
             record=record,
             field=key,
         )
-    return float(m.group(1))
+    return parse_number(m.group(1), path=path, record=record, field=key, error=RpcError)
 
 
 def rpc_from_gdal_metadata(
@@ -639,6 +655,12 @@ def rpc_from_gdal_metadata(
         if len(items) != 20:
             raise RpcError(f"expected 20 coefficients, got {len(items)}", path=path, field=key)
         kw[_FIELD[key]] = tuple(_number(v, key, path) for v in items)
+        if key.endswith("_DEN_COEFF") and not any(kw[_FIELD[key]]):
+            raise RpcError(
+                "every denominator coefficient is zero (the RPC divides by zero)",
+                path=path,
+                field=key,
+            )
     for key in ("ERR_BIAS", "ERR_RAND"):
         if key in md and str(md[key]).strip():
             kw[key.lower()] = _number(md[key], key, path)
