@@ -138,6 +138,7 @@ class SceneDialog(MessagesMixin, BASE, FORM):
         self._scene = None
         self._passthrough = {}  # parts of the document this dialog cannot edit
         self._source_doc, self._source_scene, self._shown = {}, None, {}
+        self._product = False
         self._loading = False
         self.fields = {}
         for group in (INSTRUMENT, ORBIT, EARTH, GUIDANCE, ACQUISITION):
@@ -198,6 +199,9 @@ class SceneDialog(MessagesMixin, BASE, FORM):
             scene = scene_from_dict(doc, path="<Scene dialog>")
         self._source_doc = copy.deepcopy(doc)
         self._source_scene = scene
+        # a vendor product's model (DIMAP, WorldView...: its own camera and attitude, no
+        # IPOL instrument): shown as far as the form can, kept exactly, not editable
+        self._product = getattr(scene.model, "instrument", None) is None
         self._shown = {}
         self._passthrough = {}
         self._loading = True
@@ -401,6 +405,8 @@ class SceneDialog(MessagesMixin, BASE, FORM):
     def build_scene(self):
         """The pbsensor Scene of the widgets (raises ValueError or SceneError): the
         loaded scene itself while nothing is edited."""
+        if getattr(self, "_product", False):
+            return self._source_scene
         doc = self.document()
         if doc == self._source_doc:
             return self._source_scene
@@ -417,7 +423,10 @@ class SceneDialog(MessagesMixin, BASE, FORM):
                 yield p, f
 
     def field_errors(self) -> list:
-        """Messages of every invalid field (empty when the form is valid)."""
+        """Messages of every invalid field (empty when the form is valid; a vendor
+        product's model is kept as loaded, so its form has none)."""
+        if getattr(self, "_product", False):
+            return []
         errs = [f.error() for _p, f in self._active_fields()]
         st = self._start_time_error()
         return [e for e in errs if e] + ([st] if st else [])
@@ -616,6 +625,13 @@ class SceneDialog(MessagesMixin, BASE, FORM):
         self.set_document(scene_to_dict(scene), scene=scene)
         self.bar.clearWidgets()
         self.show_info(f"Loaded {path}")
+        if self._product:
+            self.show_warning(
+                self.tr(
+                    "A vendor product's sensor model (its own camera, attitude and line "
+                    "timing): it is used exactly as read; this form cannot edit it."
+                )
+            )
         return True
 
     @guarded_slot

@@ -538,6 +538,10 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>A vendor product's sensor model (its own camera, attitude and line timing): it is used exactly as read; this form cannot edit it.</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Pushbroom Sensor — Scene</source>
         <translation type="unfinished"></translation>
     </message>

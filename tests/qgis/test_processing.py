@@ -645,3 +645,79 @@ def test_library_warnings_reach_the_algorithm_log(installed, small_scene_doc, tm
     res, ok, fb, _ = run("pbsensor:footprint", {"RPC": str(rfile), "OUTPUT": "memory:"})
     assert ok
     assert any("does not give the image size" in e and "size=" not in e for e in fb.errors)
+
+
+def shared_products():
+    """The real product metadata of shared/data/real_metadata (read from there), found as
+    tests/_shared.py finds it."""
+    for cand in (os.environ.get("PBSENSOR_SHARED"), ROOT.parent / "shared", "/work/shared"):
+        d = Path(cand or "") / "data" / "real_metadata"
+        if cand and d.is_dir():
+            return d
+    pytest.fail("shared/data/real_metadata not found; set PBSENSOR_SHARED")
+
+
+def test_qgis_process_on_a_real_product(fresh_profile, tmp_path):
+    # the scene input goes through pbsensor.load_scene: a SPOT 6 DIMAP V2 product file
+    from qgis.core import QgsVectorLayer
+
+    import pbsensor
+    from pbsensor.gis.footprint import footprint_feature
+
+    _base, env = fresh_profile
+    product = shared_products() / "dimap_v2" / "SPOT6.XML"
+    out = tmp_path / "spot6.gpkg"
+    res = qp_run(env, "run", "pbsensor:footprint", "--", f"SCENE={product}", f"OUTPUT={out}")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    want = footprint_feature(pbsensor.load_scene(product))
+    f = next(QgsVectorLayer(str(out), "fp", "ogr").getFeatures())
+    a = np.array([(p.x(), p.y()) for p in f.geometry().asPolygon()[0]])
+    b = np.array(want["geometry"]["coordinates"][0])
+    assert a.shape == b.shape and np.abs(a - b).max() <= 1e-7
+    assert f["rows"] == want["properties"]["rows"] and f["cols"] == want["properties"]["cols"]
+    js = tmp_path / "spot6.json"
+    res = qp_run(env, "run", "pbsensor:scenefromproduct", "--", f"SCENE={product}", f"OUTPUT={js}")
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    again = pbsensor.load_scene(js)
+    r, c = np.array([0.0, 1000.0]), np.array([0.0, 2000.0])
+    lon1, lat1 = again.model.localize(r, c, 100.0)
+    lon2, lat2 = pbsensor.load_scene(product).model.localize(r, c, 100.0)
+    np.testing.assert_allclose(lon1, lon2, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(lat1, lat2, atol=1e-12, rtol=0)
+
+
+def test_scene_dialog_opens_a_real_product(plugin, tmp_path):
+    import pbsensor
+    from pushbroom_qgis.scene_dialog import SceneDialog
+
+    product = shared_products() / "worldview" / "wv_test1.xml"
+    d = SceneDialog()
+    assert d.load_file(str(product)), d.messages()
+    assert any("vendor product" in m for m in d.messages())
+    d.accept()
+    scene = d.scene()
+    assert scene is not None, d.messages()
+    want = pbsensor.load_scene(product)
+    r, c = np.array([0.0, 500.0]), np.array([0.0, 800.0])
+    np.testing.assert_allclose(
+        scene.model.localize(r, c, 0.0), want.model.localize(r, c, 0.0), atol=1e-12, rtol=0
+    )
+
+
+def test_a_product_scene_is_saved_in_the_project(plugin, tmp_path):
+    from qgis.core import QgsProject
+
+    import pbsensor
+
+    product = pbsensor.load_scene(shared_products() / "dimap_v2" / "SPOT6.XML")
+    plugin.set_scene(product)
+    path = str(tmp_path / "p.qgz")
+    project = QgsProject.instance()
+    assert project.write(path)
+    project.clear()
+    assert plugin.scene is None
+    assert project.read(path)
+    r, c = np.array([10.0, 3000.0]), np.array([20.0, 4000.0])
+    np.testing.assert_allclose(
+        plugin.scene.model.localize(r, c, 50.0), product.model.localize(r, c, 50.0), atol=1e-12
+    )
