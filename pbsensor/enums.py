@@ -46,6 +46,8 @@ class Status(_Described):
     NOT_CONVERGED = 4  #: the iterative projection did not reach the tolerance
     INVALID_INPUT = 5  #: NaN or infinite input coordinate
     OUT_OF_RANGE = 6  #: the row's time is outside the platform's valid time range
+    NO_DEM_DATA = 7  #: the line of sight crosses DEM nodata or leaves the DEM
+    NO_INTERSECTION = 8  #: the line of sight does not meet the DEM in its height range
 
 
 class PointwiseStatus(_Described):
@@ -66,6 +68,8 @@ _REASONS: dict[type[_Described], dict[_Described, str]] = {
         Status.NOT_CONVERGED: "did not converge",
         Status.INVALID_INPUT: "invalid input (NaN or inf)",
         Status.OUT_OF_RANGE: "outside the platform's time range (no extrapolation)",
+        Status.NO_DEM_DATA: "no DEM height on the line of sight (nodata or off the DEM)",
+        Status.NO_INTERSECTION: "the line of sight does not meet the DEM",
     },
     PointwiseStatus: {
         PointwiseStatus.OK: "ok",

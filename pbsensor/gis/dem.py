@@ -6,134 +6,22 @@ heights of image points on the DEM.
 
 from __future__ import annotations
 
-import math
 from typing import Optional, Tuple
 
 import numpy as np
 
 from ..errors import InputError, PbsensorError
 from ..geodesy.lon import wrap_lon_deg
+from ..sensor.terrain import grid_sampler, read_dem
 from ._common import _localize, _model_of, image_size
 
 __all__ = ["grid_sampler", "dem_height_range"]
 
 
-def grid_sampler(values, geotransform, crs_wkt: Optional[str] = None):
-    """A vectorized bilinear height sampler ``f(lon_deg, lat_deg) -> (h, inside)`` of a
-    DEM grid held in memory (e.g. read from a QGIS raster layer or with GDAL).
-
-    Pixel (i, j) (row i, column j) has its centre at fractional pixel coordinates
-    (j + 0.5, i + 0.5) of the geotransform (GDAL's pixel-corner convention); heights
-    are interpolated bilinearly between the four nearest pixel centres, held constant
-    (clamped) in the outer half pixel.  A point is ``inside`` when it falls on the grid
-    (its outer pixel edges included) and the interpolated height is finite, so any NaN
-    (nodata) pixel among the four makes it outside.
-
-    Parameters
-    ----------
-    values : array_like, shape (n_y, n_x)
-        Heights (m), NaN for nodata; row 0 is the first line of the raster.
-    geotransform : sequence of 6 floats
-        GDAL's ``(x0, pixel_w, rot1, y0, rot2, pixel_h)``: the map coordinates of pixel
-        (column p, line l), corner convention, are ``x = x0 + p * pixel_w + l * rot1``,
-        ``y = y0 + p * rot2 + l * pixel_h``.
-    crs_wkt : str, optional
-        The grid's CRS.  None or a geographic CRS: x, y are longitude, latitude
-        (degrees); otherwise lon/lat are transformed from EPSG:4326 with pyproj
-        (``always_xy=True``).
-
-    Returns
-    -------
-    callable
-        ``sample(lon_deg, lat_deg) -> (h, inside)``, arrays of the broadcast shape, for
-        the ``dem=`` option of :func:`footprint` / :func:`footprint_feature`.
-
-    Raises
-    ------
-    InputError
-        When ``values`` is not a non-empty 2-D array or the geotransform is not six
-        finite numbers with a non-singular linear part.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> z = np.array([[0.0, 10.0], [20.0, 30.0]])
-    >>> f = grid_sampler(z, (10.0, 1.0, 0.0, 5.0, 0.0, -1.0))   # lon 10..12, lat 3..5
-    >>> h, inside = f(np.array([11.0, 10.75, 13.0]), np.array([4.0, 4.25, 4.0]))
-    >>> h[:2].tolist(), inside.tolist()
-    ([15.0, 7.5], [True, True, False])
-    """
-    arr = np.asarray(values, dtype=float)
-    if arr.ndim != 2 or arr.size == 0:
-        raise InputError(
-            f"DEM grid must be a non-empty 2-D array, got shape {arr.shape}", field="values"
-        )
-    try:
-        c, a, b, f, d, e = (float(v) for v in geotransform)
-    except (TypeError, ValueError):
-        raise InputError(
-            f"geotransform must be 6 numbers, got {geotransform!r}", field="geotransform"
-        ) from None
-    # pixel coordinates from the geotransform, written out
-    det = a * e - b * d
-    if not (all(math.isfinite(v) for v in (a, b, c, d, e, f)) and det != 0):
-        raise InputError(
-            f"geotransform must be 6 finite numbers with a non-singular "
-            f"pixel size, got {tuple(geotransform)!r}",
-            field="geotransform",
-        )
-    proj = None
-    if crs_wkt:
-        # pyproj: loaded on first use (only CRS work needs it), keeps `import pbsensor` light
-        from pyproj import CRS, Transformer
-
-        crs = CRS.from_user_input(crs_wkt)
-        if not crs.is_geographic:
-            proj = Transformer.from_crs("EPSG:4326", crs_wkt, always_xy=True)
-
-    def sample(lon, lat):
-        x, y = (lon, lat) if proj is None else proj.transform(lon, lat)
-        dx = np.asarray(x, float) - c
-        dy = np.asarray(y, float) - f
-        fx = (e * dx - b * dy) / det - 0.5
-        fy = (-d * dx + a * dy) / det - 0.5
-        ny, nx = arr.shape
-        inside = (fx >= -0.5) & (fy >= -0.5) & (fx <= nx - 0.5) & (fy <= ny - 0.5)
-        fxc = np.clip(fx, 0, nx - 1)
-        fyc = np.clip(fy, 0, ny - 1)
-        i0 = np.clip(np.floor(fyc).astype(int), 0, max(ny - 2, 0))
-        j0 = np.clip(np.floor(fxc).astype(int), 0, max(nx - 2, 0))
-        i1 = np.minimum(i0 + 1, ny - 1)
-        j1 = np.minimum(j0 + 1, nx - 1)
-        wy = fyc - i0
-        wx = fxc - j0
-        val = (1 - wy) * ((1 - wx) * arr[i0, j0] + wx * arr[i0, j1]) + wy * (
-            (1 - wx) * arr[i1, j0] + wx * arr[i1, j1]
-        )
-        return val, inside & np.isfinite(val)
-
-    return sample
-
-
 def _dem_sampler(dem):
-    """A vectorized bilinear sampler ``f(lon, lat) -> (h, inside)`` of a DEM file
-    (read with rasterio, sampled by :func:`grid_sampler`)."""
-    # rasterio: optional extra [gis], only raster files need it
-    import rasterio
-    from rasterio.errors import RasterioIOError
-
-    try:
-        ds = rasterio.open(str(dem))
-    except (RasterioIOError, OSError) as exc:
-        raise InputError(f"cannot open DEM: {str(exc).splitlines()[0]}", path=dem) from None
-    with ds:
-        band = ds.read(1, masked=True)
-        tr = ds.transform
-        crs = ds.crs
-    arr = np.ma.filled(band.astype(float), np.nan)
-    # rasterio's affine (a, b, c, d, e, f) -> GDAL's (c, a, b, f, d, e)
-    gt = (tr.c, tr.a, tr.b, tr.f, tr.d, tr.e)
-    return grid_sampler(arr, gt, None if crs is None else crs.to_wkt())
+    """A vectorized bilinear sampler ``f(lon, lat) -> (h, inside)`` of a DEM file (the
+    whole band, read with rasterio; a :class:`~pbsensor.sensor.terrain.DemGrid`)."""
+    return read_dem(dem)
 
 
 def dem_height_range(

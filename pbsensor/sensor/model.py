@@ -26,6 +26,7 @@ from ..geodesy.lon import wrap_lon_deg
 from ..geodesy.sphere import SphericalEarth
 from .instrument import Instrument
 from .protocols import AttitudeModel, EarthModel, Platform
+from .terrain import localize_on_dem
 
 __all__ = ["PushbroomModel", "Status"]
 
@@ -383,6 +384,8 @@ class PushbroomModel:
         col: ArrayLike,
         h: ArrayLike = 0.0,
         *,
+        dem: Any = None,
+        geoid: Any = None,
         return_status: bool = False,
         errcheck: bool = False,
     ) -> tuple:
@@ -394,6 +397,14 @@ class PushbroomModel:
             Image coordinates (any broadcastable shapes).
         h : array_like
             Height above the Earth model (m).
+        dem : path, DemGrid or sampler, optional
+            Localize on this DEM instead of at the height ``h`` (which must then be
+            left out): the first intersection of the line of sight with the terrain
+            (:func:`pbsensor.sensor.terrain.localize_on_dem`); the result is then
+            ``lon_deg, lat_deg, h``.
+        geoid : str or path, optional
+            With ``dem``: the geoid its heights refer to (default: the file's
+            vertical CRS, if any).
         return_status : bool
             Also return an int8 array of :class:`Status` codes.
         errcheck : bool
@@ -404,6 +415,12 @@ class PushbroomModel:
         lon_deg, lat_deg : float or ndarray
             NaN where the ray misses the Earth (status says why).
         """
+        if dem is not None:
+            if np.any(np.asarray(h) != 0.0):
+                raise ValueError("give a height h or a DEM, not both")
+            return localize_on_dem(
+                self, row, col, dem, geoid=geoid, return_status=return_status, errcheck=errcheck
+            )
         (r, c, hh), shape, scalar = flatten(row, col, h)
         n = r.size
         lon = np.empty(n)

@@ -34,6 +34,7 @@ from .._batch import finish, flatten
 from ..enums import Status
 from ..errors import RpcError
 from ..geodesy.lon import wrap_lon_deg
+from .terrain import localize_on_dem
 
 __all__ = [
     "TERM_ORDER",
@@ -380,6 +381,8 @@ class RPC:
         col: ArrayLike,
         h: ArrayLike = 0.0,
         *,
+        dem: Any = None,
+        geoid: Any = None,
         return_status: bool = False,
         errcheck: bool = False,
         tol_px: float = 1e-9,
@@ -395,6 +398,14 @@ class RPC:
         ----------
         row, col, h : array_like
             Image coordinates (pixel centres are integers) and height (m).
+        dem : path, DemGrid or sampler, optional
+            Localize on this DEM instead of at the height ``h`` (which must then be
+            left out): the first intersection of the line of sight with the terrain
+            (:func:`pbsensor.sensor.terrain.localize_on_dem`); the result is then
+            ``lon_deg, lat_deg, h``.
+        geoid : str or path, optional
+            With ``dem``: the geoid its heights refer to (default: the file's
+            vertical CRS, if any).
         return_status : bool
             Also return int8 status codes (NOT_CONVERGED where the residual did not get
             below ``tol_px`` within ``max_iter`` iterations; INVALID_INPUT for NaN).
@@ -416,6 +427,12 @@ class RPC:
         >>> rpc, _ = pbsensor.fit_rpc(pbsensor.load_scene("demo"))
         >>> lon, lat = rpc.localize(0.0, 0.0, 0.0)
         """
+        if dem is not None:
+            if np.any(np.asarray(h) != 0.0):
+                raise ValueError("give a height h or a DEM, not both")
+            return localize_on_dem(
+                self, row, col, dem, geoid=geoid, return_status=return_status, errcheck=errcheck
+            )
         (r, c, hh), shape, scalar = flatten(row, col, h)
         n = r.size
         lon = np.full(n, np.nan)

@@ -1,0 +1,825 @@
+"""Image points on a DEM: the first intersection of the line of sight with the terrain.
+
+Generic over any image model through its ``localize(row, col, h)`` (the physical model,
+an RPC, a vendor product model): the line of sight of an image point is the curve
+``h -> localize(row, col, h)``, and the point on the terrain is the highest root of
+
+    f(h) = h - z(localize(row, col, h)),
+
+``z`` the DEM's height (bilinear between pixel centres).  ``f`` is positive above the
+terrain, so marching down from the DEM's highest height over the window in steps of
+at most ``step_px`` DEM pixels (measured along the ray's footprint on the grid)
+brackets the **first** root, the one a grazing ray meets on a ridge before the
+valley behind it.  The bracket is refined by the Illinois variant of regula falsi on a
+quadratic interpolation of the ray in the DEM's pixel grid (three localizations per
+point), then by secant steps on the exact model until ``|f| <= tol_m``.
+
+A DEM is a :class:`DemGrid` (a grid in memory: heights, GDAL geotransform, CRS), a
+raster path (only the window the points need is read, with rasterio), or any
+vectorized sampler ``f(lon_deg, lat_deg) -> (h, inside)``.  Heights are above the
+ellipsoid; a DEM whose heights refer to a geoid (a vertical CRS in the file, or the
+``geoid=`` option) is converted with pyproj's vertical grids, and a missing grid is an
+error naming it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from typing import Any, Callable, Optional, Tuple, Union
+
+import numpy as np
+
+from .._batch import finish, flatten
+from ..enums import Status
+from ..errors import InputError
+from ..geodesy.lon import wrap_lon_deg
+
+__all__ = ["DemGrid", "grid_sampler", "read_dem", "localize_on_dem", "GEOIDS"]
+
+#: geoid names accepted by ``geoid=`` -> vertical CRS
+GEOIDS = {"egm96": "EPSG:5773", "egm2008": "EPSG:3855", "egm08": "EPSG:3855"}
+
+#: heights (m) bounding the search for the DEM window when nothing else is known
+SEARCH_RANGE = (-500.0, 9000.0)
+
+_ILLINOIS_ITER = 60
+_EXACT_ITER = 12
+_CHUNK = 1 << 15
+_MARCH_BLOCK = 4
+
+
+class DemGrid:
+    """A DEM grid held in memory and its vectorized bilinear sampler.
+
+    Pixel (i, j) (row i, column j) has its centre at fractional pixel coordinates
+    (j + 0.5, i + 0.5) of the geotransform (GDAL's pixel-corner convention); heights
+    are interpolated bilinearly between the four nearest pixel centres, held constant
+    (clamped) in the outer half pixel.  A point is ``inside`` when it falls on the grid
+    (its outer pixel edges included) and the interpolated height is finite, so any NaN
+    (nodata) pixel among the four makes it outside.
+
+    Parameters
+    ----------
+    values : array_like, shape (n_y, n_x)
+        Heights (m above the ellipsoid), NaN for nodata; row 0 is the first line.
+    geotransform : sequence of 6 floats
+        GDAL's ``(x0, pixel_w, rot1, y0, rot2, pixel_h)``.
+    crs_wkt : str, optional
+        The grid's horizontal CRS.  None or a geographic CRS: x, y are longitude,
+        latitude (degrees); otherwise lon/lat are transformed from EPSG:4326 with
+        pyproj (``always_xy=True``).
+    name : str, optional
+        Where the grid came from (named in errors).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = np.array([[0.0, 10.0], [20.0, 30.0]])
+    >>> g = DemGrid(z, (10.0, 1.0, 0.0, 5.0, 0.0, -1.0))   # lon 10..12, lat 3..5
+    >>> h, inside = g(np.array([11.0, 10.75, 13.0]), np.array([4.0, 4.25, 4.0]))
+    >>> h[:2].tolist(), inside.tolist()
+    ([15.0, 7.5], [True, True, False])
+    >>> g.height_range()
+    (0.0, 30.0)
+    """
+
+    def __init__(self, values, geotransform, crs_wkt: Optional[str] = None, name=None):
+        arr = np.asarray(values, dtype=float)
+        if arr.ndim != 2 or arr.size == 0:
+            raise InputError(
+                f"DEM grid must be a non-empty 2-D array, got shape {arr.shape}",
+                path=name,
+                field="values",
+            )
+        try:
+            c, a, b, f, d, e = (float(v) for v in geotransform)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"geotransform must be 6 numbers, got {geotransform!r}",
+                path=name,
+                field="geotransform",
+            ) from None
+        det = a * e - b * d
+        if not (all(math.isfinite(v) for v in (a, b, c, d, e, f)) and det != 0):
+            raise InputError(
+                f"geotransform must be 6 finite numbers with a non-singular "
+                f"pixel size, got {tuple(geotransform)!r}",
+                path=name,
+                field="geotransform",
+            )
+        self.values = arr
+        self.geotransform = (c, a, b, f, d, e)
+        self.crs_wkt = crs_wkt or None
+        self.name = None if name is None else str(name)
+        self._det = det
+        self._proj = None
+        self._lon_ref = None
+        if self.crs_wkt:
+            # pyproj: loaded on first use (only CRS work needs it), keeps `import pbsensor` light
+            from pyproj import CRS, Transformer
+
+            crs = CRS.from_user_input(self.crs_wkt)
+            if not crs.is_geographic:
+                self._proj = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+        if self._proj is None:
+            # longitudes are wrapped to the grid's own range (a grid in 0..360 works)
+            ny, nx = arr.shape
+            self._lon_ref = c + a * nx / 2 + b * ny / 2
+        self._range: Optional[Tuple[float, float]] = None
+
+    # -- coordinates -------------------------------------------------------------
+    def pixel(self, lon_deg, lat_deg):
+        """Fractional pixel indices ``(fx, fy)`` of ground points (integers = pixel
+        centres: ``values[round(fy), round(fx)]``)."""
+        lon = np.asarray(lon_deg, float)
+        lat = np.asarray(lat_deg, float)
+        if self._proj is None:
+            x = lon
+            if lon.size and not (
+                -180.0 <= np.min(lon) - self._lon_ref <= np.max(lon) - self._lon_ref < 180.0
+            ):
+                x = self._lon_ref + wrap_lon_deg(lon - self._lon_ref)
+            y = lat
+        else:
+            x, y = self._proj.transform(lon, lat)
+        c, a, b, f, d, e = self.geotransform
+        dx = np.asarray(x, float) - c
+        dy = np.asarray(y, float) - f
+        fx = (e * dx - b * dy) / self._det - 0.5
+        fy = (-d * dx + a * dy) / self._det - 0.5
+        return fx, fy
+
+    def sample_pixel(self, fx, fy):
+        """Bilinear heights at fractional pixel indices: ``(h, inside)`` (h NaN where
+        not inside)."""
+        ny, nx = self.values.shape
+        padded = self._padded
+        fx, fy = np.broadcast_arrays(np.asarray(fx, float), np.asarray(fy, float))
+        if fx.ndim == 0:
+            h, ok = self.sample_pixel(fx.reshape(1), fy.reshape(1))
+            return h[0], ok[0]
+        inside = fx >= -0.5
+        inside &= fx <= nx - 0.5
+        inside &= fy >= -0.5
+        inside &= fy <= ny - 0.5
+        # the grid padded with its edge values: the outer half pixel is clamped
+        x = np.clip(fx + 1.0, 0.0, nx)
+        y = np.clip(fy + 1.0, 0.0, ny)
+        j = x.astype(np.intp)
+        i = y.astype(np.intp)
+        x -= j
+        y -= i
+        k = i
+        k *= nx + 2
+        k += j
+        v00 = padded.take(k)
+        v01 = padded.take(k + 1)
+        k += nx + 2
+        v10 = padded.take(k)
+        val = padded.take(k + 1)
+        v01 -= v00
+        v01 *= x
+        v01 += v00
+        val -= v10
+        val *= x
+        val += v10
+        val -= v01
+        val *= y
+        val += v01
+        val[~inside] = np.nan
+        return val, np.isfinite(val)
+
+    @property
+    def _padded(self):
+        p = self.__dict__.get("_pad")
+        if p is None:
+            p = np.pad(self.values, 1, mode="edge").ravel()
+            self.__dict__["_pad"] = p
+        return p
+
+    def __call__(self, lon_deg, lat_deg):
+        """``(h, inside)`` at ground points (the sampler protocol)."""
+        return self.sample_pixel(*self.pixel(lon_deg, lat_deg))
+
+    def trace_height_bounds(self, px, py, tile: int = 8):
+        """(low, high) heights of the DEM under traces spanning the pixel coordinates
+        ``px, py`` (arrays (k, n): k points of each trace), from the min/max of
+        ``tile`` x ``tile`` blocks (the traces widened by one pixel: the bilinear
+        neighbours); NaN
+        where the trace spans more than 2 x 2 blocks or a block holds nodata only."""
+        tb = self.__dict__.get("_tiles")
+        if tb is None:
+            tb = self.__dict__["_tiles"] = _tile_min_max(self.values, tile)
+        zmin_t, zmax_t, t_ = tb
+        ny_t, nx_t = zmin_t.shape
+        x0 = np.floor((np.min(px, axis=0) - 1.0) / t_)
+        x1 = np.floor((np.max(px, axis=0) + 1.0) / t_)
+        y0 = np.floor((np.min(py, axis=0) - 1.0) / t_)
+        y1 = np.floor((np.max(py, axis=0) + 1.0) / t_)
+        small = (x1 - x0 <= 1) & (y1 - y0 <= 1)
+        small &= np.isfinite(x0) & np.isfinite(y0) & np.isfinite(x1) & np.isfinite(y1)
+        xa = np.clip(np.nan_to_num(x0), 0, nx_t - 1).astype(np.intp)
+        xb = np.clip(np.nan_to_num(x1), 0, nx_t - 1).astype(np.intp)
+        ya = np.clip(np.nan_to_num(y0), 0, ny_t - 1).astype(np.intp)
+        yb = np.clip(np.nan_to_num(y1), 0, ny_t - 1).astype(np.intp)
+        with np.errstate(invalid="ignore"):
+            lo = np.fmin(
+                np.fmin(zmin_t[ya, xa], zmin_t[ya, xb]), np.fmin(zmin_t[yb, xa], zmin_t[yb, xb])
+            )
+            hi = np.fmax(
+                np.fmax(zmax_t[ya, xa], zmax_t[ya, xb]), np.fmax(zmax_t[yb, xa], zmax_t[yb, xb])
+            )
+        lo[~small] = np.nan
+        hi[~small] = np.nan
+        return lo, hi
+
+    def height_range(self) -> Tuple[float, float]:
+        """(min, max) of the valid heights of the grid."""
+        if self._range is None:
+            ok = np.isfinite(self.values)
+            if not ok.any():
+                raise InputError("DEM has no valid height (all nodata)", path=self.name)
+            v = self.values[ok]
+            self._range = (float(v.min()), float(v.max()))
+        return self._range
+
+
+def _tile_min_max(values, tile):
+    """Per-block min/max of ``tile`` x ``tile`` blocks (NaN ignored; NaN for an
+    all-nodata block)."""
+    ny, nx = values.shape
+    nty, ntx = -(-ny // tile), -(-nx // tile)
+    big = np.full((nty * tile, ntx * tile), np.nan)
+    big[:ny, :nx] = values
+    blocks = big.reshape(nty, tile, ntx, tile)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN blocks: NaN
+        return np.nanmin(blocks, axis=(1, 3)), np.nanmax(blocks, axis=(1, 3)), tile
+
+
+def grid_sampler(values, geotransform, crs_wkt: Optional[str] = None) -> DemGrid:
+    """A vectorized bilinear height sampler ``f(lon_deg, lat_deg) -> (h, inside)`` of a
+    DEM grid held in memory (a :class:`DemGrid`; see there for the conventions).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = np.array([[0.0, 10.0], [20.0, 30.0]])
+    >>> f = grid_sampler(z, (10.0, 1.0, 0.0, 5.0, 0.0, -1.0))   # lon 10..12, lat 3..5
+    >>> h, inside = f(np.array([11.0, 10.75, 13.0]), np.array([4.0, 4.25, 4.0]))
+    >>> h[:2].tolist(), inside.tolist()
+    ([15.0, 7.5], [True, True, False])
+    """
+    return DemGrid(values, geotransform, crs_wkt)
+
+
+# -- reading a window of a DEM file -----------------------------------------------------
+
+
+def _vertical_shift(crs, geoid, path):
+    """A function ``(lon, lat) -> N`` (geoid undulation, m) for a DEM in ``crs`` (a
+    pyproj CRS, possibly compound) or with ``geoid`` named; None for ellipsoidal
+    heights."""
+    # pyproj: the vertical grids and CRS database
+    from pyproj import CRS
+    from pyproj.crs import CompoundCRS
+    from pyproj.transformer import Transformer, TransformerGroup
+
+    if geoid is not None and os.path.isfile(str(geoid)):
+        grid = os.path.abspath(str(geoid))
+        pipe = (
+            "+proj=pipeline +step +proj=unitconvert +xy_in=deg +xy_out=rad "
+            f"+step +proj=vgridshift +grids={grid} +multiplier=1 "
+            "+step +proj=unitconvert +xy_in=rad +xy_out=deg"
+        )
+        try:
+            tr = Transformer.from_pipeline(pipe)
+        except Exception as exc:  # pyproj raises ProjError (a RuntimeError) or others
+            raise InputError(
+                f"cannot use the geoid grid: {str(exc).splitlines()[0]}", path=grid
+            ) from None
+
+        def shift_file(lon, lat):
+            _, _, z = tr.transform(lon, lat, np.zeros_like(lon))
+            return np.asarray(z, float)
+
+        return shift_file
+    if geoid is not None:
+        vname = GEOIDS.get(str(geoid).lower(), str(geoid))
+        try:
+            vert = CRS.from_user_input(vname)
+        except Exception:  # pyproj's CRSError
+            raise InputError(
+                f"unknown geoid {geoid!r} (expected egm96, egm2008, a vertical CRS such "
+                "as EPSG:5773, or a geoid grid file)",
+                path=path,
+            ) from None
+        if not vert.is_vertical:
+            raise InputError(f"{geoid!r} is not a vertical CRS", path=path)
+        horiz = crs.sub_crs_list[0] if crs.is_compound else crs
+        crs = CompoundCRS(f"{horiz.name} + {vert.name}", [horiz, vert])
+    if not crs.is_compound:
+        return None
+    horiz, vert = crs.sub_crs_list[0], crs.sub_crs_list[1]
+    if vert.is_geographic:  # a 3-D geographic part: ellipsoidal already
+        return None
+    geog = horiz.geodetic_crs
+    src = CompoundCRS(f"{geog.name} + {vert.name}", [geog, vert])
+    dst = geog.to_3d()
+    group = TransformerGroup(src, dst, always_xy=True)
+    if not group.best_available or not group.transformers:
+        missing = sorted(
+            {
+                g.short_name or g.full_name or g.package_name
+                for op in group.unavailable_operations
+                for g in op.grids
+                if not g.available
+            }
+        )
+        raise InputError(
+            f"heights refer to {vert.name}, and the vertical grid "
+            f"{' or '.join(missing) or '(unknown)'} that converts them to heights above "
+            "the ellipsoid is not installed (install it in PROJ's data directory, e.g. "
+            "with projsync, or pass the grid file as the geoid)",
+            path=path,
+        )
+    tr = group.transformers[0]
+    to_geog = Transformer.from_crs(horiz, geog, always_xy=True) if horiz != geog else None
+
+    def shift(x, y):
+        lon, lat = (x, y) if to_geog is None else to_geog.transform(x, y)
+        _, _, z = tr.transform(lon, lat, np.zeros_like(np.asarray(lon, float)))
+        z = np.asarray(z, float)
+        if not np.isfinite(z).all():
+            raise InputError(
+                f"the vertical grid of {vert.name} does not cover the DEM window", path=path
+            )
+        return z
+
+    shift.takes_grid_xy = True  # type: ignore[attr-defined]
+    return shift
+
+
+def read_dem(
+    path,
+    bounds_lonlat: Optional[Tuple[float, float, float, float]] = None,
+    *,
+    margin_px: int = 2,
+    geoid=None,
+) -> DemGrid:
+    """Read a DEM raster (band 1) as a :class:`DemGrid`, only the window around
+    ``bounds_lonlat = (lon_min, lat_min, lon_max, lat_max)`` (widened by ``margin_px``
+    pixels) when given, with heights converted to heights above the ellipsoid when the
+    file's CRS (or ``geoid``) says they refer to a geoid.
+
+    Raises
+    ------
+    InputError
+        Unreadable file, no CRS, window off the DEM, missing vertical grid.
+    """
+    # rasterio (optional extra [gis], only raster files need it) and pyproj (CRS)
+    import rasterio
+    from pyproj import CRS, Transformer
+    from rasterio.errors import RasterioIOError
+    from rasterio.windows import Window
+    from rasterio.windows import transform as window_transform
+
+    try:
+        ds = rasterio.open(str(path))
+    except (RasterioIOError, OSError) as exc:
+        raise InputError(f"cannot open DEM: {str(exc).splitlines()[0]}", path=path) from None
+    with ds:
+        if ds.crs is None:
+            raise InputError("DEM has no CRS", path=path)
+        crs = CRS.from_user_input(ds.crs.to_wkt())
+        horiz = crs.sub_crs_list[0] if crs.is_compound else crs
+        tr = ds.transform
+        if bounds_lonlat is None:
+            win = Window(0, 0, ds.width, ds.height)
+        else:
+            lo0, la0, lo1, la1 = (float(v) for v in bounds_lonlat)
+            t = np.linspace(0.0, 1.0, 33)
+            bx = np.r_[
+                lo0 + (lo1 - lo0) * t, np.full(33, lo1), lo1 - (lo1 - lo0) * t, np.full(33, lo0)
+            ]
+            by = np.r_[
+                np.full(33, la0), la0 + (la1 - la0) * t, np.full(33, la1), la1 - (la1 - la0) * t
+            ]
+            if horiz.is_geographic:
+                ref = tr.c + tr.a * ds.width / 2 + tr.b * ds.height / 2
+                x, y = ref + wrap_lon_deg(bx - ref), by
+            else:
+                x, y = Transformer.from_crs("EPSG:4326", horiz, always_xy=True).transform(bx, by)
+                x, y = np.asarray(x), np.asarray(y)
+            inv = ~tr
+            cols, rows = inv * (x, y)
+            c0 = int(math.floor(np.min(cols))) - margin_px
+            c1 = int(math.ceil(np.max(cols))) + margin_px
+            r0 = int(math.floor(np.min(rows))) - margin_px
+            r1 = int(math.ceil(np.max(rows))) + margin_px
+            c0, r0 = max(c0, 0), max(r0, 0)
+            c1, r1 = min(c1, ds.width), min(r1, ds.height)
+            if c1 <= c0 or r1 <= r0:
+                raise InputError(
+                    "DEM does not cover the points (they span lon "
+                    f"{lo0:.6f} .. {lo1:.6f}, lat {la0:.6f} .. {la1:.6f})",
+                    path=path,
+                )
+            win = Window(c0, r0, c1 - c0, r1 - r0)
+        band = ds.read(1, window=win, masked=True)
+        wt = window_transform(win, tr)
+    values = np.ma.filled(band.astype(float), np.nan)
+    gt = (wt.c, wt.a, wt.b, wt.f, wt.d, wt.e)
+    shift = _vertical_shift(crs, geoid, path)
+    if shift is not None:
+        ny, nx = values.shape
+        jj, ii = np.meshgrid(np.arange(nx) + 0.5, np.arange(ny) + 0.5)
+        x = gt[0] + gt[1] * jj + gt[2] * ii
+        y = gt[3] + gt[4] * jj + gt[5] * ii
+        if getattr(shift, "takes_grid_xy", False):
+            n_ = shift(x, y)
+        else:
+            if not horiz.is_geographic:
+                x, y = Transformer.from_crs(horiz, "EPSG:4326", always_xy=True).transform(x, y)
+            n_ = shift(np.asarray(x), np.asarray(y))
+        values = values + n_
+    return DemGrid(values, gt, horiz.to_wkt(), name=path)
+
+
+# -- the intersection -------------------------------------------------------------------
+
+Sampler = Callable[[Any, Any], Tuple[np.ndarray, np.ndarray]]
+DemLike = Union[str, "os.PathLike[str]", DemGrid, Sampler]
+
+
+def _localize3(model, r, c, h):
+    lon, lat, st = model.localize(r, c, h, return_status=True)
+    return np.asarray(lon, float), np.asarray(lat, float), np.asarray(st)
+
+
+def _points_bounds(model, r, c, heights):
+    """lon/lat box of the ground the points can reach between ``heights``: the points
+    themselves when few, else the border of their image box (the ground of an image
+    rectangle is bounded by the ground of its border)."""
+    if r.size > 4 * 256:
+        r0, r1, c0, c1 = r.min(), r.max(), c.min(), c.max()
+        t = np.linspace(0.0, 1.0, 256)
+        rr = np.r_[r0 + (r1 - r0) * t, np.full(256, r1), r1 - (r1 - r0) * t, np.full(256, r0)]
+        cc = np.r_[np.full(256, c0), c0 + (c1 - c0) * t, np.full(256, c1), c1 - (c1 - c0) * t]
+    else:
+        rr, cc = r, c
+    lons, lats = [], []
+    for h in heights:
+        lon, lat, st = _localize3(model, rr, cc, np.full(rr.shape, float(h)))
+        ok = st == 0
+        lons.append(lon[ok])
+        lats.append(lat[ok])
+    lon = np.concatenate(lons)
+    lat = np.concatenate(lats)
+    if lon.size == 0:
+        return None
+    ref = float(lon[0])
+    ulon = ref + wrap_lon_deg(lon - ref)
+    return float(ulon.min()), float(lat.min()), float(ulon.max()), float(lat.max())
+
+
+class _PlainSampler:
+    """A sampler callable seen as a grid of step ``step_deg`` for the march."""
+
+    def __init__(self, fn, step_deg):
+        self.fn = fn
+        self.step = float(step_deg)
+
+    def pixel(self, lon, lat):
+        return np.asarray(lon, float) / self.step, np.asarray(lat, float) / self.step
+
+    def sample_pixel(self, fx, fy):
+        h, inside = self.fn(fx * self.step, fy * self.step)
+        h = np.asarray(h, float)
+        ok = np.asarray(inside, bool) & np.isfinite(h)
+        return np.where(ok, h, np.nan), ok
+
+    def __call__(self, lon, lat):
+        h, inside = self.fn(lon, lat)
+        h = np.asarray(h, float)
+        ok = np.asarray(inside, bool) & np.isfinite(h)
+        return np.where(ok, h, np.nan), ok
+
+
+def localize_on_dem(
+    model,
+    row,
+    col,
+    dem: DemLike,
+    *,
+    geoid=None,
+    h_range: Optional[Tuple[float, float]] = None,
+    tol_m: float = 1e-3,
+    step_px: float = 0.5,
+    step_deg: float = 1e-4,
+    return_status: bool = False,
+    errcheck: bool = False,
+):
+    """Localize image points on a DEM: ``(row, col) -> (lon_deg, lat_deg, h)``.
+
+    The first intersection of each line of sight with the terrain, for any model
+    with ``localize(row, col, h, return_status=True)`` (see the module's docstring for
+    the method).
+
+    Parameters
+    ----------
+    model : image model
+        PushbroomModel, RPC, or anything with the same ``localize``.
+    row, col : array_like
+        Image coordinates (broadcast).
+    dem : path, DemGrid or callable
+        A DEM raster (only the window the points need is read), a grid in memory, or
+        a vectorized sampler ``f(lon_deg, lat_deg) -> (h, inside)``.  Heights above
+        the ellipsoid (the model's Earth).
+    geoid : str or path, optional
+        The DEM's heights refer to this geoid (``"egm96"``, ``"egm2008"``, a vertical
+        CRS such as ``"EPSG:5773"``, or a geoid grid file giving N in metres); by
+        default the file's vertical CRS, if any, says so.
+    h_range : (float, float), optional
+        Heights bracketing the terrain; default the DEM's range over the window
+        (for a sampler callable: -500 .. 9000 m).
+    tol_m : float
+        Stop when ``|h - z(lon, lat)| <= tol_m``.
+    step_px : float
+        Largest march step, in DEM pixels along the ray's trace on the grid.
+    step_deg : float
+        The "pixel" of a sampler callable (degrees) for the march.
+    return_status, errcheck : bool
+        As for ``localize``: also return the int8 :class:`Status` codes
+        (``NO_DEM_DATA``, ``NO_INTERSECTION``, the model's own); raise on failure.
+
+    Returns
+    -------
+    lon_deg, lat_deg, h : float or ndarray
+        NaN where the point failed (status says why).
+
+    Examples
+    --------
+    >>> import numpy as np, pbsensor
+    >>> m = pbsensor.load_scene("demo").model
+    >>> lon, lat = m.localize(17856.5, 15000.0, 0.0)
+    >>> dem = DemGrid(np.full((50, 50), 321.0), (lon - 0.05, 0.002, 0, lat + 0.05, 0, -0.002))
+    >>> lon2, lat2, h = localize_on_dem(m, 17856.5, 15000.0, dem)
+    >>> round(h, 6), bool(np.allclose(m.localize(17856.5, 15000.0, 321.0), (lon2, lat2)))
+    (321.0, True)
+    """
+    (r, c), shape, scalar = flatten(row, col)
+    n = r.size
+    lon = np.full(n, np.nan)
+    lat = np.full(n, np.nan)
+    hout = np.full(n, np.nan)
+    status = np.zeros(n, dtype=np.int8)
+    good = np.isfinite(r) & np.isfinite(c)
+    status[~good] = Status.INVALID_INPUT
+    idx = np.flatnonzero(good)
+    if idx.size:
+        grid, lo_h, hi_h = _dem_for(model, r[idx], c[idx], dem, geoid, h_range, step_deg)
+        out = _intersect(model, r[idx], c[idx], grid, lo_h, hi_h, tol_m, step_px)
+        lon[idx], lat[idx], hout[idx], status[idx] = out
+    return finish(
+        (lon, lat, hout), status, shape, scalar, return_status, errcheck, "localize on DEM"
+    )
+
+
+def _dem_for(model, r, c, dem, geoid, h_range, step_deg):
+    """(grid, h_low, h_high) for the points."""
+    if isinstance(dem, (str, os.PathLike)):
+        heights = SEARCH_RANGE if h_range is None else h_range
+        bounds = _points_bounds(model, r, c, heights)
+        if bounds is None:
+            raise InputError(
+                "no point can be localized at the DEM search heights "
+                f"{heights[0]:g} .. {heights[1]:g} m",
+                path=dem,
+            )
+        grid = read_dem(dem, bounds, geoid=geoid)
+    elif isinstance(dem, DemGrid):
+        if geoid is not None:
+            raise InputError("a geoid applies to a DEM file, not a grid in memory (convert it)")
+        grid = dem
+    elif callable(dem):
+        if geoid is not None:
+            raise InputError("a geoid applies to a DEM file, not a sampler (convert it)")
+        grid = _PlainSampler(dem, step_deg)
+        lo, hi = SEARCH_RANGE if h_range is None else h_range
+        return grid, float(lo), float(hi)
+    else:
+        raise InputError(f"dem must be a raster path, a DemGrid or a sampler, got {dem!r}")
+    if h_range is None:
+        lo, hi = grid.height_range()
+    else:
+        lo, hi = (float(v) for v in h_range)
+    return grid, lo, hi
+
+
+def _intersect(model, r, c, grid, lo_h, hi_h, tol_m, step_px):
+    n = r.size
+    lon = np.full(n, np.nan)
+    lat = np.full(n, np.nan)
+    hres = np.full(n, np.nan)
+    status = np.zeros(n, dtype=np.int8)
+    # a little above and below the terrain, so the ends are strictly off it
+    pad = max(1.0, 1e-3 * (hi_h - lo_h))
+    h_top, h_bot = hi_h + pad, lo_h - pad
+    span = h_top - h_bot
+    hs = (h_top, 0.5 * (h_top + h_bot), h_bot)
+    rr = np.concatenate([r, r, r])
+    cc = np.concatenate([c, c, c])
+    L = _localize3(model, rr, cc, np.repeat(np.array(hs), n))
+    lon3 = L[0].reshape(3, n)
+    lat3 = L[1].reshape(3, n)
+    st3 = L[2].reshape(3, n)
+    bad = (st3 != 0).any(axis=0)
+    first_bad = np.where(st3[0] != 0, st3[0], np.where(st3[1] != 0, st3[1], st3[2]))
+    status[bad] = first_bad[bad]
+    px3, py3 = grid.pixel(lon3, lat3)
+    px3 = np.asarray(px3, float)
+    py3 = np.asarray(py3, float)
+    h_est = np.full(n, np.nan)
+    dfdh = np.ones(n)
+    h_lo_b = np.full(n, np.nan)
+    h_hi_b = np.full(n, np.nan)
+    hit = np.zeros(n, dtype=bool)
+    for lo in range(0, n, _CHUNK):
+        sl = slice(lo, min(n, lo + _CHUNK))
+        st_c, act_c, *vals = _bracket(
+            grid, px3[:, sl], py3[:, sl], bad[sl], h_top, span, tol_m, step_px
+        )
+        st_c[bad[sl]] = status[sl][bad[sl]]
+        status[sl] = st_c
+        k = act_c + lo
+        hit[k] = True
+        h_est[k], dfdh[k], h_lo_b[k], h_hi_b[k] = vals
+    act = np.flatnonzero(hit)
+    h_est, dfdh, h_lo_b, h_hi_b = h_est[act], dfdh[act], h_lo_b[act], h_hi_b[act]
+
+    # -- exact: secant steps on the model itself ---------------------------------------
+    if act.size:
+        cur = np.arange(act.size)
+        h_cur = h_est
+        lon_f = np.full(act.size, np.nan)
+        lat_f = np.full(act.size, np.nan)
+        st_f = np.zeros(act.size, dtype=np.int8)
+        for it in range(_EXACT_ITER):
+            lo_, la_, st_ = _localize3(model, r[act[cur]], c[act[cur]], h_cur[cur])
+            z, ok = grid(lo_, la_)
+            f = h_cur[cur] - z
+            lon_f[cur], lat_f[cur] = lo_, la_
+            fail = st_ != 0
+            st_f[cur[fail]] = st_[fail]
+            nod = ~fail & ~ok
+            st_f[cur[nod]] = Status.NO_DEM_DATA
+            done = ~fail & ok & (np.abs(f) <= tol_m)
+            st_f[cur[done]] = 0
+            go = ~fail & ok & ~done
+            if it == _EXACT_ITER - 1:
+                st_f[cur[go]] = Status.NOT_CONVERGED
+                break
+            gi = cur[go]
+            hn = h_cur[gi] - f[go] / dfdh[gi]
+            # keep inside the bracket widened by the model's own departure
+            w = 10.0 * np.abs(f[go]) + tol_m
+            hn = np.clip(hn, h_lo_b[gi] - w, h_hi_b[gi] + w)
+            h_cur[gi] = hn
+            cur = gi
+            if cur.size == 0:
+                break
+        okf = st_f == 0
+        lon[act] = np.where(okf, lon_f, np.nan)
+        lat[act] = np.where(okf, lat_f, np.nan)
+        hres[act] = np.where(okf, h_cur, np.nan)
+        status[act] = st_f
+    return lon, lat, hres, status
+
+
+def _bracket(grid, px3, py3, bad, h_top, span, tol_m, step_px):
+    """March and Illinois on the quadratic ray for one chunk of points: the missed
+    points' status, the hit points (indices), their height estimate, df/dh and the
+    march bracket (heights)."""
+    n = bad.size
+    status = np.zeros(n, dtype=np.int8)
+    # quadratic in t = (h_top - h) / span through t = 0, 1/2, 1
+    ax, ay = px3[0], py3[0]
+    bx = -3 * px3[0] + 4 * px3[1] - px3[2]
+    by = -3 * py3[0] + 4 * py3[1] - py3[2]
+    qx = 2 * px3[0] - 4 * px3[1] + 2 * px3[2]
+    qy = 2 * py3[0] - 4 * py3[1] + 2 * py3[2]
+    # pixels per unit t: the largest of |d/dt| at both ends
+    speed = np.maximum.reduce([np.abs(bx), np.abs(by), np.abs(bx + 2 * qx), np.abs(by + 2 * qy)])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dt = np.where(speed > 0, step_px / speed, 1.0)
+    dt = np.clip(np.nan_to_num(dt, nan=1.0), 1e-7, 1.0)
+    # the heights of the DEM tiles under each ray's trace narrow its search
+    t0, t1 = np.zeros(n), np.ones(n)
+    bounds = getattr(grid, "trace_height_bounds", None)
+    if bounds is not None:
+        zlo, zhi = bounds(px3, py3)
+        pad = max(1e-3 * span, 0.5)
+        with np.errstate(invalid="ignore"):
+            t0 = np.clip(np.where(np.isfinite(zhi), (h_top - zhi - pad) / span, 0.0), 0.0, 1.0)
+            t1 = np.clip(np.where(np.isfinite(zlo), (h_top - zlo + pad) / span, 1.0), 0.0, 1.0)
+        t1 = np.maximum(t1, t0)
+
+    def g_at(k, t):
+        """f at parameter t for the points k: h(t) - z(ray(t)) (NaN: no DEM)."""
+        z, _ = grid.sample_pixel(ax[k] + t * (bx[k] + t * qx[k]), ay[k] + t * (by[k] + t * qy[k]))
+        return (h_top - span * t) - z
+
+    # -- march down from the top: the first sign change brackets the first hit ----------
+    act = np.flatnonzero(~bad)
+    t_a = t0.copy()
+    g_a = np.full(n, np.nan)
+    t_b = t1.copy()
+    g_b = np.full(n, np.nan)
+    g_a[act] = g_at(act, t0[act])
+    seen_nodata = np.zeros(n, dtype=bool)
+    seen_nodata[act] = ~np.isfinite(g_a[act])
+    hit = np.zeros(n, dtype=bool)
+    k = 1
+    block = np.arange(_MARCH_BLOCK)[:, None]
+    while act.size:
+        # _MARCH_BLOCK steps at once, the first sign change per point
+        t = np.minimum(t0[act] + (k + block) * dt[act], t1[act])
+        g = g_at(act, t)
+        below = g <= 0
+        any_hit = below.any(axis=0)
+        first = np.where(any_hit, below.argmax(axis=0), _MARCH_BLOCK)
+        before = block < first
+        seen_nodata[act] |= (before & ~np.isfinite(g)).any(axis=0)
+        j = np.flatnonzero(any_hit)
+        hk = act[j]
+        fh = first[j]
+        hit[hk] = True
+        t_b[hk] = t[fh, j]
+        g_b[hk] = g[fh, j]
+        inb = fh > 0  # the step before the hit, if in this block
+        t_a[hk[inb]] = t[fh[inb] - 1, j[inb]]
+        g_a[hk[inb]] = g[fh[inb] - 1, j[inb]]
+        keep = ~any_hit & (t[-1] < t1[act])
+        t_a[act[keep]] = t[-1, keep]
+        g_a[act[keep]] = g[-1, keep]
+        act = act[keep]
+        k += _MARCH_BLOCK
+    missed = ~bad & ~hit
+    status[missed & seen_nodata] = Status.NO_DEM_DATA
+    status[missed & ~seen_nodata] = Status.NO_INTERSECTION
+
+    # -- Illinois on the quadratic ray, compressed to the open points -----------------
+    act = np.flatnonzero(hit)
+    m = act.size
+    h_lo_b = h_top - span * t_b[act]
+    h_hi_b = h_top - span * t_a[act]
+    out_t = t_b[act].copy()
+    out_s = np.ones(m)
+    idx = np.arange(m)
+    ta, tb = t_a[act], t_b[act]
+    ga, gb = g_a[act], g_b[act]
+    gat, gbt = ga.copy(), gb.copy()
+    side = np.zeros(m, dtype=np.int8)
+    co = np.stack([ax[act], bx[act], qx[act], ay[act], by[act], qy[act]])
+    tol = 0.05 * tol_m
+    for it in range(_ILLINOIS_ITER):
+        if idx.size == 0:
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tn = (ta * gb - tb * ga) / (gb - ga)
+        ok = np.isfinite(tn) & (tn > ta) & (tn < tb)
+        if not ok.all():
+            tn = np.where(ok, tn, 0.5 * (ta + tb))
+        z, _ = grid.sample_pixel(
+            co[0] + tn * (co[1] + tn * co[2]), co[3] + tn * (co[4] + tn * co[5])
+        )
+        gn = (h_top - span * tn) - z
+        below = gn <= 0  # NaN (no DEM) counts as above the terrain
+        above = ~below
+        # Illinois: halve the value of an end kept twice in a row
+        ga = np.where(below & (side == -1), 0.5 * ga, ga)
+        gb = np.where(above & (side == 1), 0.5 * gb, gb)
+        ta = np.where(below, ta, tn)
+        ga = np.where(below, ga, gn)
+        gat = np.where(below, gat, gn)
+        tb = np.where(below, tn, tb)
+        gb = np.where(below, gn, gb)
+        gbt = np.where(below, gn, gbt)
+        side = np.where(below, -1, 1).astype(np.int8)
+        conv = (np.abs(gn) <= tol) | ((tb - ta) * span <= tol) | (it == _ILLINOIS_ITER - 1)
+        if conv.sum() * 4 > conv.size or it == _ILLINOIS_ITER - 1 or conv.all():
+            ci = idx[conv]
+            out_t[ci] = tn[conv]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                out_s[ci] = (gat[conv] - gbt[conv]) / ((tb[conv] - ta[conv]) * span)
+            keep = ~conv
+            idx, ta, tb, ga, gb, gat, gbt, side = (
+                v[keep] for v in (idx, ta, tb, ga, gb, gat, gbt, side)
+            )
+            co = co[:, keep]
+    dfdh = np.where(np.isfinite(out_s) & (out_s > 0), out_s, 1.0)
+    h_est = h_top - span * out_t
+    return status, act, h_est, dfdh, h_lo_b, h_hi_b
