@@ -215,6 +215,8 @@ def test_cli_far_out_gcp_exit_2_one_line_nothing_written(tmp_path, demo_rpc):
                 "refine-rpc",
                 "--rpc",
                 str(tmp_path / "demo_RPC.TXT"),
+                "--size",
+                f"{demo_rpc.extent_rows}x{demo_rpc.extent_cols}",
                 "--gcp",
                 str(tmp_path / "g.csv"),
                 "-o",

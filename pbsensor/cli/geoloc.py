@@ -5,12 +5,13 @@ from __future__ import annotations
 import click
 
 from ..gis.geoloc import write_geolocation
-from ..io.scene import load_scene
-from .options import FiniteFloat, scene_option
+from .options import FiniteFloat
+from .sources import load_source, size_option, sized_rpc, source_options
 
 
 @click.command(short_help="Geolocation arrays (lon/lat grid) and a GDAL GEOLOCATION VRT.")
-@scene_option
+@source_options
+@size_option
 @click.option(
     "--step",
     type=click.IntRange(min=1),
@@ -23,7 +24,15 @@ from .options import FiniteFloat, scene_option
     "height_m",
     type=FiniteFloat(),
     default=None,
-    help="Height (m); default the scene's reference height.",
+    help="Height (m); default the scene's reference height or the RPC's HEIGHT_OFF.",
+)
+@click.option(
+    "--dem",
+    "dem",
+    default=None,
+    metavar="DEM.TIF",
+    help="Localize every grid node on this DEM (heights above the ellipsoid) instead "
+    "of at one height.",
 )
 @click.option(
     "--image",
@@ -41,7 +50,7 @@ from .options import FiniteFloat, scene_option
     metavar="GEOLOC.VRT",
     help="The VRT to write (the grid goes to <stem>_lonlat.tif beside it).",
 )
-def geoloc(scene_path, step, height_m, image, output):
+def geoloc(scene_path, rpc_path, size, step, height_m, dem, image, output):
     """Write lon/lat tie-point grids and a VRT with GDAL's GEOLOCATION metadata.
 
     Reports the bilinear interpolation error of the grid against exact localization
@@ -50,15 +59,23 @@ def geoloc(scene_path, step, height_m, image, output):
     the VRT carries the geolocation only (gdalwarp would give an empty raster); its
     <stem>_lonlat.tif grid can still be attached to any raster's VRT.  A scene across
     the antimeridian gets longitudes in 0..360 (continuous, as GDAL needs them).
+    The VRT names the image relative to itself; GDAL opens the lon/lat grid by its
+    absolute path.
 
     \b
-    Example:
+    Examples:
       pbsensor geoloc --scene scene.json --image image.tif --step 32 -o geoloc.vrt
+      pbsensor geoloc --rpc image_RPC.TXT --size 35714x30000 --dem dem.tif -o g.vrt
       gdalwarp -geoloc -t_srs EPSG:4326 geoloc.vrt ortho.tif
     """
-
-    scene = load_scene(scene_path)
-    grid = write_geolocation(scene, output, step=step, h=height_m, image=image)
+    if size is not None and rpc_path is None:
+        raise click.UsageError("--size applies to --rpc only (a scene knows its size)")
+    if height_m is not None and dem is not None:
+        raise click.UsageError("give --height or --dem, not both")
+    source = load_source(scene_path, rpc_path)
+    if rpc_path is not None:
+        source = sized_rpc(source, size, rpc_path)
+    grid = write_geolocation(source, output, step=step, h=height_m, image=image, dem=dem)
     click.echo(grid.report())
     if image is None:
         click.echo(

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import click
 
-from .options import FiniteFloat, map_points_csv, output_option, scene_option
+from .options import FiniteFloat, output_option
+from .sources import load_source, map_points, source_options
 
 
 @click.command(short_help="Project ground points: lon, lat, h -> row, col.")
-@scene_option
+@source_options
 @click.option(
     "--height",
     "height_m",
@@ -19,7 +20,7 @@ from .options import FiniteFloat, map_points_csv, output_option, scene_option
 )
 @output_option
 @click.argument("input_path", metavar="[INPUT]", required=False, default="-")
-def project(scene_path, height_m, output, input_path):
+def project(scene_path, rpc_path, height_m, output, input_path):
     """Project ground points into the image (the projection function P).
 
     INPUT is a CSV file with a header containing lon, lat (degrees) and optionally
@@ -30,9 +31,11 @@ def project(scene_path, height_m, output, input_path):
     row/col fields and a warning on stderr.
 
     \b
-    Example:
+    Examples:
       printf 'lon,lat,h\\n-149.45,-0.30,100\\n' | pbsensor project --scene demo
+      pbsensor project --rpc image.tif points.csv
     """
-    map_points_csv(
-        scene_path, input_path, output, height_m, ("lon", "lat"), ("row", "col"), "%.6f", "project"
+    source = load_source(scene_path, rpc_path)
+    map_points(
+        source, input_path, output, height_m, ("lon", "lat"), ("row", "col"), "%.6f", "project"
     )

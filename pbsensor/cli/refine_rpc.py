@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Optional
+from typing import Optional, Tuple
 
 import click
 import numpy as np
@@ -21,6 +21,7 @@ from ..io.gcps import read_gcps
 from ..io.rpc_files import check_rpc_target, read_rpc, write_rpc, write_rpc_into_raster
 from ..refine import rpc_bias
 from .options import gcp_options
+from .sources import size_option, sized_rpc
 
 
 def refine_rpc_workflow(
@@ -31,6 +32,7 @@ def refine_rpc_workflow(
     output: Optional[str] = None,
     report: Optional[str] = None,
     gcp_crs: Optional[str] = None,
+    size: Optional[Tuple[int, int]] = None,
 ) -> str:
     """What ``pbsensor refine-rpc --rpc FILE --gcp GCPS`` runs; returns the text report.
 
@@ -53,6 +55,9 @@ def refine_rpc_workflow(
         Write the report as JSON to this path.
     gcp_crs : str, optional
         CRS of the GCP coordinates when the file does not say.
+    size : (int, int), optional
+        The image size (rows, cols) of an RPC that does not carry it (a bare
+        ``_RPC.TXT``/``.RPB``); otherwise guessed, with a warning on stderr.
 
     Returns
     -------
@@ -84,7 +89,7 @@ def refine_rpc_workflow(
     True
     """
 
-    src = read_rpc(rpc)
+    src = sized_rpc(read_rpc(rpc), size, rpc)
     gcps = read_gcps(gcp, crs=gcp_crs)
     enabled = getattr(gcps, "enabled", None)
     if enabled is not None:
@@ -176,6 +181,7 @@ def _sidecar_output(ctx, param, value):
     help="Write the new RPC here: *.RPB, or _RPC.TXT format for any other name.  "
     "Without -o, the new RPC goes into the raster given as --rpc.",
 )
+@size_option
 @click.option(
     "--report",
     "report_path",
@@ -183,7 +189,7 @@ def _sidecar_output(ctx, param, value):
     metavar="FILE.json",
     help="Write the report (residuals before/after, the correction) as JSON.",
 )
-def refine_rpc(rpc_path, gcp_path, gcp_crs, model, output, report_path):
+def refine_rpc(rpc_path, gcp_path, gcp_crs, model, output, size, report_path):
     """Correct the bias of a vendor RPC from ground control points.
 
     Fits the image-space bias of Grodecki & Dial (2003) -- a shift, or an affine map
@@ -208,5 +214,6 @@ def refine_rpc(rpc_path, gcp_path, gcp_crs, model, output, report_path):
             output=output,
             report=report_path,
             gcp_crs=gcp_crs,
+            size=size,
         )
     )

@@ -123,6 +123,8 @@ class _Border:
         two vertices; the largest of the three."""
         n = rows.size
         j = (idx + 1) % n
+        # the polygon is written with 7 decimals: measure the segments it draws
+        lon, lat = np.round(lon, 7), np.round(lat, 7)
         t = np.array([0.25, 0.5, 0.75])[:, None]
         mlon = wrap_lon_deg(lon[idx] + t * wrap_lon_deg(lon[j] - lon[idx])).ravel()
         mlat = (lat[idx] + t * (lat[j] - lat[idx])).ravel()
@@ -374,6 +376,12 @@ def _image_size(source, opts: FootprintOptions) -> Tuple[int, int, bool]:
             "size=(rows, cols) if it differs",
             UserWarning,
             stacklevel=3,  # the caller of footprint_feature
+        )
+    if guessed and (n_rows < 2 or n_cols < 2):
+        raise InputError(
+            f"the RPC does not give the image size, and the size guessed from it "
+            f"(2 * LINE_OFF + 1, 2 * SAMP_OFF + 1) is {n_rows} x {n_cols} px, below "
+            "2 x 2: give size=(rows, cols)"
         )
     return n_rows, n_cols, guessed
 

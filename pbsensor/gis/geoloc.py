@@ -19,6 +19,7 @@ Longitudes are continuous: a scene across the antimeridian gets them in 0 .. 360
 from __future__ import annotations
 
 import math
+import os
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +28,7 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
+from ..enums import Status
 from ..errors import InputError, ProjectionError
 from ..geodesy.lon import wrap_lon_deg
 from ..io.atomic import atomic_path, check_writable
@@ -67,8 +69,9 @@ class GeolocationGrid:
         ni, nj = self.lon_deg.shape
         return "\n".join(
             [
-                f"geolocation grid: {ni} x {nj} nodes, step {self.step} px, height "
-                f"{self.height_m:g} m, image {self.n_rows} x {self.n_cols}",
+                f"geolocation grid: {ni} x {nj} nodes, step {self.step} px, "
+                + ("on the DEM" if math.isnan(self.height_m) else f"height {self.height_m:g} m")
+                + f", image {self.n_rows} x {self.n_cols}",
                 f"bilinear interpolation error at cell centres: max {self.max_error_m:.3e} m "
                 f"({self.max_error_px:.3e} px), RMS {self.rms_error_m:.3e} m",
             ]
@@ -81,7 +84,7 @@ def _nodes(n, step):
 
 
 def geolocation_grid(
-    source, *, step: int = 32, h: Optional[float] = None, check: bool = True
+    source, *, step: int = 32, h: Optional[float] = None, check: bool = True, dem=None
 ) -> GeolocationGrid:
     """Lon/lat tie-point grid of a scene (or model, or RPC) at ``step`` pixels.
 
@@ -94,6 +97,9 @@ def geolocation_grid(
         Height (m); default the scene's reference height / RPC HEIGHT_OFF.
     check : bool
         Measure the bilinear interpolation error at every cell centre.
+    dem : path, DemGrid or sampler, optional
+        Localize every node on this DEM instead of at a height (``height_m`` is then
+        NaN); the error is measured against localization on the DEM.
 
     Examples
     --------
@@ -109,18 +115,25 @@ def geolocation_grid(
     n_rows, n_cols = image_size(source)
     hh = reference_height(source) if h is None else float(h)
     rows, cols = _nodes(n_rows, step), _nodes(n_cols, step)
-    lon, lat, st = model.localize(rows[:, None], cols[None, :], hh, return_status=True)
+    if dem is not None:
+        if h is not None:
+            raise InputError("give a height or a DEM, not both", field="h")
+        hh = float("nan")
+        lon, lat, _h, st = model.localize(rows[:, None], cols[None, :], dem=dem, return_status=True)
+    else:
+        lon, lat, st = model.localize(rows[:, None], cols[None, :], hh, return_status=True)
     st = np.asarray(st)
     if st.any():
+        bad = np.flatnonzero(st.ravel())
         raise ProjectionError(
-            f"geolocation grid: {int((st != 0).sum())} nodes cannot be "
-            "localized (rays miss the Earth)"
+            f"geolocation grid: {bad.size} nodes cannot be "
+            f"localized: {Status.describe(st.ravel()[bad[0]])}"
         )
     lon = _continuous_longitudes(np.asarray(lon, dtype=float))
     lat = np.asarray(lat)
     err = (float("nan"),) * 3
     if check:
-        err = _interpolation_error(model, rows, cols, lon, lat, hh)
+        err = _interpolation_error(model, rows, cols, lon, lat, hh, dem)
     return GeolocationGrid(lon, lat, step, hh, n_rows, n_cols, *err)
 
 
@@ -149,7 +162,7 @@ def _continuous_longitudes(lon):
     return e
 
 
-def _interpolation_error(model, rows, cols, lon, lat, h):
+def _interpolation_error(model, rows, cols, lon, lat, h, dem=None):
     rc = 0.5 * (rows[1:] + rows[:-1])
     cc = 0.5 * (cols[1:] + cols[:-1])
     # bilinear at a cell centre = mean of its 4 nodes (longitudes unwrapped locally)
@@ -159,7 +172,10 @@ def _interpolation_error(model, rows, cols, lon, lat, h):
     )
     lon_i = wrap_lon_deg(lon_i)
     lat_i = 0.25 * (lat[:-1, :-1] + lat[1:, :-1] + lat[:-1, 1:] + lat[1:, 1:])
-    lon_e, lat_e = model.localize(rc[:, None], cc[None, :], h)
+    if dem is None:
+        lon_e, lat_e = model.localize(rc[:, None], cc[None, :], h)
+    else:
+        lon_e, lat_e, h = model.localize(rc[:, None], cc[None, :], dem=dem)
     earth = getattr(model, "earth", None)
     if earth is not None and hasattr(earth, "distance_m"):
         dist = earth.distance_m(lon_e, lat_e, lon_i, lat_i, h)
@@ -206,11 +222,12 @@ def _vrt_text(
             "  </VRTRasterBand>",
         ]
     else:
+        src = escape(Path(image).as_posix())
         for b in range(1, image_bands + 1):
             out += [
                 f'  <VRTRasterBand dataType="{image_dtype}" band="{b}">',
                 "    <SimpleSource>",
-                f'      <SourceFilename relativeToVRT="0">{escape(str(image))}</SourceFilename>',
+                f'      <SourceFilename relativeToVRT="1">{src}</SourceFilename>',
                 f"      <SourceBand>{b}</SourceBand>",
                 f'      <SrcRect xOff="0" yOff="0" xSize="{grid.n_cols}" ySize="{grid.n_rows}" />',
                 f'      <DstRect xOff="0" yOff="0" xSize="{grid.n_cols}" ySize="{grid.n_rows}" />',
@@ -234,7 +251,14 @@ _GDAL_TYPES = {
 
 
 def write_geolocation(
-    source, vrt_path, *, step: int = 32, h: Optional[float] = None, image=None, check: bool = True
+    source,
+    vrt_path,
+    *,
+    step: int = 32,
+    h: Optional[float] = None,
+    image=None,
+    check: bool = True,
+    dem=None,
 ) -> GeolocationGrid:
     """Write the geolocation grid as ``<stem>_lonlat.tif`` (band 1 lon, band 2 lat,
     Float64) and a VRT of the image's size carrying GDAL's GEOLOCATION metadata.
@@ -243,7 +267,10 @@ def write_geolocation(
     so ``gdalwarp -geoloc out.vrt ortho.tif`` orthorectifies it.  Without ``image`` the
     VRT carries the geolocation only (one empty band): ``gdalwarp`` on it gives an
     empty raster.  Both files are checked writable first, then written through
-    temporary files and renamed.
+    temporary files and renamed.  The VRT names the image by its path relative to the
+    VRT (``relativeToVRT="1"``), the grid by its absolute path (GDAL 3.6 opens the
+    geolocation datasets from the working directory, whatever the VRT's folder).  ``dem``: as for
+    :func:`geolocation_grid`.
 
     Examples
     --------
@@ -280,8 +307,8 @@ def write_geolocation(
                 path=image,
             )
         dtype = _GDAL_TYPES.get(dt, "Float64")
-        image = Path(image).resolve()
-    grid = geolocation_grid(source, step=step, h=h, check=check)
+        image = Path(os.path.relpath(Path(image).resolve(), vrt.resolve().parent))
+    grid = geolocation_grid(source, step=step, h=h, check=check, dem=dem)
     ni, nj = grid.lon_deg.shape
     # both files through temporary names; the VRT is renamed first, the grid last, and
     # a failure on either removes both temporaries
@@ -295,6 +322,8 @@ def write_geolocation(
                 ds.write(grid.lat_deg, 2)
                 ds.set_band_description(1, "longitude (deg)")
                 ds.set_band_description(2, "latitude (deg)")
+        # GDAL (3.6) opens X_DATASET/Y_DATASET from the working directory, not the
+        # VRT's folder: the grid's path stays absolute, the image's is relative
         tmp_vrt.write_text(
             _vrt_text(grid, str(tif.resolve()), image, bands, dtype), encoding="utf-8"
         )

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import GcpError
 from ..geodesy.lon import wrap_lon_deg
+from ..geodesy.wgs84 import WGS84Earth
 from ..gis.rpc_fit import FitReport, check_rpc, fit_rpc
 from ..sensor.rpc import RPC
 
@@ -265,11 +266,16 @@ def refine_rpc(
     refit = check_rpc(
         new, corrected, n_rows=rpc.extent_rows, n_cols=rpc.extent_cols, height_range=(h_lo, h_hi)
     )
-    new = new.replace(
-        err_bias=rpc.err_bias, err_rand=rpc.err_rand, n_rows=rpc.n_rows, n_cols=rpc.n_cols
-    )
     r3, c3 = new.project(lon, lat, hh)
     after_refit = np.stack([row - r3, col - c3], axis=1)
+    # the vendor's ERR_BIAS described the bias just removed: the new one is what the
+    # GCPs say is left (unknown, -1, without redundant GCPs)
+    new = new.replace(
+        err_bias=_residual_bias_m(rpc, after_refit, 1 if model == "shift" else 3),
+        err_rand=rpc.err_rand,
+        n_rows=rpc.n_rows,
+        n_cols=rpc.n_cols,
+    )
     return new, RefineReport(model, ids, before, after, after_refit, params, refit)
 
 
@@ -371,3 +377,24 @@ def _check_correction(rpc, t, A, path):
             "order?)",
             path=path,
         )
+
+
+def _residual_bias_m(rpc, residuals_px, n_params_per_axis):
+    """ERR_BIAS (m) after the correction: the GCPs' horizontal RMS residual, corrected
+    for the parameters fitted (sqrt(n / (n - k)) per axis), in metres through the
+    ground sampling distance at the RPC's centre; -1 (unknown) with n <= k GCPs."""
+    n = residuals_px.shape[0]
+    k = n_params_per_axis
+    if n <= k:
+        return -1.0
+    rms_px = float(np.sqrt(np.sum(residuals_px**2) / (n - k)))
+    r0, c0, h0 = rpc.line_off, rpc.samp_off, rpc.height_off
+    lon, lat = rpc.localize(np.array([r0, r0 + 1.0, r0]), np.array([c0, c0, c0 + 1.0]), h0)
+    earth = WGS84Earth()
+    gsd = float(
+        np.sqrt(
+            earth.distance_m(lon[0], lat[0], lon[1], lat[1], h0)
+            * earth.distance_m(lon[0], lat[0], lon[2], lat[2], h0)
+        )
+    )
+    return round(rms_px * gsd, 2) if np.isfinite(rms_px * gsd) else -1.0

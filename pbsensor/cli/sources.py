@@ -1,0 +1,121 @@
+"""The image model of a command: ``--scene demo|FILE`` or ``--rpc FILE`` (a vendor RPC
+file or a raster with RPC metadata), and the point-mapping body of ``locate`` and
+``project`` for either, with ``--dem`` for ``locate``."""
+
+from __future__ import annotations
+
+import click
+
+from ..errors import InputError
+from ..io.points_csv import format_points_csv, read_points_csv, read_text
+from ..io.rpc_files import read_rpc
+from ..io.scene import load_scene
+from .footprint import _parse_size
+from .options import emit, report_failures
+
+
+def source_options(f):
+    """``--scene demo|FILE`` and ``--rpc FILE`` (at most one; neither: the demo)."""
+    f = click.option(
+        "--rpc",
+        "rpc_path",
+        default=None,
+        metavar="FILE",
+        help="An RPC instead of a scene: _RPC.TXT, .RPB, DIMAP RPC XML, DigitalGlobe "
+        "XML, IKONOS text, or a raster with RPC metadata.",
+    )(f)
+    return click.option(
+        "--scene",
+        "scene_path",
+        default=None,
+        metavar="demo|FILE",
+        help="Scene JSON file, or 'demo' for the built-in Pléiades scene (the default "
+        "when no --rpc is given).",
+    )(f)
+
+
+def load_source(scene_path, rpc_path, *, default="demo"):
+    """The Scene of ``--scene`` or the RPC of ``--rpc`` (a usage error when both)."""
+    if scene_path is not None and rpc_path is not None:
+        raise click.UsageError("give --scene or --rpc, not both")
+    if rpc_path is not None:
+        return read_rpc(rpc_path)
+    if scene_path is None:
+        if default is None:
+            raise click.UsageError("give --scene or --rpc")
+        scene_path = default
+    return load_scene(scene_path)
+
+
+def model_of(source):
+    """The image model of a scene (its ``model``) or an RPC (itself)."""
+    return getattr(source, "model", source)
+
+
+def map_points(
+    source, input_path, output, height_m, inputs, outputs, fmt, method, dem=None, geoid=None
+):
+    """Read CSV points (columns ``inputs`` + an optional ``h``), call the model's
+    ``method`` (``localize`` on the DEM when ``dem``: the heights then come from it and
+    an ``h`` column is added or replaced), report failed points on stderr and write the
+    CSV with the ``outputs`` columns added."""
+    model = model_of(source)
+    text, src = read_text(input_path)
+    if dem is not None:
+        header, records, cols = read_points_csv(text, src, list(inputs))
+        a, b, h, status = model.localize(
+            cols[inputs[0]], cols[inputs[1]], dem=dem, geoid=geoid, return_status=True
+        )
+        report_failures(status, "points")
+        emit(
+            format_points_csv(
+                header, records, list(outputs) + ["h"], [a, b, h], [fmt, fmt, "%.4f"]
+            ),
+            output,
+        )
+        return
+    header, records, cols = read_points_csv(text, src, list(inputs), {"h": height_m})
+    a, b, status = getattr(model, method)(
+        cols[inputs[0]], cols[inputs[1]], cols["h"], return_status=True
+    )
+    report_failures(status, "points")
+    emit(format_points_csv(header, records, list(outputs), [a, b], [fmt, fmt]), output)
+
+
+def size_option(f):
+    """``--size ROWSxCOLS``: the image size of an RPC that does not carry it."""
+    return click.option(
+        "--size",
+        "size",
+        default=None,
+        callback=_parse_size,
+        metavar="ROWSxCOLS",
+        help="Image size for --rpc when the RPC does not carry it (a bare _RPC.TXT "
+        "or .RPB); otherwise it is guessed as 2*LINE_OFF+1 x 2*SAMP_OFF+1, "
+        "with a warning.",
+    )(f)
+
+
+def sized_rpc(rpc, size, path=None):
+    """The RPC with its image size: ``size`` when given, else its own; an RPC without
+    one gets the guess 2 * LINE_OFF + 1 x 2 * SAMP_OFF + 1, said on stderr (an error
+    below 2 x 2 px)."""
+    if size is not None:
+        return rpc.replace(n_rows=size[0], n_cols=size[1])
+    if rpc.n_rows is not None and rpc.n_cols is not None:
+        return rpc
+    n_rows, n_cols = rpc.extent_rows, rpc.extent_cols
+    if n_rows < 2 or n_cols < 2:
+        raise InputError(
+            f"the RPC does not give the image size, and the size guessed from it "
+            f"(2 * LINE_OFF + 1, 2 * SAMP_OFF + 1) is {n_rows} x {n_cols} px, below "
+            "2 x 2: give --size ROWSxCOLS",
+            path=path,
+        )
+    click.echo(
+        f"Warning: the RPC does not give the image size: assuming {n_rows} rows x "
+        f"{n_cols} cols (2 * LINE_OFF + 1, 2 * SAMP_OFF + 1); give --size ROWSxCOLS "
+        "if it differs",
+        err=True,
+    )
+    return rpc.replace(n_rows=n_rows, n_cols=n_cols)
