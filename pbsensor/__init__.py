@@ -26,6 +26,7 @@ from .geodesy.sphere import SphericalEarth
 from .geodesy.wgs84 import WGS84Earth
 from .gis.footprint import footprint
 from .gis.rpc_fit import FitReport, fit_rpc
+from .gis.triangulate import triangulate
 from .io.gcps import GcpSet, read_gcps
 from .io.scene import load_scene, save_scene
 from .platforms import PolynomialPlatform, StateVectorEphemeris, UCLKeplerPlatform
@@ -63,6 +64,7 @@ __all__ = [
     "FitReport",
     "fit_rpc",
     "footprint",
+    "triangulate",
     # refinement
     "GcpSet",
     "read_gcps",

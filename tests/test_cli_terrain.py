@@ -215,3 +215,115 @@ def test_refine_rpc_takes_size_and_sets_err_bias(tmp_path, scene, demo_rpc):
     )
     assert res.exit_code == 0, res.output
     assert read_rpc(tmp_path / "o_RPC.TXT").err_bias == -1.0
+
+
+def test_angles_at_the_centre_and_per_point(tmp_path, scene, demo_rpc):
+    from pbsensor.gis.angles import view_angles
+
+    res = _run("angles", "--scene", "demo")
+    assert res.exit_code == 0, res.output
+    row = _rows(res.stdout)[0]
+    inc, az, _, _ = view_angles(
+        scene.model, 0.5 * (scene.n_rows - 1), 0.5 * (scene.n_cols - 1), 0.0
+    )
+    assert (
+        abs(float(row["incidence_deg"]) - inc) < 1e-5 and abs(float(row["azimuth_deg"]) - az) < 1e-5
+    )
+    assert 0 < float(row["off_nadir_deg"]) < inc
+    write_rpc(demo_rpc, tmp_path / "d_RPC.TXT")
+    pts = "row,col,h\n100,200,0\n30000,20000,500\n"
+    res = _run(
+        "angles", "--rpc", tmp_path / "d_RPC.TXT", "--rpc2", tmp_path / "d_RPC.TXT", input=pts
+    )
+    assert res.exit_code == 0, res.output
+    rows = _rows(res.stdout)
+    assert rows[0]["off_nadir_deg"] == ""  # an RPC does not know the satellite
+    # the same view twice: no convergence
+    assert all(abs(float(r["convergence_deg"])) < 1e-4 for r in rows)
+    # a stereo pair: the convergence of the two guidance pitches (+-10 deg)
+    from test_triangulate import stereo_pair
+
+    from pbsensor.io.scene import save_scene
+
+    a, b = stereo_pair()
+    save_scene(a, tmp_path / "a.json")
+    save_scene(b, tmp_path / "b.json")
+    res = _run("angles", "--scene", tmp_path / "a.json", "--scene2", tmp_path / "b.json")
+    assert res.exit_code == 0, res.output
+    row = _rows(res.stdout)[0]
+    assert 20 < float(row["convergence_deg"]) < 26
+    assert (
+        abs(
+            float(row["base_to_height"]) - 2 * np.tan(np.radians(float(row["convergence_deg"]) / 2))
+        )
+        < 1e-5
+    )
+
+
+def test_triangulate_command(tmp_path):
+    from test_triangulate import stereo_pair
+
+    from pbsensor.io.scene import save_scene
+
+    a, b = stereo_pair()
+    save_scene(a, tmp_path / "a.json")
+    save_scene(b, tmp_path / "b.json")
+    r = np.array([10000.0, 20000.0])
+    c = np.array([8000.0, 21000.0])
+    lon, lat = a.model.localize(r, c, 321.0)
+    rb, cb = b.model.project(lon, lat, 321.0)
+    text = "id,row1,col1,row2,col2\n" + "".join(
+        f"p{k},{r[k]},{c[k]},{float(rb[k])!r},{float(cb[k])!r}\n" for k in range(2)
+    )
+    res = _run(
+        "triangulate",
+        "--scene1",
+        tmp_path / "a.json",
+        "--scene2",
+        tmp_path / "b.json",
+        "-o",
+        tmp_path / "o.csv",
+        input=text,
+    )
+    assert res.exit_code == 0, res.output
+    rows = _rows((tmp_path / "o.csv").read_text())
+    assert [r_["id"] for r_ in rows] == ["p0", "p1"]
+    assert all(abs(float(r_["h"]) - 321.0) < 1e-3 for r_ in rows), rows
+    assert all(float(r_["miss_m"]) < 1e-3 for r_ in rows)
+    res = _run("triangulate", "--scene1", "demo", input=text)
+    assert res.exit_code == 2 and "--scene2 or --rpc2" in res.output
+
+
+def test_ortho_command(tmp_path):
+    from test_ortho_terrain import marker_image, relief_dem, small_scene
+
+    from pbsensor.io.scene import save_scene
+
+    s = small_scene(400)
+    save_scene(s, tmp_path / "s.json")
+    dem = relief_dem(tmp_path / "dem.tif", s)
+    img = marker_image(tmp_path / "raw.tif", s, [200.0], [200.0])
+    res = _run(
+        "ortho",
+        img,
+        "--scene",
+        tmp_path / "s.json",
+        "--dem",
+        dem,
+        "--res",
+        1.0,
+        "-o",
+        tmp_path / "o.tif",
+    )
+    assert res.exit_code == 0, res.output
+    assert "RPC fit of the exact model" in res.stdout
+    with rasterio.open(tmp_path / "o.tif") as ds:
+        assert ds.crs.to_string().startswith("EPSG:327") and ds.res == (1.0, 1.0)
+    # bad input: one line, exit 2, nothing written
+    res = _run("ortho", dem, "--scene", tmp_path / "s.json", "-o", tmp_path / "bad.tif")
+    assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1, res.output
+    assert not (tmp_path / "bad.tif").exists()
+    res = _run(
+        "ortho", img, "--scene", tmp_path / "s.json", "--crs", "EPSG:0", "-o", tmp_path / "bad.tif"
+    )
+    assert res.exit_code == 2 and "CRS" in res.stderr and not (tmp_path / "bad.tif").exists()

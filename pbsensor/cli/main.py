@@ -30,6 +30,9 @@ COMMANDS = {
     "rpc": "pbsensor.cli.rpc:rpc",
     "footprint": "pbsensor.cli.footprint:footprint",
     "geoloc": "pbsensor.cli.geoloc:geoloc",
+    "angles": "pbsensor.cli.angles:angles",
+    "ortho": "pbsensor.cli.ortho:ortho",
+    "triangulate": "pbsensor.cli.triangulate:triangulate",
 }
 
 
