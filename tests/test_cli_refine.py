@@ -176,6 +176,7 @@ def test_each_command_has_only_its_own_options_and_examples():
         "--gcp",
         "--gcp-crs",
         "--model",
+        "--size",
         "-o",
         "--output",
         "--report",
@@ -253,7 +254,7 @@ def test_bundle_and_its_old_spelling_give_the_same_adjustment(tmp_path):
             ["refine", "--rpc", "{rpc}", "--gcp", "{gcp}", "--scene", "demo"],
             "refine-rpc",
             "--scene",
-            "pbsensor bundle, pbsensor footprint",
+            "pbsensor angles, pbsensor bundle, pbsensor footprint",
         ),
         (
             [

@@ -113,7 +113,7 @@ def test_geoloc_on_a_dem_and_from_an_rpc(tmp_path, scene, demo_rpc):
     write_rpc(demo_rpc, tmp_path / "d_RPC.TXT")
     res = _run("geoloc", "--rpc", tmp_path / "d_RPC.TXT", "--step", 4096, "-o", tmp_path / "r.vrt")
     assert res.exit_code == 0, res.output
-    assert "size" in res.stderr and "assuming" in res.stderr
+    assert "size" in res.stderr and "assumed" in res.stderr
     size = f"{scene.n_rows}x{scene.n_cols}"
     res = _run(
         "geoloc",
@@ -126,7 +126,7 @@ def test_geoloc_on_a_dem_and_from_an_rpc(tmp_path, scene, demo_rpc):
         "-o",
         tmp_path / "r2.vrt",
     )
-    assert res.exit_code == 0 and "assuming" not in res.stderr
+    assert res.exit_code == 0 and "assumed" not in res.stderr
     assert gdal.Open(str(tmp_path / "r2.vrt")).RasterXSize == scene.n_cols
 
 
@@ -190,9 +190,9 @@ def test_refine_rpc_takes_size_and_sets_err_bias(tmp_path, scene, demo_rpc):
     args = ("refine-rpc", "--rpc", tmp_path / "d_RPC.TXT", "--gcp", tmp_path / "g.csv")
     res = _run(*args, "-o", tmp_path / "n_RPC.TXT")
     assert res.exit_code == 0, res.output
-    assert "assuming" in res.stderr  # the bare _RPC.TXT's size, guessed and said
+    assert "assumed" in res.stdout  # the bare _RPC.TXT's size, guessed and said
     res = _run(*args, "--size", f"{scene.n_rows}x{scene.n_cols}", "-o", tmp_path / "m_RPC.TXT")
-    assert res.exit_code == 0 and "assuming" not in res.stderr, res.output
+    assert res.exit_code == 0 and "assumed" not in res.stdout, res.output
     new = read_rpc(tmp_path / "m_RPC.TXT")
     # ERR_BIAS: the GCPs' residual after the shift (noise sd 0.3 px, GSD ~0.7 m),
     # not the vendor's 12.5 m any more

@@ -73,10 +73,13 @@ def geoloc(scene_path, rpc_path, size, step, height_m, dem, image, output):
     if height_m is not None and dem is not None:
         raise click.UsageError("give --height or --dem, not both")
     source = load_source(scene_path, rpc_path)
+    note = None
     if rpc_path is not None:
-        source = sized_rpc(source, size, rpc_path)
+        source, note = sized_rpc(source, size, rpc_path)
     grid = write_geolocation(source, output, step=step, h=height_m, image=image, dem=dem)
     click.echo(grid.report())
+    if note is not None:
+        click.echo(f"Warning: {note}", err=True)
     if image is None:
         click.echo(
             "note: no --image given: the VRT carries the geolocation only (no "

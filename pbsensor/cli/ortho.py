@@ -83,8 +83,9 @@ def ortho(
         raise click.UsageError("--size applies to --rpc only (a scene knows its size)")
     check_writable(output)
     source = load_source(scene_path, rpc_path, default=None)
+    note = None
     if rpc_path is not None:
-        source = sized_rpc(source, size, rpc_path)
+        source, note = sized_rpc(source, size, rpc_path)
     progress = None
     if sys.stderr.isatty():
         # osgeo: GDAL's own terminal progress bar (optional extra [gis])
@@ -105,3 +106,5 @@ def ortho(
         progress=progress,
     )
     click.echo(str(rep))
+    if note is not None:
+        click.echo(f"Warning: {note}", err=True)

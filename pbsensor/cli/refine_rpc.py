@@ -89,7 +89,7 @@ def refine_rpc_workflow(
     True
     """
 
-    src = sized_rpc(read_rpc(rpc), size, rpc)
+    src, size_note = sized_rpc(read_rpc(rpc), size, rpc)
     gcps = read_gcps(gcp, crs=gcp_crs)
     enabled = getattr(gcps, "enabled", None)
     if enabled is not None:
@@ -126,6 +126,8 @@ def refine_rpc_workflow(
         path=gcp,
     )
     text = str(rep)
+    if size_note is not None:
+        text += f"\n  note: {size_note}"
     if output is None:
         write_rpc_into_raster(new, rpc)
         text += f"\n  new RPC written into {rpc}"

@@ -97,13 +97,14 @@ def size_option(f):
 
 
 def sized_rpc(rpc, size, path=None):
-    """The RPC with its image size: ``size`` when given, else its own; an RPC without
-    one gets the guess 2 * LINE_OFF + 1 x 2 * SAMP_OFF + 1, said on stderr (an error
-    below 2 x 2 px)."""
+    """``(rpc, note)``: the RPC with its image size, ``size`` when given, else its own;
+    an RPC without one gets the guess 2 * LINE_OFF + 1 x 2 * SAMP_OFF + 1 (an error
+    below 2 x 2 px) and ``note`` says so (None otherwise), for the command to print
+    once it has succeeded (an error stays one line)."""
     if size is not None:
-        return rpc.replace(n_rows=size[0], n_cols=size[1])
+        return rpc.replace(n_rows=size[0], n_cols=size[1]), None
     if rpc.n_rows is not None and rpc.n_cols is not None:
-        return rpc
+        return rpc, None
     n_rows, n_cols = rpc.extent_rows, rpc.extent_cols
     if n_rows < 2 or n_cols < 2:
         raise InputError(
@@ -112,10 +113,9 @@ def sized_rpc(rpc, size, path=None):
             "2 x 2: give --size ROWSxCOLS",
             path=path,
         )
-    click.echo(
-        f"Warning: the RPC does not give the image size: assuming {n_rows} rows x "
+    note = (
+        f"the RPC does not give the image size: assumed {n_rows} rows x "
         f"{n_cols} cols (2 * LINE_OFF + 1, 2 * SAMP_OFF + 1); give --size ROWSxCOLS "
-        "if it differs",
-        err=True,
+        "if it differs"
     )
-    return rpc.replace(n_rows=n_rows, n_cols=n_cols)
+    return rpc.replace(n_rows=n_rows, n_cols=n_cols), note

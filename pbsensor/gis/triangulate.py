@@ -96,9 +96,11 @@ def triangulate(
     --------
     >>> import pbsensor
     >>> m = pbsensor.load_scene("demo").model
-    >>> lon, lat, h, miss = triangulate(m, (100.0, 200.0), m, (100.0, 200.0))
-    >>> bool(miss == 0.0) or bool(h == h)   # one view twice: parallel, NaN
-    True
+    >>> out = triangulate(m, (100.0, 200.0), m, (100.0, 200.0), return_status=True)
+    >>> Status(out[4]).name   # one view twice: parallel lines of sight
+    'NOT_CONVERGED'
+
+    (``tests/test_triangulate.py`` builds a stereo pair of demo-like scenes.)
     """
     ma = getattr(model_a, "model", model_a)
     mb = getattr(model_b, "model", model_b)

@@ -85,7 +85,9 @@ class DemGrid:
     (0.0, 30.0)
     """
 
-    def __init__(self, values, geotransform, crs_wkt: Optional[str] = None, name=None):
+    def __init__(
+        self, values: Any, geotransform: Any, crs_wkt: Optional[str] = None, name: Any = None
+    ) -> None:
         arr = np.asarray(values, dtype=float)
         if arr.ndim != 2 or arr.size == 0:
             raise InputError(
@@ -203,7 +205,7 @@ class DemGrid:
         """``(h, inside)`` at ground points (the sampler protocol)."""
         return self.sample_pixel(*self.pixel(lon_deg, lat_deg))
 
-    def trace_height_bounds(self, px, py, tile: int = 8):
+    def trace_height_bounds(self, px: Any, py: Any, tile: int = 8) -> Tuple[Any, Any]:
         """(low, high) heights of the DEM under traces spanning the pixel coordinates
         ``px, py`` (arrays (k, n): k points of each trace), from the min/max of
         ``tile`` x ``tile`` blocks (the traces widened by one pixel: the bilinear
@@ -259,7 +261,7 @@ def _tile_min_max(values, tile):
         return np.nanmin(blocks, axis=(1, 3)), np.nanmax(blocks, axis=(1, 3)), tile
 
 
-def grid_sampler(values, geotransform, crs_wkt: Optional[str] = None) -> DemGrid:
+def grid_sampler(values: Any, geotransform: Any, crs_wkt: Optional[str] = None) -> DemGrid:
     """A vectorized bilinear height sampler ``f(lon_deg, lat_deg) -> (h, inside)`` of a
     DEM grid held in memory (a :class:`DemGrid`; see there for the conventions).
 
@@ -363,11 +365,11 @@ def _vertical_shift(crs, geoid, path):
 
 
 def read_dem(
-    path,
+    path: Any,
     bounds_lonlat: Optional[Tuple[float, float, float, float]] = None,
     *,
     margin_px: int = 2,
-    geoid=None,
+    geoid: Any = None,
 ) -> DemGrid:
     """Read a DEM raster (band 1) as a :class:`DemGrid`, only the window around
     ``bounds_lonlat = (lon_min, lat_min, lon_max, lat_max)`` (widened by ``margin_px``
@@ -509,19 +511,19 @@ class _PlainSampler:
 
 
 def localize_on_dem(
-    model,
-    row,
-    col,
+    model: Any,
+    row: Any,
+    col: Any,
     dem: DemLike,
     *,
-    geoid=None,
+    geoid: Any = None,
     h_range: Optional[Tuple[float, float]] = None,
     tol_m: float = 1e-3,
     step_px: float = 0.5,
     step_deg: float = 1e-4,
     return_status: bool = False,
     errcheck: bool = False,
-):
+) -> tuple:
     """Localize image points on a DEM: ``(row, col) -> (lon_deg, lat_deg, h)``.
 
     The first intersection of each line of sight with the terrain, for any model
@@ -607,9 +609,9 @@ def _dem_for(model, r, c, dem, geoid, h_range, step_deg):
     elif callable(dem):
         if geoid is not None:
             raise InputError("a geoid applies to a DEM file, not a sampler (convert it)")
-        grid = _PlainSampler(dem, step_deg)
+        plain = _PlainSampler(dem, step_deg)
         lo, hi = SEARCH_RANGE if h_range is None else h_range
-        return grid, float(lo), float(hi)
+        return plain, float(lo), float(hi)
     else:
         raise InputError(f"dem must be a raster path, a DemGrid or a sampler, got {dem!r}")
     if h_range is None:
