@@ -787,12 +787,24 @@ def _bracket(grid, px3, py3, bad, h_top, span, tol_m, step_px):
     side = np.zeros(m, dtype=np.int8)
     co = np.stack([ax[act], bx[act], qx[act], ay[act], by[act], qy[act]])
     tol = 0.05 * tol_m
+    # first guess: the root of the parabola through both ends and the midpoint (f is
+    # quadratic along the ray inside one DEM cell: then the guess is the root)
+    tm = 0.5 * (ta + tb)
+    zm, _ = grid.sample_pixel(co[0] + tm * (co[1] + tm * co[2]), co[3] + tm * (co[4] + tm * co[5]))
+    gm = (h_top - span * tm) - zm
+    guess = _first_root_of_parabola(ga, gm, gb)
+    mid_below = gm <= 0
+    ta, tb = np.where(mid_below, ta, tm), np.where(mid_below, tm, tb)
+    # with u in the old bracket [0, 1]: the guess in the new half
+    t_guess = t_a[act] + guess * (t_b[act] - t_a[act])
+    ga, gb = np.where(mid_below, ga, gm), np.where(mid_below, gm, gb)
+    gat, gbt = ga.copy(), gb.copy()
     for it in range(_ILLINOIS_ITER):
         if idx.size == 0:
             break
         with np.errstate(divide="ignore", invalid="ignore"):
-            tn = (ta * gb - tb * ga) / (gb - ga)
-        ok = np.isfinite(tn) & (tn > ta) & (tn < tb)
+            tn = t_guess if it == 0 else (ta * gb - tb * ga) / (gb - ga)
+        ok = np.isfinite(tn) & (tn >= ta) & (tn <= tb)
         if not ok.all():
             tn = np.where(ok, tn, 0.5 * (ta + tb))
         z, _ = grid.sample_pixel(
@@ -825,3 +837,22 @@ def _bracket(grid, px3, py3, bad, h_top, span, tol_m, step_px):
     dfdh = np.where(np.isfinite(out_s) & (out_s > 0), out_s, 1.0)
     h_est = h_top - span * out_t
     return status, act, h_est, dfdh, h_lo_b, h_hi_b
+
+
+def _first_root_of_parabola(f0, fm, f1):
+    """The smallest root in (0, 1) of the parabola through (0, f0), (1/2, fm), (1, f1)
+    (f0 > 0 >= f1), NaN when there is none (the caller falls back to bisection)."""
+    C = 2.0 * f0 - 4.0 * fm + 2.0 * f1
+    B = f1 - f0 - C
+    with np.errstate(divide="ignore", invalid="ignore"):
+        disc = np.sqrt(B * B - 4.0 * C * f0)
+        lin = -f0 / B
+        # the two roots written without cancellation
+        q = -0.5 * (B + np.copysign(disc, B))
+        r1 = q / C
+        r2 = f0 / q
+    small = np.abs(C) <= 1e-12 * (np.abs(B) + np.abs(f0))
+    lo = np.fmin(
+        np.where((r1 > 0) & (r1 < 1), r1, np.nan), np.where((r2 > 0) & (r2 < 1), r2, np.nan)
+    )
+    return np.where(small, lin, lo)
