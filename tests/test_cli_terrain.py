@@ -327,3 +327,25 @@ def test_ortho_command(tmp_path):
         "ortho", img, "--scene", tmp_path / "s.json", "--crs", "EPSG:0", "-o", tmp_path / "bad.tif"
     )
     assert res.exit_code == 2 and "CRS" in res.stderr and not (tmp_path / "bad.tif").exists()
+
+
+def test_footprint_tolerance_counts_the_7_decimal_rounding(scene):
+    from pbsensor.gis.footprint import footprint_feature
+
+    # 7 decimals move a vertex by up to ~0.8 cm, ~0.011 px at 0.7 m: 0.002 px cannot
+    # be drawn, and is refused rather than reported met
+    with pytest.raises(pbsensor.ProjectionError, match="7-decimal"):
+        footprint_feature(scene, tol_px=0.002)
+    f = footprint_feature(scene, tol_px=0.02)
+    assert f["properties"]["border_max_deviation_px"] <= 0.02
+    # measured independently on the written (rounded) polygon, 21 points a segment
+    from shapely.geometry import shape
+    from test_footprint import _border_distance_px
+
+    x = np.array(shape(f["geometry"]).exterior.coords)
+    a, b = x[:-1], x[1:]
+    pts = a + np.linspace(0, 1, 21)[:, None, None] * (b - a)
+    d = _border_distance_px(
+        scene.model, scene.n_rows, scene.n_cols, pts[..., 0].ravel(), pts[..., 1].ravel(), 0.0
+    )
+    assert d.max() <= 0.02 + 1e-3, d.max()

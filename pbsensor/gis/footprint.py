@@ -169,7 +169,8 @@ def _densify(border, tol_px, max_vertices):
                 f"footprint: the border cannot be drawn within {tol_px:g} px with "
                 f"{max_vertices} vertices (worst segment {dev[k]:.3g} px near row "
                 f"{rows[k]:.1f}, col {cols[k]:.1f}); the image is too close to a pole "
-                "or folds over itself, or the tolerance is too small"
+                "or folds over itself, or the tolerance is too small (the 7-decimal "
+                "coordinates alone move a vertex by up to 0.8 cm)"
             )
         nxt = (bad + 1) % rows.size
         nr = 0.5 * (rows[bad] + rows[nxt])

@@ -243,6 +243,9 @@ class RPC:
     sensor: str = ""
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
+    #: ``project`` is a closed form, much cheaper than ``localize`` (terrain.py uses it)
+    closed_form_project = True
+
     def __post_init__(self):
         for name in (
             "line_off",

@@ -47,6 +47,7 @@ SEARCH_RANGE = (-500.0, 9000.0)
 _ILLINOIS_ITER = 60
 _EXACT_ITER = 12
 _CHUNK = 1 << 15
+_WARM_ITER = 6
 _MARCH_BLOCK = 4
 
 
@@ -461,6 +462,79 @@ def _localize3(model, r, c, h):
     return np.asarray(lon, float), np.asarray(lat, float), np.asarray(st)
 
 
+def _warm_localize(model, r, c, h, lon0, lat0):
+    """``_localize3`` started from a nearby solution ``(lon0, lat0)``: for a model whose
+    ``project`` is a closed form (``closed_form_project``, an RPC), Newton steps on
+    ``project`` are much cheaper than its ``localize`` from scratch.  The Jacobian
+    (by differences) is taken at the start and kept (the chord method, linear
+    convergence at the rate of its change: fast for a smooth model); points that do
+    not reach 1e-8 px go to ``localize``."""
+    if not getattr(model, "closed_form_project", False):
+        return _localize3(model, r, c, h)
+    n = r.size
+    lon = np.array(lon0, float)
+    lat = np.array(lat0, float)
+    d = 1e-7  # deg (~1 cm): derivatives of a smooth rational function
+    rows, cols, st = model.project(
+        np.concatenate([lon, lon + d, lon]),
+        np.concatenate([lat, lat, lat + d]),
+        np.concatenate([h, h, h]),
+        return_status=True,
+    )
+    r0, c0, s0 = rows[:n], cols[:n], st[:n]
+    a, b = (rows[n : 2 * n] - r0) / d, (rows[2 * n :] - r0) / d
+    e, f = (cols[n : 2 * n] - c0) / d, (cols[2 * n :] - c0) / d
+    with np.errstate(divide="ignore", invalid="ignore"):
+        det = a * f - b * e
+    idx = np.arange(n)
+    done = np.zeros(n, dtype=bool)
+    for _ in range(_WARM_ITER):
+        er, ec = r0 - r[idx], c0 - c[idx]
+        ok = (np.hypot(er, ec) <= 1e-8) & (s0 == 0)
+        done[idx[ok]] = True
+        keep = ~ok & np.isfinite(er) & np.isfinite(ec)
+        idx, er, ec = idx[keep], er[keep], ec[keep]
+        if idx.size == 0:
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lon[idx] -= (f[idx] * er - b[idx] * ec) / det[idx]
+            lat[idx] -= (-e[idx] * er + a[idx] * ec) / det[idx]
+        r0, c0, s0 = model.project(lon[idx], lat[idx], h[idx], return_status=True)
+    st = np.zeros(n, dtype=np.int8)
+    rest = np.flatnonzero(~done)
+    if rest.size:
+        lo_, la_, st_ = _localize3(model, r[rest], c[rest], h[rest])
+        lon[rest], lat[rest], st[rest] = lo_, la_, st_
+    return wrap_lon_deg(lon), lat, st
+
+
+def _grid_guess(model, r, c, h, k=33):
+    """lon/lat of the points at height h, bilinear between exact localizations on a
+    k x k grid over their image box (a start for ``_warm_localize``); None when a node
+    fails."""
+    ra, rb, ca, cb = float(r.min()), float(r.max()), float(c.min()), float(c.max())
+    gr = np.linspace(ra, rb if rb > ra else ra + 1.0, k)
+    gc = np.linspace(ca, cb if cb > ca else ca + 1.0, k)
+    R, C = np.meshgrid(gr, gc, indexing="ij")
+    lon, lat, st = _localize3(model, R.ravel(), C.ravel(), np.full(R.size, h))
+    if st.any():
+        return None
+    lon = lon.reshape(k, k)
+    lon = lon[0, 0] + wrap_lon_deg(lon - lon[0, 0])
+    lat = lat.reshape(k, k)
+    fr = np.clip((r - gr[0]) / (gr[1] - gr[0]), 0, k - 1)
+    fc = np.clip((c - gc[0]) / (gc[1] - gc[0]), 0, k - 1)
+    i = np.minimum(fr.astype(np.intp), k - 2)
+    j = np.minimum(fc.astype(np.intp), k - 2)
+    u, v = fr - i, fc - j
+    out = []
+    for g in (lon, lat):
+        top = g[i, j] + v * (g[i, j + 1] - g[i, j])
+        bot = g[i + 1, j] + v * (g[i + 1, j + 1] - g[i + 1, j])
+        out.append(top + u * (bot - top))
+    return out[0], out[1]
+
+
 def _points_bounds(model, r, c, heights):
     """lon/lat box of the ground the points can reach between ``heights``: the points
     themselves when few, else the border of their image box (the ground of an image
@@ -632,12 +706,23 @@ def _intersect(model, r, c, grid, lo_h, hi_h, tol_m, step_px):
     h_top, h_bot = hi_h + pad, lo_h - pad
     span = h_top - h_bot
     hs = (h_top, 0.5 * (h_top + h_bot), h_bot)
-    rr = np.concatenate([r, r, r])
-    cc = np.concatenate([c, c, c])
-    L = _localize3(model, rr, cc, np.repeat(np.array(hs), n))
-    lon3 = L[0].reshape(3, n)
-    lat3 = L[1].reshape(3, n)
-    st3 = L[2].reshape(3, n)
+    if getattr(model, "closed_form_project", False):
+        # the middle from scratch, the ends from it (cheap Newton steps on project)
+        guess = _grid_guess(model, r, c, hs[1]) if n > 4096 else None
+        if guess is None:
+            lm, pm, sm = _localize3(model, r, c, np.full(n, hs[1]))
+        else:
+            lm, pm, sm = _warm_localize(model, r, c, np.full(n, hs[1]), *guess)
+        lt, pt, st_t = _warm_localize(model, r, c, np.full(n, hs[0]), lm, pm)
+        lb, pb, sb = _warm_localize(model, r, c, np.full(n, hs[2]), lm, pm)
+        lon3, lat3, st3 = np.stack([lt, lm, lb]), np.stack([pt, pm, pb]), np.stack([st_t, sm, sb])
+    else:
+        rr = np.concatenate([r, r, r])
+        cc = np.concatenate([c, c, c])
+        L = _localize3(model, rr, cc, np.repeat(np.array(hs), n))
+        lon3 = L[0].reshape(3, n)
+        lat3 = L[1].reshape(3, n)
+        st3 = L[2].reshape(3, n)
     bad = (st3 != 0).any(axis=0)
     first_bad = np.where(st3[0] != 0, st3[0], np.where(st3[1] != 0, st3[1], st3[2]))
     status[bad] = first_bad[bad]
@@ -669,8 +754,17 @@ def _intersect(model, r, c, grid, lo_h, hi_h, tol_m, step_px):
         lon_f = np.full(act.size, np.nan)
         lat_f = np.full(act.size, np.nan)
         st_f = np.zeros(act.size, dtype=np.int8)
+        # the ray's quadratic in t: a starting point for a model with a cheap project
+        l0, l1, l2 = (wrap_lon_deg(v[act] - lon3[1, act]) for v in lon3)
+        p0, p1, p2 = lat3[0, act], lat3[1, act], lat3[2, act]
         for it in range(_EXACT_ITER):
-            lo_, la_, st_ = _localize3(model, r[act[cur]], c[act[cur]], h_cur[cur])
+            k = act[cur]
+            t = (h_top - h_cur[cur]) / span
+            # Lagrange weights of t = 0, 1/2, 1
+            w0, w1, w2 = 2 * (t - 0.5) * (t - 1), -4 * t * (t - 1), 2 * t * (t - 0.5)
+            lon_g = lon3[1, k] + w0 * l0[cur] + w1 * l1[cur] + w2 * l2[cur]
+            lat_g = w0 * p0[cur] + w1 * p1[cur] + w2 * p2[cur]
+            lo_, la_, st_ = _warm_localize(model, r[k], c[k], h_cur[cur], lon_g, lat_g)
             z, ok = grid(lo_, la_)
             f = h_cur[cur] - z
             lon_f[cur], lat_f[cur] = lo_, la_
