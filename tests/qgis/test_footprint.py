@@ -217,11 +217,11 @@ def test_tolerance_field_is_used(plugin):
 
     def setup(dlg):
         assert dlg.tolEdit.text() == "0.05"
-        dlg.tolEdit.setText("0.02")  # above what 7 decimals can draw (~0.011 px)
+        dlg.tolEdit.setText("0.006")  # 7 decimals can draw it (0.004 px: they cannot)
         dlg.heightEdit.setText("100")
 
     layer = _run(plugin, setup)
-    fine = pbsensor.footprint(plugin.scene, h=100.0, tol_px=0.02)
+    fine = pbsensor.footprint(plugin.scene, h=100.0, tol_px=0.006)
     default = pbsensor.footprint(plugin.scene, h=100.0, tol_px=0.05)
     assert _geom(layer).equals_exact(fine, 0.0)
     assert len(default.exterior.coords) < len(fine.exterior.coords)  # the field matters
