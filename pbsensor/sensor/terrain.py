@@ -48,7 +48,7 @@ _ILLINOIS_ITER = 60
 _EXACT_ITER = 12
 _CHUNK = 1 << 15
 _WARM_ITER = 6
-_MARCH_BLOCK = 4
+_MARCH_BLOCK = 2
 
 
 class DemGrid:
@@ -880,7 +880,7 @@ def _bracket(grid, px3, py3, bad, h_top, span, tol_m, step_px):
     gat, gbt = ga.copy(), gb.copy()
     side = np.zeros(m, dtype=np.int8)
     co = np.stack([ax[act], bx[act], qx[act], ay[act], by[act], qy[act]])
-    tol = 0.05 * tol_m
+    tol = 0.5 * tol_m  # the exact stage then meets tol_m at its first evaluation
     # first guess: the root of the parabola through both ends and the midpoint (f is
     # quadratic along the ray inside one DEM cell: then the guess is the root)
     tm = 0.5 * (ta + tb)
