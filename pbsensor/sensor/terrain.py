@@ -148,6 +148,10 @@ class DemGrid:
         else:
             x, y = self._proj.transform(lon, lat)
         c, a, b, f, d, e = self.geotransform
+        if b == 0.0 and d == 0.0:  # north-up: the common case, fewer operations
+            return (np.asarray(x, float) - (c + 0.5 * a)) / a, (
+                np.asarray(y, float) - (f + 0.5 * e)
+            ) / e
         dx = np.asarray(x, float) - c
         dy = np.asarray(y, float) - f
         fx = (e * dx - b * dy) / self._det - 0.5
