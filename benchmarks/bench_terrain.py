@@ -73,10 +73,13 @@ def main(n=1_000_000, n_gdal=100_000):
     r = rng.uniform(0, scene.n_rows - 1, n)
     c = rng.uniform(0, scene.n_cols - 1, n)
 
+    cpu0 = time.process_time()
     t_phys, (lon, lat, h, st) = best(lambda: m.localize(r, c, dem=dem, return_status=True))
+    cpu = (time.process_time() - cpu0) / 3
     print(
         f"physical model: {n} points in {t_phys:.2f} s = {n / t_phys:.3g} points/s "
-        f"(failed {np.count_nonzero(st)})"
+        f"(CPU time {cpu:.2f} s per run = {n / cpu:.3g} points/s; failed "
+        f"{np.count_nonzero(st)})"
     )
 
     k = n_gdal
