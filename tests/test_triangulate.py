@@ -163,3 +163,10 @@ def test_physical_and_rpb_triangulation_agree(names):
         (phys[0] - rpbs[0]) * 111320 * np.cos(np.radians(rpbs[1])), (phys[1] - rpbs[1]) * 110574
     )
     assert dh.max() < 1.6 and ground.max() < 1.0, (dh.max(), ground.max())
+
+
+def test_views_on_different_earths_are_refused(pair):
+    a, b = pair  # sphere-Earth scenes; an RPC's ground is WGS 84
+    rpc, _ = pbsensor.fit_rpc(b)
+    with pytest.raises(pbsensor.InputError, match="different Earth models"):
+        triangulate(a, (100.0, 100.0), rpc, (100.0, 100.0))

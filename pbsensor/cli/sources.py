@@ -10,6 +10,7 @@ from ..errors import InputError
 from ..io.points_csv import format_points_csv, read_points_csv, read_text
 from ..io.rpc_files import read_rpc
 from ..io.scene import load_scene
+from ..sensor.terrain import localize_on_dem
 from .footprint import _parse_size
 from .options import emit, report_failures
 
@@ -63,8 +64,9 @@ def map_points(
     text, src = read_text(input_path)
     if dem is not None:
         header, records, cols = read_points_csv(text, src, list(inputs))
-        a, b, h, status = model.localize(
-            cols[inputs[0]], cols[inputs[1]], dem=dem, geoid=geoid, return_status=True
+        # any model (a vendor product model too): the generic intersection
+        a, b, h, status = localize_on_dem(
+            model, cols[inputs[0]], cols[inputs[1]], dem, geoid=geoid, return_status=True
         )
         report_failures(status, "points")
         emit(

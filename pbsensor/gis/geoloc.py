@@ -32,6 +32,7 @@ from ..enums import Status
 from ..errors import InputError, ProjectionError
 from ..geodesy.lon import wrap_lon_deg
 from ..io.atomic import atomic_path, check_writable
+from ..sensor.terrain import localize_on_dem
 from ._common import image_size, reference_height
 
 __all__ = ["GeolocationGrid", "geolocation_grid", "write_geolocation"]
@@ -119,7 +120,10 @@ def geolocation_grid(
         if h is not None:
             raise InputError("give a height or a DEM, not both", field="h")
         hh = float("nan")
-        lon, lat, _h, st = model.localize(rows[:, None], cols[None, :], dem=dem, return_status=True)
+        # any model (a vendor product model too): the generic intersection
+        lon, lat, _h, st = localize_on_dem(
+            model, rows[:, None], cols[None, :], dem, return_status=True
+        )
     else:
         lon, lat, st = model.localize(rows[:, None], cols[None, :], hh, return_status=True)
     st = np.asarray(st)
@@ -175,7 +179,7 @@ def _interpolation_error(model, rows, cols, lon, lat, h, dem=None):
     if dem is None:
         lon_e, lat_e = model.localize(rc[:, None], cc[None, :], h)
     else:
-        lon_e, lat_e, h = model.localize(rc[:, None], cc[None, :], dem=dem)
+        lon_e, lat_e, h = localize_on_dem(model, rc[:, None], cc[None, :], dem)
     earth = getattr(model, "earth", None)
     if earth is not None and hasattr(earth, "distance_m"):
         dist = earth.distance_m(lon_e, lat_e, lon_i, lat_i, h)

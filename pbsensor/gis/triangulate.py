@@ -25,6 +25,19 @@ __all__ = ["triangulate"]
 _DH_FINE_M = 5.0
 
 
+def _ellipsoid(earth):
+    """(semi-major axis m, flattening) of an Earth model, rounded to 1e-9 relative."""
+    a = getattr(earth, "semi_major_axis_m", None)
+    if a is None:
+        return (round(float(earth.radius_m), 3), 0.0)
+    return (round(float(a), 3), round(float(earth.flattening), 12))
+
+
+def _describe(earth):
+    a, f = _ellipsoid(earth)
+    return f"sphere of radius {a:g} m" if f == 0.0 else f"ellipsoid a = {a:g} m, 1/f = {1 / f:.6g}"
+
+
 def _chord(model, earth, r, c, h1, h2):
     lon1, lat1, s1 = model.localize(r, c, h1, return_status=True)
     lon2, lat2, s2 = model.localize(r, c, h2, return_status=True)
@@ -86,6 +99,12 @@ def triangulate(
     return_status, errcheck : bool
         As for ``localize``.
 
+    Raises
+    ------
+    InputError
+        When the two models are on different Earth models (e.g. a sphere-Earth scene
+        and an RPC, whose ground is WGS 84).
+
     Returns
     -------
     lon_deg, lat_deg, h, miss_m : float or ndarray
@@ -112,6 +131,12 @@ def triangulate(
     (ra, ca, rb, cb), shape, scalar = flatten(ra, ca, rb, cb)
     n = ra.size
     earth_a, earth_b = _earth_of(ma), _earth_of(mb)
+    if _ellipsoid(earth_a) != _ellipsoid(earth_b):
+        raise InputError(
+            "the two views are on different Earth models "
+            f"({_describe(earth_a)} and {_describe(earth_b)}; an RPC's ground is WGS 84): "
+            "their lines of sight cannot be intersected"
+        )
     if h0 is None:
         h0 = reference_height(model_a)
     lon = np.full(n, np.nan)
