@@ -36,7 +36,7 @@ def relief_dem(path, scene, res=1 / 7200):
     nx, ny = int((lon.max() + 0.04 - x0) / res), int((y1 - lat.min() + 0.04) / res)
     X, Y = np.meshgrid(x0 + (np.arange(nx) + 0.5) * res, y1 - (np.arange(ny) + 0.5) * res)
     lc, pc = lon.mean(), lat.mean()
-    Z = 400 + 150 * np.sin((X - lc) * 900) * np.cos((Y - pc) * 700)  # ~250 m hills
+    Z = 400 + 150 * np.sin((X - lc) * 900) * np.cos((Y - pc) * 700)  # hills of 400 +- 150 m
     with rasterio.open(
         path,
         "w",
