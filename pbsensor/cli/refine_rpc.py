@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Optional
+from typing import Optional, Tuple
 
 import click
 import numpy as np
@@ -22,6 +22,7 @@ from ..io.rpc_files import check_rpc_target, read_rpc, write_rpc, write_rpc_into
 from ..refine import rpc_bias
 from .options import FiniteFloat, gcp_options
 from .safety import files
+from .sources import size_option, sized_rpc
 
 
 def refine_rpc_workflow(
@@ -33,6 +34,7 @@ def refine_rpc_workflow(
     report: Optional[str] = None,
     gcp_crs: Optional[str] = None,
     gcp_sigma_px: float = 1.0,
+    size: Optional[Tuple[int, int]] = None,
 ) -> str:
     """What ``pbsensor refine-rpc --rpc FILE --gcp GCPS`` runs; returns the text report.
 
@@ -59,6 +61,9 @@ def refine_rpc_workflow(
         Stated accuracy of the GCPs' image coordinates (px): the floor of the outlier
         rule and the yardstick of the RMS warning
         (:func:`pbsensor.refine.rpc_bias.refine_rpc`).
+    size : (int, int), optional
+        The image size (rows, cols) of an RPC that does not carry it (a bare
+        ``_RPC.TXT``/``.RPB``); otherwise guessed, with a warning on stderr.
 
     Returns
     -------
@@ -90,7 +95,7 @@ def refine_rpc_workflow(
     True
     """
 
-    src = read_rpc(rpc)
+    src, size_note = sized_rpc(read_rpc(rpc), size, rpc)
     gcps = read_gcps(gcp, crs=gcp_crs)
     enabled = getattr(gcps, "enabled", None)
     if enabled is not None:
@@ -132,6 +137,8 @@ def refine_rpc_workflow(
     for w in rep.warnings:
         click.echo(f"Warning: {w}", err=True)
     text = str(rep)
+    if size_note is not None:
+        text += f"\n  note: {size_note}"
     if output is None:
         write_rpc_into_raster(new, rpc)
         text += f"\n  new RPC written into {rpc}"
@@ -196,6 +203,7 @@ def _sidecar_output(ctx, param, value):
     help="Write the new RPC here: *.RPB, or _RPC.TXT format for any other name.  "
     "Without -o, the new RPC goes into the raster given as --rpc.",
 )
+@size_option
 @click.option(
     "--report",
     "report_path",
@@ -208,7 +216,7 @@ def _sidecar_output(ctx, param, value):
     outputs={"-o": "output", "--report": "report_path"},
     in_place={"--rpc (updated in place)": lambda kw: None if kw["output"] else kw["rpc_path"]},
 )
-def refine_rpc(rpc_path, gcp_path, gcp_crs, model, gcp_sigma_px, output, report_path):
+def refine_rpc(rpc_path, gcp_path, gcp_crs, model, gcp_sigma_px, output, size, report_path):
     """Correct the bias of a vendor RPC from ground control points.
 
     Fits the image-space bias of Grodecki & Dial (2003) -- a shift, or an affine map
@@ -234,5 +242,6 @@ def refine_rpc(rpc_path, gcp_path, gcp_crs, model, gcp_sigma_px, output, report_
             report=report_path,
             gcp_crs=gcp_crs,
             gcp_sigma_px=gcp_sigma_px,
+            size=size,
         )
     )

@@ -48,7 +48,10 @@ __all__ = ["run", "guard", "files", "one_line", "strict_numbers"]
 _SIGNAL_NAMES = {signal.SIGINT: "SIGINT", signal.SIGTERM: "SIGTERM"}
 
 #: warnings that say a raster has no georeferencing: pbsensor decides that itself
-_QUIET_WARNINGS = ("NotGeoreferencedWarning",)
+#: warnings that are not the user's business: rasterio's "no geotransform" for the
+#: rasters we write ourselves, and deprecation notices meant for developers (e.g.
+#: rasterio's own use of affine's `*`)
+_QUIET_WARNINGS = ("NotGeoreferencedWarning", "DeprecationWarning", "PendingDeprecationWarning")
 
 
 def one_line(text: str) -> str:

@@ -123,6 +123,8 @@ class _Border:
         two vertices; the largest of the three."""
         n = rows.size
         j = (idx + 1) % n
+        # the polygon is written with 7 decimals: measure the segments it draws
+        lon, lat = np.round(lon, 7), np.round(lat, 7)
         t = np.array([0.25, 0.5, 0.75])[:, None]
         mlon = wrap_lon_deg(lon[idx] + t * wrap_lon_deg(lon[j] - lon[idx])).ravel()
         mlat = (lat[idx] + t * (lat[j] - lat[idx])).ravel()
@@ -167,7 +169,8 @@ def _densify(border, tol_px, max_vertices):
                 f"footprint: the border cannot be drawn within {tol_px:g} px with "
                 f"{max_vertices} vertices (worst segment {dev[k]:.3g} px near row "
                 f"{rows[k]:.1f}, col {cols[k]:.1f}); the image is too close to a pole "
-                "or folds over itself, or the tolerance is too small"
+                "or folds over itself, or the tolerance is too small (the 7-decimal "
+                "coordinates alone move a vertex by up to 0.8 cm)"
             )
         nxt = (bad + 1) % rows.size
         nr = 0.5 * (rows[bad] + rows[nxt])
@@ -374,6 +377,12 @@ def _image_size(source, opts: FootprintOptions) -> Tuple[int, int, bool]:
             "size=(rows, cols) if it differs",
             UserWarning,
             stacklevel=3,  # the caller of footprint_feature
+        )
+    if guessed and (n_rows < 2 or n_cols < 2):
+        raise InputError(
+            f"the RPC does not give the image size, and the size guessed from it "
+            f"(2 * LINE_OFF + 1, 2 * SAMP_OFF + 1) is {n_rows} x {n_cols} px, below "
+            "2 x 2: give size=(rows, cols)"
         )
     return n_rows, n_cols, guessed
 
