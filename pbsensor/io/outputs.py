@@ -16,8 +16,9 @@ grid, a plot).  Opening the guard, before any work:
 
 While the guard is open, every :func:`~pbsensor.io.atomic.atomic_path` write goes to a
 temporary file beside its target and is *not* renamed; when the block ends without an
-exception, the guard renames all of them (in the order they were written), so that a
-failing command leaves nothing written.  On any exception (including
+exception, the guard renames all of them together (:func:`_commit`: existing targets
+are moved aside to backups first, and put back if any rename fails), so that a
+failing command leaves nothing written and no output half replaced.  On any exception (including
 :class:`~pbsensor.errors.Interrupted`, raised by the command line on SIGINT/SIGTERM) it
 removes every temporary.
 
@@ -47,8 +48,9 @@ is also an input (points); refusing to overwrite an input
 from __future__ import annotations
 
 import os
+import signal
 from pathlib import Path
-from typing import Any, Iterable, List, Mapping, Optional, Tuple, Union
+from typing import Any, Iterable, List, Mapping, Optional, Set, Tuple, Union
 
 from ..errors import InputError
 from . import atomic
@@ -155,17 +157,90 @@ class OutputGuard:
         atomic._DEFERRED.remove(self._defer)
         pending, self._pending = self._pending, []
         if exc_type is None:
-            try:
-                for tmp, final in pending:
-                    os.replace(tmp, final)
-                    atomic.LIVE_TEMPORARIES.discard(str(tmp))
-            except OSError as err:
-                for tmp, _ in pending:
-                    _unlink(tmp)
-                raise InputError(f"cannot write: {err.strerror or err}", path=final) from None
+            _commit(pending)
             return
         for tmp, _ in pending:
             _unlink(tmp)
+
+
+def _commit(pending: List[Tuple[Path, Path]]) -> None:
+    """Rename every temporary onto its target, all or none (the guard's commit).
+
+    1. every existing target is moved aside to a backup in its own folder (a rename,
+       so it costs nothing and stays on the same file system);
+    2. every temporary is renamed onto its target;
+    3. the backups are deleted.
+
+    If a rename of step 1 or 2 fails (a target turned into a folder, a full or
+    read-only file system ...), the targets already renamed are put back: the
+    backups are renamed onto them (a target that did not exist is removed), the
+    temporaries are deleted, and :class:`InputError` names the target that failed.
+    SIGINT and SIGTERM are held during the commit (a few renames), so that an
+    interruption never lands between a backup and its restoration.
+    """
+    if not pending:
+        return
+    backups: List[Tuple[Path, Path]] = []  # (backup, target)
+    done: List[Path] = []  # targets now holding the new content
+    final = pending[0][1]
+    blocked = _hold_signals()
+    try:
+        for _, final in pending:
+            if os.path.lexists(final) and not os.path.isdir(final):
+                backup = _backup_name(final)
+                os.replace(final, backup)
+                backups.append((backup, final))
+        for tmp, final in pending:
+            os.replace(tmp, final)
+            atomic.LIVE_TEMPORARIES.discard(str(tmp))
+            done.append(final)
+    except OSError as err:
+        restored = {t for _, t in backups}
+        for target in done:
+            if target not in restored:
+                _remove(target)  # it did not exist before the command
+        for backup, target in reversed(backups):
+            try:
+                os.replace(backup, target)
+            except OSError:  # pragma: no cover - the folder itself went away
+                pass
+        for tmp, _ in pending:
+            _unlink(tmp)
+        _release_signals(blocked)
+        raise InputError(
+            f"cannot write: {err.strerror or err}; no output replaced", path=final
+        ) from None
+    for backup, _ in backups:
+        _remove(backup)
+    _release_signals(blocked)
+
+
+def _backup_name(target: Path) -> Path:
+    """A new name beside ``target`` for its backup (not created)."""
+    for k in range(1000):
+        cand = target.with_name(f".{target.name}.{os.getpid()}.{k}.bak")
+        if not os.path.lexists(cand):
+            return cand
+    raise OSError(f"no free backup name beside {target}")  # pragma: no cover
+
+
+def _remove(path: Path) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def _hold_signals() -> Optional[Set[int]]:
+    """Block SIGINT and SIGTERM in this thread (where possible); the previous mask."""
+    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - Windows
+        return None
+    return set(signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM}))
+
+
+def _release_signals(previous: Optional[Set[int]]) -> None:
+    if previous is not None:  # a signal that came during the commit is delivered now
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def _unlink(tmp: Path) -> None:
