@@ -72,6 +72,8 @@ __all__ = [
     "check_height_range",
     "check_lon_lat",
     "check_scene_size",
+    "INSTRUMENT_LIMITS",
+    "instrument_problem",
     "resource_limit",
     "check_resource",
 ]
@@ -94,6 +96,35 @@ MAX_JSON_DEPTH = 64
 MAX_INT_DIGITS = 30
 MAX_NUMBER_CHARS = 64
 MAX_CSV_FIELD = 1 << 20
+FOCAL_MIN_M = 1.0e-3
+FOCAL_MAX_M = 200.0
+PIXEL_MIN_M = 1.0e-7
+PIXEL_MAX_M = 1.0e-3
+MAX_COLS = 1 << 20
+#: reweighting iterations of an RPC fit (the default is 6; it converges in 3 to 5)
+MAX_RPC_ITERATIONS = 100
+
+#: the instrument values a scene may have: name -> (lowest, highest, why); see
+#: :func:`instrument_problem`
+INSTRUMENT_LIMITS = {
+    "focal_length_m": (
+        FOCAL_MIN_M,
+        FOCAL_MAX_M,
+        "from a 1 mm phone-camera lens to past the longest space telescope (JWST, 131 m)",
+    ),
+    "pixel_size_m": (
+        PIXEL_MIN_M,
+        PIXEL_MAX_M,
+        "a detector pitch from 0.1 um (below any light wavelength) to 1 mm "
+        "(thermal detectors are 15-50 um)",
+    ),
+    "dwell_time_s": (DWELL_MIN_S, DWELL_MAX_S, "a 10 MHz to 0.1 Hz line rate"),
+    "n_cols": (
+        1,
+        MAX_COLS,
+        "2^20 detectors; the widest line arrays in orbit have about 60 000",
+    ),
+}
 
 #: resource limits: name -> (default, environment variable)
 RESOURCES = {
@@ -101,6 +132,9 @@ RESOURCES = {
     "guidance samples": (100_000, "PBSENSOR_MAX_GUIDANCE_SAMPLES"),
     "trials": (100_000, "PBSENSOR_MAX_TRIALS"),
     "GCPs per trial": (10_000, "PBSENSOR_MAX_GCPS"),
+    # rows x cols x height layers of an RPC fit grid (the default is 21 x 21 x 7 =
+    # 3087); 500 000 points make a 156 MB design matrix, and as many again to check it
+    "RPC fit points": (500_000, "PBSENSOR_MAX_RPC_FIT_POINTS"),
 }
 
 _NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
@@ -316,6 +350,30 @@ def check_scene_size(
             path=path,
             field="n_rows",
         )
+
+
+def instrument_problem(name: str, value: float) -> Optional[str]:
+    """What is wrong with an instrument value (:data:`INSTRUMENT_LIMITS` ``[name]``),
+    or None.  Scene loaders and the sensor classes refuse a focal length, pixel size,
+    line period or column count that no camera in orbit can have: such a scene would
+    only give absurd points, or arrays too large to allocate, later.
+
+    >>> print(instrument_problem("pixel_size_m", 1.0e-12))  # doctest: +NORMALIZE_WHITESPACE
+    expected a pixel size in [1e-07, 0.001] m (a detector pitch from 0.1 um (below any
+    light wavelength) to 1 mm (thermal detectors are 15-50 um)), got 1e-12
+    >>> instrument_problem("n_cols", 12000) is None
+    True
+    """
+    lo, hi, why = INSTRUMENT_LIMITS[name]
+    if lo <= value <= hi:
+        return None
+    what, unit = {
+        "focal_length_m": ("a focal length", " m"),
+        "pixel_size_m": ("a pixel size", " m"),
+        "dwell_time_s": ("a line period", " s"),
+        "n_cols": ("a number of columns", ""),
+    }[name]
+    return f"expected {what} in [{lo:.10g}, {hi:.10g}]{unit} ({why}), got {value:.6g}"
 
 
 def resource_limit(name: str) -> int:

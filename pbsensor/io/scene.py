@@ -59,6 +59,7 @@ from .._limits import (
     check_height,
     check_resource,
     check_scene_size,
+    instrument_problem,
     loads_json,
     parse_number,
 )
@@ -67,7 +68,8 @@ from ..attitude.polynomial import PolynomialAttitude
 from ..errors import SceneError
 from ..geodesy.sphere import SphericalEarth
 from ..platforms.circular import CircularOrbit, sun_synchronous_inclination_deg
-from ..readers import detect_product, read_product
+from ..readers import SUPPORTED, detect_product, read_product
+from ..readers._xml import parse_xml, read_head
 from ..sensor.instrument import PRESETS, Instrument, preset
 from ..sensor.model import PushbroomModel
 from ..sensor.scene import Scene, is_ipol_model
@@ -235,6 +237,10 @@ def _parse_instrument(d, ctx):
     if nc != int(nc):
         ctx.fail("instrument.n_cols", f"expected a positive integer, got {nc!r}")
     vals["n_cols"] = int(nc)
+    for key in ("focal_length_m", "pixel_size_m", "n_cols"):
+        problem = instrument_problem(key, vals[key])
+        if problem:
+            ctx.fail(f"instrument.{key}", problem)
     if "principal_point_col" in d:
         vals["principal_point_col"] = ctx.number(d, "principal_point_col", "instrument")
     elif base and vals["n_cols"] == base["n_cols"]:
@@ -515,10 +521,13 @@ def _product_scene_from_dict(doc: dict, ctx: "_Ctx") -> Scene:
     n_rows = ctx.number(doc, "n_rows", "", positive=True)
     if n_rows != int(n_rows):
         ctx.fail("n_rows", f"expected a positive integer, got {n_rows!r}")
+    duration = ctx.number(doc, "duration_s", "", positive=True, required=False)
+    # the size limits of version 1, before the model is built for n_rows rows
+    check_scene_size(int(n_rows), 0.0, duration, path=ctx.path, error=SceneError)
+    check_scene_size(int(n_rows), 0.0, 0.0, path=ctx.path, error=SceneError)
     epoch = _utc_string(doc, "epoch_utc", ctx)
     start = _utc_string(doc, "start_time", ctx)
     model = product_model_from_dict(ctx.obj(doc, "model"), ctx, int(n_rows), epoch)
-    duration = ctx.number(doc, "duration_s", "", positive=True, required=False)
     name = _optional_text(doc, "name", ctx) or ""
     return Scene(
         model,
@@ -621,6 +630,15 @@ def load_scene(path_or_name: Union[str, os.PathLike[str]], **product_options: An
     p = Path(path_or_name)
     if p.is_file() and detect_product(p) is not None:
         return product_scene(p, **product_options)
+    if p.is_file() and read_head(p, 64).lstrip(b"\xef\xbb\xbf \t\r\n").startswith(b"<"):
+        # XML that is no known product: say why (a DTD or entities, malformed, or
+        # another kind of document), not "not valid JSON"
+        parse_xml(p)
+        raise SceneError(
+            "not valid JSON: an XML document, but not a recognised product metadata "
+            f"file; {SUPPORTED}",
+            path=p,
+        )
     if product_options:
         raise SceneError(
             f"options {', '.join(sorted(product_options))} apply to product metadata files only",

@@ -8,6 +8,8 @@ from typing import Optional, cast
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._limits import instrument_problem
+
 __all__ = ["Instrument", "PRESETS", "preset"]
 
 
@@ -55,6 +57,10 @@ class Instrument:
         if int(self.n_cols) != self.n_cols or self.n_cols < 1:
             raise ValueError(f"Instrument.n_cols must be a positive integer, got {self.n_cols!r}")
         object.__setattr__(self, "n_cols", int(self.n_cols))
+        for fname in ("focal_length_m", "pixel_size_m", "dwell_time_s", "n_cols"):
+            problem = instrument_problem(fname, getattr(self, fname))
+            if problem:
+                raise ValueError(f"Instrument.{fname}: {problem}")
         if self.principal_point_col is None:
             object.__setattr__(self, "principal_point_col", self.n_cols / 2.0)
         elif not np.isfinite(self.principal_point_col):

@@ -37,6 +37,7 @@ from typing import Any, Tuple
 
 import numpy as np
 
+from .._limits import instrument_problem
 from ..attitude.quaternion import quaternion_to_matrix
 
 __all__ = [
@@ -63,6 +64,9 @@ def _axes(name, cls):
 def _n_cols(n, cls):
     if int(n) != n or n < 1:
         raise ValueError(f"{cls}.n_cols must be a positive integer, got {n!r}")
+    problem = instrument_problem("n_cols", int(n))
+    if problem:
+        raise ValueError(f"{cls}.n_cols: {problem}")
     return int(n)
 
 
@@ -294,6 +298,13 @@ class DetectorArrayCamera(_Camera):
             object.__setattr__(self, name, v)
         if not self.principal_distance_mm > 0 or not self.pitch_mm > 0:
             raise ValueError("DetectorArrayCamera: principal distance and pitch must be > 0")
+        for name, limit in (
+            ("principal_distance_mm", "focal_length_m"),
+            ("pitch_mm", "pixel_size_m"),
+        ):
+            problem = instrument_problem(limit, getattr(self, name) / 1000.0)
+            if problem:  # the limits are in metres, the value in mm
+                raise ValueError(f"DetectorArrayCamera.{name} (in m): {problem}")
         q = np.asarray(self.camera_to_body_wxyz, dtype=float)
         pc = np.asarray(self.perspective_center_m, dtype=float)
         if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-6:

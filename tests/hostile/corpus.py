@@ -20,7 +20,10 @@ from typing import Callable, Dict, List, Optional, Tuple
 import click
 import numpy as np
 
+from . import products
+
 REPO = Path(__file__).resolve().parents[2]
+MAX_XML_BYTES = 256 * 1024 * 1024  # pbsensor.readers._xml.MAX_XML_BYTES (checked by a test)
 EXAMPLES = REPO / "examples" / "cbers2b_hrc"
 
 #: option (or argument) name -> the role of the file it reads
@@ -223,6 +226,13 @@ HOSTILE: Dict[str, Dict[str, Callable[[Path], bytes]]] = {
         "wrong_version": _mut_scene(_set("pbsensor_scene", 99)),
         "top_level_array": _text("[1, 2, 3]"),
         "guidance_h0_below_centre": _mut_scene(_set("attitude.guidance.h0", -1e7)),
+        # absurd but finite instrument values (pbsensor._limits.INSTRUMENT_LIMITS)
+        "focal_1e9": _mut_scene(_set("instrument.focal_length_m", 1e9)),
+        "pixel_1e-12": _mut_scene(_set("instrument.pixel_size_m", 1e-12)),
+        "n_cols_1e8": _mut_scene(_set("instrument.n_cols", 10**8)),
+        # hostile product metadata and version-2 scenes, made from the real fixtures
+        **products.PRODUCTS,
+        **products.V2_SCENES,
     },
     "points": {
         "h_below_centre": _text("row,col,lon,lat,h\n0,0,-149.4,-0.2,-10000000\n"),
@@ -311,6 +321,8 @@ SUFFIX = {
 def suffix_of(role: str, kind: str) -> str:
     """The file suffix of a role's hostile file (XML kinds of an RPC: ``.XML``)."""
     if role == "rpc" and kind.startswith(("dimap_", "xml_")):
+        return ".XML"
+    if role == "scene" and kind in products.PRODUCTS:
         return ".XML"
     return SUFFIX.get(role, "")
 
@@ -411,7 +423,10 @@ def build_library(lib: Path) -> Path:
     write_rpc_into_raster(rpc, lib / "raster_rpc.tif")
     for role, table in HOSTILE.items():
         for name, make in table.items():
-            (lib / f"{role}.{name}{suffix_of(role, name)}").write_bytes(make(lib))
+            target = lib / f"{role}.{name}{suffix_of(role, name)}"
+            target.write_bytes(make(lib))
+            if name in products.HUGE:  # sparse: one byte over the cap, costs no disk
+                os.truncate(target, MAX_XML_BYTES + 1)
     for name, make in GENERIC.items():
         if make is not None:
             (lib / f"generic.{name}").write_bytes(make(lib))
@@ -573,6 +588,7 @@ def cases() -> List[Case]:
                         outs,
                         ip,
                         slow=kind in SLOW_KINDS,
+                        must_fail=role == "scene" and kind in MUST_FAIL_SCENES,
                     )
                 )
         # 2. an output onto an input, onto another output, into trouble
@@ -684,10 +700,23 @@ def cases() -> List[Case]:
     return out
 
 
+#: hostile scenes every command refuses (exit 2): products, version 2, instruments
+MUST_FAIL_SCENES = {
+    *products.PRODUCTS,
+    *products.V2_SCENES,
+    "focal_1e9",
+    "pixel_1e-12",
+    "n_cols_1e8",
+}
 #: kinds that take longer (a full command run on a file that turns out valid enough)
 SLOW_KINDS = {"wrong_size", "broken_link"}
 #: commands whose accepted option values run a full fit or simulation
 SLOW_COMMANDS = {"rpc", "refine-rpc", "simulate", "bundle", "geoloc", "refine"}
+
+
+#: files larger than this (the sparse ones over the size cap) are copied sparse and
+#: digested by size, modification time and their first MiB
+BIG_FILE = 16 << 20
 
 
 def digest(folder: Path) -> Dict[str, str]:
@@ -697,6 +726,11 @@ def digest(folder: Path) -> Dict[str, str]:
         rel = str(p.relative_to(folder))
         if p.is_symlink():
             out[rel] = "link:" + os.readlink(p)
+        elif p.is_file() and p.stat().st_size > BIG_FILE:
+            st = p.stat()
+            with open(p, "rb") as fh:
+                head = hashlib.sha256(fh.read(1 << 20)).hexdigest()
+            out[rel] = f"big:{st.st_size}:{st.st_mtime_ns}:{head}"
         elif p.is_file():
             out[rel] = hashlib.sha256(p.read_bytes()).hexdigest()
         elif p.is_dir():
@@ -720,5 +754,9 @@ def prepare(case: Case, lib: Path, folder: Path) -> None:
             dst.chmod(0o444)
         elif src.startswith("<link:"):
             os.symlink(folder / src[6:-1], dst)
+        elif (lib / src).stat().st_size > BIG_FILE:  # a sparse file: its head, then holes
+            with open(lib / src, "rb") as fh:
+                dst.write_bytes(fh.read(1 << 20))
+            os.truncate(dst, (lib / src).stat().st_size)
         else:
             shutil.copyfile(lib / src, dst)
