@@ -7,6 +7,7 @@ import warnings
 import click
 
 from .._limits import check_height
+from ..gis.dem import dem_sampler
 from ..gis.footprint import footprint_geojson
 from ..io.atomic import check_writable
 from ..io.rpc_files import read_rpc
@@ -64,6 +65,13 @@ def _parse_size(ctx, param, text):
     help="Iterate every border vertex to the height of this DEM.",
 )
 @click.option(
+    "--dem-crs",
+    "dem_crs",
+    default=None,
+    metavar="CRS",
+    help="The DEM's CRS (e.g. EPSG:4326) when its file has none (never guessed).",
+)
+@click.option(
     "--tolerance-px",
     "tol_px",
     type=FiniteFloat(min=0, min_open=True),
@@ -85,7 +93,7 @@ def _parse_size(ctx, param, text):
 @files(
     inputs={"--scene": "scene_path", "--rpc": "rpc_path", "--dem": "dem"}, outputs={"-o": "output"}
 )
-def footprint(scene_path, rpc_path, height_m, dem, tol_px, size, output):
+def footprint(scene_path, rpc_path, height_m, dem, dem_crs, tol_px, size, output):
     """Write the footprint of a scene or an RPC as GeoJSON.
 
     The outline follows the outer edges of the border pixels, densified until the
@@ -110,6 +118,8 @@ def footprint(scene_path, rpc_path, height_m, dem, tol_px, size, output):
         raise click.UsageError("give exactly one of --scene or --rpc")
     if height_m is not None and dem is not None:
         raise click.UsageError("give --height or --dem, not both")
+    if dem_crs is not None and dem is None:
+        raise click.UsageError("--dem-crs applies to --dem only")
     if size is not None and rpc_path is None:
         raise click.UsageError("--size applies to --rpc only (a scene knows its size)")
     check_writable(output)
@@ -119,6 +129,8 @@ def footprint(scene_path, rpc_path, height_m, dem, tol_px, size, output):
         source = load_scene(scene_path)
     else:
         source = read_rpc(rpc_path)
+    if dem_crs is not None:
+        dem = dem_sampler(dem, dem_crs=dem_crs)  # a DEM file without CRS: the CRS given
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         text = footprint_geojson(source, h=height_m, dem=dem, tol_px=tol_px, size=size)

@@ -30,7 +30,7 @@ from ..refine.report import RefinementReport
 from .bundle import bundle
 from .options import FiniteFloat, bound_option, gcp_options, rejection_option
 from .refine_rpc import refine_rpc
-from .safety import files
+from .safety import check_degree, files, strict_numbers
 from .words import in_cli_words
 
 #: the release that drops the old spellings
@@ -104,6 +104,7 @@ class _RefineCommand(click.Command):
         if legacy is None:
             return super().invoke(ctx)
         command, args, old = legacy
+        strict_numbers(command)  # the strict number options of the new command
         click.echo(
             f"Warning: pbsensor refine {old} is deprecated and will be removed in "
             f"{_REMOVED_IN}; use pbsensor {command.name}",
@@ -268,6 +269,7 @@ def refine(
         loss=loss,
     )
     rep = result.report
+    check_degree(rep, gcp_path)  # an explicit --degree the GCPs cannot fit: refused
     png = _residual_plot(rep, scene.time_of_row, scene.n_rows) if plot_path else None
     save_scene(result.scene, output)
     if report_path:

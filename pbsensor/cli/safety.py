@@ -37,13 +37,14 @@ from contextlib import contextmanager
 from typing import Any, Callable, Iterator, Mapping, Optional, Union
 
 import click
+import numpy as np
 
-from ..errors import Interrupted, PbsensorError
+from ..errors import GcpError, Interrupted, PbsensorError
 from ..io.atomic import remove_live_temporaries
 from ..io.outputs import OutputGuard
 from .words import in_cli_words
 
-__all__ = ["run", "guard", "files", "one_line", "strict_numbers"]
+__all__ = ["run", "guard", "files", "one_line", "strict_numbers", "check_degree"]
 
 _SIGNAL_NAMES = {signal.SIGINT: "SIGINT", signal.SIGTERM: "SIGTERM"}
 
@@ -94,6 +95,31 @@ def strict_numbers(command: click.Command) -> click.Command:
         ):
             p.type = _strict(t)
     return command
+
+
+def check_degree(report: Any, gcp_path: Any, option: str = "--degree") -> None:
+    """The fitted correction degree against the one asked for (a refinement report's
+    ``degree_requested`` and ``degree``).
+
+    When the GCPs cannot fit the degree (a degree-d polynomial needs GCPs at d + 1
+    distinct rows), the library lowers it and says so in the report.  On the command
+    line: a degree the user gave explicitly is refused, one line naming the limit and
+    the GCP file (exit status 2, nothing written: the check runs before the outputs
+    are renamed); the default degree is lowered with one ``Warning:`` line.
+    """
+    asked, fitted = int(report.degree_requested), int(report.degree)
+    if fitted >= asked:
+        return
+    rows = int(np.unique(np.asarray(report.row)[np.asarray(report.used, dtype=bool)]).size)
+    limit = (
+        f"a degree-{asked} correction needs GCPs at {asked + 1} distinct rows, "
+        f"{rows} usable ({option} {fitted} or lower fits them)"
+    )
+    ctx = click.get_current_context(silent=True)
+    source = ctx.get_parameter_source("degree") if ctx is not None else None
+    if source == click.core.ParameterSource.COMMANDLINE:
+        raise GcpError(f"{limit}; add GCPs at other rows, or lower {option}", path=gcp_path)
+    click.echo(f"Warning: degree lowered from {asked} to {fitted}: {limit}", err=True)
 
 
 def guard(

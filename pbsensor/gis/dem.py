@@ -16,7 +16,7 @@ from ..errors import InputError, PbsensorError
 from ..geodesy.lon import wrap_lon_deg
 from ._common import _localize, _model_of, image_size
 
-__all__ = ["grid_sampler", "dem_height_range"]
+__all__ = ["grid_sampler", "dem_sampler", "dem_height_range"]
 
 
 def grid_sampler(values, geotransform, crs_wkt: Optional[str] = None):
@@ -123,7 +123,44 @@ def _ground_only(z):
         return np.where((z >= H_MIN_M) & (z <= H_MAX_M), z, np.nan)
 
 
-def _dem_sampler(dem):
+def _crs_of(ds, dem, dem_crs):
+    """The CRS (WKT) of the open DEM ``ds``: its own, or ``dem_crs`` for a DEM that has
+    none.  A DEM without CRS and no ``dem_crs`` is refused, never guessed as lon/lat;
+    a ``dem_crs`` that contradicts the DEM's own CRS is refused too."""
+    given = None
+    if dem_crs is not None:
+        # pyproj: loaded on first use (only CRS work needs it), keeps `import pbsensor` light
+        from pyproj import CRS
+        from pyproj.exceptions import CRSError
+
+        try:
+            given = CRS.from_user_input(str(dem_crs))
+        except CRSError:
+            raise InputError(
+                f"unknown CRS {str(dem_crs)[:60]!r} given for the DEM", path=dem, field="crs"
+            ) from None
+    if ds.crs is None:
+        if given is None:  # never guessed as lon/lat
+            raise InputError(
+                "DEM has no CRS (give its CRS, or assign one, e.g. gdal_edit.py -a_srs)",
+                path=dem,
+            )
+        return given.to_wkt()
+    own = ds.crs.to_wkt()
+    if given is not None:
+        from pyproj import CRS  # pyproj: as above, only CRS work needs it
+
+        if not CRS.from_user_input(own).equals(given, ignore_axis_order=True):
+            raise InputError(
+                f"DEM has its own CRS ({CRS.from_user_input(own).name}), not the one given "
+                f"({given.name}); a CRS is given only for a DEM without one",
+                path=dem,
+                field="crs",
+            )
+    return own
+
+
+def _dem_sampler(dem, dem_crs=None):
     """A vectorized bilinear sampler ``f(lon, lat) -> (h, inside)`` of a DEM file
     (read with rasterio, sampled by :func:`grid_sampler`)."""
     # rasterio: optional extra [gis], only raster files need it
@@ -135,15 +172,51 @@ def _dem_sampler(dem):
     except (RasterioIOError, OSError) as exc:
         raise InputError(f"cannot open DEM: {str(exc).splitlines()[0]}", path=dem) from None
     with ds:
-        if ds.crs is None:  # never guessed as lon/lat
-            raise InputError("DEM has no CRS (assign one, e.g. gdal_edit.py -a_srs)", path=dem)
+        crs_wkt = _crs_of(ds, dem, dem_crs)
         band = ds.read(1, masked=True)
         tr = ds.transform
-        crs = ds.crs
     arr = _ground_only(np.ma.filled(band.astype(float), np.nan))
     # rasterio's affine (a, b, c, d, e, f) -> GDAL's (c, a, b, f, d, e)
     gt = (tr.c, tr.a, tr.b, tr.f, tr.d, tr.e)
-    return grid_sampler(arr, gt, None if crs is None else crs.to_wkt())
+    return grid_sampler(arr, gt, crs_wkt)
+
+
+def dem_sampler(dem, *, dem_crs=None):
+    """The height sampler ``f(lon_deg, lat_deg) -> (h, inside)`` of a DEM file, for the
+    ``dem=`` option of :func:`pbsensor.gis.footprint.footprint_feature` (which also
+    takes the file itself).
+
+    Parameters
+    ----------
+    dem : path
+        DEM raster (rasterio).
+    dem_crs : str, optional
+        The DEM's CRS (``"EPSG:4326"``, ``"EPSG:32611"``, WKT …) when the file has none:
+        a DEM without CRS is never guessed as lon/lat.  When the file has a CRS, a
+        different ``dem_crs`` is refused.
+
+    Raises
+    ------
+    InputError
+        DEM unreadable, without CRS and no ``dem_crs``, or ``dem_crs`` unknown or
+        contradicting the file's CRS.
+
+    Examples
+    --------
+    >>> import os, tempfile, numpy as np, rasterio
+    >>> from rasterio.transform import from_bounds
+    >>> p = os.path.join(tempfile.mkdtemp(), "nocrs.tif")
+    >>> with rasterio.open(p, "w", driver="GTiff", width=10, height=10, count=1,
+    ...                    dtype="float32",
+    ...                    transform=from_bounds(-150, -1, -149, 0, 10, 10)) as ds:
+    ...     ds.write(np.full((10, 10), 1200, "float32"), 1)
+    >>> h, inside = dem_sampler(p, dem_crs="EPSG:4326")(np.array([-149.5]), np.array([-0.5]))
+    >>> float(h[0]), bool(inside[0])
+    (1200.0, True)
+    """
+    sample = _dem_sampler(dem, dem_crs)
+    sample.__name__ = str(dem)  # the footprint names its height source by it
+    return sample
 
 
 def dem_height_range(
@@ -152,6 +225,7 @@ def dem_height_range(
     *,
     search_range: Tuple[float, float] = (-500.0, 9000.0),
     margin_m: Optional[float] = None,
+    dem_crs: Optional[str] = None,
 ) -> Tuple[float, float]:
     """The DEM's height range over the ground the scene can see, nodata ignored.
 
@@ -171,6 +245,9 @@ def dem_height_range(
     search_range : (float, float)
         Heights (m) bounding the first search.
     margin_m : float, optional
+        Margin added at both ends (default 10 % of the range, at least 50 m).
+    dem_crs : str, optional
+        The DEM's CRS when the file has none (see :func:`dem_sampler`).
 
     Returns
     -------
@@ -198,13 +275,13 @@ def dem_height_range(
     """
     lo, hi = (float(v) for v in search_range)
     for _ in range(2):
-        zmin, zmax = _dem_min_max(source, dem, lo, hi)
+        zmin, zmax = _dem_min_max(source, dem, lo, hi, dem_crs=dem_crs)
         m = max(50.0, 0.1 * (zmax - zmin)) if margin_m is None else float(margin_m)
         lo, hi = zmin - m, zmax + m
     return lo, hi
 
 
-def _dem_min_max(source, dem, h_lo, h_hi, n=21, max_chunk=1 << 22):
+def _dem_min_max(source, dem, h_lo, h_hi, n=21, max_chunk=1 << 22, dem_crs=None):
     # rasterio: optional extra [gis], only raster files need it
     import rasterio
     from rasterio.errors import RasterioIOError
@@ -231,15 +308,14 @@ def _dem_min_max(source, dem, h_lo, h_hi, n=21, max_chunk=1 << 22):
     except (RasterioIOError, OSError) as exc:
         raise InputError(f"cannot open DEM: {str(exc).splitlines()[0]}", path=dem) from None
     with ds:
-        if ds.crs is None:
-            raise InputError("DEM has no CRS", path=dem)
+        crs_wkt = _crs_of(ds, dem, dem_crs)
         to_dem = from_dem = None
-        if not ds.crs.is_geographic:
-            # pyproj: loaded on first use (only CRS work needs it), keeps `import pbsensor` light
-            from pyproj import Transformer
+        # pyproj: loaded on first use (only CRS work needs it), keeps `import pbsensor` light
+        from pyproj import CRS, Transformer
 
-            to_dem = Transformer.from_crs("EPSG:4326", ds.crs.to_wkt(), always_xy=True)
-            from_dem = Transformer.from_crs(ds.crs.to_wkt(), "EPSG:4326", always_xy=True)
+        if not CRS.from_user_input(crs_wkt).is_geographic:
+            to_dem = Transformer.from_crs("EPSG:4326", crs_wkt, always_xy=True)
+            from_dem = Transformer.from_crs(crs_wkt, "EPSG:4326", always_xy=True)
         ring = (
             np.asarray(hull.exterior.coords)
             if hull.geom_type == "Polygon"

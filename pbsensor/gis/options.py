@@ -19,6 +19,7 @@ import os
 from dataclasses import dataclass
 from typing import Any, Callable, Optional, Sequence, Tuple, Union
 
+from .._limits import MAX_RPC_ITERATIONS, check_resource
 from .._validate import is_integer, set_frozen
 from ..errors import InputError, OptionError, RpcError
 
@@ -113,12 +114,16 @@ class RpcFitOptions:
             raise OptionError("grid_size must be at least 5 x 5")
         set_frozen(self, "grid_size", (gr, gc))
         set_frozen(self, "n_layers", int(self.n_layers))
+        # the fit's design matrix and guard grid grow with the nodes: bounded first
+        check_resource("RPC fit points", gr * gc * int(self.n_layers), field="grid_size")
         if not (_finite_number(self.regularization) and self.regularization >= 0):
             raise OptionError(
                 f"regularization must be a finite number >= 0, got {self.regularization!r}"
             )
-        if not (is_integer(self.n_iter) and self.n_iter >= 0):
-            raise OptionError(f"n_iter must be an integer >= 0, got {self.n_iter!r}")
+        if not (is_integer(self.n_iter) and 0 <= self.n_iter <= MAX_RPC_ITERATIONS):
+            raise OptionError(
+                f"n_iter must be an integer in [0, {MAX_RPC_ITERATIONS}], got {self.n_iter!r}"
+            )
         set_frozen(self, "n_iter", int(self.n_iter))
         if self.height_off is not None and not _finite_number(self.height_off):
             raise OptionError(f"height_off must be a finite number, got {self.height_off!r}")

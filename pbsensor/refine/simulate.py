@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import io
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, Optional, Sequence, Tuple, Union
 
@@ -109,9 +110,21 @@ class SimulationResult:
     def summary(self) -> dict:
         """``{metric: {"median": .., "p90": ..}}``."""
         out = {}
+        empty = []
         for k in self._keys():
-            v = getattr(self, k)
-            out[k] = {"median": float(np.nanmedian(v)), "p90": float(np.nanpercentile(v, 90))}
+            v = np.asarray(getattr(self, k), dtype=float)
+            v = v[np.isfinite(v)]  # no numpy "All-NaN slice" warning when none is left
+            if v.size == 0:
+                empty.append(k)
+                out[k] = {"median": float("nan"), "p90": float("nan")}
+                continue
+            out[k] = {"median": float(np.median(v)), "p90": float(np.percentile(v, 90))}
+        if empty:
+            warnings.warn(
+                f"no trial gave a finite {', '.join(empty)} (reported as nan): the "
+                "simulated lines of sight missed the Earth or the fits failed",
+                stacklevel=1,  # one location: shown once however often it is asked
+            )
         return out
 
     def _keys(self):
