@@ -46,6 +46,18 @@ CASES = corpus.cases()
 TALLY = {"cases": 0, "exit_0": 0, "clean_errors": 0, "inputs_unchanged": 0}
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _write_tally():
+    """With ``PBSENSOR_CORPUS_TALLY=FILE``, the tally of the cases run is written there
+    as JSON when the module ends (the counts a report gives)."""
+    yield
+    target = os.environ.get("PBSENSOR_CORPUS_TALLY")
+    if target:
+        import json
+
+        Path(target).write_text(json.dumps(TALLY) + "\n")
+
+
 @pytest.fixture(scope="session")
 def library(tmp_path_factory):
     return corpus.build_library(tmp_path_factory.mktemp("hostile_library"))

@@ -144,7 +144,7 @@ def test_rpc_fit_grid_is_bounded_before_any_work(demo, monkeypatch):
         pbsensor.fit_rpc(demo, grid_size=(1000, 1000))
     with pytest.raises(LimitError, match="RPC fit points is more than the limit of 500000"):
         pbsensor.fit_rpc(demo, n_layers=100_000)
-    with pytest.raises(OptionError, match=r"n_iter must be an integer in \[0, 100\]"):
+    with pytest.raises(OptionError, match="n_iter must be at most 100"):
         pbsensor.fit_rpc(demo, n_iter=10**9)
     monkeypatch.setenv("PBSENSOR_MAX_RPC_FIT_POINTS", "100")
     with pytest.raises(LimitError, match="limit of 100 "):

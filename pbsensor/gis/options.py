@@ -120,9 +120,12 @@ class RpcFitOptions:
             raise OptionError(
                 f"regularization must be a finite number >= 0, got {self.regularization!r}"
             )
-        if not (is_integer(self.n_iter) and 0 <= self.n_iter <= MAX_RPC_ITERATIONS):
+        if not (is_integer(self.n_iter) and self.n_iter >= 0):
+            raise OptionError(f"n_iter must be an integer >= 0, got {self.n_iter!r}")
+        if self.n_iter > MAX_RPC_ITERATIONS:
             raise OptionError(
-                f"n_iter must be an integer in [0, {MAX_RPC_ITERATIONS}], got {self.n_iter!r}"
+                f"n_iter must be at most {MAX_RPC_ITERATIONS} (the fit converges in 3 to 5 "
+                f"reweightings), got {self.n_iter!r}"
             )
         set_frozen(self, "n_iter", int(self.n_iter))
         if self.height_off is not None and not _finite_number(self.height_off):
