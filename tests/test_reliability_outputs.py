@@ -126,3 +126,50 @@ def test_a_failing_refine_output_on_the_command_line_keeps_the_old_files(tmp_pat
     assert res.exit_code == 2 and len(res.stderr.splitlines()) == 1, res.stderr
     assert "no output replaced" in res.stderr and len(calls) == 6 + 3  # + 3 restorations
     assert {p.name: p.read_text() for p in tmp_path.iterdir() if p.name != "g.csv"} == olds
+
+
+def test_an_interruption_after_the_commit_says_the_outputs_were_written(tmp_path):
+    """SIGTERM after the outputs were renamed into place (while the command still
+    prints): the line says so, never "no output written"; the new file is whole."""
+    import signal
+    import subprocess
+    import sys
+    import textwrap
+    import time
+    from pathlib import Path
+
+    script = textwrap.dedent(
+        f"""
+        import sys, time, click
+        from pbsensor.cli import safety
+        from pbsensor.io.atomic import write_atomic
+
+        @click.command()
+        @click.option("-o", "output")
+        def slow(output):
+            with safety.guard(outputs={{"-o": output}}):
+                write_atomic(output, "new\\n")
+            open({str(tmp_path / "committed")!r}, "w").close()
+            time.sleep(60)
+
+        safety.run(slow.main, sys.argv[1:], "slow", None, {{}})
+        """
+    )
+    out = tmp_path / "out.txt"
+    out.write_text("old\n")
+    p = subprocess.Popen(
+        [sys.executable, "-c", script, "-o", str(out)],
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])},
+    )
+    for _ in range(600):
+        if (tmp_path / "committed").exists():
+            break
+        time.sleep(0.05)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143
+    assert err.splitlines() == ["Error: interrupted by SIGTERM; 1 output(s) already written"]
+    assert out.read_text() == "new\n"
+    assert sorted(os.listdir(tmp_path)) == ["committed", "out.txt"]

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..errors import GcpError, Interrupted, PbsensorError
 from ..io.atomic import remove_live_temporaries
-from ..io.outputs import OutputGuard
+from ..io.outputs import COMMITTED, OutputGuard
 from .words import in_cli_words
 
 __all__ = ["run", "guard", "files", "one_line", "strict_numbers", "check_degree"]
@@ -277,6 +277,7 @@ def run(main, args, prog_name, complete_var, extra) -> None:
 
     debug = bool(os.environ.get("PBSENSOR_TRACEBACK"))
     status = 0
+    COMMITTED.clear()
     with warnings.catch_warnings(), _signals():
         warnings.showwarning = _showwarning
         warnings.simplefilter("default")
@@ -293,7 +294,8 @@ def run(main, args, prog_name, complete_var, extra) -> None:
         except Interrupted as exc:
             remove_live_temporaries()
             name = _SIGNAL_NAMES.get(exc.signum, str(exc.signum))
-            _error(f"interrupted by {name}; no output written")
+            written = f"{len(COMMITTED)} output(s) already written" if COMMITTED else ""
+            _error(f"interrupted by {name}; {written or 'no output written'}")
             status = 128 + exc.signum
         except KeyboardInterrupt:  # SIGINT outside our handler (e.g. a C extension)
             remove_live_temporaries()

@@ -55,7 +55,12 @@ from typing import Any, Iterable, List, Mapping, Optional, Set, Tuple, Union
 from ..errors import InputError
 from . import atomic
 
-__all__ = ["OutputGuard", "same_file"]
+__all__ = ["OutputGuard", "same_file", "COMMITTED"]
+
+#: targets whose new content a guard has committed (renamed into place) in this
+#: process; the command line clears it before a command, and an interruption after a
+#: commit says the outputs were written instead of "no output written"
+COMMITTED: List[str] = []
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -212,6 +217,7 @@ def _commit(pending: List[Tuple[Path, Path]]) -> None:
         ) from None
     for backup, _ in backups:
         _remove(backup)
+    COMMITTED.extend(str(t) for t in done)
     _release_signals(blocked)
 
 
