@@ -378,17 +378,56 @@ def ground_only(z: Any) -> np.ndarray:
         return np.where((z >= H_MIN_M) & (z <= H_MAX_M), z, np.nan)
 
 
+def crs_of_dem(ds: Any, dem: Any, dem_crs: Any = None) -> str:
+    """The CRS (WKT) of the open DEM ``ds``: its own, or ``dem_crs`` for a DEM that has
+    none.  A DEM without CRS and no ``dem_crs`` is refused, never guessed as lon/lat;
+    a ``dem_crs`` that contradicts the DEM's own CRS is refused too."""
+    given = None
+    if dem_crs is not None:
+        # pyproj: loaded on first use (only CRS work needs it), keeps `import pbsensor` light
+        from pyproj import CRS
+        from pyproj.exceptions import CRSError
+
+        try:
+            given = CRS.from_user_input(str(dem_crs))
+        except CRSError:
+            raise InputError(
+                f"unknown CRS {str(dem_crs)[:60]!r} given for the DEM", path=dem, field="crs"
+            ) from None
+    if ds.crs is None:
+        if given is None:  # never guessed as lon/lat
+            raise InputError(
+                "DEM has no CRS (give its CRS, or assign one, e.g. gdal_edit.py -a_srs)",
+                path=dem,
+            )
+        return given.to_wkt()
+    own = ds.crs.to_wkt()
+    if given is not None:
+        from pyproj import CRS  # pyproj: as above, only CRS work needs it
+
+        if not CRS.from_user_input(own).equals(given, ignore_axis_order=True):
+            raise InputError(
+                f"DEM has its own CRS ({CRS.from_user_input(own).name}), not the one given "
+                f"({given.name}); a CRS is given only for a DEM without one",
+                path=dem,
+                field="crs",
+            )
+    return own
+
+
 def read_dem(
     path: Any,
     bounds_lonlat: Optional[Tuple[float, float, float, float]] = None,
     *,
     margin_px: int = 2,
     geoid: Any = None,
+    dem_crs: Any = None,
 ) -> DemGrid:
     """Read a DEM raster (band 1) as a :class:`DemGrid`, only the window around
     ``bounds_lonlat = (lon_min, lat_min, lon_max, lat_max)`` (widened by ``margin_px``
     pixels) when given, with heights converted to heights above the ellipsoid when the
-    file's CRS (or ``geoid``) says they refer to a geoid.
+    file's CRS (or ``geoid``) says they refer to a geoid.  ``dem_crs`` is the DEM's CRS
+    when the file has none (a DEM without CRS is never guessed as lon/lat).
 
     Raises
     ------
@@ -407,10 +446,7 @@ def read_dem(
     except (RasterioIOError, OSError) as exc:
         raise InputError(f"cannot open DEM: {str(exc).splitlines()[0]}", path=path) from None
     with ds:
-        if ds.crs is None:
-            # never guessed as lon/lat
-            raise InputError("DEM has no CRS (assign one, e.g. gdal_edit.py -a_srs)", path=path)
-        crs = CRS.from_user_input(ds.crs.to_wkt())
+        crs = CRS.from_user_input(crs_of_dem(ds, path, dem_crs))
         horiz = crs.sub_crs_list[0] if crs.is_compound else crs
         tr = ds.transform
         if bounds_lonlat is None:
