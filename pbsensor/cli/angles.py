@@ -11,6 +11,7 @@ from ..io.points_csv import format_points_csv, read_points_csv, read_text
 from ..io.rpc_files import read_rpc
 from ..io.scene import load_scene
 from .options import FiniteFloat, emit, output_option
+from .safety import files
 from .sources import load_source, model_of, source_options
 
 
@@ -33,6 +34,16 @@ from .sources import load_source, model_of, source_options
 )
 @output_option
 @click.argument("input_path", metavar="[INPUT]", required=False, default=None)
+@files(
+    inputs={
+        "--scene": "scene_path",
+        "--rpc": "rpc_path",
+        "--scene2": "scene2_path",
+        "--rpc2": "rpc2_path",
+        "INPUT": "input_path",
+    },
+    outputs={"-o": "output"},
+)
 def angles(scene_path, rpc_path, scene2_path, rpc2_path, height_m, output, input_path):
     """View angles of the line of sight (like rpcm angle).
 

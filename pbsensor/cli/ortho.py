@@ -9,6 +9,7 @@ import click
 from ..gis.ortho import RESAMPLINGS, orthorectify
 from ..io.atomic import check_writable
 from .options import FiniteFloat
+from .safety import files
 from .sources import load_source, size_option, sized_rpc, source_options
 
 
@@ -61,6 +62,10 @@ from .sources import load_source, size_option, sized_rpc, source_options
     required=True,
     metavar="OUT.TIF",
     help="The orthoimage to write (atomically).",
+)
+@files(
+    inputs={"IMAGE": "image", "--scene": "scene_path", "--rpc": "rpc_path", "--dem": "dem"},
+    outputs={"-o": "output"},
 )
 def ortho(
     image, scene_path, rpc_path, size, dem, res, crs, resampling, nodata, cog, threads, output

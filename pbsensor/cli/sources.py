@@ -31,8 +31,9 @@ def source_options(f):
         "scene_path",
         default=None,
         metavar="demo|FILE",
-        help="Scene JSON file, or 'demo' for the built-in Pléiades scene (the default "
-        "when no --rpc is given).",
+        help="Scene JSON, product metadata file (WorldView .XML, DIMAP DIM_*.XML, SPOT "
+        "METADATA.DIM), or 'demo' for the built-in Pléiades scene (the default when no "
+        "--rpc is given).",
     )(f)
 
 

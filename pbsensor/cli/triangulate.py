@@ -9,6 +9,7 @@ from ..io.points_csv import format_points_csv, read_points_csv, read_text
 from ..io.rpc_files import read_rpc
 from ..io.scene import load_scene
 from .options import emit, output_option, report_failures
+from .safety import files
 
 
 def _view(scene_path, rpc_path, which):
@@ -24,6 +25,16 @@ def _view(scene_path, rpc_path, which):
 @click.option("--rpc2", "rpc2", default=None, metavar="FILE", help="Second view (RPC).")
 @output_option
 @click.argument("input_path", metavar="[INPUT]", required=False, default="-")
+@files(
+    inputs={
+        "--scene1": "scene1",
+        "--rpc1": "rpc1",
+        "--scene2": "scene2",
+        "--rpc2": "rpc2",
+        "INPUT": "input_path",
+    },
+    outputs={"-o": "output"},
+)
 def triangulate(scene1, rpc1, scene2, rpc2, output, input_path):
     """Triangulate matched image points of two views.
 

@@ -32,6 +32,10 @@ INPUT_ROLES = {
     "--gcp": "gcp",
     "--check": "gcp",
     "--rpc": "rpc",
+    "--scene1": "scene",
+    "--scene2": "scene",
+    "--rpc1": "rpc",
+    "--rpc2": "rpc",
     "--dem": "dem",
     "--image": "raster",
     "--into": "raster",
@@ -56,6 +60,8 @@ BASELINE: Dict[str, List[str]] = {
     "rpc": ["--scene", "<scene>", "-o", "out_RPC.TXT"],
     "footprint": ["--scene", "<scene>", "-o", "out.geojson"],
     "geoloc": ["--scene", "<scene>", "--step", "2048", "-o", "out.vrt"],
+    "ortho": ["<raster>", "--scene", "<scene>", "--res", "200", "-o", "out.tif"],
+    "triangulate": ["--scene1", "<stereo_a>", "--scene2", "<stereo_b>", "<matches>", "-o", "o.csv"],
 }
 
 #: more baselines of a command (another mode): label -> (command, arguments)
@@ -80,6 +86,8 @@ ROLE_FOR = {
     ("bundle", "--scene"): "kepler",
     ("bundle", "--gcp"): "gcp35",
     ("bundle", "--check"): "gcp35",
+    ("triangulate", "--scene1"): "stereo_a",
+    ("triangulate", "--scene2"): "stereo_b",
 }
 
 # -- hostile files ----------------------------------------------------------------
@@ -315,6 +323,9 @@ SUFFIX = {
     "dem": ".tif",
     "raster": ".tif",
     "raster_rpc": ".tif",
+    "stereo_a": ".json",
+    "stereo_b": ".json",
+    "matches": ".csv",
 }
 
 
@@ -368,7 +379,7 @@ def build_library(lib: Path) -> Path:
 
     import pbsensor
     from pbsensor.io.rpc_files import write_rpc, write_rpc_into_raster
-    from pbsensor.io.scene import save_scene
+    from pbsensor.io.scene import save_scene, scene_from_dict, scene_to_dict
 
     lib.mkdir(parents=True, exist_ok=True)
     demo = pbsensor.load_scene("demo")
@@ -420,6 +431,24 @@ def build_library(lib: Path) -> Path:
     ):
         pass
     shutil.copyfile(lib / "raster.tif", lib / "raster_rpc.tif")
+    # a stereo pair (10 deg forward and backward) and matched points, for triangulate
+    d = scene_to_dict(demo)
+    for name, pitch, dpos in (("stereo_a", 10.0, -1.0), ("stereo_b", -10.0, 1.21)):
+        orbit = {**d["orbit"], "initial_position_deg": 180.0 + dpos}
+        att = {"guidance": {**d["attitude"]["guidance"], "pitch_deg": pitch}}
+        save_scene(scene_from_dict({**d, "orbit": orbit, "attitude": att}), lib / f"{name}.json")
+    sa = pbsensor.load_scene(lib / "stereo_a.json")
+    sb = pbsensor.load_scene(lib / "stereo_b.json")
+    ra, ca = np.array([10000.0, 20000.0]), np.array([8000.0, 21000.0])
+    lon_m, lat_m = sa.model.localize(ra, ca, 321.0)
+    rb, cb = sb.model.project(lon_m, lat_m, 321.0)
+    (lib / "matches.csv").write_text(
+        "id,row1,col1,row2,col2\n"
+        + "".join(
+            f"p{k},{float(ra[k])!r},{float(ca[k])!r},{float(rb[k])!r},{float(cb[k])!r}\n"
+            for k in range(2)
+        )
+    )
     write_rpc_into_raster(rpc, lib / "raster_rpc.tif")
     for role, table in HOSTILE.items():
         for name, make in table.items():
