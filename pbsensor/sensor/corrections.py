@@ -43,11 +43,13 @@ each iteration gains ~5 digits).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, Optional
 
 import numpy as np
 
 __all__ = [
     "RayCorrections",
+    "CorrectionField",
     "ray_corrections_from_dict",
     "LIGHT_SPEED_M_S",
     "EARTH_ROTATION_RAD_S",
@@ -186,3 +188,164 @@ class RayCorrections:
 
 def ray_corrections_from_dict(d: dict) -> RayCorrections:
     return RayCorrections(bool(d.get("aberration", False)), bool(d.get("refraction", False)))
+
+
+class CorrectionField:
+    """The ray corrections tabulated as offsets of the camera's chart ratios.
+
+    A corrected ray of pixel (row, col) at ground height ``h`` is ``e_z + (a + da)
+    e_along + (b + db) e_across`` where ``a, b`` are the camera's ratios of ``col`` and
+    ``(da, db)(row, col, h)`` (rad, tens of µrad) is smooth: the field holds both as
+    polynomials in the scaled variables ``x, y, z`` in [-1, 1] of a box ``[r0, r1] x
+    [c0, c1] x [h0, h1]``, fitted by least squares on a Chebyshev grid of exact values,
+    pruned of the terms whose sum stays below ``prune`` (rad; ``|x^i y^j z^k| <= 1`` in
+    the box, so that is a bound) and checked against exact values at the box's corners,
+    edges and random points (:attr:`error_rad`, the largest difference seen).  Points
+    outside the box are the caller's to evaluate exactly (:meth:`inside`).
+
+    Parameters
+    ----------
+    box : ((r0, r1), (c0, c1), (h0, h1))
+    terms_a, terms_b : sequences of ``(i, j, k, coefficient)``
+    error_rad : float
+        Largest difference from the exact offsets found at the check points.
+    """
+
+    def __init__(self, box, terms_a, terms_b, error_rad=np.nan):
+        self.box = tuple((float(lo), float(hi)) for lo, hi in box)
+        self._mid = np.array([0.5 * (lo + hi) for lo, hi in self.box])
+        self._inv = np.array([2.0 / (hi - lo) for lo, hi in self.box])
+        self.terms_a = tuple((int(i), int(j), int(k), float(c)) for i, j, k, c in terms_a)
+        self.terms_b = tuple((int(i), int(j), int(k), float(c)) for i, j, k, c in terms_b)
+        self.error_rad = float(error_rad)
+        pairs = sorted({(i, j) for i, j, _, _ in self.terms_a + self.terms_b})
+        self._pairs = pairs
+        self._kmax = max([k for _, _, k, _ in self.terms_a + self.terms_b] + [0])
+
+    def lipschitz(self):
+        """Bounds on ``|d(da, db)/d row|`` and ``|d(da, db)/d col|`` over the box
+        (rad per row, per column: ``|x^i| <= 1`` there)."""
+        out = []
+        for axis in (0, 1):
+            b = max(
+                sum(abs(c) * (t[axis]) for *t, c in terms) for terms in (self.terms_a, self.terms_b)
+            )
+            out.append(b * self._inv[axis])
+        return out[0], out[1]
+
+    @property
+    def n_terms(self) -> int:
+        return len(self.terms_a) + len(self.terms_b)
+
+    @classmethod
+    def fit(cls, exact, box, degrees, prune, n_check=4000, seed=0):
+        """Fit ``exact(rows, cols, h) -> (da, db)`` over ``box`` with ``degrees`` =
+        ``(row, col, h)`` polynomial degrees; see the class notes."""
+        nodes = [np.cos(np.pi * (np.arange(d + 3) + 0.5) / (d + 3))[::-1] for d in degrees]
+        grid = [g.ravel() for g in np.meshgrid(*nodes, indexing="ij")]
+        pts = [0.5 * ((hi - lo) * g + lo + hi) for g, (lo, hi) in zip(grid, box)]
+        da, db = exact(*pts)
+        # the least squares of a tensor grid: the Kronecker product of the 1-D ones
+        P = [np.linalg.pinv(np.vander(x, d + 1, increasing=True)) for x, d in zip(nodes, degrees)]
+        shape = tuple(x.size for x in nodes)
+        ijk = [
+            (i, j, k)
+            for i in range(degrees[0] + 1)
+            for j in range(degrees[1] + 1)
+            for k in range(degrees[2] + 1)
+        ]
+        terms = []
+        for v in (da, db):
+            coef = np.einsum("ia,jb,kc,abc->ijk", *P, v.reshape(shape)).ravel()
+            order = np.argsort(np.abs(coef))
+            dropped = np.cumsum(np.abs(coef[order]))
+            keep = np.sort(order[dropped > prune])
+            terms.append([ijk[t] + (coef[t],) for t in keep])
+        field = cls(box, terms[0], terms[1])
+        # check: the corners, the midpoints of edges and faces, and random points
+        q = np.array([0.0, 0.5, 1.0])
+        corners = [g.ravel() for g in np.meshgrid(q, q, q, indexing="ij")]
+        rng = np.random.default_rng(seed)
+        unit = [np.concatenate([cq, rng.random(n_check)]) for cq in corners]
+        cp = [lo + (hi - lo) * u for u, (lo, hi) in zip(unit, box)]
+        ea, eb = exact(*cp)
+        fa, fb = field(*cp)
+        field.error_rad = float(max(np.abs(fa - ea).max(), np.abs(fb - eb).max()))
+        return field
+
+    def inside(self, rows, cols, h):
+        (r0, r1), (c0, c1), (h0, h1) = self.box
+        return (rows >= r0) & (rows <= r1) & (cols >= c0) & (cols <= c1) & (h >= h0) & (h <= h1)
+
+    def clip(self, rows, cols, h):
+        """The points moved onto the box (to evaluate the field anywhere, bounded)."""
+        (r0, r1), (c0, c1), (h0, h1) = self.box
+        return np.clip(rows, r0, r1), np.clip(cols, c0, c1), np.clip(h, h0, h1)
+
+    def all_inside(self, rows: np.ndarray, cols: np.ndarray, h: Any) -> bool:
+        (r0, r1), (c0, c1), (h0, h1) = self.box
+        h = np.asarray(h, dtype=float)
+        return bool(
+            rows.min() >= r0
+            and rows.max() <= r1
+            and cols.min() >= c0
+            and cols.max() <= c1
+            and h.min() >= h0
+            and h.max() <= h1
+        )
+
+    def __call__(self, rows, cols, h):
+        """``(da, db)`` at points of the box (rad, arrays like ``rows``)."""
+        rows = np.asarray(rows, dtype=float)
+        n = rows.shape
+        x = rows - self._mid[0]
+        x *= self._inv[0]
+        y = np.asarray(cols, dtype=float) - self._mid[1]
+        y *= self._inv[1]
+        h = np.asarray(h, dtype=float)
+        const_h = h.size == 1 or bool(h.ndim and h.min() == h.max())
+        # monomials x^i y^j of the pairs in use ((0, 0) is 1: no array)
+        xp = [np.ones(n), x]
+        yp = [np.ones(n), y]
+        for _ in range(2, max([i for i, _ in self._pairs] + [0]) + 1):
+            xp.append(xp[-1] * x)
+        for _ in range(2, max([j for _, j in self._pairs] + [0]) + 1):
+            yp.append(yp[-1] * y)
+        mono = {
+            (i, j): (xp[i] * yp[j] if i and j else (xp[i] if i else yp[j]))
+            for i, j in self._pairs
+            if i or j
+        }
+        tmp = np.empty(n)
+        if const_h:
+            z0 = (float(h.flat[0]) - self._mid[2]) * self._inv[2]
+        else:
+            z = np.broadcast_to(h, n) - self._mid[2]
+            z *= self._inv[2]
+        out = []
+        for terms in (self.terms_a, self.terms_b):
+            coef: dict = {}
+            if const_h:  # the z polynomial of each pair is a number
+                for i, j, k, c in terms:
+                    coef[(i, j)] = coef.get((i, j), 0.0) + c * z0**k
+                acc = np.full(n, coef.pop((0, 0), 0.0))
+                for p, c in coef.items():
+                    np.multiply(mono[p], c, out=tmp)
+                    acc += tmp
+                out.append(acc)
+                continue
+            # Horner in z: acc = sum_k z^k Q_k(x, y)
+            acc = np.zeros(n)
+            for k in range(self._kmax, -1, -1):
+                if k < self._kmax:
+                    acc *= z
+                for i, j, kk, c in terms:
+                    if kk != k:
+                        continue
+                    if i or j:
+                        np.multiply(mono[(i, j)], c, out=tmp)
+                        acc += tmp
+                    else:
+                        acc += c
+            out.append(acc)
+        return out[0], out[1]

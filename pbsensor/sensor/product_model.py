@@ -48,7 +48,12 @@ from ..enums import Status
 from ..geodesy.lon import wrap_lon_deg
 from ..geodesy.wgs84 import WGS84Earth
 from ..platforms.ephemeris import StateVectorEphemeris
-from .corrections import RayCorrections, ground_factor, ray_corrections_from_dict
+from .corrections import (
+    CorrectionField,
+    RayCorrections,
+    ground_factor,
+    ray_corrections_from_dict,
+)
 from .line_of_sight import line_of_sight_from_dict
 from .line_timing import line_timing_from_dict
 from .model import _quadratic_cells
@@ -63,11 +68,15 @@ _EZ = (9, 10, 11)
 _QX, _QY, _QZ = 12, 13, 14
 _V = (15, 16, 17)
 _HK, _RL, _P2 = 18, 19, 20
-_NCOL = 21
+_TA, _TB = 21, 22  # the corrections' ratio offsets at the reference column and height
+_NCOL = 23
 _LOC = tuple(range(12))  # S, axes
 _PRJ = tuple(range(15))  # S, axes, e.S
 _COR = tuple(range(15, 21))  # V, H, R_loc, p2
-_ALL = tuple(range(_NCOL))
+_ALL = tuple(range(21))  # every per-row quantity of the exact formulas
+_T = (_TA, _TB)
+_LOC_F = _LOC + _T  # what a localize with the correction field needs
+_PRJ_F = _PRJ + _T  # and a project
 _LOC_COR = _LOC + _COR  # what a corrected localize needs
 _COR_IN_ALL = [0, 1, 2, 15, 16, 17, 18, 19, 20]  # S, V, H, R_loc, p2
 
@@ -75,6 +84,12 @@ _CHUNK = 1 << 14
 _POS_TOL_M = 1e-6
 _DIR_TOL = 1e-12
 _MIN_STEP = 0.5  # rows: cells never shorter (unless between two breakpoints)
+# the tabulated ray corrections (CorrectionField): heights (m) and image margins (a
+# fraction of the size) of the box; the bound on the field's error, in pixels
+_FIELD_H_M = (-1000.0, 10000.0)
+_FIELD_MARGIN = 0.05
+_FIELD_TOL_PX = 1e-5
+_FIELD_DEGREES = ((2, 2, 4), (3, 3, 6), (4, 4, 8))
 
 
 class _Table:
@@ -188,7 +203,7 @@ class _Table:
             exact = model._exact_columns(self.edges[k] + q * self.size[k])
             approx = T[0][:, k] + q * (T[1][:, k] + q * T[2][:, k])
             worst = np.maximum(worst, np.abs(exact - approx).max(axis=1))
-        return worst[list(_S)].max(), worst[3:12].max()
+        return worst[list(_S)].max(), max(worst[3:12].max(), worst[_TA], worst[_TB])
 
 
 def _quad_root(H0, H1, H2):
@@ -294,6 +309,13 @@ class ProductModel:
     def with_corrections(self, aberration: bool, refraction: bool) -> "ProductModel":
         return dataclasses.replace(self, corrections=RayCorrections(aberration, refraction))
 
+    def with_exact_corrections(self) -> "ProductModel":
+        """The same model evaluating the corrections' closed forms at every point
+        instead of their :attr:`correction_field` (slower; the field's reference)."""
+        m = dataclasses.replace(self)
+        m._cache["field"] = None
+        return m
+
     # -- exact evaluation --------------------------------------------------
     def attitude_matrix(self, t):
         """``M(t)`` body -> ECEF (``t.shape + (3, 3)``), the correction included."""
@@ -325,6 +347,10 @@ class ProductModel:
         out[_HK] = H * 1e-3
         out[_RL] = np.sqrt((out[0:3] ** 2).sum(axis=0)) - H
         out[_P2] = np.power(0.8540, out[_HK] - 11.0)
+        out[_TA] = out[_TB] = 0.0
+        if self.corrections.any:
+            cref = np.full(rows.size, 0.5 * (self.n_cols - 1))
+            out[_TA], out[_TB] = self._offsets_of(out, cref, np.zeros(rows.size))
         return out
 
     # -- validity and the row table ------------------------------------------
@@ -404,6 +430,80 @@ class ProductModel:
         self._cache["table"] = best
         return best  # type: ignore[return-value]
 
+    # -- the tabulated corrections -------------------------------------------
+    def _exact_offsets(self, rows, cols, h):
+        """``(da, db)``: the chart-ratio offsets of the exact corrections (the row
+        table's axes, :meth:`RayCorrections.apply`) at ``(rows, cols, h)``."""
+        rows = np.asarray(rows, dtype=float)
+        cols = np.asarray(cols, dtype=float)
+        h = np.broadcast_to(np.asarray(h, dtype=float), rows.shape)
+        return self._offsets_of(self._interp(rows, _ALL), cols, h)
+
+    def _field_target(self, rows, cols, h):
+        """What the :attr:`correction_field` holds: the exact offsets less the row
+        table's ``(T_a, T_b)(row)`` (the offsets at the reference column and height,
+        which carry the attitude's jitter)."""
+        da, db = self._exact_offsets(rows, cols, h)
+        t = self._interp(np.asarray(rows, dtype=float), _T)
+        return da - t[0], db - t[1]
+
+    def _offsets_of(self, vals, cols, h):
+        """:meth:`_exact_offsets` from the per-row quantities ``vals``."""
+        g = self._directions(vals, cols, h)
+        E = np.stack([vals[3:6], vals[6:9], vals[9:12]], axis=-1).transpose(1, 0, 2)
+        k = np.linalg.solve(E, g.T[:, :, None])[:, :, 0]  # g = k0 e_al + k1 e_ac + k2 e_z
+        a, b = self.camera.ratios(cols)
+        return k[:, 0] / k[:, 2] - a, k[:, 1] / k[:, 2] - b
+
+    @property
+    def pixel_angle_rad(self) -> float:
+        """Smallest angle a pixel subtends from the camera (along or across, at
+        sample points of the image, h = 0): the unit of the field's bound."""
+        v = self._cache.get("pixel_angle")
+        if v is None:
+            rr = np.linspace(0.0, self.n_rows - 2.0, 5) if self.n_rows > 1 else np.zeros(1)
+            cc = np.linspace(0.0, self.n_cols - 2.0, 5) if self.n_cols > 1 else np.zeros(1)
+            R, Cc = (g.ravel() for g in np.meshgrid(rr, cc, indexing="ij"))
+            rows = np.concatenate([R, R + 1.0, R])
+            cols = np.concatenate([Cc, Cc, Cc + 1.0])
+            vals = self._interp(rows, _ALL)
+            d = self._directions(vals, cols, 0.0 * rows)
+            X, _ = self.earth.intersect(vals[0:3], d, 0.0)
+            m = R.size
+            rng = np.sqrt(((X[:, :m] - vals[0:3, :m]) ** 2).sum(axis=0))
+            steps = [
+                np.sqrt(((X[:, k * m : (k + 1) * m] - X[:, :m]) ** 2).sum(axis=0)) for k in (1, 2)
+            ]
+            v = float(np.nanmin(np.minimum(steps[0], steps[1]) / rng))
+            self._cache["pixel_angle"] = v
+        return v
+
+    @property
+    def correction_field(self) -> Optional[CorrectionField]:
+        """The corrections as a :class:`CorrectionField` over the image (+5 %) and
+        heights -1 to 10 km, bound ``_FIELD_TOL_PX`` pixel (None: corrections off, or
+        no polynomial meets the bound: the exact formulas are then used everywhere)."""
+        if "field" in self._cache:
+            return self._cache["field"]
+        field_ = None
+        if self.corrections.any:
+            v0, v1 = self.valid_rows
+            mr, mc = _FIELD_MARGIN * self.n_rows, _FIELD_MARGIN * self.n_cols
+            box = (
+                (max(-mr, v0), min(self.n_rows - 1 + mr, v1)),
+                (-mc, self.n_cols - 1 + mc),
+                _FIELD_H_M,
+            )
+            tol = _FIELD_TOL_PX * self.pixel_angle_rad
+            if box[0][1] > box[0][0] and np.isfinite(tol) and tol > 0:
+                for deg in _FIELD_DEGREES:
+                    f = CorrectionField.fit(self._field_target, box, deg, 0.1 * tol)
+                    if f.error_rad <= tol:
+                        field_ = f
+                        break
+        self._cache["field"] = field_
+        return field_
+
     def _flag_out_of_range(self, rows, status):
         v0, v1 = self.valid_rows
         with np.errstate(invalid="ignore"):
@@ -435,7 +535,7 @@ class ProductModel:
         )
         shape = row.shape
         r, c, hf = row.ravel(), col.ravel(), hh.ravel()
-        vals = self._exact_columns(r) if exact else self._interp(r, tuple(range(_NCOL)))
+        vals = self._exact_columns(r) if exact else self._interp(r, _ALL)
         d = self._directions(vals, c, hf)
         d /= np.sqrt((d * d).sum(axis=0))
         return vals[0:3].T.reshape(shape + (3,)), d.T.reshape(shape + (3,))
@@ -494,9 +594,30 @@ class ProductModel:
         if not np.isfinite(r.sum() + c.sum() + h.sum()):
             self._finite_subset(self._localize_chunk, (r, c, h), (lon_out, lat_out), st_out)
             return
-        cols = _LOC_COR if self.corrections.any else _LOC
-        vals = self._interp(r, cols)
-        d = self._directions(vals, c, h, cor=12)
+        field_ = self.correction_field if self.corrections.any else None
+        if self.corrections.any and field_ is None:
+            vals = self._interp(r, _LOC_COR)
+            d = self._directions(vals, c, h, cor=12)
+        else:
+            vals = self._interp(r, _LOC if field_ is None else _LOC_F)
+            a, b = self.camera.ratios(c)
+            out = None
+            if field_ is not None:
+                if field_.all_inside(r, c, h):
+                    da, db = field_(r, c, h)
+                else:
+                    out = ~field_.inside(r, c, h)
+                    da, db = field_(*field_.clip(r, c, h))
+                da += vals[12]
+                db += vals[13]
+                a = a + da
+                b = b + db
+            d = a * vals[3:6]
+            d += vals[9:12]
+            d += b * vals[6:9]
+            if out is not None and out.any():  # outside the field's box: exact
+                vo = self._interp(r[out], _LOC_COR)
+                d[:, out] = self._directions(vo, c[out], h[out], cor=12)
         X, st = self.earth.intersect(vals[0:3], d, h)
         self.earth.surface_lonlat_deg(X, h, out=(lon_out, lat_out))
         if st.any() or not np.isfinite(lon_out).all():
@@ -557,14 +678,16 @@ class ProductModel:
             self._cache["valid_cells"] = vc
         return vc
 
-    def _solve_cells(self, X, i, C, a, tol_px, max_iter, cols):
+    def _solve_cells(self, X, i, C, a, tol_px, max_iter, cols, da=None, db=None):
         """Cells and fractions where ``X`` (3, m) lies in the view of the camera.
 
         ``i`` are the starting cells and ``C`` their coefficients ``(3, len(cols), m)``
         (updated in place when a point moves to another cell).  Returns ``(i, f, gy,
         gz, code)``: ``gy``, ``gz`` the across and boresight components of ``X - S`` in
         the chart frame, ``code`` 0 (converged), ``NOT_CONVERGED`` or ``OUT_OF_RANGE``
-        (the solution lies outside the data span).
+        (the solution lies outside the data span).  ``da``, ``db`` (per point, optional)
+        offset the camera's ratios (the tabulated corrections): the target along-ratio
+        is ``a(col) + da`` with ``col`` the column of the across-ratio ``gy / gz - db``.
         """
         tab = self.table
         cam = self.camera
@@ -587,6 +710,9 @@ class ProductModel:
             G -= Ca[:, 12:15].transpose(1, 0, 2)
             Gx, Gy, Gz = G[0], G[1], G[2]
             aa = a if act is None else a[act]
+            if curved and da is not None:
+                da_act = da if act is None else da[act]
+                db_act = db if act is None else db[act]
             for _k in range(8 if curved else 1):
                 H = Gx - aa * Gz
                 f = _quad_root(H[0], H[1], H[2])
@@ -596,7 +722,10 @@ class ProductModel:
                 gy = Gy[0] + fc * (Gy[1] + fc * Gy[2])
                 gz = Gz[0] + fc * (Gz[1] + fc * Gz[2])
                 with np.errstate(invalid="ignore", divide="ignore"):
-                    a_new = cam.ratios(cam.col_of_across(gy / gz))[0]
+                    if da is None:
+                        a_new = cam.ratios(cam.col_of_across(gy / gz))[0]
+                    else:
+                        a_new = cam.ratios(cam.col_of_across(gy / gz - db_act))[0] + da_act
                 moved = np.abs(a_new - aa)
                 aa = a_new
                 if not np.any(moved > 1e-15):
@@ -666,15 +795,22 @@ class ProductModel:
         i, f = tab.locate(r0)
         i = np.clip(i, c_lo, c_hi)
         a0 = cam.ratios(np.array([0.5 * (cam.n_cols - 1)]))[0][0]
-        cols = _ALL if corr.any else _PRJ
-        C = tab.coeffs(self, i, cols)
+        field_ = self.correction_field if corr.any else None
+        db = None
         if not corr.any:
-            i, f, gy, gz, code = self._solve_cells(X, i, C, a0, tol_px, max_iter, cols)
-        else:
+            C = tab.coeffs(self, i, _PRJ)
+            i, f, gy, gz, code = self._solve_cells(X, i, C, a0, tol_px, max_iter, _PRJ)
+        elif field_ is None:
+            C = tab.coeffs(self, i, _ALL)
             i, f, gy, gz, code = self._project_corrected(X, h, i, f, C, a0, tol_px, max_iter)
+        else:
+            C = tab.coeffs(self, i, _PRJ_F)
+            i, f, gy, gz, code, db = self._project_field(
+                X, h, i, f, C, a0, tol_px, max_iter, field_
+            )
         row = tab.row(i, f)
         with np.errstate(invalid="ignore", divide="ignore"):
-            col = cam.col_of_across(gy / gz)
+            col = cam.col_of_across(gy / gz if db is None else gy / gz - db)
         st = code.astype(np.int8)
         # the ray must reach X from the camera's side: boresight component > 0, and
         # enter the surface at X (not leave it on the far side)
@@ -695,6 +831,95 @@ class ProductModel:
         row_out[:] = row
         col_out[:] = col
         st_out[:] = st
+
+    def _project_field(self, X, h, i, f, C, a0, tol_px, max_iter, field_):
+        """The corrected projection with the tabulated corrections: solve for the
+        observed ratios ``a(col) + da``, ``b + db`` of the geometric direction, the
+        offsets ``(T_a, T_b)(row) + field(row, col, h)`` taken where the last pass left
+        the point (they change by ~1e-5 px per pixel moved: two passes converge);
+        points ending outside the field's box take the exact path
+        (:meth:`_project_corrected`).  ``C`` holds the columns ``_PRJ_F``."""
+        tab = self.table
+        cam = self.camera
+        m = X.shape[1]
+        unit = 1.0 / self.pixel_angle_rad  # px per rad (the smallest pixel: an upper bound)
+        # a point moving by 1 px changes the field by at most `lip` px (~1e-7)
+        lip = unit * max(field_.lipschitz())
+        col_mid = np.full(m, 0.5 * (cam.n_cols - 1))
+
+        def offsets(Cs, fs, rows, cols, hs):
+            pa, pb = field_(*field_.clip(rows, cols, hs))
+            pa += Cs[0, 15] + fs * (Cs[1, 15] + fs * Cs[2, 15])
+            pb += Cs[0, 16] + fs * (Cs[1, 16] + fs * Cs[2, 16])
+            return pa, pb
+
+        f = np.clip(f, 0.0, 1.0)
+        da, db = offsets(C, f, tab.row(i, f), col_mid, h)
+        i, f, gy, gz, code = self._solve_cells(X, i, C, a0 + da, tol_px, max_iter, _PRJ_F, da, db)
+        act = None  # None: every point
+        for _ in range(max_iter):
+            sel = slice(None) if act is None else act
+            fs = f[sel]
+            rows = tab.row(i[sel], fs)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                cols = cam.col_of_across(gy[sel] / gz[sel] - db[sel])
+            ok = code[sel] == 0
+            Cs = C if act is None else C[:, :, act]
+            na, nb = offsets(
+                Cs, np.where(ok, fs, 0.0), np.where(ok, rows, 0.0), np.where(ok, cols, 0.0), h[sel]
+            )
+            # the next pass moves the point by the change of the offsets (px)
+            moved = np.maximum(np.abs(na - da[sel]), np.abs(nb - db[sel])) * unit
+            da[sel] = na
+            db[sel] = nb
+            go = ok & (moved > 0.1 * tol_px)
+            idx = np.arange(m) if act is None else act
+            act = idx[go]
+            if act.size == 0:
+                break
+            # T(row) is exact in the cell: only the field's change moves the point again
+            last = (lip + unit * self._t_slope()) * moved[go] < 0.1 * tol_px
+            if act.size > m // 2:  # most points: iterate them all (no gathers)
+                act = None
+                i, f, gy, gz, code = self._solve_cells(
+                    X, i, C, a0 + da, tol_px, max_iter, _PRJ_F, da, db
+                )
+                if last.all():
+                    break
+                continue
+            Ca = C[:, :, act]
+            ii, ff, yy, zz, cc = self._solve_cells(
+                X[:, act], i[act], Ca, a0 + da[act], tol_px, max_iter, _PRJ_F, da[act], db[act]
+            )
+            C[:, :, act] = Ca
+            i[act], f[act], gy[act], gz[act], code[act] = ii, ff, yy, zz, cc
+            if last.all():
+                break
+        # outside the box (or h outside its heights): the exact corrections
+        rows = tab.row(i, f)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cols = cam.col_of_across(gy / gz - db)
+        out = (code == 0) & ~field_.inside(rows, cols, h)
+        if out.any():
+            k = np.flatnonzero(out)
+            Co = tab.coeffs(self, i[k], _ALL)
+            ik, fk, yk, zk, ck = self._project_corrected(
+                X[:, k], h[k], i[k], f[k], Co, a0, tol_px, max_iter
+            )
+            C[:, :, k] = tab.coeffs(self, ik, _PRJ_F)
+            i[k], f[k], gy[k], gz[k], code[k] = ik, fk, yk, zk, ck
+            db[k] = 0.0
+        return i, f, gy, gz, code, db
+
+    def _t_slope(self) -> float:
+        """Largest ``|d(T_a, T_b)/d row|`` of the row table (rad per row)."""
+        v = self._cache.get("t_slope")
+        if v is None:
+            T = self.table.T.reshape(3, _NCOL, -1)
+            c1 = np.abs(T[1][[_TA, _TB]]) + 2.0 * np.abs(T[2][[_TA, _TB]])
+            v = float((c1 * self.table.inv_size[None, :]).max()) if self.table.n_cells else 0.0
+            self._cache["t_slope"] = v
+        return v
 
     def _project_corrected(self, X, h, i, f, C, a0, tol_px, max_iter):
         """The corrected projection: the fixed point on the apparent ground point."""
