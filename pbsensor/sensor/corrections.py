@@ -221,6 +221,8 @@ class CorrectionField:
         pairs = sorted({(i, j) for i, j, _, _ in self.terms_a + self.terms_b})
         self._pairs = pairs
         self._kmax = max([k for _, _, k, _ in self.terms_a + self.terms_b] + [0])
+        self._cm: Optional[np.ndarray] = None
+        self._lip: Optional[float] = None
 
     def lipschitz(self):
         """Bounds on ``|d(da, db)/d row|`` and ``|d(da, db)/d col|`` over the box
@@ -232,6 +234,15 @@ class CorrectionField:
             )
             out.append(b * self._inv[axis])
         return out[0], out[1]
+
+    @property
+    def lipschitz_max(self) -> float:
+        """``max(lipschitz())`` (rad per row or column), computed once."""
+        v = self._lip
+        if v is None:
+            v = max(self.lipschitz())
+            self._lip = v
+        return v
 
     @property
     def n_terms(self) -> int:
@@ -294,58 +305,61 @@ class CorrectionField:
             and h.max() <= h1
         )
 
+    def _matrix(self):
+        """``(2 (K + 1), P)`` coefficients: row ``t (K + 1) + k`` holds those of
+        ``z^k`` of offset ``t`` (a, b) for the monomial pairs ``self._pairs``."""
+        Cm = self._cm
+        if Cm is None:
+            K = self._kmax
+            pos = {p: q for q, p in enumerate(self._pairs)}
+            Cm = np.zeros((2 * (K + 1), len(self._pairs)))
+            for t, terms in enumerate((self.terms_a, self.terms_b)):
+                for i, j, k, c in terms:
+                    Cm[t * (K + 1) + k, pos[(i, j)]] += c
+            self._cm = Cm
+        return Cm
+
     def __call__(self, rows, cols, h):
         """``(da, db)`` at points of the box (rad, arrays like ``rows``)."""
         rows = np.asarray(rows, dtype=float)
         n = rows.shape
-        x = rows - self._mid[0]
+        x = (rows - self._mid[0]).ravel()
         x *= self._inv[0]
-        y = np.asarray(cols, dtype=float) - self._mid[1]
+        y = np.broadcast_to(np.asarray(cols, dtype=float), n).ravel() - self._mid[1]
         y *= self._inv[1]
         h = np.asarray(h, dtype=float)
         const_h = h.size == 1 or bool(h.ndim and h.min() == h.max())
-        # monomials x^i y^j of the pairs in use ((0, 0) is 1: no array)
-        xp = [np.ones(n), x]
-        yp = [np.ones(n), y]
+        # the monomials x^i y^j of the pairs in use, one row each
+        M = np.empty((len(self._pairs), x.size))
+        xp = [None, x]
+        yp = [None, y]
         for _ in range(2, max([i for i, _ in self._pairs] + [0]) + 1):
             xp.append(xp[-1] * x)
         for _ in range(2, max([j for _, j in self._pairs] + [0]) + 1):
             yp.append(yp[-1] * y)
-        mono = {
-            (i, j): (xp[i] * yp[j] if i and j else (xp[i] if i else yp[j]))
-            for i, j in self._pairs
-            if i or j
-        }
-        tmp = np.empty(n)
-        if const_h:
+        for q, (i, j) in enumerate(self._pairs):
+            if i and j:
+                np.multiply(xp[i], yp[j], out=M[q])
+            elif i or j:
+                M[q] = xp[i] if i else yp[j]
+            else:
+                M[q] = 1.0
+        Cm = self._matrix()
+        K = self._kmax
+        if const_h:  # the z polynomials are numbers
             z0 = (float(h.flat[0]) - self._mid[2]) * self._inv[2]
-        else:
-            z = np.broadcast_to(h, n) - self._mid[2]
-            z *= self._inv[2]
+            zk = z0 ** np.arange(K + 1)
+            C2 = np.stack([zk @ Cm[: K + 1], zk @ Cm[K + 1 :]])
+            Q = np.einsum("qp,pn->qn", C2, M)
+            return Q[0].reshape(n), Q[1].reshape(n)
+        z = np.broadcast_to(h, n).ravel() - self._mid[2]
+        z *= self._inv[2]
+        Q = np.einsum("qp,pn->qn", Cm, M)  # no BLAS: one pass over M
         out = []
-        for terms in (self.terms_a, self.terms_b):
-            coef: dict = {}
-            if const_h:  # the z polynomial of each pair is a number
-                for i, j, k, c in terms:
-                    coef[(i, j)] = coef.get((i, j), 0.0) + c * z0**k
-                acc = np.full(n, coef.pop((0, 0), 0.0))
-                for p, c in coef.items():
-                    np.multiply(mono[p], c, out=tmp)
-                    acc += tmp
-                out.append(acc)
-                continue
-            # Horner in z: acc = sum_k z^k Q_k(x, y)
-            acc = np.zeros(n)
-            for k in range(self._kmax, -1, -1):
-                if k < self._kmax:
-                    acc *= z
-                for i, j, kk, c in terms:
-                    if kk != k:
-                        continue
-                    if i or j:
-                        np.multiply(mono[(i, j)], c, out=tmp)
-                        acc += tmp
-                    else:
-                        acc += c
-            out.append(acc)
+        for t in range(2):
+            acc = Q[t * (K + 1) + K]
+            for k in range(K - 1, -1, -1):  # Horner in z
+                acc *= z
+                acc += Q[t * (K + 1) + k]
+            out.append(acc.reshape(n))
         return out[0], out[1]

@@ -805,8 +805,9 @@ class ProductModel:
             i, f, gy, gz, code = self._project_corrected(X, h, i, f, C, a0, tol_px, max_iter)
         else:
             C = tab.coeffs(self, i, _PRJ_F)
+            c0 = self.initial_projection.col(lon, lat, h)
             i, f, gy, gz, code, db = self._project_field(
-                X, h, i, f, C, a0, tol_px, max_iter, field_
+                X, h, i, f, C, a0, tol_px, max_iter, field_, c0
             )
         row = tab.row(i, f)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -832,7 +833,7 @@ class ProductModel:
         col_out[:] = col
         st_out[:] = st
 
-    def _project_field(self, X, h, i, f, C, a0, tol_px, max_iter, field_):
+    def _project_field(self, X, h, i, f, C, a0, tol_px, max_iter, field_, c0):
         """The corrected projection with the tabulated corrections: solve for the
         observed ratios ``a(col) + da``, ``b + db`` of the geometric direction, the
         offsets ``(T_a, T_b)(row) + field(row, col, h)`` taken where the last pass left
@@ -844,8 +845,7 @@ class ProductModel:
         m = X.shape[1]
         unit = 1.0 / self.pixel_angle_rad  # px per rad (the smallest pixel: an upper bound)
         # a point moving by 1 px changes the field by at most `lip` px (~1e-7)
-        lip = unit * max(field_.lipschitz())
-        col_mid = np.full(m, 0.5 * (cam.n_cols - 1))
+        lip = unit * field_.lipschitz_max
 
         def offsets(Cs, fs, rows, cols, hs):
             pa, pb = field_(*field_.clip(rows, cols, hs))
@@ -854,9 +854,12 @@ class ProductModel:
             return pa, pb
 
         f = np.clip(f, 0.0, 1.0)
-        da, db = offsets(C, f, tab.row(i, f), col_mid, h)
+        with np.errstate(invalid="ignore"):
+            c0 = np.where(np.isfinite(c0), c0, 0.5 * (cam.n_cols - 1))
+        da, db = offsets(C, f, tab.row(i, f), c0, h)
         i, f, gy, gz, code = self._solve_cells(X, i, C, a0 + da, tol_px, max_iter, _PRJ_F, da, db)
         act = None  # None: every point
+        newton = True
         for _ in range(max_iter):
             sel = slice(None) if act is None else act
             fs = f[sel]
@@ -879,6 +882,45 @@ class ProductModel:
                 break
             # T(row) is exact in the cell: only the field's change moves the point again
             last = (lip + unit * self._t_slope()) * moved[go] < 0.1 * tol_px
+            if newton and cam.along_is_constant:
+                # first pass: the point moves by <~0.01 px: one Newton step on the
+                # cell's quadratic for the new target (its error ~1e-12 px) instead of
+                # a new solve; the points it takes out of their cell are solved again
+                newton = False
+                if act.size > m // 2:  # most points: step them all (no gathers)
+                    act = np.arange(m)
+                    last = np.ones(m, dtype=bool)
+                    last[idx[go]] = (lip + unit * self._t_slope()) * moved[go] < 0.1 * tol_px
+                    Ca, Xa = C, X
+                else:
+                    Ca, Xa = C[:, :, act], X[:, act]
+                G = np.einsum("jakm,km->ajm", Ca[:, 3:12].reshape(3, 3, 3, -1), Xa)
+                G -= Ca[:, 12:15].transpose(1, 0, 2)
+                fa = f[act]
+                ta = a0 + da[act]
+                H0 = G[0][0] - ta * G[2][0]
+                H1 = G[0][1] - ta * G[2][1]
+                H2 = G[0][2] - ta * G[2][2]
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    f2 = fa - (H0 + fa * (H1 + fa * H2)) / (H1 + 2.0 * fa * H2)
+                stay = (f2 >= 0.0) & (f2 <= 1.0) & (code[act] == 0)
+                gy2 = G[1][0] + f2 * (G[1][1] + f2 * G[1][2])
+                gz2 = G[2][0] + f2 * (G[2][1] + f2 * G[2][2])
+                k = act[stay]
+                f[k], gy[k], gz[k] = f2[stay], gy2[stay], gz2[stay]
+                if not stay.all():
+                    k = act[~stay & (code[act] == 0)]
+                    Ca = C[:, :, k]
+                    ii, ff, yy, zz, cc = self._solve_cells(
+                        X[:, k], i[k], Ca, a0 + da[k], tol_px, max_iter, _PRJ_F, da[k], db[k]
+                    )
+                    C[:, :, k] = Ca
+                    i[k], f[k], gy[k], gz[k], code[k] = ii, ff, yy, zz, cc
+                if last.all():
+                    break
+                if act.size == m:
+                    act = None
+                continue  # the next pass checks every point that moved
             if act.size > m // 2:  # most points: iterate them all (no gathers)
                 act = None
                 i, f, gy, gz, code = self._solve_cells(
@@ -1061,7 +1103,8 @@ def product_model_from_dict(d: dict) -> ProductModel:
 
 
 class _InitialProjection:
-    """First guess of the row: least-squares quadratic in (lon, lat) at two heights."""
+    """First guess of the row (and of the column, :meth:`col`): least-squares
+    quadratics in (lon, lat) at two heights."""
 
     def __init__(self, model: ProductModel, n: int = 9, heights: tuple = (0.0, 5000.0)) -> None:
         rows = np.linspace(0, model.n_rows - 1, n)
@@ -1072,15 +1115,21 @@ class _InitialProjection:
         lon_c, lat_c = model.localize(self.row_c, 0.5 * (model.n_cols - 1), 0.0)
         self.lon_c = float(lon_c) if np.isfinite(lon_c) else 0.0
         self.lat_c = float(lat_c) if np.isfinite(lat_c) else 0.0
+        self.col_c = 0.5 * (model.n_cols - 1)
         self.coefs: list = []
+        self.col_coefs: list = []
         for hh in heights:
             lon, lat = model.localize(R.ravel(), C.ravel(), hh)
             ok = np.isfinite(lon)
             if ok.sum() < 6:
                 self.coefs.append(None)
+                self.col_coefs.append(None)
                 continue
-            coef, *_ = np.linalg.lstsq(self._design(lon[ok], lat[ok]), R.ravel()[ok], rcond=None)
+            A = self._design(lon[ok], lat[ok])
+            coef, *_ = np.linalg.lstsq(A, R.ravel()[ok], rcond=None)
             self.coefs.append(coef)
+            coef, *_ = np.linalg.lstsq(A, C.ravel()[ok], rcond=None)
+            self.col_coefs.append(coef)
 
     def _design(self, lon, lat):
         x = wrap_lon_deg(np.asarray(lon) - self.lon_c)
@@ -1095,3 +1144,13 @@ class _InitialProjection:
         r2 = A @ self.coefs[1]
         w = (np.asarray(h, dtype=float) - self.h1) / (self.h2 - self.h1)
         return r1 + (r2 - r1) * w
+
+    def col(self, lon, lat, h):
+        """First guess of the column (the image centre when the fit failed)."""
+        if self.col_coefs[0] is None or self.col_coefs[1] is None:
+            return np.full(np.shape(lon), self.col_c)
+        A = self._design(lon, lat)
+        c1 = A @ self.col_coefs[0]
+        c2 = A @ self.col_coefs[1]
+        w = (np.asarray(h, dtype=float) - self.h1) / (self.h2 - self.h1)
+        return c1 + (c2 - c1) * w
