@@ -42,6 +42,7 @@ each iteration gains ~5 digits).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Optional
 
@@ -211,13 +212,14 @@ class CorrectionField:
         Largest difference from the exact offsets found at the check points.
     """
 
-    def __init__(self, box, terms_a, terms_b, error_rad=np.nan):
+    def __init__(self, box, terms_a, terms_b, error_rad=np.nan, slack_rad=0.0):
         self.box = tuple((float(lo), float(hi)) for lo, hi in box)
         self._mid = np.array([0.5 * (lo + hi) for lo, hi in self.box])
         self._inv = np.array([2.0 / (hi - lo) for lo, hi in self.box])
         self.terms_a = tuple((int(i), int(j), int(k), float(c)) for i, j, k, c in terms_a)
         self.terms_b = tuple((int(i), int(j), int(k), float(c)) for i, j, k, c in terms_b)
         self.error_rad = float(error_rad)
+        self.slack_rad = float(slack_rad)
         pairs = sorted({(i, j) for i, j, _, _ in self.terms_a + self.terms_b})
         self._pairs = pairs
         self._kmax = max([k for _, _, k, _ in self.terms_a + self.terms_b] + [0])
@@ -272,7 +274,7 @@ class CorrectionField:
             dropped = np.cumsum(np.abs(coef[order]))
             keep = np.sort(order[dropped > prune])
             terms.append([ijk[t] + (coef[t],) for t in keep])
-        field = cls(box, terms[0], terms[1])
+        field = cls(box, terms[0], terms[1], slack_rad=prune)
         # check: the corners, the midpoints of edges and faces, and random points
         q = np.array([0.0, 0.5, 1.0])
         corners = [g.ravel() for g in np.meshgrid(q, q, q, indexing="ij")]
@@ -280,7 +282,7 @@ class CorrectionField:
         unit = [np.concatenate([cq, rng.random(n_check)]) for cq in corners]
         cp = [lo + (hi - lo) * u for u, (lo, hi) in zip(unit, box)]
         ea, eb = exact(*cp)
-        fa, fb = field(*cp)
+        fa, fb = field(*cp, reduce=False)
         field.error_rad = float(max(np.abs(fa - ea).max(), np.abs(fb - eb).max()))
         return field
 
@@ -319,8 +321,21 @@ class CorrectionField:
             self._cm = Cm
         return Cm
 
-    def __call__(self, rows, cols, h):
-        """``(da, db)`` at points of the box (rad, arrays like ``rows``)."""
+    @property
+    def bound_rad(self) -> float:
+        """The stated bound: :attr:`error_rad` plus what an evaluation may drop."""
+        return self.error_rad + self.slack_rad
+
+    def __call__(self, rows, cols, h, *, reduce=True):
+        """``(da, db)`` at points of the box (rad, arrays like ``rows``).
+
+        The height polynomials are re-expanded in the local variable ``t`` of the
+        heights at hand (``z = zm + zr t``, ``|t| <= 1``) and their highest powers
+        dropped while the sum of the dropped coefficients stays below
+        :attr:`slack_rad` (a bound: ``|t^k x^i y^j| <= 1``): a set of points of one
+        height, or of a few hundred metres, needs one to three powers instead of the
+        box's five to seven (``reduce=False``: every power).
+        """
         rows = np.asarray(rows, dtype=float)
         n = rows.shape
         x = (rows - self._mid[0]).ravel()
@@ -346,19 +361,36 @@ class CorrectionField:
                 M[q] = 1.0
         Cm = self._matrix()
         K = self._kmax
-        if const_h:  # the z polynomials are numbers
-            z0 = (float(h.flat[0]) - self._mid[2]) * self._inv[2]
-            zk = z0 ** np.arange(K + 1)
-            C2 = np.stack([zk @ Cm[: K + 1], zk @ Cm[K + 1 :]])
-            Q = np.einsum("qp,pn->qn", C2, M)
-            return Q[0].reshape(n), Q[1].reshape(n)
-        z = np.broadcast_to(h, n).ravel() - self._mid[2]
-        z *= self._inv[2]
+        P = len(self._pairs)
+        if const_h:
+            zm = (float(h.flat[0]) - self._mid[2]) * self._inv[2]
+            zr = 0.0
+        else:
+            z = np.broadcast_to(h, n).ravel() - self._mid[2]
+            z *= self._inv[2]
+            zl, zh = float(z.min()), float(z.max())
+            zm, zr = 0.5 * (zl + zh), 0.5 * (zh - zl)
+        if reduce or const_h:
+            # z^k = sum_j C(k, j) zm^(k - j) zr^j t^j
+            B = np.zeros((K + 1, K + 1))
+            for k in range(K + 1):
+                for j in range(k + 1):
+                    B[k, j] = math.comb(k, j) * zm ** (k - j) * zr**j
+            Ct = np.einsum("tkp,kj->tjp", Cm.reshape(2, K + 1, P), B)
+            tail = np.cumsum(np.abs(Ct).sum(axis=2)[:, ::-1], axis=1)[:, ::-1].max(axis=0)
+            Kt = K
+            while Kt > 0 and tail[Kt] <= (self.slack_rad if reduce else 0.0):
+                Kt -= 1
+            Cm = Ct[:, : Kt + 1].reshape(2 * (Kt + 1), P)
+            K = Kt
+            if K > 0:
+                z -= zm
+                z *= 1.0 / zr
         Q = np.einsum("qp,pn->qn", Cm, M)  # no BLAS: one pass over M
         out = []
         for t in range(2):
             acc = Q[t * (K + 1) + K]
-            for k in range(K - 1, -1, -1):  # Horner in z
+            for k in range(K - 1, -1, -1):  # Horner in z (or t)
                 acc *= z
                 acc += Q[t * (K + 1) + k]
             out.append(acc.reshape(n))

@@ -69,13 +69,14 @@ _QX, _QY, _QZ = 12, 13, 14
 _V = (15, 16, 17)
 _HK, _RL, _P2 = 18, 19, 20
 _TA, _TB = 21, 22  # the corrections' ratio offsets at the reference column and height
-_NCOL = 23
+_EZT = (23, 24, 25)  # e_z + T_a e_along + T_b e_across: the corrected boresight
+_NCOL = 26
 _LOC = tuple(range(12))  # S, axes
 _PRJ = tuple(range(15))  # S, axes, e.S
 _COR = tuple(range(15, 21))  # V, H, R_loc, p2
 _ALL = tuple(range(21))  # every per-row quantity of the exact formulas
 _T = (_TA, _TB)
-_LOC_F = _LOC + _T  # what a localize with the correction field needs
+_LOC_F = _S + _EX + _EY + _EZT  # what a localize with the correction field needs
 _PRJ_F = _PRJ + _T  # and a project
 _LOC_COR = _LOC + _COR  # what a corrected localize needs
 _COR_IN_ALL = [0, 1, 2, 15, 16, 17, 18, 19, 20]  # S, V, H, R_loc, p2
@@ -203,7 +204,7 @@ class _Table:
             exact = model._exact_columns(self.edges[k] + q * self.size[k])
             approx = T[0][:, k] + q * (T[1][:, k] + q * T[2][:, k])
             worst = np.maximum(worst, np.abs(exact - approx).max(axis=1))
-        return worst[list(_S)].max(), max(worst[3:12].max(), worst[_TA], worst[_TB])
+        return worst[list(_S)].max(), max(worst[3:12].max(), worst[21:26].max())
 
 
 def _quad_root(H0, H1, H2):
@@ -348,9 +349,11 @@ class ProductModel:
         out[_RL] = np.sqrt((out[0:3] ** 2).sum(axis=0)) - H
         out[_P2] = np.power(0.8540, out[_HK] - 11.0)
         out[_TA] = out[_TB] = 0.0
+        out[23:26] = out[9:12]
         if self.corrections.any:
             cref = np.full(rows.size, 0.5 * (self.n_cols - 1))
             out[_TA], out[_TB] = self._offsets_of(out, cref, np.zeros(rows.size))
+            out[23:26] += out[_TA] * out[3:6] + out[_TB] * out[6:9]
         return out
 
     # -- validity and the row table ------------------------------------------
@@ -498,7 +501,7 @@ class ProductModel:
             if box[0][1] > box[0][0] and np.isfinite(tol) and tol > 0:
                 for deg in _FIELD_DEGREES:
                     f = CorrectionField.fit(self._field_target, box, deg, 0.1 * tol)
-                    if f.error_rad <= tol:
+                    if f.bound_rad <= tol:
                         field_ = f
                         break
         self._cache["field"] = field_
@@ -608,8 +611,7 @@ class ProductModel:
                 else:
                     out = ~field_.inside(r, c, h)
                     da, db = field_(*field_.clip(r, c, h))
-                da += vals[12]
-                db += vals[13]
+                # (T_a, T_b)(row) are in the boresight column
                 a = a + da
                 b = b + db
             d = a * vals[3:6]
