@@ -1,6 +1,8 @@
 """Benchmark of the GIS products (issue 4): RPC fit, footprint, geolocation grid; and
 of the real products (issue 10): ``localize``/``project`` throughput of a WorldView
-ProductModel against the demo scene in the same run (target: within 2x).
+ProductModel against the demo scene in the same run (target: within 2x), with the
+tabulated ray corrections (the default), the exact per-point corrections (the model
+before the field) and none.  ``PBSENSOR_BENCH_REPEAT`` sets the repetitions (7).
 
 Run ``python benchmarks/bench_products.py`` for everything, ``... real`` for the real
 products part only (``PBSENSOR_SHARED`` locates the fixtures).
@@ -240,16 +242,28 @@ def bench_real_products():
         f"real products: {path.name} ({wv.n_rows} x {wv.n_cols} px) read in "
         f"{t_read * 1e3:.0f} ms, row table {tab.n_cells} cells built in {t_tab * 1e3:.0f} ms"
     )
+    t = time.perf_counter()
+    field = wv.correction_field
+    t_field = time.perf_counter() - t
+    if field is not None:
+        print(
+            f"  correction field: {field.n_terms} terms, bound "
+            f"{field.bound_rad / wv.pixel_angle_rad:.1e} px, built in {t_field * 1e3:.0f} ms"
+        )
     labels = [
         "demo scene (sphere)",
         "WorldView, aberration + refraction",
+        "WorldView, corrections exact per point",
         "WorldView, no corrections",
     ]
-    res = _interleaved([demo, wv, wv.with_corrections(False, False)])
+    res = _interleaved(
+        [demo, wv, wv.with_exact_corrections(), wv.with_corrections(False, False)],
+        repeat=int(os.environ.get("PBSENSOR_BENCH_REPEAT", "7")),
+    )
     d = res[0]
     for label, (loc, prj, err) in zip(labels, res):
         print(
-            f"  {label:36s} localize {loc:9.3e} pt/s ({d[0] / loc:4.2f}x demo)   "
+            f"  {label:40s} localize {loc:9.3e} pt/s ({d[0] / loc:4.2f}x demo)   "
             f"project {prj:9.3e} pt/s ({d[1] / prj:4.2f}x demo)   round trip {err:.1e} px"
         )
     print("  (time per point relative to the demo scene, same run, interleaved; target <= 2x)")

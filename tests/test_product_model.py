@@ -388,3 +388,32 @@ def test_spot_orbital_ypr_model_round_trip():
     # the table cells sit on the 8 Hz attitude samples (uneven in rows: not uniform)
     again = product_model_from_dict(m.to_dict())
     assert np.abs(np.array(again.localize(row, col, 100.0)) - (lon, lat)).max() < 1e-12
+
+
+@pytest.mark.parametrize("kw", [{}, {"reverse": True, "timing_kind": "piecewise"}])
+def test_correction_field_matches_exact_on_a_curved_detector_line(kw):
+    # a curved detector line (along-ratio varies with the column): the field's project
+    # iterates a(col) + da; everything agrees with the exact formulas to 1e-4 px
+    m = _synthetic(**kw).with_corrections(True, True)
+    assert not m.camera.along_is_constant
+    field = m.correction_field
+    assert field is not None and field.bound_rad <= 1e-5 * m.pixel_angle_rad
+    exact = m.with_exact_corrections()
+    rng = np.random.default_rng(8)
+    n = 3000
+    row = rng.uniform(-100, m.n_rows + 100, n)
+    col = rng.uniform(-50, m.n_cols + 50, n)
+    h = rng.uniform(-900, 9500, n)
+    lon, lat, st = m.localize(row, col, h, return_status=True)
+    lon_e, lat_e, st_e = exact.localize(row, col, h, return_status=True)
+    assert np.array_equal(st, st_e) and (st == 0).all()
+    r_e, c_e = exact.project(lon, lat, h)
+    assert np.hypot(r_e - row, c_e - col).max() <= 1e-4
+    r2, c2, st2 = m.project(lon_e, lat_e, h, return_status=True)
+    assert (st2 == 0).all()
+    assert np.hypot(r2 - row, c2 - col).max() <= 1e-4
+    r3, c3 = m.project(lon, lat, h)
+    assert np.hypot(r3 - row, c3 - col).max() <= 1e-6
+    # without corrections the field does not exist and nothing changes
+    plain = m.with_corrections(False, False)
+    assert plain.correction_field is None

@@ -25,6 +25,21 @@ to 1e-6 m and 1e-12 rad.  So:
   position ``S + |X - S| d_obs`` (``d_obs`` from :meth:`RayCorrections.invert` at the
   current row), a fixed point that gains ~5 digits per pass.
 
+The corrections are tens of µrad and smooth, so they are tabulated too
+(:attr:`ProductModel.correction_field`): as offsets ``(da, db)`` of the camera's chart
+ratios, ``(T_a, T_b)(row)`` — the offsets at the centre column and h = 0, which carry
+the attitude's jitter — in the row table (folded into a corrected boresight column for
+``localize``), plus a :class:`~pbsensor.sensor.corrections.CorrectionField` polynomial in
+(row, col, h) for the rest, over the image + 5 % and heights -1 to 10 km, checked at
+build time against the exact formulas to ``_FIELD_TOL_PX`` = 1e-5 pixel (its
+``bound_rad``).  Then ``localize`` is the uncorrected one with ``a + da``, ``b + db``,
+and ``project`` solves for the target ratio ``a + da`` with the offsets taken at a first
+guess of (row, col), then once more at the solution by one Newton step on the cell's
+quadratic (the offsets change by < 1e-4 px per pixel: the second pass lands within
+1e-9 px).  Points outside the field's box take the exact formulas;
+:meth:`ProductModel.with_exact_corrections` uses them everywhere.  Models without
+corrections are not affected.
+
 Rows outside the span of the ephemeris and attitude give NaN and
 ``Status.OUT_OF_RANGE``; rays missing the Earth ``MISSED_EARTH``; projections that do
 not converge ``NOT_CONVERGED``; ground points behind the camera ``BEHIND_SENSOR`` or on
@@ -850,13 +865,16 @@ class ProductModel:
         lip = unit * field_.lipschitz_max
 
         def offsets(Cs, fs, rows, cols, hs):
-            pa, pb = field_(*field_.clip(rows, cols, hs))
+            if field_.all_inside(rows, cols, hs):
+                pa, pb = field_(rows, cols, hs)
+            else:
+                pa, pb = field_(*field_.clip(rows, cols, hs))
             pa += Cs[0, 15] + fs * (Cs[1, 15] + fs * Cs[2, 15])
             pb += Cs[0, 16] + fs * (Cs[1, 16] + fs * Cs[2, 16])
             return pa, pb
 
         f = np.clip(f, 0.0, 1.0)
-        with np.errstate(invalid="ignore"):
+        if not np.isfinite(c0).all():
             c0 = np.where(np.isfinite(c0), c0, 0.5 * (cam.n_cols - 1))
         da, db = offsets(C, f, tab.row(i, f), c0, h)
         i, f, gy, gz, code = self._solve_cells(X, i, C, a0 + da, tol_px, max_iter, _PRJ_F, da, db)
@@ -943,7 +961,10 @@ class ProductModel:
         rows = tab.row(i, f)
         with np.errstate(invalid="ignore", divide="ignore"):
             cols = cam.col_of_across(gy / gz - db)
-        out = (code == 0) & ~field_.inside(rows, cols, h)
+        ok = code == 0
+        if ok.all() and field_.all_inside(rows, cols, h):
+            return i, f, gy, gz, code, db
+        out = ok & ~field_.inside(rows, cols, h)
         if out.any():
             k = np.flatnonzero(out)
             Co = tab.coeffs(self, i[k], _ALL)
