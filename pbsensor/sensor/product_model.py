@@ -695,9 +695,11 @@ class ProductModel:
             self._cache["valid_cells"] = vc
         return vc
 
-    def _solve_cells(self, X, i, C, a, tol_px, max_iter, cols, da=None, db=None):
+    def _solve_cells(self, X, i, C, a, tol_px, max_iter, cols, da=None, db=None, keep_g=None):
         """Cells and fractions where ``X`` (3, m) lies in the view of the camera.
 
+        ``keep_g`` (a list) receives the chart components ``G`` (3 axes, 3 coefficients,
+        m) of the final cells when every point solved in its starting cell.
         ``i`` are the starting cells and ``C`` their coefficients ``(3, len(cols), m)``
         (updated in place when a point moves to another cell).  Returns ``(i, f, gy,
         gz, code)``: ``gy``, ``gz`` the across and boresight components of ``X - S`` in
@@ -760,6 +762,8 @@ class ProductModel:
                 gz_out *= f_out
                 gz_out += Gz[0]
                 code[:] = 0
+                if keep_g is not None:  # the cells did not change: their G, for the caller
+                    keep_g.append(G)
                 break
             nan = ~np.isfinite(f)
             step = np.where(nan, 0, np.clip(np.floor(f), -1e7, 1e7)).astype(np.intp)
@@ -807,12 +811,15 @@ class ProductModel:
         cam = self.camera
         corr = self.corrections
         X = self.earth.to_cartesian(lon, lat, h)
-        r0 = self.initial_projection(lon, lat, h)
+        field_ = self.correction_field if corr.any else None
+        if field_ is None:
+            r0 = self.initial_projection(lon, lat, h)
+        else:
+            r0, c0 = self.initial_projection.row_col(lon, lat, h)
         c_lo, c_hi = self._valid_cells()
         i, f = tab.locate(r0)
         i = np.clip(i, c_lo, c_hi)
         a0 = cam.ratios(np.array([0.5 * (cam.n_cols - 1)]))[0][0]
-        field_ = self.correction_field if corr.any else None
         db = None
         if not corr.any:
             C = tab.coeffs(self, i, _PRJ)
@@ -822,7 +829,6 @@ class ProductModel:
             i, f, gy, gz, code = self._project_corrected(X, h, i, f, C, a0, tol_px, max_iter)
         else:
             C = tab.coeffs(self, i, _PRJ_F)
-            c0 = self.initial_projection.col(lon, lat, h)
             i, f, gy, gz, code, db = self._project_field(
                 X, h, i, f, C, a0, tol_px, max_iter, field_, c0
             )
@@ -877,7 +883,10 @@ class ProductModel:
         if not np.isfinite(c0).all():
             c0 = np.where(np.isfinite(c0), c0, 0.5 * (cam.n_cols - 1))
         da, db = offsets(C, f, tab.row(i, f), c0, h)
-        i, f, gy, gz, code = self._solve_cells(X, i, C, a0 + da, tol_px, max_iter, _PRJ_F, da, db)
+        kept: list = []
+        i, f, gy, gz, code = self._solve_cells(
+            X, i, C, a0 + da, tol_px, max_iter, _PRJ_F, da, db, keep_g=kept
+        )
         act = None  # None: every point
         newton = True
         for _ in range(max_iter):
@@ -914,8 +923,11 @@ class ProductModel:
                     Ca, Xa = C, X
                 else:
                     Ca, Xa = C[:, :, act], X[:, act]
-                G = np.einsum("jakm,km->ajm", Ca[:, 3:12].reshape(3, 3, 3, -1), Xa)
-                G -= Ca[:, 12:15].transpose(1, 0, 2)
+                if kept and act.size == m:
+                    G = kept[0]
+                else:
+                    G = np.einsum("jakm,km->ajm", Ca[:, 3:12].reshape(3, 3, 3, -1), Xa)
+                    G -= Ca[:, 12:15].transpose(1, 0, 2)
                 fa = f[act]
                 ta = a0 + da[act]
                 H0 = G[0][0] - ta * G[2][0]
@@ -1168,12 +1180,20 @@ class _InitialProjection:
         w = (np.asarray(h, dtype=float) - self.h1) / (self.h2 - self.h1)
         return r1 + (r2 - r1) * w
 
-    def col(self, lon, lat, h):
-        """First guess of the column (the image centre when the fit failed)."""
-        if self.col_coefs[0] is None or self.col_coefs[1] is None:
-            return np.full(np.shape(lon), self.col_c)
+    def row_col(self, lon, lat, h):
+        """First guesses of the row (as :meth:`__call__`) and of the column (the
+        image centre when the fit failed), one design matrix for both."""
+        if self.coefs[0] is None or self.coefs[1] is None:
+            return self(lon, lat, h), np.full(np.shape(lon), self.col_c)
         A = self._design(lon, lat)
+        r1 = A @ self.coefs[0]
+        r2 = A @ self.coefs[1]
+        w = (np.asarray(h, dtype=float) - self.h1) / (self.h2 - self.h1)
+        return r1 + (r2 - r1) * w, self._col(A, w)
+
+    def _col(self, A, w):
+        if self.col_coefs[0] is None or self.col_coefs[1] is None:
+            return np.full(A.shape[0], self.col_c)
         c1 = A @ self.col_coefs[0]
         c2 = A @ self.col_coefs[1]
-        w = (np.asarray(h, dtype=float) - self.h1) / (self.h2 - self.h1)
         return c1 + (c2 - c1) * w
