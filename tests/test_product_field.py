@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from _shared import SHARED
 
+import pbsensor
 from pbsensor.readers.worldview import read_worldview
 from pbsensor.sensor.corrections import CorrectionField
 
@@ -124,3 +125,34 @@ def test_field_fit_recovers_a_polynomial():
     f = CorrectionField.fit(poly, box, (2, 2, 3), 1e-16)
     assert f.error_rad < 1e-18
     assert len(f.terms_a) == 4 and len(f.terms_b) == 2
+
+
+@pytest.mark.parametrize(
+    "path", ["dimap_v2/SPOT6.XML", "dimap_v1/spot_example1.xml"], ids=["spot6", "spot5"]
+)
+def test_field_on_dimap_products_with_corrections_switched_on(path):
+    # off by default for DIMAP; switched on, the field covers them too (polynomial and
+    # tabulated look angles, box rows clipped inside the data span)
+    p = SHARED / "data" / "real_metadata" / path
+    off = pbsensor.read_product(p).model
+    assert not off.corrections.any and off.correction_field is None
+    m = pbsensor.read_product(p, aberration=True, refraction=True).model
+    field = m.correction_field
+    assert field is not None and field.bound_rad <= 1e-5 * m.pixel_angle_rad
+    exact = m.with_exact_corrections()
+    rng = np.random.default_rng(11)
+    n = 5000
+    r = rng.uniform(-50, m.n_rows + 50, n)
+    c = rng.uniform(-50, m.n_cols + 50, n)
+    h = rng.uniform(-500, 4000, n)
+    lon, lat, st = m.localize(r, c, h, return_status=True)
+    lon_e, lat_e, st_e = exact.localize(r, c, h, return_status=True)
+    assert np.array_equal(st, st_e)
+    ok = st == 0
+    r2, c2 = exact.project(lon[ok], lat[ok], h[ok])
+    assert np.hypot(r2 - r[ok], c2 - c[ok]).max() <= 1e-4
+    r3, c3, st3 = m.project(lon_e, lat_e, h, return_status=True)
+    r4, c4, st4 = exact.project(lon_e, lat_e, h, return_status=True)
+    assert np.array_equal(st3, st4)
+    good = st4 == 0
+    assert np.hypot(r3[good] - r4[good], c3[good] - c4[good]).max() <= 1e-4

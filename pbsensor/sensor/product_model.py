@@ -508,7 +508,7 @@ class ProductModel:
             v0, v1 = self.valid_rows
             mr, mc = _FIELD_MARGIN * self.n_rows, _FIELD_MARGIN * self.n_cols
             box = (
-                (max(-mr, v0), min(self.n_rows - 1 + mr, v1)),
+                (max(-mr, v0 + 1e-3), min(self.n_rows - 1 + mr, v1 - 1e-3)),
                 (-mc, self.n_cols - 1 + mc),
                 _FIELD_H_M,
             )
