@@ -417,3 +417,27 @@ def test_correction_field_matches_exact_on_a_curved_detector_line(kw):
     # without corrections the field does not exist and nothing changes
     plain = m.with_corrections(False, False)
     assert plain.correction_field is None
+
+
+def test_localize_on_a_dem_like_the_generic_intersection():
+    """``ProductModel.localize(dem=)`` is the generic first intersection: the point's
+    height is the DEM's there and projecting it gives the pixel back."""
+    from _shared import SHARED
+
+    from pbsensor.readers.worldview import read_worldview
+    from pbsensor.sensor.terrain import DemGrid
+
+    m = read_worldview(SHARED / "data/real_metadata/worldview/wv_test1.xml").model
+    lon0, lat0 = m.localize(11000.0, 17000.0, 500.0)
+    res = 1 / 3600
+    x0, y1 = lon0 - 0.4, lat0 + 0.2
+    X, Y = np.meshgrid(x0 + (np.arange(2880) + 0.5) * res, y1 - (np.arange(1440) + 0.5) * res)
+    dem = DemGrid(400.0 + 300.0 * np.sin(X * 90.0) * np.cos(Y * 70.0), (x0, res, 0, y1, 0, -res))
+    r = np.linspace(1000.0, 21000.0, 50)
+    c = np.linspace(2000.0, 33000.0, 50)
+    lon, lat, h, st = m.localize(r, c, dem=dem, return_status=True)
+    assert not st.any()
+    hd, inside = dem(lon, lat)
+    assert inside.all() and np.abs(h - hd).max() < 1e-3
+    rr, cc = m.project(lon, lat, h)
+    assert max(np.abs(rr - r).max(), np.abs(cc - c).max()) < 1e-6

@@ -72,6 +72,7 @@ from .corrections import (
 from .line_of_sight import line_of_sight_from_dict
 from .line_timing import line_timing_from_dict
 from .model import _quadratic_cells
+from .terrain import localize_on_dem
 
 __all__ = ["ProductModel", "product_model_from_dict", "product_attitude_from_dict"]
 
@@ -580,10 +581,24 @@ class ProductModel:
         col: ArrayLike,
         h: ArrayLike = 0.0,
         *,
+        dem: Any = None,
+        geoid: Any = None,
         return_status: bool = False,
         errcheck: bool = False,
     ) -> tuple:
-        """(row, col, h) -> (lon_deg, lat_deg), NaN + status where it fails."""
+        """(row, col, h) -> (lon_deg, lat_deg), NaN + status where it fails.
+
+        With ``dem`` (a raster path, a :class:`~pbsensor.sensor.terrain.DemGrid` or a
+        sampler; ``h`` left out) the point is the first intersection of the line of
+        sight with the terrain and the result is ``lon_deg, lat_deg, h``
+        (:func:`pbsensor.sensor.terrain.localize_on_dem`; ``geoid`` as there).
+        """
+        if dem is not None:
+            if np.any(np.asarray(h) != 0.0):
+                raise ValueError("give a height h or a DEM, not both")
+            return localize_on_dem(
+                self, row, col, dem, geoid=geoid, return_status=return_status, errcheck=errcheck
+            )
         (r, c, hh), shape, scalar = flatten(row, col, h)
         n = r.size
         lon = np.empty(n)
