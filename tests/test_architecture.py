@@ -29,6 +29,7 @@ LAYERS = {
     "enums": 0,
     "_batch": 0,
     "_validate": 0,
+    "_parallel": 0,
     "geodesy": 1,
     "attitude": 2,
     "platforms": 2,
@@ -37,11 +38,12 @@ LAYERS = {
     "io": 5,
     "gis": 6,
     "refine": 7,
-    "cli": 8,
-    "__init__": 9,
-    "__main__": 9,
+    "catalog": 8,
+    "cli": 9,
+    "__init__": 10,
+    "__main__": 10,
 }
-BASE = {"_version", "errors", "enums", "_batch", "_validate"}
+BASE = {"_version", "errors", "enums", "_batch", "_validate", "_parallel"}
 
 #: Third-party stacks that may be imported inside a function (optional or heavy); every
 #: such import carries a one-line reason (a comment on its line or just above it).

@@ -186,8 +186,16 @@ def test_invalid_and_unprojectable_points_are_flagged(demo):
     assert st_[1] in (Status.OCCLUDED, Status.BEHIND_SENSOR)  # far side of the globe
     assert st_[2] == Status.INVALID_INPUT
     assert np.isnan(row[1:]).all() and np.isnan(col[1:]).all()
-    _, _, st3 = m.project(lon_c, lat_c, 0.0, max_iter=1, tol_px=1e-30, return_status=True)
-    assert st3 == Status.NOT_CONVERGED
+    # rows just past a cell edge of the row table: P0 (off by ~0.1 row) starts some of
+    # them in the neighbouring cell, so one iteration is not enough there
+    tab = m.table
+    edges = tab.lo + tab.step * np.arange(1, tab.n_cells)
+    rows_e = np.concatenate([edges + 0.01, edges - 0.01])
+    lon_e, lat_e = m.localize(rows_e, 2000.0, 0.0)
+    r1, _, st3 = m.project(lon_e, lat_e, 0.0, max_iter=1, return_status=True)
+    assert (st3 == Status.NOT_CONVERGED).any() and np.isnan(r1[st3 != 0]).all()
+    r_all, _, st4 = m.project(lon_e, lat_e, 0.0, return_status=True)
+    assert not st4.any() and np.abs(r_all - rows_e).max() < 1e-6
     with pytest.raises(pbsensor.ProjectionError, match="hidden|behind"):
         m.project(lon_c + 180.0, -lat_c, 0.0, errcheck=True)
 

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._batch import finish, flatten
+from .._parallel import run_chunks
 from ..enums import Status
 from ..geodesy.lon import wrap_lon_deg
 from ..geodesy.sphere import SphericalEarth
@@ -37,7 +38,7 @@ _EZ = (9, 10, 11)
 _QX, _QY, _QZ = 12, 13, 14
 _NCOL = 15
 
-_CHUNK = 1 << 15
+_CHUNK = 1 << 16  # large enough that threads rarely wait for the GIL
 _POS_TOL_M = 1e-6  # table interpolation tolerance on S (m)
 _DIR_TOL = 1e-12  # table interpolation tolerance on camera axes (rad)
 
@@ -385,6 +386,7 @@ class PushbroomModel:
         *,
         return_status: bool = False,
         errcheck: bool = False,
+        workers: Optional[int] = None,
     ) -> tuple:
         """Localization function L: (row, col, h) -> (lon_deg, lat_deg) (eq. 12–14).
 
@@ -398,6 +400,9 @@ class PushbroomModel:
             Also return an int8 array of :class:`Status` codes.
         errcheck : bool
             Raise :class:`ProjectionError` if any point fails instead of returning NaN.
+        workers : int, optional
+            Threads for the chunks (default ``PBSENSOR_NUM_THREADS`` or the cores
+            available); the result does not depend on it.
 
         Returns
         -------
@@ -409,10 +414,13 @@ class PushbroomModel:
         lon = np.empty(n)
         lat = np.empty(n)
         status = np.zeros(n, dtype=np.int8)
-        work = _Work(min(n, _CHUNK), 14)
-        for lo in range(0, n, _CHUNK):
-            sl = slice(lo, min(n, lo + _CHUNK))
+        _ = self.table  # built once, before the threads share it
+
+        def kernel(sl, work):
             self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl], work)
+
+        chunk = min(n, _CHUNK)
+        run_chunks(kernel, n, _CHUNK, scratch=lambda: _Work(chunk, 14), workers=workers)
         return finish((lon, lat), status, shape, scalar, return_status, errcheck, "localize")
 
     @staticmethod
@@ -465,6 +473,7 @@ class PushbroomModel:
         errcheck: bool = False,
         tol_px: float = 1e-6,
         max_iter: int = 30,
+        workers: Optional[int] = None,
     ) -> tuple:
         """Projection function P: (lon_deg, lat_deg, h) -> (row, col) (eq. 15–20).
 
@@ -486,6 +495,9 @@ class PushbroomModel:
             table interpolation is far below it.
         max_iter : int
             Newton iterations before a point is declared not converged.
+        workers : int, optional
+            Threads for the chunks (default ``PBSENSOR_NUM_THREADS`` or the cores
+            available); the result does not depend on it.
 
         Returns
         -------
@@ -498,12 +510,16 @@ class PushbroomModel:
         row = np.empty(n)
         col = np.empty(n)
         status = np.zeros(n, dtype=np.int8)
-        work = _Work(min(n, _CHUNK), 20)
-        for lo in range(0, n, _CHUNK):
-            sl = slice(lo, min(n, lo + _CHUNK))
+        _ = self.table  # built once, before the threads share them
+        _ = self.initial_projection
+
+        def kernel(sl, work):
             self._project_chunk(
                 lo_[sl], la_[sl], hh[sl], row[sl], col[sl], status[sl], work, tol_px, max_iter
             )
+
+        chunk = min(n, _CHUNK)
+        run_chunks(kernel, n, _CHUNK, scratch=lambda: _Work(chunk, 20), workers=workers)
         return finish((row, col), status, shape, scalar, return_status, errcheck, "project")
 
     # -- P0, eq. (16)-(19) -------------------------------------------------
@@ -530,17 +546,17 @@ class PushbroomModel:
         X = work.fs(2, 3, n)
         self.earth.to_cartesian(lon, lat, h, out=X, work=work.fs(17, 3, n))
         row = row_out
-        self.initial_projection(lon, lat, h, out=row, work=work.fs(17, 3, n))
+        self.initial_projection(lon, lat, h, out=row, work=work.fs(15, 5, n))
         conv = self._solve_rows(X, row, tol_px, max_iter, work)
         st_out[:] = 0
         if not conv.all():
             st_out[~conv] = Status.NOT_CONVERGED
             self._flag_out_of_range(row, st_out)
             row[~conv] = 0.0  # a finite placeholder for the evaluation below
-        V = work.fs(6, 11, n)
-        self._interp_into(row, _S + _EY + _EZ + (_QY, _QZ), V, work, n)
-        S, ey, ez = V[0:3], V[3:6], V[6:9]
-        vy, vz, tmp = V[9], V[10], work.f(19, n)
+        V = work.fs(6, 8, n)
+        self._interp_into(row, _EY + _EZ + (_QY, _QZ), V, work, n)
+        ey, ez = V[0:3], V[3:6]
+        vy, vz, tmp = V[6], V[7], work.f(19, n)
         np.negative(vy, out=vy)
         np.negative(vz, out=vz)
         for k in range(3):  # vy = e_y . X - q_y, vz = e_z . X - q_z, overwriting q_y, q_z
@@ -548,15 +564,21 @@ class PushbroomModel:
             vy += tmp
             np.multiply(ez[k], X[k], out=tmp)
             vz += tmp
-        # the ray from S must *enter* the surface at X: (X - S) . up(X) < 0
+        # the ray from S must *enter* the surface at X: (X - S) . up(X) < 0.  In the
+        # camera axes X - S = g e_x + vy e_y + vz e_z, and g = 0 at the solved row
+        # (to ~1e-6 px), so (X - S) . up = vy (e_y . up) + vz (e_z . up): no S needed.
         nrm = self.earth.up(np.asarray(X))
-        facing = work.f(17, n)
-        np.subtract(X[0], S[0], out=facing)
-        facing *= nrm[0]
+        facing, a = work.f(17, n), work.f(18, n)
+        np.multiply(ey[0], nrm[0], out=facing)
+        np.multiply(ez[0], nrm[0], out=a)
         for k in (1, 2):
-            np.subtract(X[k], S[k], out=tmp)
-            tmp *= nrm[k]
+            np.multiply(ey[k], nrm[k], out=tmp)
             facing += tmp
+            np.multiply(ez[k], nrm[k], out=tmp)
+            a += tmp
+        facing *= vy
+        a *= vz
+        facing += a
         col = col_out
         np.divide(vy, vz, out=col)
         col /= self.instrument.tan_per_pixel
@@ -609,22 +631,62 @@ class PushbroomModel:
         g *= -self.table.step
         return g
 
-    def _solve_rows(self, X, row, tol_px, max_iter, work):
-        """Newton on ``g(row) = e_x(row) . X - q_x(row)`` (the view plane contains X).
+    def _root_step(self, X, rows, tol_px, work, n):
+        """Row update to the root of ``g`` in the cells of ``rows`` and the mask of the
+        points whose root lies in that cell; buffers 13 and 17-19 of ``work``.
 
-        ``g`` is evaluated on the tabulated quadratics with its exact derivative.
+        Inside a cell ``g(f) = G0 + f (G1 + f G2)`` is exactly quadratic, so its root is
+        solved in closed form (the numerically stable form ``f = G0 / q`` with
+        ``q = -(G1 + sign(G1) sqrt(G1^2 - 4 G0 G2)) / 2``, the root that tends to Newton's
+        ``-G0 / G1`` as ``G2 -> 0``).  A root in ``[0, 1]`` (to ``tol_px``) is the exact
+        root of the tabulated function; one outside moves the point to another cell,
+        where the next iteration solves again.  A negative discriminant (no root near
+        the cell) falls back to a Newton step.
+        """
+        f, (G0, G1, G2) = self._g_terms(X, rows, work, n)
+        step = self.table.step
+        disc = work.f(17, n)
+        np.multiply(G0, G2, out=disc)
+        disc *= -4.0
+        q = work.f(18, n)
+        np.multiply(G1, G1, out=q)
+        disc += q
+        no_root = disc < 0
+        np.maximum(disc, 0.0, out=disc)
+        np.sqrt(disc, out=disc)
+        np.copysign(disc, G1, out=disc)
+        np.add(G1, disc, out=q)
+        q *= -0.5
+        root = work.f(13, n)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            np.divide(G0, q, out=root)
+            if no_root.any():  # Newton from f: -g(f) / g'(f)
+                k = np.flatnonzero(no_root)
+                fk = f[k]
+                g = G0[k] + fk * (G1[k] + fk * G2[k])
+                root[k] = fk - g / (G1[k] + 2.0 * fk * G2[k])
+        eps = tol_px / step
+        inside = (root >= -eps) & (root <= 1.0 + eps) & ~no_root
+        root -= f
+        root *= step
+        return root, inside
+
+    def _solve_rows(self, X, row, tol_px, max_iter, work):
+        """Root of ``g(row) = e_x(row) . X - q_x(row)`` (the view plane contains X) on
+        the tabulated quadratics, cell by cell (:meth:`_root_step`).
+
         ``row`` holds the initial estimates and receives the solution; returns the
-        boolean array of converged points.  Iterations after the first run only on the
-        points not yet converged.
+        boolean array of converged points.  With the initial estimate in the right cell
+        (almost every point: P0 is within a row or so) one evaluation suffices;
+        iterations after the first run only on the points not yet converged.
         """
         n = row.size
         conv = np.zeros(n, dtype=bool)
         act = None
         for _ in range(max_iter):
             if act is None:
-                step = self._newton_step(X, row, work, n)
+                step, ok = self._root_step(X, row, tol_px, work, n)
                 row += step
-                ok = np.abs(step) < tol_px
                 if ok.all():
                     conv[:] = True
                     break
@@ -636,10 +698,9 @@ class PushbroomModel:
                 sub = _Work(m, 20)
                 Xa = [x[act] for x in X]
                 ra = row[act]
-                step = self._newton_step(Xa, ra, sub, m)
+                step, ok = self._root_step(Xa, ra, tol_px, sub, m)
                 ra += step
                 row[act] = ra
-                ok = np.abs(step) < tol_px
                 alive = np.isfinite(ra) & (np.abs(ra) < 1e12)
                 conv[act[ok & alive]] = True
                 act = act[~ok & alive]
@@ -649,71 +710,149 @@ class PushbroomModel:
 
 
 class _InitialProjection:
-    """P0 of eq. (16)–(19): least-squares quadratic row(lon, lat) at two heights."""
+    """The initial row estimate of :meth:`PushbroomModel.project`: a least-squares
+    polynomial ``row(x, y, z)`` of total degree 2 or 3 in the normalised longitude,
+    latitude and height, fitted once per model on a grid of localized points (the
+    paper's P0, eq. 16–19, is a quadratic in (lon, lat) at two heights blended linearly
+    in h; far off nadir the parallax is not linear in h and P0 misses by tens of rows).
 
-    def __init__(
-        self, model: PushbroomModel, n: int = 9, heights: tuple[float, float] = (0.0, 5000.0)
-    ) -> None:
+    The lowest degree whose largest error on check points (between the fit nodes) is
+    below :attr:`_CELL_FRACTION` of a row-table cell is kept, so that almost every point
+    starts in the cell of its solution and the row solve needs one evaluation.
+    """
+
+    _CELL_FRACTION = 0.01
+    _H_RANGE = (-1000.0, 10000.0)  # heights of the fit (m), Dead Sea to Everest and more
+
+    def __init__(self, model: PushbroomModel, n: int = 11, n_h: int = 6) -> None:
+        self.row_c = 0.5 * (model.extent_rows - 1)
+        self.coef: Optional[list] = None  # nested z-coefficients, see _eval
+        self.degree = 0
+        self.max_error_rows = np.inf
         rows = np.linspace(0, model.extent_rows - 1, n)
         cols = np.linspace(0, model.instrument.n_cols - 1, n)
-        R, C = np.meshgrid(rows, cols, indexing="ij")
-        self.h1, self.h2 = heights
-        self.mats: list[Any] = []  # per height: the fit's matrices, or None
-        lon_c, lat_c = model.localize(
-            0.5 * (model.extent_rows - 1), cast(float, model.instrument.principal_point_col), 0.0
-        )
-        self.lon_c = 0.0 if not np.isfinite(lon_c) else lon_c
-        self.lat_c = 0.0 if not np.isfinite(lat_c) else lat_c
-        self.row_c = 0.5 * (model.extent_rows - 1)
-        for hh in heights:
-            lon, lat = model.localize(R.ravel(), C.ravel(), hh)
-            ok = np.isfinite(lon)
-            if ok.sum() < 6:
-                self.mats.append(None)
-                continue
-            A = self._design(lon[ok], lat[ok])
-            coef, *_ = np.linalg.lstsq(A, R.ravel()[ok], rcond=None)
-            self.mats.append(coef)
-
-    def _design(self, lon, lat):
-        x = wrap_lon_deg(lon - self.lon_c)
-        y = lat - self.lat_c
-        return np.stack([np.ones_like(x), x, y, x * x, y * y, x * y], axis=-1)
+        hs = np.linspace(*self._H_RANGE, n_h)
+        R, C, H = (a.ravel() for a in np.meshgrid(rows, cols, hs, indexing="ij"))
+        lon, lat = model.localize(R, C, H, workers=1)
+        ok = np.isfinite(lon) & np.isfinite(lat)
+        if ok.sum() < 20:
+            return
+        lon_c, lat_c = model.localize(self.row_c, cast(float, model.instrument.principal_point_col))
+        if not (np.isfinite(lon_c) and np.isfinite(lat_c)):
+            lon_c, lat_c = float(np.mean(lon[ok])), float(np.mean(lat[ok]))
+        self.lon_c, self.lat_c = float(lon_c), float(lat_c)
+        x = wrap_lon_deg(lon[ok] - self.lon_c)
+        y = lat[ok] - self.lat_c
+        self.sx = max(float(np.abs(x).max()), 1e-9)
+        self.sy = max(float(np.abs(y).max()), 1e-9)
+        self.hc = 0.5 * (self._H_RANGE[0] + self._H_RANGE[1])
+        self.sh = 0.5 * (self._H_RANGE[1] - self._H_RANGE[0])
+        xn, yn, zn = x / self.sx, y / self.sy, (H[ok] - self.hc) / self.sh
+        # check points halfway between the nodes
+        rc = 0.5 * (rows[1:] + rows[:-1])
+        cc = 0.5 * (cols[1:] + cols[:-1])
+        hc = 0.5 * (hs[1:] + hs[:-1])
+        Rk, Ck, Hk = (a.ravel() for a in np.meshgrid(rc, cc, hc, indexing="ij"))
+        lk, bk = model.localize(Rk, Ck, Hk, workers=1)
+        okk = np.isfinite(lk) & np.isfinite(bk)
+        xk = wrap_lon_deg(lk[okk] - self.lon_c) / self.sx
+        yk, zk = (bk[okk] - self.lat_c) / self.sy, (Hk[okk] - self.hc) / self.sh
+        limit = self._CELL_FRACTION * model.table.step
+        for degree in (2, 3):
+            terms = _terms(degree)
+            A = np.stack([xn**i * yn**j * zn**k for i, j, k in terms], axis=-1)
+            c, *_ = np.linalg.lstsq(A, R[ok], rcond=None)
+            coef = _nest(terms, c, degree)
+            err = np.abs(_eval(coef, xk, yk, zk) - Rk[okk]).max() if okk.any() else 0.0
+            if err < self.max_error_rows:
+                self.coef, self.degree, self.max_error_rows = coef, degree, float(err)
+            if err <= limit:
+                break
 
     def __call__(self, lon, lat, h, *, out=None, work=None):
-        """Initial row estimate at (lon_deg, lat_deg, h), written into ``out``."""
+        """Initial row estimate at (lon_deg, lat_deg, h), written into ``out``;
+        ``work``: five scratch arrays of the same shape (optional)."""
         if out is None:
-            out = np.empty(np.shape(lon))
-        if self.mats[0] is None or self.mats[1] is None:
+            out = np.empty(np.broadcast(lon, lat, h).shape)
+        if self.coef is None:
             out[...] = self.row_c
             return out
         if work is None:
-            work = [np.empty(np.shape(lon)) for _ in range(3)]
-        x, y, r1 = work
+            work = [np.empty(out.shape) for _ in range(5)]
+        x, y, z, t, r = work
         np.subtract(lon, self.lon_c - 180.0, out=x)
         np.mod(x, 360.0, out=x)
         x -= 180.0
+        x *= 1.0 / self.sx
         np.subtract(lat, self.lat_c, out=y)
-        # the row at h1 and at h2 (eq. 16), blended linearly in h (eq. 19)
-        self._eval(self.mats[0], x, y, r1)
-        self._eval(self.mats[1], x, y, out)
-        out -= r1
-        np.subtract(h, self.h1, out=x)
-        x *= 1.0 / (self.h2 - self.h1)
-        out *= x
-        out += r1
-        return out
+        y *= 1.0 / self.sy
+        np.subtract(h, self.hc, out=z)
+        z *= 1.0 / self.sh
+        return _eval(self.coef, x, y, z, out=out, t=t, r=r)
 
-    @staticmethod
-    def _eval(c, x, y, o):
-        """``c0 + c1 x + c2 y + c3 x^2 + c4 y^2 + c5 x y`` written into ``o``."""
-        np.multiply(x, c[3], out=o)
-        o += c[1]
-        o *= x
-        o += c[0]
-        t = c[5] * x
-        t += c[4] * y
-        t += c[2]
-        t *= y
-        o += t
-        return o
+
+def _terms(degree):
+    """Exponents (i, j, k) of the monomials x^i y^j z^k of total degree <= ``degree``."""
+    return [
+        (i, j, k)
+        for i in range(degree + 1)
+        for j in range(degree + 1 - i)
+        for k in range(degree + 1 - i - j)
+    ]
+
+
+def _nest(terms, c, degree):
+    """Coefficients as ``coef[i][j] = [c_ij0, c_ij1, ...]`` (z-coefficients of x^i y^j)."""
+    coef = [
+        [[0.0] * (degree + 1 - i - j) for j in range(degree + 1 - i)] for i in range(degree + 1)
+    ]
+    for (i, j, k), v in zip(terms, c):
+        coef[i][j][k] = float(v)
+    return coef
+
+
+def _eval(coef, x, y, z, out=None, t=None, r=None):
+    """Nested Horner evaluation of ``sum c_ijk x^i y^j z^k`` (``coef`` from
+    :func:`_nest`) into ``out``, with scratch arrays ``t`` and ``r``."""
+    if out is None:
+        out, t, r = (np.empty(np.shape(x)) for _ in range(3))
+    degree = len(coef) - 1
+    for i in range(degree, -1, -1):
+        q = _eval_yz(coef[i], y, z, t, r)
+        if i == degree:
+            out[...] = q
+        else:
+            out *= x
+            out += q
+    return out
+
+
+def _eval_yz(ci, y, z, t, r):
+    """``sum_j y^j R_j(z)`` (Horner in y, then z); a scalar when it is constant."""
+    acc = None
+    for j in range(len(ci) - 1, -1, -1):
+        rz = _eval_z(ci[j], z, r)
+        if acc is None:
+            if not isinstance(rz, np.ndarray):
+                if j == 0:
+                    return rz
+                t[...] = rz
+            else:
+                np.copyto(t, rz)
+            acc = t
+        else:
+            acc *= y
+            acc += rz
+    return acc
+
+
+def _eval_z(cz, z, r):
+    """``sum_k cz[k] z^k`` into ``r`` (a float when of degree 0)."""
+    if len(cz) == 1:
+        return cz[0]
+    np.multiply(z, cz[-1], out=r)
+    for k in range(len(cz) - 2, 0, -1):
+        r += cz[k]
+        r *= z
+    r += cz[0]
+    return r

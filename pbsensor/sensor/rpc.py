@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._batch import finish, flatten
+from .._parallel import run_chunks
 from ..enums import Status
 from ..errors import RpcError
 from ..geodesy.lon import wrap_lon_deg
@@ -331,6 +332,7 @@ class RPC:
         *,
         return_status: bool = False,
         errcheck: bool = False,
+        workers: Optional[int] = None,
     ) -> tuple:
         """Ground -> image: (lon_deg, lat_deg, h) -> (row, col), closed form.
 
@@ -343,6 +345,9 @@ class RPC:
             input, NOT_CONVERGED where a denominator vanishes).
         errcheck : bool
             Raise :class:`ProjectionError` when any point fails.
+        workers : int, optional
+            Threads for the chunks (default ``PBSENSOR_NUM_THREADS`` or the cores
+            available); the result does not depend on it.
 
         Returns
         -------
@@ -358,12 +363,15 @@ class RPC:
         n = lo.size
         row = np.empty(n)
         col = np.empty(n)
-        for s in range(0, n, _CHUNK):
-            sl = slice(s, min(n, s + _CHUNK))
+        _ = self._arrays  # cached once, before the threads share it
+
+        def kernel(sl, _buf):
             L, P, H = self.normalise_ground(lo[sl], la[sl], hh[sl])
             rn, cn, _, _ = self._ratios(L, P, H)
             row[sl] = self.line_off + self.line_scale * rn
             col[sl] = self.samp_off + self.samp_scale * cn
+
+        run_chunks(kernel, n, _CHUNK, workers=workers)
         status = np.zeros(n, dtype=np.int8)
         bad_in = ~(np.isfinite(lo) & np.isfinite(la) & np.isfinite(hh))
         bad_out = ~(np.isfinite(row) & np.isfinite(col)) & ~bad_in
@@ -384,6 +392,7 @@ class RPC:
         errcheck: bool = False,
         tol_px: float = 1e-9,
         max_iter: int = 40,
+        workers: Optional[int] = None,
     ) -> tuple:
         """Image -> ground: (row, col, h) -> (lon_deg, lat_deg) by damped Newton.
 
@@ -404,6 +413,9 @@ class RPC:
             Convergence tolerance on the image residual (px).
         max_iter : int
             Newton iterations.
+        workers : int, optional
+            Threads for the chunks (default ``PBSENSOR_NUM_THREADS`` or the cores
+            available); the result does not depend on it.
 
         Returns
         -------
@@ -421,11 +433,14 @@ class RPC:
         lon = np.full(n, np.nan)
         lat = np.full(n, np.nan)
         status = np.zeros(n, dtype=np.int8)
-        for s in range(0, n, _CHUNK):
-            sl = slice(s, min(n, s + _CHUNK))
+        _ = self._arrays  # cached once, before the threads share it
+
+        def kernel(sl, _buf):
             self._localize_chunk(
                 r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl], tol_px, max_iter
             )
+
+        run_chunks(kernel, n, _CHUNK, workers=workers)
         return finish((lon, lat), status, shape, scalar, return_status, errcheck, "RPC localize")
 
     def _localize_chunk(self, r, c, h, lon_out, lat_out, st_out, tol_px, max_iter):

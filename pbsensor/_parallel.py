@@ -1,0 +1,118 @@
+"""Run a per-chunk kernel over the chunks of a batch on a thread pool.
+
+numpy's element-wise operations, ``take`` and reductions release the GIL, so the
+chunks of one vectorized call (``localize``, ``project``, a grid, a fit) run in
+parallel on threads.  Each worker thread gets its own scratch buffers (``scratch()``
+is called once per thread and per call); the chunk boundaries do not depend on the
+number of threads and every chunk is computed by the same kernel, so results are
+bit-identical to one thread.
+
+The number of threads: the ``workers`` argument, else the environment variable
+``PBSENSOR_NUM_THREADS``, else the cores available to the process
+(``os.sched_getaffinity``).  A call made from inside a pool thread runs serially (no
+nested pools, no deadlock).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Callable, Optional
+
+__all__ = ["ENV_VAR", "resolve_workers", "run_chunks", "chunk_slices"]
+
+#: The environment variable read when ``workers`` is None.
+ENV_VAR = "PBSENSOR_NUM_THREADS"
+
+_local = threading.local()
+_pools: dict[int, ThreadPoolExecutor] = {}
+_pools_lock = threading.Lock()
+
+
+def _available_cores() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def resolve_workers(workers: Optional[int] = None) -> int:
+    """The number of threads for ``workers`` (None: ``PBSENSOR_NUM_THREADS`` or the
+    cores available to the process).  Raises ValueError for a non-positive count."""
+    if workers is None:
+        env = os.environ.get(ENV_VAR, "").strip()
+        if env:
+            try:
+                workers = int(env)
+            except ValueError:
+                raise ValueError(f"{ENV_VAR} must be a positive integer, got {env!r}") from None
+            if workers < 1:
+                raise ValueError(f"{ENV_VAR} must be a positive integer, got {env!r}")
+        else:
+            workers = _available_cores()
+    if isinstance(workers, bool) or int(workers) != workers or workers < 1:
+        raise ValueError(f"workers must be a positive integer or None, got {workers!r}")
+    return int(workers)
+
+
+def _pool(n: int) -> ThreadPoolExecutor:
+    with _pools_lock:
+        pool = _pools.get(n)
+        if pool is None:
+            pool = ThreadPoolExecutor(max_workers=n, thread_name_prefix="pbsensor")
+            _pools[n] = pool
+        return pool
+
+
+def chunk_slices(n: int, chunk: int) -> list[slice]:
+    """The slices of ``range(n)`` in chunks of ``chunk`` (the last one shorter)."""
+    return [slice(lo, min(n, lo + chunk)) for lo in range(0, n, chunk)]
+
+
+def run_chunks(
+    kernel: Callable[[slice, Any], None],
+    n: int,
+    chunk: int,
+    *,
+    scratch: Callable[[], Any] = lambda: None,
+    workers: Optional[int] = None,
+) -> None:
+    """Call ``kernel(sl, buffers)`` for every chunk ``sl`` of ``range(n)``.
+
+    ``kernel`` writes its results into arrays it closes over (each chunk into its own
+    slice), so the order in which chunks finish does not matter.  ``buffers`` is the
+    result of ``scratch()``, made once per thread.  The first exception raised by a
+    kernel is re-raised here after every thread has stopped.
+    """
+    slices = chunk_slices(n, chunk)
+    nw = min(resolve_workers(workers), len(slices))
+    if nw <= 1 or getattr(_local, "inside", False):
+        buf = scratch() if slices else None
+        for sl in slices:
+            kernel(sl, buf)
+        return
+    it = iter(slices)
+    lock = threading.Lock()
+    failed: list[BaseException] = []
+
+    def worker() -> None:
+        _local.inside = True
+        try:
+            buf = scratch()
+            while not failed:
+                with lock:
+                    sl = next(it, None)
+                if sl is None:
+                    return
+                kernel(sl, buf)
+        except BaseException as exc:  # re-raised in the caller
+            failed.append(exc)
+        finally:
+            _local.inside = False
+
+    futures = [_pool(nw).submit(worker) for _ in range(nw)]
+    for f in futures:
+        f.result()
+    if failed:
+        raise failed[0]
