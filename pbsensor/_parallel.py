@@ -15,17 +15,33 @@ nested pools, no deadlock).
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+import functools
+import inspect
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Iterator, Optional, TypeVar
 
-__all__ = ["ENV_VAR", "resolve_workers", "run_chunks", "chunk_slices"]
+__all__ = [
+    "ENV_VAR",
+    "resolve_workers",
+    "run_chunks",
+    "chunk_slices",
+    "threads",
+    "accepts_workers",
+]
+
+F = TypeVar("F", bound=Callable[..., Any])
 
 #: The environment variable read when ``workers`` is None.
 ENV_VAR = "PBSENSOR_NUM_THREADS"
 
 _local = threading.local()
+_default: contextvars.ContextVar[Optional[int]] = contextvars.ContextVar(
+    "pbsensor_workers", default=None
+)
 _pools: dict[int, ThreadPoolExecutor] = {}
 _pools_lock = threading.Lock()
 
@@ -38,8 +54,11 @@ def _available_cores() -> int:
 
 
 def resolve_workers(workers: Optional[int] = None) -> int:
-    """The number of threads for ``workers`` (None: ``PBSENSOR_NUM_THREADS`` or the
-    cores available to the process).  Raises ValueError for a non-positive count."""
+    """The number of threads for ``workers`` (None: the innermost :func:`threads`
+    block, else ``PBSENSOR_NUM_THREADS``, else the cores available to the process).
+    Raises ValueError for a non-positive count."""
+    if workers is None:
+        workers = _default.get()
     if workers is None:
         env = os.environ.get(ENV_VAR, "").strip()
         if env:
@@ -116,3 +135,45 @@ def run_chunks(
         f.result()
     if failed:
         raise failed[0]
+
+
+@contextlib.contextmanager
+def threads(workers: Optional[int]) -> Iterator[int]:
+    """Within the block, calls that get ``workers=None`` use ``workers`` threads (None:
+    no change).  Per thread and per asyncio task (a context variable)."""
+    n = resolve_workers(workers)
+    token = _default.set(n if workers is not None else _default.get())
+    try:
+        yield n
+    finally:
+        _default.reset(token)
+
+
+def accepts_workers(fn: F) -> F:
+    """Give ``fn`` a keyword ``workers=None``: the number of threads of every chunked
+    call it makes (see :func:`threads`)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, workers: Optional[int] = None, **kwargs: Any) -> Any:
+        if workers is None:
+            return fn(*args, **kwargs)
+        with threads(workers):
+            return fn(*args, **kwargs)
+
+    sig = inspect.signature(fn)
+    params = list(sig.parameters.values())
+    extra = inspect.Parameter("workers", inspect.Parameter.KEYWORD_ONLY, default=None)
+    at = next((i for i, p in enumerate(params) if p.kind is p.VAR_KEYWORD), len(params))
+    wrapper.__signature__ = sig.replace(  # type: ignore[attr-defined]
+        parameters=params[:at] + [extra] + params[at:]
+    )
+    wrapper.__doc__ = (fn.__doc__ or "").rstrip() + _WORKERS_DOC
+    return wrapper  # type: ignore[return-value]
+
+
+_WORKERS_DOC = """
+
+    Threads: the keyword ``workers`` (default ``PBSENSOR_NUM_THREADS`` or the cores
+    available) sets the threads of the chunked computations; the result does not
+    depend on it.
+"""

@@ -216,3 +216,40 @@ def test_initial_projection_lands_in_the_right_cell(scene):
     p0 = m.initial_projection(lon, lat, h)
     err = np.abs(p0 - row)
     assert np.median(err) < 1.0 and np.mean(err > 0.05 * m.table.step) < 0.01
+
+
+def test_threads_block_sets_the_default_and_restores_it(monkeypatch):
+    monkeypatch.delenv(_parallel.ENV_VAR, raising=False)
+    outside = _parallel.resolve_workers(None)
+    with _parallel.threads(3) as n:
+        assert n == 3 and _parallel.resolve_workers(None) == 3
+        with _parallel.threads(None):
+            assert _parallel.resolve_workers(None) == 3
+        assert _parallel.resolve_workers(1) == 1
+    assert _parallel.resolve_workers(None) == outside
+
+
+def test_gis_products_take_workers_and_do_not_depend_on_them(demo, monkeypatch):
+    from pbsensor.gis.geoloc import geolocation_grid
+
+    seen = []
+    real = _parallel.resolve_workers
+
+    def spy(workers=None):
+        seen.append(real(workers))
+        return seen[-1]
+
+    monkeypatch.setattr(_parallel, "resolve_workers", spy)
+    g1 = geolocation_grid(demo, step=16, workers=1)
+    assert seen and set(seen) == {1}
+    seen.clear()
+    g2 = geolocation_grid(demo, step=16, workers=2)
+    assert seen and set(seen) == {2}
+    np.testing.assert_array_equal(g1.lon_deg, g2.lon_deg)
+    np.testing.assert_array_equal(g1.lat_deg, g2.lat_deg)
+    rpc1, _ = pbsensor.fit_rpc(demo, workers=1)
+    rpc2, _ = pbsensor.fit_rpc(demo, workers=2)
+    assert rpc1 == rpc2
+    f1 = pbsensor.gis.footprint.footprint(demo, workers=1)
+    f2 = pbsensor.gis.footprint.footprint(demo, workers=2)
+    assert f1.equals_exact(f2, 0.0)

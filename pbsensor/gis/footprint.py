@@ -33,6 +33,7 @@ from typing import Callable, NamedTuple, Optional, Tuple
 
 import numpy as np
 
+from .._parallel import accepts_workers
 from ..enums import Status
 from ..errors import InputError, ProjectionError
 from ..geodesy.lon import wrap_lon_deg
@@ -268,6 +269,7 @@ def _check_pole_on_border(model, n_rows, n_cols, h, lat):
         )
 
 
+@accepts_workers
 def footprint_feature(
     source,
     *,
@@ -504,6 +506,7 @@ def _end_time(source):
     return txt.replace("+00:00", "Z")
 
 
+@accepts_workers
 def footprint_geojson(
     source, *, h=None, dem=None, tol_px: float = 0.05, size: Optional[Tuple[int, int]] = None
 ) -> str:
@@ -522,6 +525,7 @@ def footprint_geojson(
     return json.dumps(fc, indent=None, separators=(",", ":")) + "\n"
 
 
+@accepts_workers
 def footprint(
     scene,
     *,

@@ -27,6 +27,7 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
+from .._parallel import accepts_workers
 from ..errors import InputError, ProjectionError
 from ..geodesy.lon import wrap_lon_deg
 from ..io.atomic import atomic_path, check_writable
@@ -80,6 +81,7 @@ def _nodes(n, step):
     return step * np.arange(k, dtype=float)
 
 
+@accepts_workers
 def geolocation_grid(
     source, *, step: int = 32, h: Optional[float] = None, check: bool = True
 ) -> GeolocationGrid:
@@ -233,6 +235,7 @@ _GDAL_TYPES = {
 }
 
 
+@accepts_workers
 def write_geolocation(
     source, vrt_path, *, step: int = 32, h: Optional[float] = None, image=None, check: bool = True
 ) -> GeolocationGrid:

@@ -14,6 +14,7 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
+from .._parallel import accepts_workers
 from ..enums import Status
 from ..errors import RpcError
 from ..geodesy.lon import wrap_lon_deg
@@ -185,6 +186,7 @@ def _fit_ratio(M, y, lam, n_iter, guard):
     return num, den, it
 
 
+@accepts_workers
 def fit_rpc(
     source,
     *,
