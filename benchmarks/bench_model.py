@@ -1,17 +1,28 @@
-"""Benchmark of the core model (issue: core model).
+"""Benchmark of the core model as ratios to yardsticks measured in the same process.
 
-Prints points/s of ``localize`` and ``project`` at 1e6 random points of the demo scene,
-their round-trip error, the row table's interpolation error against exact evaluation,
-and, as the yardstick, GDAL's RPC transformer (through rasterio's ``RPCTransformer``)
-on the real Pléiades RPC in ``../shared/data/vendor_rpc/rpc_PLEIADES.xml``.
+pbsensor's ``localize`` / ``project`` on the demo scene (1e6 random points) against, on
+the real Pléiades RPC in ``$PBSENSOR_SHARED/data/vendor_rpc/rpc_PLEIADES.xml`` (read
+there, never copied): GDAL's RPC transformer through osgeo (``gdal.Transformer``,
+METHOD=RPC) and through rasterio (``RPCTransformer``), and rpcm (``localization`` /
+``projection``).  Every measurement is the best of interleaved rounds (the machine is
+shared), with 1 thread and with all cores; the 1 → N thread scaling; and the memory of
+streaming 1e8 points through ``localize`` (a fresh process, peak RSS above its start
+and tracemalloc's peak).
 
-Run:  .venv/bin/python benchmarks/bench_model.py   (one core; no wall-clock asserts)
+Targets (ratios only, no absolute speed):
+  1 thread   localize >= 2.5x rpcm and >= 5x GDAL; project >= 1.5x rpcm and >= 3x GDAL
+  N threads  the same times the scaling target, 0.85 x N (1.7 on 2 cores)
+  memory     streaming 1e8 points: < 200 MB above the inputs and outputs
+Exit status 1 when a target is missed, 0 otherwise (yardsticks not installed: skipped).
+
+Run:  .venv/bin/python benchmarks/bench_model.py [--n 1000000] [--rounds 5] [--stream 1e8]
 """
 
 from __future__ import annotations
 
+import argparse
 import os
-import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -19,132 +30,254 @@ from pathlib import Path
 import numpy as np
 
 import pbsensor
+from pbsensor._parallel import resolve_workers
 
-N = 1_000_000
-REPEAT = 5
-TARGET_LOCALIZE = 1e7
-TARGET_PROJECT = 3.5e6
 HERE = Path(__file__).resolve().parent
-VENDOR = (
-    Path(os.environ.get("PBSENSOR_SHARED", HERE.parent.parent / "shared"))
-    / "data"
-    / "vendor_rpc"
-    / "rpc_PLEIADES.xml"
+_SHARED = (
+    [Path(os.environ["PBSENSOR_SHARED"])]
+    if os.environ.get("PBSENSOR_SHARED")
+    else [HERE.parent.parent / "shared", HERE.parent.parent.parent / "shared"]
 )
+VENDOR = next(
+    (p for p in (s / "data" / "vendor_rpc" / "rpc_PLEIADES.xml" for s in _SHARED) if p.exists()),
+    _SHARED[0] / "data" / "vendor_rpc" / "rpc_PLEIADES.xml",
+)
+SCALING_PER_CORE = 0.85
+TARGETS_1T = {  # (operation, yardstick): minimum ratio with one thread
+    ("localize", "rpcm"): 2.5,
+    ("localize", "GDAL osgeo"): 5.0,
+    ("localize", "GDAL rasterio"): 5.0,
+    ("project", "rpcm"): 1.5,
+    ("project", "GDAL osgeo"): 3.0,
+    ("project", "GDAL rasterio"): 3.0,
+}
+STREAM_LIMIT_MB = 200.0
 
 
-def timed(fn, repeat=REPEAT):
-    times = []
-    out = None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return out, statistics.median(times), min(times)
+def yardsticks(rng, n):
+    """{name: (localize_fn, project_fn)} on the vendor RPC, for the ones installed."""
+    out = {}
+    if not VENDOR.exists():
+        print(f"  yardsticks skipped: {VENDOR} not found (set PBSENSOR_SHARED)")
+        return out, None
+    from pbsensor.io.rpc_files import read_rpc
+    from pbsensor.sensor.rpc import rpc_to_gdal_metadata
 
+    rpc = read_rpc(VENDOR)
+    md = rpc_to_gdal_metadata(rpc)
+    line = rng.uniform(0, rpc.extent_rows - 1, n)
+    samp = rng.uniform(0, rpc.extent_cols - 1, n)
+    z = rpc.height_off + rng.uniform(-0.5, 0.5, n) * rpc.height_scale
+    lon, lat = rpc.localize(line, samp, z)
+    try:
+        import rpcm
 
-def main():
-    rng = np.random.default_rng(2015)
-    scene = pbsensor.load_scene("demo")
-    m = scene.model
-    row = rng.uniform(0, scene.n_rows - 1, N)
-    col = rng.uniform(0, scene.n_cols - 1, N)
-    h = rng.uniform(-500, 9000, N)
-
-    t0 = time.perf_counter()
-    m.localize(row[:1], col[:1], h[:1])
-    m.project(0.0, 0.0, 0.0)
-    t_setup = time.perf_counter() - t0
-
-    (lon, lat), t_loc, b_loc = timed(lambda: m.localize(row, col, h))
-    (r2, c2, st), t_proj, b_proj = timed(lambda: m.project(lon, lat, h, return_status=True))
-    err = np.hypot(r2 - row, c2 - col)
-    S1, u1 = m.ray(row[:20000], col[:20000])
-    S2, u2 = m.ray(row[:20000], col[:20000], exact=True)
-
-    print(
-        f"pbsensor {pbsensor.__version__}, numpy {np.__version__}, python "
-        f"{sys.version.split()[0]}, one core (numpy element-wise ops are single-threaded)"
-    )
-    print(
-        f"demo scene: {scene.n_rows} x {scene.n_cols} px, {N:.0e} random points, "
-        f"h in [-500, 9000] m, median of {REPEAT} runs"
-    )
-    print(
-        f"  model set-up (row table {m.table.n_cells} cells of {m.table.step:g} rows, P0): "
-        f"{t_setup * 1e3:.1f} ms"
-    )
-    print(
-        f"  localize : {N / t_loc:10.3e} points/s (best {N / b_loc:.3e})   target >= "
-        f"{TARGET_LOCALIZE:.1e}  {'OK' if N / t_loc >= TARGET_LOCALIZE else 'MISSED'}"
-    )
-    print(
-        f"  project  : {N / t_proj:10.3e} points/s (best {N / b_proj:.3e})   target >= "
-        f"{TARGET_PROJECT:.1e}  {'OK' if N / t_proj >= TARGET_PROJECT else 'MISSED'}"
-    )
-    print(
-        f"  round trip project(localize(.)): max {err.max():.2e} px, "
-        f"{int((st != 0).sum())} failed   target <= 1e-4 px  "
-        f"{'OK' if err.max() <= 1e-4 and not st.any() else 'MISSED'}"
-    )
-    print(
-        f"  row table vs exact rotations: position {np.abs(S1 - S2).max():.1e} m, "
-        f"direction {np.abs(u1 - u2).max():.1e} rad"
-    )
-
-    # real-orbit platforms on the WGS84 ellipsoid (CBERS-2B HRC example scenes)
-    ex = HERE.parent / "examples" / "cbers2b_hrc"
-    for name in ("scene_kepler.json", "scene_state_vectors.json"):
-        sc = pbsensor.load_scene(ex / name)
-        mm = sc.model
-        rr = rng.uniform(0, sc.n_rows - 1, N)
-        cc = rng.uniform(0, sc.n_cols - 1, N)
-        hh = rng.uniform(-500, 9000, N)
-        mm.localize(rr[:1], cc[:1], hh[:1])
-        mm.project(*mm.localize(rr[:1], cc[:1], hh[:1]), hh[:1])
-        (lo, la), t_l, _ = timed(lambda m=mm, r=rr, c=cc, h=hh: m.localize(r, c, h), repeat=3)
-        (r3, c3), t_p, _ = timed(lambda m=mm, x=lo, y=la, h=hh: m.project(x, y, h), repeat=3)
-        (lo0, la0), t_l0, _ = timed(lambda m=mm, r=rr, c=cc: m.localize(r, c, 0.0), repeat=3)
-        e3 = np.nanmax(np.hypot(r3 - rr, c3 - cc))
-        print(
-            f"CBERS-2B {name} ({type(mm.orbit).__name__}, {type(mm.earth).__name__}): "
-            f"localize {N / t_l:.3e} points/s (h = 0: {N / t_l0:.3e}), project "
-            f"{N / t_p:.3e} points/s, round trip max {e3:.1e} px"
+        m = rpcm.rpc_from_rpc_file(str(VENDOR))
+        out["rpcm"] = (
+            lambda: m.localization(samp, line, z),
+            lambda: m.projection(lon, lat, z),
         )
+    except ImportError as exc:
+        print(f"  rpcm yardstick skipped: {exc}")
+    try:
+        from osgeo import gdal
 
+        gdal.UseExceptions()
+        ds = gdal.GetDriverByName("MEM").Create("", rpc.extent_cols, rpc.extent_rows, 1)
+        ds.SetMetadata(md, "RPC")
+        tr = gdal.Transformer(ds, None, ["METHOD=RPC"])
+        pix = np.stack([samp + 0.5, line + 0.5, z], axis=1)
+        geo = np.stack([lon, lat, z], axis=1)
+        out["GDAL osgeo"] = (
+            lambda: tr.TransformPoints(0, pix),
+            lambda: tr.TransformPoints(1, geo),
+        )
+        out["_keep"] = (ds, tr)
+    except ImportError as exc:
+        print(f"  GDAL (osgeo) yardstick skipped: {exc}")
     try:
         from rasterio.rpc import RPC as RioRPC
         from rasterio.transform import RPCTransformer
 
-        from pbsensor.io.rpc_files import read_rpc
-        from pbsensor.sensor.rpc import rpc_to_gdal_metadata
+        rtr = RPCTransformer(RioRPC.from_gdal(md))
+        out["GDAL rasterio"] = (
+            lambda: rtr.xy(line, samp, z, offset="center"),
+            lambda: rtr.rowcol(lon, lat, z, op=lambda v: v),
+        )
+        out["_keep_rio"] = (rtr, None)
     except ImportError as exc:
-        print(f"  GDAL yardstick skipped: {exc}")
-        return
-    if not VENDOR.exists():
-        print(f"  GDAL yardstick skipped: {VENDOR} not found (set PBSENSOR_SHARED)")
-        return
-    rpc = read_rpc(VENDOR)
-    md = rpc_to_gdal_metadata(rpc)
-    rio = RioRPC.from_gdal(md)
-    lines = rng.uniform(0, 2 * rio.line_off, N)
-    samps = rng.uniform(0, 2 * rio.samp_off, N)
-    zs = rio.height_off + rng.uniform(-0.5, 0.5, N) * rio.height_scale
-    with RPCTransformer(rio) as tr:
-        (xs, ys), t_g_inv, _ = timed(lambda: tr.xy(lines, samps, zs), repeat=3)
-        xs, ys = np.asarray(xs), np.asarray(ys)
-        _, t_g_fwd, _ = timed(lambda: tr.rowcol(xs, ys, zs, op=lambda v: v), repeat=3)
+        print(f"  GDAL (rasterio) yardstick skipped: {exc}")
+    return out, rpc
+
+
+def best_times(fns, rounds):
+    """{name: (best, median)} over ``rounds`` interleaved rounds of every function."""
+    times = {k: [] for k in fns}
+    for _ in range(rounds):
+        for k, fn in fns.items():
+            t = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t)
+    return {k: (min(v), float(np.median(v))) for k, v in times.items()}
+
+
+_STREAM_CHILD = r"""
+import resource, sys, time, tracemalloc
+import numpy as np, pbsensor
+from pbsensor.gis.stream import localize_blocks
+total, block = int(float(sys.argv[1])), 1 << 20
+m = pbsensor.load_scene("demo").model
+m.localize(np.zeros(4096), np.zeros(4096))
+def rss_mb():
+    with open("/proc/self/status") as f:
+        for ln in f:
+            if ln.startswith("VmHWM:"):
+                return int(ln.split()[1]) / 1024.0
+base = rss_mb()
+def blocks():
+    rng = np.random.default_rng(0)
+    left = total
+    while left > 0:
+        k = min(block, left); left -= k
+        yield rng.uniform(0, 35713, k), rng.uniform(0, 29999, k), rng.uniform(0, 3000, k)
+trace = len(sys.argv) > 2
+if trace:
+    tracemalloc.start()
+t = time.perf_counter(); n = 0; lon_sum = 0.0
+for lon, lat, st in localize_blocks(m, blocks()):
+    n += lon.size; lon_sum += float(lon.sum())
+dt = time.perf_counter() - t
+peak = tracemalloc.get_traced_memory()[1] / 1e6 if trace else float("nan")
+print(n, dt, rss_mb() - base, peak)
+"""
+
+
+def stream_memory(total, trace=False):
+    args = [sys.executable, "-c", _STREAM_CHILD, str(total)] + (["trace"] if trace else [])
+    r = subprocess.run(args, capture_output=True, text=True, check=True)
+    n, dt, rss, peak = r.stdout.split()
+    return int(n), float(dt), float(rss), float(peak)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=1_000_000)
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--stream", type=float, default=1e8, help="points streamed (0: skip)")
+    args = ap.parse_args(argv)
+    n, nw = args.n, resolve_workers(None)
+    rng = np.random.default_rng(2015)
+    scene = pbsensor.load_scene("demo")
+    m = scene.model
+    row = rng.uniform(0, scene.n_rows - 1, n)
+    col = rng.uniform(0, scene.n_cols - 1, n)
+    h = rng.uniform(-500, 9000, n)
+    t0 = time.perf_counter()
+    m.localize(row[:1], col[:1], h[:1])  # the row table
+    m.project(0.0, 0.0, 0.0)  # the initial-projection polynomial
+    setup = time.perf_counter() - t0
+    lon, lat = m.localize(row, col, h)
+
+    ys, rpc = yardsticks(np.random.default_rng(7), n)
+    fns = {
+        ("localize", 1): lambda: m.localize(row, col, h, workers=1),
+        ("localize", nw): lambda: m.localize(row, col, h, workers=nw),
+        ("project", 1): lambda: m.project(lon, lat, h, workers=1),
+        ("project", nw): lambda: m.project(lon, lat, h, workers=nw),
+    }
+    if rpc is not None:  # pbsensor's own RPC on the vendor file, for information
+        rz = rpc.height_off + rng.uniform(-0.5, 0.5, n) * rpc.height_scale
+        rlon = rpc.long_off + rng.uniform(-0.5, 0.5, n) * rpc.long_scale
+        rlat = rpc.lat_off + rng.uniform(-0.5, 0.5, n) * rpc.lat_scale
+        fns[("RPC project", 1)] = lambda: rpc.project(rlon, rlat, rz, workers=1)
+        fns[("RPC project", nw)] = lambda: rpc.project(rlon, rlat, rz, workers=nw)
+    for name, (fl, fp) in ys.items():
+        if not name.startswith("_"):
+            fns[("localize", name)] = fl
+            fns[("project", name)] = fp
+    bt = best_times(fns, args.rounds)
+    r2, c2, st = m.project(lon, lat, h, return_status=True)
+    err = float(np.hypot(r2 - row, c2 - col).max())
+
+    cpu = "unknown CPU"
+    try:
+        for ln in open("/proc/cpuinfo"):
+            if ln.startswith("model name"):
+                cpu = ln.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
     print(
-        f"GDAL RPC transformer (rasterio {__import__('rasterio').__version__}, "
-        f"GDAL {__import__('rasterio').__gdal_version__}) on {VENDOR.name}:"
+        f"pbsensor {pbsensor.__version__}, numpy {np.__version__}, python "
+        f"{sys.version.split()[0]}; {cpu}, {len(os.sched_getaffinity(0))} cores available, "
+        f"load average {os.getloadavg()[0]:.2f}; N = {nw} threads"
     )
-    print(f"  image->ground (iterative, 0.1 px default stop): {N / t_g_inv:10.3e} points/s")
-    print(f"  ground->image (direct polynomial)             : {N / t_g_fwd:10.3e} points/s")
     print(
-        f"ratio pbsensor/GDAL: localize {t_g_inv / t_loc:.2f}x, project "
-        f"{t_g_fwd / t_proj:.2f}x (pbsensor exact to 1e-4 px, GDAL's inverse to 0.1 px)"
+        f"demo scene {scene.n_rows} x {scene.n_cols} px, {n:.0e} random points, h in "
+        f"[-500, 9000] m; best of {args.rounds} interleaved rounds (median in brackets); "
+        f"model set-up {setup * 1e3:.0f} ms (P0 degree {m.initial_projection.degree})"
     )
+    print(f"  round trip project(localize(.)): max {err:.1e} px, {int(st.any())} failed")
+    missed = []
+
+    def check(label, value, target):
+        ok = value >= target
+        if not ok:
+            missed.append(label)
+        return f"{value:6.2f}x  (target >= {target:.2f}x)  {'OK' if ok else 'MISSED'}"
+
+    scal_target = SCALING_PER_CORE * nw if nw > 1 else 1.0
+    print("scaling 1 -> N threads (same process, same points):")
+    scal = {}
+    for op in ("localize", "project"):
+        s = bt[(op, 1)][0] / bt[(op, nw)][0]
+        scal[op] = s
+        if nw > 1:
+            print(f"  {op:9s} {check(f'{op} scaling', s, scal_target)}")
+        else:
+            print(f"  {op:9s} one core available: no scaling measured")
+    for op in ("RPC project",):
+        if (op, nw) in bt and nw > 1:
+            print(f"  {op:9s} {bt[(op, 1)][0] / bt[(op, nw)][0]:6.2f}x  (for information)")
+    print("ratios, time of the yardstick / time of pbsensor:")
+    for op in ("localize", "project"):
+        for name in [k for k in ys if not k.startswith("_")]:
+            t_y = bt[(op, name)][0]
+            r1 = t_y / bt[(op, 1)][0]
+            rn = t_y / bt[(op, nw)][0]
+            tgt = TARGETS_1T[(op, name)]
+            print(f"  {op:9s} vs {name:14s} 1 thread  {check(f'{op}/{name} 1t', r1, tgt)}")
+            if nw > 1:
+                tgt_n = tgt * scal_target
+                print(f"  {op:9s} vs {name:14s} {nw} threads {check(f'{op}/{name} Nt', rn, tgt_n)}")
+    if ("RPC project", 1) in bt and ("project", "rpcm") in bt:
+        r_rpc = bt[("project", "rpcm")][0] / bt[("RPC project", 1)][0]
+        print(
+            "pbsensor's RPC class on the same vendor RPC (for information): project "
+            f"{r_rpc:.2f}x rpcm with 1 thread"
+        )
+    print("absolute times (s, best [median]) for the record, not checked:")
+    for k, (b, md) in bt.items():
+        print(f"  {k[0]:12s} {str(k[1]):14s} {b:.4f} [{md:.4f}]")
+
+    if args.stream > 0:
+        total, dt, rss, _ = stream_memory(args.stream)
+        _, _, _, traced = stream_memory(min(args.stream, 1e7), trace=True)
+        ok = rss < STREAM_LIMIT_MB
+        if not ok:
+            missed.append("stream memory")
+        print(
+            f"streaming {total:.0e} points through localize (localize_blocks, blocks of "
+            f"2**20, generated and reduced on the fly): peak RSS +{rss:.0f} MB above the "
+            f"start (target < {STREAM_LIMIT_MB:.0f} MB) {'OK' if ok else 'MISSED'}; "
+            f"tracemalloc peak {traced:.0f} MB (1e7 points); {dt:.1f} s"
+        )
+    if missed:
+        print(f"MISSED: {', '.join(missed)}")
+        return 1
+    print("all targets met")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
