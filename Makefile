@@ -10,7 +10,8 @@
 #                   (-m "not slow"): for the edit-test loop; `make test` runs everything.
 #   make test-no-gdal  the library suite with osgeo blocked: GDAL tests must skip.
 #   make format     rewrite the tree with ruff format and ruff check --fix.
-#   make bench      run every benchmarks/*.py in the library env.
+#   make bench      run every benchmarks/*.py in the library env: ratios to GDAL and rpcm,
+#                   thread scaling, memory; fails when a ratio target is missed.
 #   make envs       print the versions installed in both envs (also done by setup).
 #   make plugin     the QGIS plugin zip for "Install from ZIP", in dist/.
 #
@@ -113,7 +114,7 @@ $(VENV)/.setup-done: pyproject.toml Makefile | system-packages
 	$(PY) -c 'import sys; assert sys.version_info >= (3, 11), sys.version'
 	$(PIP) install $(PIP_QUIET) --upgrade pip setuptools wheel
 	$(PIP) install $(PIP_QUIET) numpy
-	$(PIP) install $(PIP_QUIET) -e '.[test,qp,dev]'
+	$(PIP) install $(PIP_QUIET) -e '.[test,qp,dev,catalog,bench]'
 	@gv="$$(gdal-config --version)"; \
 	if $(PY) -c "import sys; from osgeo import gdal, gdal_array; sys.exit(gdal.__version__ != '$$gv')" 2>/dev/null; then \
 	  echo ">> GDAL $$gv Python bindings already built"; \

@@ -38,6 +38,7 @@ __all__ = [
     "ProjectionError",
     "OptionError",
     "Cancelled",
+    "MissingDependencyError",
 ]
 
 
@@ -121,3 +122,8 @@ class OptionError(PbsensorError, ValueError):
 
 class Cancelled(PbsensorError):
     """A long computation was cancelled through its ``progress`` callback."""
+
+
+class MissingDependencyError(PbsensorError, ImportError):
+    """An optional package a function needs is not installed (names it and the extra
+    that installs it, e.g. ``pip install 'pbsensor[catalog]'``)."""

@@ -58,6 +58,10 @@ OPTIONAL_STACKS = {
     "matplotlib",
     "qgis",
     "PyQt5",
+    "dask",
+    "distributed",
+    "pystac",
+    "zarr",
 }
 
 

@@ -30,6 +30,7 @@ COMMANDS = {
     "rpc": "pbsensor.cli.rpc:rpc",
     "footprint": "pbsensor.cli.footprint:footprint",
     "geoloc": "pbsensor.cli.geoloc:geoloc",
+    "catalog": "pbsensor.cli.catalog:catalog",
 }
 
 
