@@ -6,9 +6,10 @@ tabulates them as piecewise quadratics over cells of 64 rows (halved until the
 interpolation error is below 1e-6 m on S and 1e-12 rad on the axes; cells aligned on
 the platform's breakpoints, such as state-vector sample times), so ``localize`` costs a
 handful of array operations per point, and ``project`` solves the 1-D equation "the
-view plane at time t contains X" by Newton's method on the tabulated plane, then gets
-the column in closed form.  Rows outside the tabulated span are evaluated exactly
-(slower, same results).
+view plane at time t contains X" on the tabulated plane (a quadratic per cell, solved
+in closed form from a first guess that lands in the right cell), then gets the column
+in closed form.  The chunks of a call run on a thread pool (:mod:`pbsensor._parallel`).
+Rows outside the tabulated span are evaluated exactly (slower, same results).
 """
 
 from __future__ import annotations
@@ -478,9 +479,11 @@ class PushbroomModel:
         """Projection function P: (lon_deg, lat_deg, h) -> (row, col) (eq. 15–20).
 
         The row is the root of ``g(t) = e_x(t) . (X - S(t))`` (the view plane at time t
-        contains X), found by Newton's method started from the paper's quadratic
-        estimate P0 (eq. 16–19); the column follows in closed form from the direction of
-        X in the camera frame at that time.
+        contains X): on the row table g is a quadratic per cell, solved in closed form
+        in the cell of the first guess (:attr:`initial_projection`, a polynomial in
+        lon, lat, h generalising the paper's P0, eq. 16–19), and again in the next cell
+        for the rare points whose root lies outside; the column follows in closed form
+        from the direction of X in the camera frame at that time.
 
         Parameters
         ----------
@@ -491,10 +494,10 @@ class PushbroomModel:
         errcheck : bool
             Raise :class:`ProjectionError` if any point fails.
         tol_px : float
-            Stopping tolerance on the row update (px).  The final error of the row
-            table interpolation is far below it.
+            How far (px) outside its cell a root may lie and still be accepted.  The
+            final error of the row table interpolation is far below it.
         max_iter : int
-            Newton iterations before a point is declared not converged.
+            Cell solves before a point is declared not converged.
         workers : int, optional
             Threads for the chunks (default ``PBSENSOR_NUM_THREADS`` or the cores
             available); the result does not depend on it.
@@ -522,11 +525,12 @@ class PushbroomModel:
         run_chunks(kernel, n, _CHUNK, scratch=lambda: _Work(chunk, 20), workers=workers)
         return finish((row, col), status, shape, scalar, return_status, errcheck, "project")
 
-    # -- P0, eq. (16)-(19) -------------------------------------------------
+    # -- the first guess of project (generalises P0, eq. 16-19) -------------
     @property
     def initial_projection(self):
-        """The paper's initial estimate P0 (eq. 16–19): a quadratic in (lon, lat) of the
-        row at two heights, interpolated linearly in h.  Returns a callable."""
+        """The initial row estimate of :meth:`project`: a polynomial in (lon, lat, h)
+        of degree 2 or 3 fitted once per model (the paper's P0, eq. 16–19, is the
+        quadratic in (lon, lat) at two heights, linear in h).  Returns a callable."""
         p0 = self._cache.get("p0")
         if p0 is None:
             p0 = _InitialProjection(self)
