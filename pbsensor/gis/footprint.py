@@ -375,7 +375,7 @@ def _image_size(source, opts: FootprintOptions) -> Tuple[int, int, bool]:
             f"x {n_cols} cols (2 * LINE_OFF + 1, 2 * SAMP_OFF + 1); give "
             "size=(rows, cols) if it differs",
             UserWarning,
-            stacklevel=3,  # the caller of footprint_feature
+            stacklevel=4,  # the caller of footprint_feature (past its workers= wrapper)
         )
     return n_rows, n_cols, guessed
 
