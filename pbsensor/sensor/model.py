@@ -784,9 +784,11 @@ class _InitialProjection:
         if work is None:
             work = [np.empty(out.shape) for _ in range(5)]
         x, y, z, t, r = work
-        np.subtract(lon, self.lon_c - 180.0, out=x)
-        np.mod(x, 360.0, out=x)
-        x -= 180.0
+        np.subtract(lon, self.lon_c, out=x)  # wrapped to [-180, 180] (rint: no fmod)
+        np.multiply(x, 1.0 / 360.0, out=t)
+        np.rint(t, out=t)
+        t *= 360.0
+        x -= t
         x *= 1.0 / self.sx
         np.subtract(lat, self.lat_c, out=y)
         y *= 1.0 / self.sy
