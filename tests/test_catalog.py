@@ -133,7 +133,8 @@ def test_a_broken_product_is_one_line_and_does_not_stop_the_batch(serial_and_clu
     assert serial.failures == cluster.failures
     assert len(serial.failures) == 1
     line = serial.failures[0]
-    assert line.startswith(broken + ": ") and "\n" not in line and "preset" in line
+    assert line.startswith(broken) and line.count(broken) == 1
+    assert "\n" not in line and "preset" in line
 
 
 def test_items_read_back_with_pystac_and_validate_offline(serial_and_cluster):

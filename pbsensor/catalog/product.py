@@ -272,4 +272,5 @@ def failure_line(path: Union[str, os.PathLike[str]], exc: BaseException) -> str:
     msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
     if not isinstance(exc, PbsensorError):
         msg = f"{type(exc).__name__}: {msg}"
-    return f"{os.fspath(path)}: {msg}"
+    where = os.fspath(path)
+    return msg if msg.startswith(where) else f"{where}: {msg}"
