@@ -3,6 +3,7 @@ identical to one thread, and the cell-quadratic row solve against Newton's metho
 
 from __future__ import annotations
 
+import os
 import threading
 
 import numpy as np
@@ -253,3 +254,23 @@ def test_gis_products_take_workers_and_do_not_depend_on_them(demo, monkeypatch):
     f1 = pbsensor.gis.footprint.footprint(demo, workers=1)
     f2 = pbsensor.gis.footprint.footprint(demo, workers=2)
     assert f1.equals_exact(f2, 0.0)
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs fork")
+def test_a_forked_child_gets_its_own_pool(demo):
+    """The parent's pool threads do not exist in a forked child: the child must start
+    its own pool instead of waiting forever for the parent's."""
+    import multiprocessing as mp
+
+    m = demo.model
+    row = np.linspace(0, demo.n_rows - 1, 300_000)
+    ref = m.localize(row, 100.0, workers=2)[0]  # the parent's pool now exists
+    ctx = mp.get_context("fork")
+    with ctx.Pool(1) as pool:
+        res = pool.apply_async(_child_localize, (m, row))
+        lon = res.get(timeout=120)
+    np.testing.assert_array_equal(lon, ref)
+
+
+def _child_localize(m, row):
+    return m.localize(row, 100.0, workers=2)[0]
