@@ -118,11 +118,11 @@ def main():
         rng.uniform(0, scene.n_rows - 1, n), rng.uniform(0, scene.n_cols - 1, n), 0.0
     )
     t, _, _ = best_of(lambda: rpc.project(lon, lat, 0.0), 3)
-    print(f"RPC ground->image: {n / t / 1e6:.1f} M points/s")
+    print(f"RPC ground->image: {t:.3f} s for {n:.0e} points")
     rr = rng.uniform(0, scene.n_rows - 1, n // 10)
     cc = rng.uniform(0, scene.n_cols - 1, n // 10)
     t, _, _ = best_of(lambda: rpc.localize(rr, cc, 0.0), 3)
-    print(f"RPC image->ground (Newton): {n / 10 / t / 1e6:.2f} M points/s")
+    print(f"RPC image->ground (Newton): {t:.3f} s for {n // 10:.0e} points")
 
     tb, tm, f = best_of(lambda: footprint_feature(scene), 10)
     print(
