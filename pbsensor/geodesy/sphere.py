@@ -11,11 +11,13 @@ A new Earth model is a new class with the same methods (see :class:`SphericalEar
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..enums import Status
+from ._near import MAX_OFFSET_RAD, atan_small, sincos_small, small
 
 __all__ = ["SphericalEarth", "enu_basis"]
 
@@ -160,6 +162,94 @@ class SphericalEarth:
         np.arctan2(X[1], X[0], out=lon)
         np.degrees(lon, out=lon)
         return lon, lat
+
+    def surface_lonlat_deg_near(self, X, h, lon0_deg, lat0_deg, *, out, work):
+        """:meth:`surface_lonlat_deg` of 1-D points near (``lon0_deg``, ``lat0_deg``):
+        the angles from the reference by short series (:mod:`pbsensor.geodesy._near`)
+        instead of two arctan2 per point; the same values to ~1e-15 deg, and the direct
+        formula when a point is more than ~2.9 deg away (or NaN).  ``work``: four
+        arrays like ``X[0]``."""
+        lon, lat = out
+        a, b, rho, u = work
+        if not abs(lon0_deg) < 180.0 - 2.0 * math.degrees(MAX_OFFSET_RAD):
+            return self.surface_lonlat_deg(X, h, out=out, work=rho)
+        x, y, z = X
+        l0 = math.radians(lon0_deg)
+        c0, s0 = math.cos(l0), math.sin(l0)
+        np.multiply(x, c0, out=a)  # x, y turned by -lon0: the point is near the +x axis
+        np.multiply(y, s0, out=u)
+        a += u
+        np.multiply(y, c0, out=b)
+        np.multiply(x, s0, out=u)
+        b -= u
+        np.multiply(x, x, out=rho)
+        np.multiply(y, y, out=u)
+        rho += u
+        np.sqrt(rho, out=rho)
+        if not (a.size == 0 or a.min() > 0):
+            return self.surface_lonlat_deg(X, h, out=out, work=rho)
+        b /= a
+        if not small(b):
+            return self.surface_lonlat_deg(X, h, out=out, work=rho)
+        atan_small(b, lon, u)
+        lon *= 180.0 / math.pi
+        lon += lon0_deg
+        p0 = math.radians(lat0_deg)
+        c1, s1 = math.cos(p0), math.sin(p0)
+        np.multiply(rho, c1, out=a)  # (rho, z) turned by -lat0 in the meridian plane
+        np.multiply(z, s1, out=u)
+        a += u
+        np.multiply(z, c1, out=b)
+        np.multiply(rho, s1, out=u)
+        b -= u
+        ok = a.size == 0 or a.min() > 0
+        if ok:
+            b /= a
+            ok = small(b)
+        if ok:
+            atan_small(b, lat, u)
+            lat *= 180.0 / math.pi
+            lat += lat0_deg
+        else:
+            np.arctan2(z, rho, out=lat)
+            np.degrees(lat, out=lat)
+        return lon, lat
+
+    def to_cartesian_near(self, lon_deg, lat_deg, h, lon0_deg, lat0_deg, *, out, work):
+        """:meth:`to_cartesian` of 1-D points near (``lon0_deg``, ``lat0_deg``): sines
+        and cosines of the offsets from the reference by short series, turned by the
+        reference (the same values to ~1e-9 m); the direct formula when a point is more
+        than ~2.9 deg away (or NaN).  ``work``: seven arrays like ``lon_deg``."""
+        dx, sx, cx, dy, sy, cy, u = work
+        np.subtract(lon_deg, lon0_deg, out=dx)
+        dx *= math.pi / 180.0
+        np.subtract(lat_deg, lat0_deg, out=dy)
+        dy *= math.pi / 180.0
+        if not (small(dx) and small(dy)):
+            return self.to_cartesian(lon_deg, lat_deg, h, out=out, work=work[:3])
+        sincos_small(dx, sx, cx, u)
+        sincos_small(dy, sy, cy, u)
+        l0, p0 = math.radians(lon0_deg), math.radians(lat0_deg)
+        c0, s0, c1, s1 = math.cos(l0), math.sin(l0), math.cos(p0), math.sin(p0)
+        cos_lat, sin_lat = dy, dx  # the offsets are no longer needed
+        np.multiply(cy, c1, out=cos_lat)
+        np.multiply(sy, s1, out=u)
+        cos_lat -= u  # cos(lat) = cos dy cos lat0 - sin dy sin lat0
+        np.multiply(sy, c1, out=sin_lat)
+        np.multiply(cy, s1, out=u)
+        sin_lat += u  # sin(lat) = sin dy cos lat0 + cos dy sin lat0
+        np.add(h, self.radius_m, out=u)
+        cos_lat *= u  # (R + h) cos(lat)
+        np.multiply(sin_lat, u, out=out[2])  # Z
+        np.multiply(cx, c0, out=out[0])
+        np.multiply(sx, s0, out=u)
+        out[0] -= u  # cos(lon) = cos dx cos lon0 - sin dx sin lon0
+        out[0] *= cos_lat
+        np.multiply(sx, c0, out=out[1])
+        np.multiply(cx, s0, out=u)
+        out[1] += u  # sin(lon) = sin dx cos lon0 + cos dx sin lon0
+        out[1] *= cos_lat
+        return out
 
     def to_geodetic(self, X):
         """Cartesian (3, ...) -> (lon_deg, lat_deg, h)."""

@@ -416,6 +416,7 @@ class PushbroomModel:
         lat = np.empty(n)
         status = np.zeros(n, dtype=np.int8)
         _ = self.table  # built once, before the threads share it
+        self._near_reference()
 
         def kernel(sl, work):
             self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl], work)
@@ -459,7 +460,13 @@ class PushbroomModel:
             d[k] *= s
             d[k] += V[6 + k]
         X, st = self.earth.intersect(S, d, h, out=S, work=V[6:9] + [s, work.f(12, n)])
-        self.earth.surface_lonlat_deg(X, h, out=(lon_out, lat_out), work=work.f(0, n))
+        near = self._cache.get("near")
+        if near is not None:  # the Earth model has the near-reference fast path
+            cast(Any, self.earth).surface_lonlat_deg_near(
+                X, h, *near, out=(lon_out, lat_out), work=work.fs(0, 2, n) + work.fs(8, 2, n)
+            )
+        else:
+            self.earth.surface_lonlat_deg(X, h, out=(lon_out, lat_out), work=work.f(0, n))
         if st.any():
             self._flag_out_of_range(r, st)
         st_out[:] = st
@@ -515,6 +522,7 @@ class PushbroomModel:
         status = np.zeros(n, dtype=np.int8)
         _ = self.table  # built once, before the threads share them
         _ = self.initial_projection
+        self._near_reference()
 
         def kernel(sl, work):
             self._project_chunk(
@@ -524,6 +532,30 @@ class PushbroomModel:
         chunk = min(n, _CHUNK)
         run_chunks(kernel, n, _CHUNK, scratch=lambda: _Work(chunk, 20), workers=workers)
         return finish((row, col), status, shape, scalar, return_status, errcheck, "project")
+
+    def _near_reference(self):
+        """(lon_deg, lat_deg) of the image centre at h = 0, the reference of the Earth
+        model's near-reference fast paths (``surface_lonlat_deg_near``,
+        ``to_cartesian_near``: series from the centre instead of arctan2/sin/cos per
+        point, the same values to ~1e-14 deg), or None when the Earth model has none
+        or the centre cannot be localized.  Computed once, before the threads."""
+        if "near" in self._cache:
+            return self._cache["near"]
+        self._cache["near"] = None  # the centre itself is localized the direct way
+        if not (
+            hasattr(self.earth, "surface_lonlat_deg_near")
+            and hasattr(self.earth, "to_cartesian_near")
+        ):
+            return None
+        lon, lat = self.localize(
+            0.5 * (self.extent_rows - 1),
+            cast(float, self.instrument.principal_point_col),
+            0.0,
+            workers=1,
+        )
+        if np.isfinite(lon) and np.isfinite(lat):
+            self._cache["near"] = (float(lon), float(lat))
+        return self._cache["near"]
 
     # -- the first guess of project (generalises P0, eq. 16-19) -------------
     @property
@@ -548,7 +580,13 @@ class PushbroomModel:
             )
             return
         X = work.fs(2, 3, n)
-        self.earth.to_cartesian(lon, lat, h, out=X, work=work.fs(17, 3, n))
+        near = self._cache.get("near")
+        if near is not None:  # the Earth model has the near-reference fast path
+            cast(Any, self.earth).to_cartesian_near(
+                lon, lat, h, *near, out=X, work=work.fs(8, 7, n)
+            )
+        else:
+            self.earth.to_cartesian(lon, lat, h, out=X, work=work.fs(17, 3, n))
         row = row_out
         self.initial_projection(lon, lat, h, out=row, work=work.fs(15, 5, n))
         conv = self._solve_rows(X, row, tol_px, max_iter, work)
