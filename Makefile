@@ -243,12 +243,15 @@ else
 endif
 
 # ---------------------------------------------------------------------------- bench
+# Every script runs even if one misses a target; then the target fails if any did.
 bench:
 	@shopt -s nullglob; files=(benchmarks/*.py); \
 	if [ $${#files[@]} -eq 0 ]; then echo ">> no benchmarks/*.py"; exit 0; fi; \
+	failed=""; \
 	for f in "$${files[@]}"; do \
-	  echo ">> $(PY) $$f"; $(PY) "$$f"; \
-	done
+	  echo ">> $(PY) $$f"; $(PY) "$$f" || failed="$$failed $$f"; \
+	done; \
+	if [ -n "$$failed" ]; then echo "make bench: MISSED in:$$failed" >&2; exit 1; fi
 
 # ---------------------------------------------------------------------------- plugin
 # The QGIS plugin zip for "Install from ZIP": dist/pushbroom_qgis-<version>.zip with
