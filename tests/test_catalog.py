@@ -267,3 +267,22 @@ def test_geolocation_arrays_to_zarr_and_cog(tmp_path):
         assert ds.count == 2 and ds.shape == (300, 250)
         np.testing.assert_array_equal(ds.read(1), ref[0])
         np.testing.assert_array_equal(ds.read(2), ref[1])
+
+
+def test_a_scheduler_address_is_used(products, serial_and_cluster):
+    """``scheduler="tcp://..."``: the Items of a running cluster reached by its address."""
+    from dask.distributed import LocalCluster
+
+    paths, _ = products
+    with LocalCluster(
+        n_workers=1, processes=False, protocol="tcp", dashboard_address=None
+    ) as cluster:
+        addr = cluster.scheduler_address
+        assert addr.startswith("tcp://") or addr.startswith("inproc://")
+        if not addr.startswith("tcp://"):
+            pytest.skip("the local cluster has no TCP address here")
+        res = build_catalog(paths[:5], None, rpc=False, scheduler=addr)
+    assert res.scheduler == addr and not res.failures
+    serial = serial_and_cluster[1]
+    by_id = {d["id"]: d for d in serial.items}
+    assert res.items == [by_id[d["id"]] for d in res.items]

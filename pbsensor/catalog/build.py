@@ -144,8 +144,8 @@ def build_catalog(
             if progress is not None:
                 progress(i + 1, total)
     else:
-        cluster = None
-        if client is None:
+        cluster, own = None, client is None
+        if own:
             client, cluster = _client(scheduler, n_workers)
             used = scheduler
         else:
@@ -171,8 +171,9 @@ def build_catalog(
                 if progress is not None:
                     progress(done, total)
         finally:
-            if cluster is not None:
+            if own:
                 client.close()
+            if cluster is not None:
                 cluster.close()
     items = [r[1] for r in results if r[0] == "ok"]
     failures = [r[1] for r in results if r[0] == "error"]
