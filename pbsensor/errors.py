@@ -46,6 +46,7 @@ __all__ = [
     "Cancelled",
     "LimitError",
     "Interrupted",
+    "MissingDependencyError",
 ]
 
 
@@ -157,3 +158,8 @@ class Interrupted(BaseException):
     def __init__(self, signum: int) -> None:
         self.signum = signum
         super().__init__(f"interrupted by signal {signum}")
+
+
+class MissingDependencyError(PbsensorError, ImportError):
+    """An optional package a function needs is not installed (names it and the extra
+    that installs it, e.g. ``pip install 'pbsensor[catalog]'``)."""

@@ -30,6 +30,7 @@ LAYERS = {
     "_batch": 0,
     "_validate": 0,
     "_limits": 0,
+    "_parallel": 0,
     "geodesy": 1,
     "attitude": 2,
     "platforms": 2,
@@ -38,11 +39,12 @@ LAYERS = {
     "io": 5,
     "gis": 6,
     "refine": 7,
-    "cli": 8,
-    "__init__": 9,
-    "__main__": 9,
+    "catalog": 8,
+    "cli": 9,
+    "__init__": 10,
+    "__main__": 10,
 }
-BASE = {"_version", "errors", "enums", "_batch", "_validate", "_limits"}
+BASE = {"_version", "errors", "enums", "_batch", "_validate", "_limits", "_parallel"}
 
 #: Third-party stacks that may be imported inside a function (optional or heavy); every
 #: such import carries a one-line reason (a comment on its line or just above it).
@@ -57,6 +59,10 @@ OPTIONAL_STACKS = {
     "matplotlib",
     "qgis",
     "PyQt5",
+    "dask",
+    "distributed",
+    "pystac",
+    "zarr",
 }
 
 

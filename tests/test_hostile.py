@@ -96,6 +96,21 @@ def _check(case, res, before, after, folder):
     return len(inputs) == len(before)
 
 
+#: commands whose engine is GDAL's Python bindings (without them: one line, exit 2)
+NEEDS_OSGEO = {"ortho"}
+
+
+def _have_osgeo():
+    try:
+        import osgeo  # noqa: F401  (make test-no-gdal blocks it)
+    except ImportError:
+        return False
+    return True
+
+
+HAVE_OSGEO = _have_osgeo()
+
+
 @pytest.mark.parametrize(
     "case",
     [pytest.param(c, id=c.id, marks=[pytest.mark.slow] if c.slow else []) for c in CASES],
@@ -110,7 +125,10 @@ def test_corpus(case, library, tmp_path, monkeypatch):
     after = corpus.digest(folder)
     unchanged = _check(case, res, before, after, folder)
     if case.id.endswith("-baseline"):  # the good command line works (else nothing is tested)
-        assert res.exit_code == 0, (case.id, res.stderr)
+        if case.command in NEEDS_OSGEO and not HAVE_OSGEO:  # a clean refusal instead
+            assert res.exit_code == 2 and "osgeo" in res.stderr, (case.id, res.stderr)
+        else:
+            assert res.exit_code == 0, (case.id, res.stderr)
     TALLY["cases"] += 1
     TALLY["exit_0" if res.exit_code == 0 else "clean_errors"] += 1
     TALLY["inputs_unchanged"] += bool(unchanged or res.exit_code == 0)

@@ -441,3 +441,26 @@ def test_localize_on_a_dem_like_the_generic_intersection():
     assert inside.all() and np.abs(h - hd).max() < 1e-3
     rr, cc = m.project(lon, lat, h)
     assert max(np.abs(rr - r).max(), np.abs(cc - c).max()) < 1e-6
+
+
+def test_threads_give_the_same_results_on_a_product():
+    """``workers=`` spreads the chunks over threads; every result is bit-identical."""
+    from _shared import SHARED
+
+    from pbsensor.readers.worldview import read_worldview
+
+    m = read_worldview(SHARED / "data/real_metadata/worldview/wv_test1.xml").model
+    rng = np.random.default_rng(3)
+    n = 70_000  # several chunks
+    r = rng.uniform(0, m.n_rows - 1, n)
+    c = rng.uniform(0, m.n_cols - 1, n)
+    h = rng.uniform(0, 1000, n)
+    one = m.localize(r, c, h, workers=1, return_status=True)
+    two = m.localize(r, c, h, workers=2, return_status=True)
+    for a, b in zip(one, two):
+        assert np.array_equal(a, b, equal_nan=True)
+    p1 = m.project(one[0], one[1], h, workers=1, return_status=True)
+    p2 = m.project(one[0], one[1], h, workers=2, return_status=True)
+    for a, b in zip(p1, p2):
+        assert np.array_equal(a, b, equal_nan=True)
+    assert np.abs(p1[0] - r).max() < 1e-6

@@ -36,6 +36,7 @@ COMMANDS = {
     "angles": "pbsensor.cli.angles:angles",
     "ortho": "pbsensor.cli.ortho:ortho",
     "triangulate": "pbsensor.cli.triangulate:triangulate",
+    "catalog": "pbsensor.cli.catalog:catalog",
 }
 
 

@@ -33,6 +33,7 @@ from typing import Callable, NamedTuple, Optional, Tuple
 
 import numpy as np
 
+from .._parallel import accepts_workers
 from ..enums import Status
 from ..errors import InputError, ProjectionError
 from ..geodesy.lon import wrap_lon_deg
@@ -271,6 +272,7 @@ def _check_pole_on_border(model, n_rows, n_cols, h, lat):
         )
 
 
+@accepts_workers
 def footprint_feature(
     source,
     *,
@@ -376,7 +378,7 @@ def _image_size(source, opts: FootprintOptions) -> Tuple[int, int, bool]:
             f"x {n_cols} cols (2 * LINE_OFF + 1, 2 * SAMP_OFF + 1); give "
             "size=(rows, cols) if it differs",
             UserWarning,
-            stacklevel=3,  # the caller of footprint_feature
+            stacklevel=4,  # the caller of footprint_feature (past its workers= wrapper)
         )
     if guessed and (n_rows < 2 or n_cols < 2):
         raise InputError(
@@ -513,6 +515,7 @@ def _end_time(source):
     return txt.replace("+00:00", "Z")
 
 
+@accepts_workers
 def footprint_geojson(
     source, *, h=None, dem=None, tol_px: float = 0.05, size: Optional[Tuple[int, int]] = None
 ) -> str:
@@ -531,6 +534,7 @@ def footprint_geojson(
     return json.dumps(fc, indent=None, separators=(",", ":")) + "\n"
 
 
+@accepts_workers
 def footprint(
     scene,
     *,

@@ -29,6 +29,7 @@ from xml.sax.saxutils import escape
 import numpy as np
 
 from .._limits import check_height, check_resource
+from .._parallel import accepts_workers
 from ..enums import Status
 from ..errors import InputError, ProjectionError
 from ..geodesy.lon import wrap_lon_deg
@@ -85,6 +86,7 @@ def _nodes(n, step):
     return step * np.arange(k, dtype=float)
 
 
+@accepts_workers
 def geolocation_grid(
     source, *, step: int = 32, h: Optional[float] = None, check: bool = True, dem=None
 ) -> GeolocationGrid:
@@ -272,6 +274,7 @@ def lonlat_path(vrt_path) -> Path:
     return vrt.with_name(vrt.stem + "_lonlat.tif")
 
 
+@accepts_workers
 def write_geolocation(
     source,
     vrt_path,

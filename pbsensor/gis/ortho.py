@@ -15,7 +15,7 @@ import uuid
 from dataclasses import dataclass
 from typing import Callable, Optional
 
-from ..errors import InputError, PbsensorError
+from ..errors import InputError, MissingDependencyError, PbsensorError
 from ..io.atomic import atomic_path, check_writable
 from ..sensor.rpc import RPC
 from ._common import _model_of, image_size, reference_height
@@ -109,8 +109,13 @@ def orthorectify(
         Unreadable image, image of another size, unknown CRS or resampling, DEM off
         the scene; nothing is written then.
     """
-    # osgeo: GDAL's warper is the engine here (optional extra [gis])
-    from osgeo import gdal, osr
+    try:  # osgeo: GDAL's warper is the engine here (GDAL's Python bindings)
+        from osgeo import gdal, osr
+    except ImportError:
+        raise MissingDependencyError(
+            "orthorectification runs GDAL's warper and needs GDAL's Python bindings "
+            "(osgeo): pip install gdal==$(gdal-config --version), or apt install python3-gdal"
+        ) from None
 
     gdal.UseExceptions()
     if resampling not in RESAMPLINGS:

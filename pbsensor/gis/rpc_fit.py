@@ -15,6 +15,7 @@ from typing import Optional, Sequence, Tuple
 import numpy as np
 
 from .._limits import check_height_range
+from .._parallel import accepts_workers
 from ..enums import Status
 from ..errors import RpcError
 from ..geodesy.lon import wrap_lon_deg
@@ -186,6 +187,7 @@ def _fit_ratio(M, y, lam, n_iter, guard):
     return num, den, it
 
 
+@accepts_workers
 def fit_rpc(
     source,
     *,

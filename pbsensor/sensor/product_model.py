@@ -56,6 +56,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._batch import finish, flatten
+from .._parallel import run_chunks
 from ..attitude.orbital_ypr import OrbitalYawPitchRoll, orbital_ypr_from_dict
 from ..attitude.polynomial import PolynomialAttitude
 from ..attitude.quaternion import quaternion_attitude_from_dict
@@ -251,6 +252,22 @@ def _time_range(component):
     if tr is None:
         return -np.inf, np.inf
     return float(tr[0]), float(tr[1])
+
+
+def _run_warm(kernel, n, workers):
+    """``kernel`` over the chunks of ``range(n)``: the first chunk alone (it builds the
+    model's lazily cached tables: row table, correction field, first guess), then the
+    others on the thread pool (:func:`pbsensor._parallel.run_chunks`)."""
+    first = min(n, _CHUNK)
+    if first:
+        kernel(slice(0, first), None)
+    rest = n - first
+    if rest > 0:
+
+        def shifted(sl, buffers):
+            kernel(slice(sl.start + first, sl.stop + first), buffers)
+
+        run_chunks(shifted, rest, _CHUNK, workers=workers)
 
 
 @dataclass(frozen=True)
@@ -585,8 +602,12 @@ class ProductModel:
         geoid: Any = None,
         return_status: bool = False,
         errcheck: bool = False,
+        workers: Optional[int] = None,
     ) -> tuple:
         """(row, col, h) -> (lon_deg, lat_deg), NaN + status where it fails.
+
+        ``workers``: threads for the chunks (default ``PBSENSOR_NUM_THREADS`` or the
+        cores available); the result does not depend on it.
 
         With ``dem`` (a raster path, a :class:`~pbsensor.sensor.terrain.DemGrid` or a
         sampler; ``h`` left out) the point is the first intersection of the line of
@@ -604,9 +625,11 @@ class ProductModel:
         lon = np.empty(n)
         lat = np.empty(n)
         status = np.zeros(n, dtype=np.int8)
-        for lo in range(0, n, _CHUNK):
-            sl = slice(lo, min(n, lo + _CHUNK))
+
+        def kernel(sl, _buffers):
             self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl])
+
+        _run_warm(kernel, n, workers)
         return finish((lon, lat), status, shape, scalar, return_status, errcheck, "localize")
 
     @staticmethod
@@ -684,18 +707,22 @@ class ProductModel:
         errcheck: bool = False,
         tol_px: float = 1e-6,
         max_iter: int = 30,
+        workers: Optional[int] = None,
     ) -> tuple:
-        """(lon_deg, lat_deg, h) -> (row, col), NaN + status where it fails."""
+        """(lon_deg, lat_deg, h) -> (row, col), NaN + status where it fails
+        (``workers`` as in :meth:`localize`)."""
         (lo_, la_, hh), shape, scalar = flatten(lon_deg, lat_deg, h)
         n = lo_.size
         row = np.empty(n)
         col = np.empty(n)
         status = np.zeros(n, dtype=np.int8)
-        for lo in range(0, n, _CHUNK):
-            sl = slice(lo, min(n, lo + _CHUNK))
+
+        def kernel(sl, _buffers):
             self._project_chunk(
                 lo_[sl], la_[sl], hh[sl], row[sl], col[sl], status[sl], tol_px, max_iter
             )
+
+        _run_warm(kernel, n, workers)
         return finish((row, col), status, shape, scalar, return_status, errcheck, "project")
 
     def _valid_cells(self):
