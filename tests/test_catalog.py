@@ -218,12 +218,25 @@ def test_cli_catalog_reports_failures_and_writes_the_rest(tmp_path, products):
         ["catalog", paths[0], broken, paths[1], "-o", str(out), "--scheduler", "threads"]
         + ["--no-rpc", "--workers", "2"],
     )
-    assert r.exit_code == 1, r.output
-    err_lines = [ln for ln in r.stderr.splitlines() if ln.startswith("FAILED")]
-    assert len(err_lines) == 1 and broken in err_lines[0]
-    assert "2 of 3 products" in r.stderr
+    # the others are written; one FAILED line per bad product, one warning line
+    assert r.exit_code == 0, r.output
+    failed = [ln for ln in r.stdout.splitlines() if ln.startswith("FAILED")]
+    assert len(failed) == 1 and broken in failed[0]
+    assert "2 of 3 products" in r.stdout
+    assert r.stderr.strip().splitlines() == ["Warning: 1 of 3 products failed (listed above)"]
     cat = pystac.Catalog.from_file(str(out / "catalog.json"))
     assert sorted(it.id for it in cat.get_items(recursive=True)) == ["scene_000", "scene_001"]
+    # an existing folder is never written into; --strict writes nothing on any failure
+    r = CliRunner().invoke(cli, ["catalog", "demo", "-o", str(out), "--scheduler", "serial"])
+    assert r.exit_code == 2 and "exists already" in r.stderr
+    strict = tmp_path / "strict"
+    r = CliRunner().invoke(
+        cli,
+        ["catalog", paths[0], broken, "-o", str(strict), "--scheduler", "serial", "--strict"]
+        + ["--no-rpc"],
+    )
+    assert r.exit_code == 2 and "--strict" in r.stderr and not strict.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".strict-tmp-")]
     r = CliRunner().invoke(cli, ["catalog", "demo", "-o", str(out), "--scheduler", "nowhere"])
     assert r.exit_code == 2 and "scheduler" in r.output
 

@@ -90,7 +90,9 @@ def _check(case, res, before, after, folder):
     else:
         assert all(ln.startswith(("Warning: ", "note: ")) for ln in lines), (case.id, lines)
         new = set(after) - set(before)
-        assert new <= set(case.outputs), (case.id, sorted(new - set(case.outputs)))
+        # an output folder (catalog -o DIR) holds what it writes
+        outside = {n for n in new if not any(n.startswith(o + "/") for o in case.outputs)}
+        assert outside <= set(case.outputs), (case.id, sorted(outside - set(case.outputs)))
         changed = {n for n in before if after.get(n) != before[n]}
         assert changed <= set(case.outputs) | set(case.in_place), (case.id, sorted(changed))
     return len(inputs) == len(before)

@@ -182,7 +182,9 @@ def build_catalog(
         cat = pystac.Catalog(id=catalog_id, description=description)
         for d in items:
             cat.add_item(pystac.Item.from_dict(d, preserve_dict=False))
-        cat.normalize_hrefs(str(root))
+        # a folder: the trailing separator keeps pystac from taking a dotted name
+        # ("catalog.v2", a temporary ".cat-x1y2") for a file and writing beside it
+        cat.normalize_hrefs(str(root) + os.sep)
         cat.save(catalog_type=pystac.CatalogType.SELF_CONTAINED)
         path = root / "catalog.json"
     return CatalogResult(path, items, failures, used, nw)

@@ -21,7 +21,7 @@ from typing import Any, Optional, Union
 
 import numpy as np
 
-from ..errors import InputError, MissingDependencyError, PbsensorError
+from ..errors import InputError, MissingDependencyError, PbsensorError, ProjectionError
 from ..gis._common import image_size, reference_height
 from ..gis.angles import view_angles
 from ..gis.footprint import footprint_feature
@@ -121,7 +121,15 @@ def _geolocation_summary(source, n_rows: int, n_cols: int, h: float) -> dict:
     rc, cc = 0.5 * (n_rows - 1), 0.5 * (n_cols - 1)
     lon, lat = model.localize(rc, cc, h)
     step = max(1, int(math.ceil(max(n_rows, n_cols) / GRID_NODES)))
-    grid = geolocation_grid(source, step=step, h=h, check=True)
+    try:
+        grid = geolocation_grid(source, step=step, h=h, check=True)
+    except ProjectionError:
+        if not hasattr(model, "replace") or not hasattr(model, "n_rows"):
+            raise
+        # the grid's last row overshoots the image by up to a step, past the end of a
+        # product's ephemeris/attitude: summarise the rows a whole number of steps covers
+        n_in = (n_rows - 1) // step * step + 1
+        grid = geolocation_grid(model.replace(n_rows=n_in), step=step, h=h, check=True)
     return {
         "height_m": _round(h, 3),
         "center_lon_deg": _round(lon, 9),
@@ -151,8 +159,11 @@ def _view(source, n_rows: int, n_cols: int, h: float) -> tuple[dict, Optional[fl
 def _orbit_state(scene: Scene) -> Optional[str]:
     """``ascending``/``descending`` from the Earth-fixed velocity at the scene centre."""
     m = scene.model
-    tc = 0.5 * float(scene.duration_s)
-    S, _ = m.orbit.state(np.array([tc - 0.5, tc + 0.5]), m.earth)
+    platform = getattr(m, "orbit", None) or getattr(m, "platform", None)  # IPOL / product
+    if platform is None:
+        return None
+    tc = float(scene.time_of_row(0.5 * (scene.n_rows - 1)))
+    S, _ = platform.state(np.array([tc - 0.5, tc + 0.5]), m.earth)
     vz = float(np.asarray(S)[1, 2] - np.asarray(S)[0, 2])
     if not math.isfinite(vz) or vz == 0.0:
         return None
@@ -220,6 +231,8 @@ def product_item(
             extensions.append("https://stac-extensions.github.io/sat/v1.0.0/schema.json")
         if source.instrument_preset:
             props["instruments"] = [source.instrument_preset]
+        elif getattr(source, "sensor", None):  # a vendor product: its sensor's name
+            props["instruments"] = [str(source.sensor)]
     props["pbsensor:model"] = "pushbroom" if is_scene else "rpc"
     props["pbsensor:rows"] = n_rows
     props["pbsensor:cols"] = n_cols

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import os
+import shutil
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import click
 
 from ..catalog.build import SCHEDULERS, build_catalog
+from ..errors import InputError
 from .words import in_cli_words
 
 
@@ -53,40 +58,98 @@ def _scheduler(ctx, param, value):
     show_default=True,
     help="Fit and write an RPC for every physical model.",
 )
-def catalog(products, out_dir, dem, scheduler, n_workers, rpc):
+@click.option(
+    "--strict",
+    is_flag=True,
+    help="Write nothing and exit with status 2 when any product fails (default: the "
+    "catalog of the others is written and the failures are listed).",
+)
+def catalog(products, out_dir, dem, scheduler, n_workers, rpc, strict):
     """Describe PRODUCTS (scene JSON files, 'demo', product metadata, RPC files or
     rasters with RPC metadata) as STAC Items: footprint as geometry, view angles,
     orbit state, a geolocation summary, the metadata and the fitted RPC as assets.
 
-    One line per product that fails (on standard error); the others are written.
-    Exit status 1 when any product failed.
+    The catalog folder DIR must not exist yet: it is built in a temporary folder
+    beside it and renamed into place at the end (nothing is left on failure or
+    interrupt).  One line per product that fails, on standard output; the others are
+    written and the command ends with one warning line (exit status 0), unless
+    --strict.  When no product succeeds nothing is written (exit status 2).
+
+    \b
+    Examples:
+      pbsensor catalog scenes/*.json DIM_*.XML -o catalog/
+      pbsensor catalog products/*.XML -o cat --scheduler tcp://10.0.0.5:8786
     """
+    target = _check_target(out_dir, products, dem)
     t0 = time.perf_counter()
-    with click.progressbar(length=len(products), label="products", file=sys.stderr) as bar:
-        last = [0]
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}-tmp-", dir=target.parent))
+    try:
+        with (
+            click.progressbar(length=len(products), label="products", file=sys.stderr)
+            if sys.stderr.isatty()
+            else _NoBar() as bar
+        ):
+            last = [0]
 
-        def progress(done, total):
-            bar.update(done - last[0])
-            last[0] = done
+            def progress(done, total):
+                bar.update(done - last[0])
+                last[0] = done
 
-        res = build_catalog(
-            list(products),
-            out_dir,
-            dem=dem,
-            rpc=rpc,
-            scheduler=scheduler,
-            n_workers=n_workers,
-            progress=progress,
-        )
-    dt = time.perf_counter() - t0
-    for line in res.failures:
-        click.echo(f"FAILED {in_cli_words(line)}", err=True)
-    n_ok = len(res.items)
+            res = build_catalog(
+                list(products),
+                tmp,
+                dem=dem,
+                rpc=rpc,
+                scheduler=scheduler,
+                n_workers=n_workers,
+                progress=progress,
+            )
+        dt = time.perf_counter() - t0
+        for line in res.failures:
+            click.echo(f"FAILED {in_cli_words(line)}")
+        n_ok = len(res.items)
+        if n_ok == 0 or (strict and res.failures):
+            why = "no product succeeded" if n_ok == 0 else f"{len(res.failures)} failed (--strict)"
+            raise InputError(f"catalog not written: {why}", path=out_dir)
+        os.replace(tmp, target)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
     click.echo(
-        f"{n_ok} of {len(products)} products in {res.catalog_path} "
+        f"{n_ok} of {len(products)} products in {target / 'catalog.json'} "
         f"({dt:.1f} s, {n_ok / dt if dt > 0 else 0.0:.2f} products/s, "
-        f"{res.scheduler}, {res.n_workers} worker(s))",
-        err=True,
+        f"{res.scheduler}, {res.n_workers} worker(s))"
     )
     if res.failures:
-        raise SystemExit(1)
+        click.echo(
+            f"Warning: {len(res.failures)} of {len(products)} products failed (listed above)",
+            err=True,
+        )
+
+
+class _NoBar:
+    """No progress bar (standard error is not a terminal)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def update(self, n):
+        pass
+
+
+def _check_target(out_dir, products, dem):
+    """The catalog folder to create: a new path in an existing folder, never an input."""
+    target = Path(os.path.abspath(out_dir))
+    if os.path.lexists(target):
+        raise InputError(
+            "exists already: the catalog goes into a new folder (remove it, or give another name)",
+            path=out_dir,
+        )
+    if not target.parent.is_dir():
+        raise InputError("the folder to create it in does not exist", path=out_dir)
+    if not os.access(target.parent, os.W_OK):
+        raise InputError("cannot write in its folder (permission denied)", path=out_dir)
+    return target

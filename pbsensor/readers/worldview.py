@@ -391,6 +391,7 @@ def read_worldview(path: Any, *, aberration: bool = True, refraction: bool = Tru
         name=name,
         start_time=format_utc_ns(epoch_ns + int(round(t0 * 1e9))),
         duration_s=float(abs(t[1] - t[0])),
+        sensor=sat,
     )
 
 

@@ -60,6 +60,7 @@ BASELINE: Dict[str, List[str]] = {
     "rpc": ["--scene", "<scene>", "-o", "out_RPC.TXT"],
     "footprint": ["--scene", "<scene>", "-o", "out.geojson"],
     "geoloc": ["--scene", "<scene>", "--step", "2048", "-o", "out.vrt"],
+    "catalog": ["<scene>", "-o", "cat", "--scheduler", "serial", "--no-rpc"],
     "ortho": ["<raster>", "--scene", "<scene>", "--res", "200", "-o", "out.tif"],
     "triangulate": ["--scene1", "<stereo_a>", "--scene2", "<stereo_b>", "<matches>", "-o", "o.csv"],
 }
