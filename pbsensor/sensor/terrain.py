@@ -24,6 +24,7 @@ error naming it.
 
 from __future__ import annotations
 
+import inspect
 import math
 import os
 import warnings
@@ -50,6 +51,8 @@ _EXACT_ITER = 12
 _CHUNK = 1 << 15
 _WARM_ITER = 6
 _MARCH_BLOCK = 2
+#: largest padded grid (cells) given per-cell coefficient rows (16 bytes a cell)
+_CELLS_MAX = 1 << 24
 
 
 class DemGrid:
@@ -207,6 +210,26 @@ class DemGrid:
             self.__dict__["_pad"] = p
         return p
 
+    @property
+    def _cells(self):
+        """Per bilinear cell of the padded grid (index ``i * (n_x + 2) + j``, corners
+        ``(i, j)`` .. ``(i + 1, j + 1)``): ``z00, A, B, C`` of ``z00 + A u + B v + C u
+        v``, float32 rows (one gather per cell); None for a grid too large to copy."""
+        if "_cell_rows" not in self.__dict__:
+            ny, nx = self.values.shape
+            rows = None
+            if (ny + 2) * (nx + 2) <= _CELLS_MAX:
+                p = self._padded.reshape(ny + 2, nx + 2)
+                rows = np.zeros((ny + 2, nx + 2, 4), dtype=np.float32)
+                z00, z01, z10, z11 = p[:-1, :-1], p[:-1, 1:], p[1:, :-1], p[1:, 1:]
+                rows[:-1, :-1, 0] = z00
+                rows[:-1, :-1, 1] = z01 - z00
+                rows[:-1, :-1, 2] = z10 - z00
+                rows[:-1, :-1, 3] = z11 - z01 - z10 + z00
+                rows = rows.reshape(-1, 4)
+            self.__dict__["_cell_rows"] = rows
+        return self.__dict__["_cell_rows"]
+
     def __call__(self, lon_deg, lat_deg):
         """``(h, inside)`` at ground points (the sampler protocol)."""
         return self.sample_pixel(*self.pixel(lon_deg, lat_deg))
@@ -222,22 +245,27 @@ class DemGrid:
             tb = self.__dict__["_tiles"] = _tile_min_max(self.values, tile)
         zmin_t, zmax_t, t_ = tb
         ny_t, nx_t = zmin_t.shape
-        x0 = np.floor((np.min(px, axis=0) - 1.0) / t_)
-        x1 = np.floor((np.max(px, axis=0) + 1.0) / t_)
-        y0 = np.floor((np.min(py, axis=0) - 1.0) / t_)
-        y1 = np.floor((np.max(py, axis=0) + 1.0) / t_)
-        small = (x1 - x0 <= 1) & (y1 - y0 <= 1)
-        small &= np.isfinite(x0) & np.isfinite(y0) & np.isfinite(x1) & np.isfinite(y1)
-        xa = np.clip(np.nan_to_num(x0), 0, nx_t - 1).astype(np.intp)
-        xb = np.clip(np.nan_to_num(x1), 0, nx_t - 1).astype(np.intp)
-        ya = np.clip(np.nan_to_num(y0), 0, ny_t - 1).astype(np.intp)
-        yb = np.clip(np.nan_to_num(y1), 0, ny_t - 1).astype(np.intp)
+        inv = 1.0 / t_
+        if len(px) == 3:  # a trace's ends and middle: the middle lies between the ends
+            px, py = px[::2], py[::2]
+        # tile indices, clamped to the grid (fmax: NaN -> 0, truncation = floor there)
+        xa = np.minimum(np.fmax((np.min(px, axis=0) - 1.0) * inv, 0.0), nx_t - 1).astype(np.intp)
+        xb = np.minimum(np.fmax((np.max(px, axis=0) + 1.0) * inv, 0.0), nx_t - 1).astype(np.intp)
+        ya = np.minimum(np.fmax((np.min(py, axis=0) - 1.0) * inv, 0.0), ny_t - 1).astype(np.intp)
+        yb = np.minimum(np.fmax((np.max(py, axis=0) + 1.0) * inv, 0.0), ny_t - 1).astype(np.intp)
+        small = (xb - xa <= 1) & (yb - ya <= 1)
+        small &= np.isfinite(px[0]) & np.isfinite(py[0])
+        ka = ya * nx_t
+        kb = yb * nx_t
+        zmin_f, zmax_f = zmin_t.ravel(), zmax_t.ravel()
         with np.errstate(invalid="ignore"):
             lo = np.fmin(
-                np.fmin(zmin_t[ya, xa], zmin_t[ya, xb]), np.fmin(zmin_t[yb, xa], zmin_t[yb, xb])
+                np.fmin(zmin_f.take(ka + xa), zmin_f.take(ka + xb)),
+                np.fmin(zmin_f.take(kb + xa), zmin_f.take(kb + xb)),
             )
             hi = np.fmax(
-                np.fmax(zmax_t[ya, xa], zmax_t[ya, xb]), np.fmax(zmax_t[yb, xa], zmax_t[yb, xb])
+                np.fmax(zmax_f.take(ka + xa), zmax_f.take(ka + xb)),
+                np.fmax(zmax_f.take(kb + xa), zmax_f.take(kb + xb)),
             )
         lo[~small] = np.nan
         hi[~small] = np.nan
@@ -523,6 +551,51 @@ def _warm_localize(model, r, c, h, lon0, lat0):
     return wrap_lon_deg(lon), lat, st
 
 
+def _has_rays(model):
+    """Whether the model gives its lines of sight as straight rays (``ray(row, col)``
+    -> ``S, u``) on an Earth with ``intersect``: the ray is then met at the three
+    heights of the search by the Earth alone (one ray per point, not three
+    localizations)."""
+    earth = getattr(model, "earth", None)
+    return (
+        callable(getattr(model, "ray", None))
+        and callable(getattr(earth, "intersect", None))
+        and callable(getattr(earth, "surface_lonlat_deg", None))
+    )
+
+
+def _on_ray(model, r, c, hs):
+    """lon, lat, status (3, n) of the points of each image point's ray at the heights
+    ``hs``.  Only the search uses them; the result is always the model's own
+    ``localize`` (a ray whose direction depends a little on the height, as a vendor
+    product model's corrections make it, is taken at the middle height)."""
+    n = r.size
+    lon3 = np.empty((3, n))
+    lat3 = np.empty((3, n))
+    st3 = np.zeros((3, n), dtype=np.int8)
+    earth = model.earth
+    try:
+        takes_h = "h" in inspect.signature(model.ray).parameters
+    except (TypeError, ValueError):
+        takes_h = False
+    for lo in range(0, n, _CHUNK):
+        sl = slice(lo, min(n, lo + _CHUNK))
+        if takes_h:
+            S, u = model.ray(r[sl], c[sl], h=hs[1])
+        else:
+            S, u = model.ray(r[sl], c[sl])
+        S = np.ascontiguousarray(np.asarray(S, float).T)
+        u = np.ascontiguousarray(np.asarray(u, float).T)
+        m = S.shape[1]
+        for k, h in enumerate(hs):
+            X, st = earth.intersect(S, u, np.full(m, h))
+            lon3[k, sl], lat3[k, sl] = earth.surface_lonlat_deg(X, h)
+            st3[k, sl] = st
+    fin = np.isfinite(lon3) & np.isfinite(lat3)
+    st3[~fin & (st3 == 0)] = Status.MISSED_EARTH
+    return lon3, lat3, st3
+
+
 def _grid_guess(model, r, c, h, k=33):
     """lon/lat of the points at height h, bilinear between exact localizations on a
     k x k grid over their image box (a start for ``_warm_localize``); None when a node
@@ -731,6 +804,8 @@ def _intersect(model, r, c, grid, lo_h, hi_h, tol_m, step_px):
         lt, pt, st_t = _warm_localize(model, r, c, np.full(n, hs[0]), lm, pm)
         lb, pb, sb = _warm_localize(model, r, c, np.full(n, hs[2]), lm, pm)
         lon3, lat3, st3 = np.stack([lt, lm, lb]), np.stack([pt, pm, pb]), np.stack([st_t, sm, sb])
+    elif _has_rays(model):
+        lon3, lat3, st3 = _on_ray(model, r, c, hs)
     else:
         rr = np.concatenate([r, r, r])
         cc = np.concatenate([c, c, c])
@@ -751,9 +826,12 @@ def _intersect(model, r, c, grid, lo_h, hi_h, tol_m, step_px):
     hit = np.zeros(n, dtype=bool)
     for lo in range(0, n, _CHUNK):
         sl = slice(lo, min(n, lo + _CHUNK))
-        st_c, act_c, *vals = _bracket(
-            grid, px3[:, sl], py3[:, sl], bad[sl], h_top, span, tol_m, step_px
-        )
+        if isinstance(grid, DemGrid):
+            st_c, act_c, *vals = _walk(grid, px3[:, sl], py3[:, sl], bad[sl], h_top, span)
+        else:
+            st_c, act_c, *vals = _bracket(
+                grid, px3[:, sl], py3[:, sl], bad[sl], h_top, span, tol_m, step_px
+            )
         st_c[bad[sl]] = status[sl][bad[sl]]
         status[sl] = st_c
         k = act_c + lo
@@ -770,16 +848,21 @@ def _intersect(model, r, c, grid, lo_h, hi_h, tol_m, step_px):
         lat_f = np.full(act.size, np.nan)
         st_f = np.zeros(act.size, dtype=np.int8)
         # the ray's quadratic in t: a starting point for a model with a cheap project
-        l0, l1, l2 = (wrap_lon_deg(v[act] - lon3[1, act]) for v in lon3)
-        p0, p1, p2 = lat3[0, act], lat3[1, act], lat3[2, act]
+        if getattr(model, "closed_form_project", False):
+            l0, l1, l2 = (wrap_lon_deg(v[act] - lon3[1, act]) for v in lon3)
+            p0, p1, p2 = lat3[0, act], lat3[1, act], lat3[2, act]
+        closed = getattr(model, "closed_form_project", False)
         for it in range(_EXACT_ITER):
             k = act[cur]
-            t = (h_top - h_cur[cur]) / span
-            # Lagrange weights of t = 0, 1/2, 1
-            w0, w1, w2 = 2 * (t - 0.5) * (t - 1), -4 * t * (t - 1), 2 * t * (t - 0.5)
-            lon_g = lon3[1, k] + w0 * l0[cur] + w1 * l1[cur] + w2 * l2[cur]
-            lat_g = w0 * p0[cur] + w1 * p1[cur] + w2 * p2[cur]
-            lo_, la_, st_ = _warm_localize(model, r[k], c[k], h_cur[cur], lon_g, lat_g)
+            if closed:
+                t = (h_top - h_cur[cur]) / span
+                # Lagrange weights of t = 0, 1/2, 1
+                w0, w1, w2 = 2 * (t - 0.5) * (t - 1), -4 * t * (t - 1), 2 * t * (t - 0.5)
+                lon_g = lon3[1, k] + w0 * l0[cur] + w1 * l1[cur] + w2 * l2[cur]
+                lat_g = w0 * p0[cur] + w1 * p1[cur] + w2 * p2[cur]
+                lo_, la_, st_ = _warm_localize(model, r[k], c[k], h_cur[cur], lon_g, lat_g)
+            else:
+                lo_, la_, st_ = _localize3(model, r[k], c[k], h_cur[cur])
             z, ok = grid(lo_, la_)
             f = h_cur[cur] - z
             lon_f[cur], lat_f[cur] = lo_, la_
@@ -808,6 +891,211 @@ def _intersect(model, r, c, grid, lo_h, hi_h, tol_m, step_px):
         hres[act] = np.where(okf, h_cur, np.nan)
         status[act] = st_f
     return lon, lat, hres, status
+
+
+def _walk(grid, px3, py3, bad, h_top, span):
+    """The first intersection of each ray with the bilinear DEM, cell by cell.
+
+    The ray's trace on the grid (pixel coordinates quadratic in ``t = (h_top - h) /
+    span``, through the points at t = 0, 1/2, 1) is taken between the heights the DEM
+    tiles under it allow (``trace_height_bounds``) and walked, as its chord, through
+    the DEM cells it crosses (a 2-D DDA).  In each cell the height above the bilinear
+    surface is a quadratic in the ray parameter, solved exactly: the first cell where
+    it reaches zero (at its far end, or dipping below between both ends: a ray
+    grazing a ridge) holds the first hit, refined by one Newton step on the quadratic
+    trace itself in that cell.  Returns the missed points' status, the hit points
+    (indices), their height, df/dh and the cell's height bracket."""
+    n = bad.size
+    status = np.zeros(n, dtype=np.int8)
+    ny, nx = grid.values.shape
+    padded = grid._padded
+    cells = grid._cells
+    W = nx + 2
+    zlo, zhi = grid.trace_height_bounds(px3, py3)
+    pad = max(1e-3 * span, 0.5)
+    # NaN (no bound): the whole range; fmax/fmin take the number over NaN
+    t0 = np.clip((h_top - pad - np.fmin(zhi, h_top - pad)) / span, 0.0, 1.0)
+    t1 = np.clip((h_top + pad - np.fmax(zlo, h_top - span + pad)) / span, 0.0, 1.0)
+    np.maximum(t1, t0, out=t1)
+    # the chord P(tau) = P0 + tau D, H(tau) = H0 + tau dH (tau in [0, 1]) of the
+    # quadratic trace, in the padded pixel frame
+    bq = []
+    P = []
+    for p in (px3, py3):
+        b = 4 * p[1] - 3 * p[0] - p[2]
+        q = 2 * (p[0] + p[2]) - 4 * p[1]
+        p0 = p[0] + 1.0 + t0 * (b + t0 * q)
+        d = p[0] + 1.0 + t1 * (b + t1 * q) - p0
+        d[np.abs(d) < 1e-12] = 1e-12  # a vertical ray: a trace too short to matter
+        bq.append((b, q))
+        P.append((p0, d))
+    (x0, dx), (y0, dy) = P
+    H0 = h_top - span * t0
+    dH = -span * (t1 - t0)
+    ok = ~bad
+    ok &= np.isfinite(x0) & np.isfinite(y0)
+    xe, ye = x0 + dx, y0 + dy
+    with np.errstate(invalid="ignore"):
+        lo_x, hi_x = (
+            np.nanmin([np.nanmin(x0), np.nanmin(xe)]),
+            np.nanmax([np.nanmax(x0), np.nanmax(xe)]),
+        )
+        lo_y, hi_y = (
+            np.nanmin([np.nanmin(y0), np.nanmin(ye)]),
+            np.nanmax([np.nanmax(y0), np.nanmax(ye)]),
+        )
+    if lo_x >= 0.5 and hi_x <= nx + 0.5 and lo_y >= 0.5 and hi_y <= ny + 0.5:
+        # every trace on the grid (the usual case)
+        ta = np.zeros(n)
+        tb = np.ones(n)
+        seen_nodata = np.zeros(n, dtype=bool)
+    else:
+        # clipped to the grid's inside (outer pixel edges: padded 0.5 .. n + 0.5)
+        ta = np.zeros(n)
+        tb = np.ones(n)
+        with np.errstate(invalid="ignore"):
+            for p0, d, hi in ((x0, dx, nx + 0.5), (y0, dy, ny + 0.5)):
+                ea = (0.5 - p0) / d
+                eb = (hi - p0) / d
+                np.maximum(ta, np.minimum(ea, eb), out=ta)
+                np.minimum(tb, np.maximum(ea, eb), out=tb)
+            seen_nodata = ok & ((ta > 0) | (tb < 1))
+            ok &= ta <= tb
+    if ok.all():
+        act = np.arange(n)
+        X0, Y0, DX, DY, ts, HH, DHH, TB = x0, y0, dx, dy, ta, H0, dH, tb
+    else:
+        act = np.flatnonzero(ok)
+        X0, Y0, DX, DY, ts = x0[act], y0[act], dx[act], dy[act], ta[act]
+        HH, DHH, TB = H0[act], dH[act], tb[act]
+    # DDA state of the active points: rows of one array, compressed together
+    sx = (DX > 0).astype(np.intp) * 2 - 1
+    sy = (DY > 0).astype(np.intp) * 2 - 1
+    j = np.minimum((X0 + ts * DX + 1e-9 * sx).astype(np.intp), nx)
+    i = np.minimum((Y0 + ts * DY + 1e-9 * sy).astype(np.intp), ny)
+    tmx = (j + (sx > 0) - X0) / DX
+    tmy = (i + (sy > 0) - Y0) / DY
+    F = np.stack([X0, Y0, DX, DY, HH, DHH, TB, tmx, tmy, 1 / np.abs(DX), 1 / np.abs(DY), ts])
+    Ist = np.stack([act, sx, sy, j, i])
+    # per hit point: the root's tau, the cell's tau range and indices
+    r_tau = np.empty(n)
+    r_ts = np.empty(n)
+    r_te = np.empty(n)
+    r_k = np.zeros(n, dtype=np.intp)
+    r_j = np.zeros(n, dtype=np.intp)
+    r_i = np.zeros(n, dtype=np.intp)
+    hit = np.zeros(n, dtype=bool)
+    live = None
+    for _ in range(4 * (nx + ny) + 8):
+        if F.shape[1] == 0:
+            break
+        X0, Y0, DX, DY, HH0, DH, te_end, tmx, tmy, tdx, tdy, ts = F
+        act, sx, sy, j, i = Ist
+        te = np.minimum(np.minimum(tmx, tmy), te_end)
+        L = te - ts
+        k = i * W + j
+        if cells is not None:
+            z00, A, B, C = np.ascontiguousarray(cells.take(k, axis=0, mode="clip").T, float)
+        else:
+            z00 = padded.take(k, mode="clip")
+            A = padded.take(k + 1, mode="clip") - z00
+            B = padded.take(k + W, mode="clip") - z00
+            C = padded.take(k + W + 1, mode="clip") - z00 - A - B
+        us = X0 + ts * DX - j
+        vs = Y0 + ts * DY - i
+        c0 = z00 + A * us + B * vs + C * us * vs
+        c1 = A * DX + B * DY + C * (us * DY + vs * DX)
+        c2 = C * DX * DY
+        g0 = HH0 + ts * DH - c0
+        g1 = DH - c1
+        # g(s) = g0 + g1 s - c2 s^2, s in [0, L]: down to zero at L, or a dip below
+        gL = g0 + L * (g1 - c2 * L)
+        disc = g1 * g1 + 4.0 * c2 * g0
+        found = gL <= 0
+        dip = (c2 < 0) & (disc >= 0)
+        if dip.any():
+            found |= dip & (g1 < 0) & (g1 > 2.0 * c2 * L)
+        if live is not None:
+            found &= live
+        nod = np.isnan(c0)
+        if nod.any():
+            seen_nodata[act[nod]] = True
+        if found.any():
+            f = np.flatnonzero(found)
+            kf = act[f]
+            g0f, g1f, c2f, Lf = g0[f], g1[f], c2[f], L[f]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                sq = np.sqrt(np.maximum(disc[f], 0.0))
+                q = -0.5 * (g1f + np.copysign(sq, g1f))
+                r1 = -q / c2f
+                r2 = g0f / q
+                r1[~((r1 >= 0) & (r1 <= Lf))] = np.nan
+                r2[~((r2 >= 0) & (r2 <= Lf))] = np.nan
+                sr = np.fmin(r1, r2)
+                lin = Lf * g0f / (g0f - gL[f])
+            bad_r = ~np.isfinite(sr)
+            if bad_r.any():
+                sr[bad_r] = np.clip(np.nan_to_num(lin[bad_r]), 0, Lf[bad_r])
+            tsf = ts[f]
+            hit[kf] = True
+            r_tau[kf] = tsf + sr
+            r_ts[kf] = tsf
+            r_te[kf] = te[f]
+            r_k[kf] = k[f]
+            r_j[kf] = j[f]
+            r_i[kf] = i[f]
+        stepx = tmx <= tmy
+        sty = ~stepx
+        j += sx * stepx
+        i += sy * sty
+        tmx += tdx * stepx
+        tmy += tdy * sty
+        F[11] = te
+        go = te < te_end
+        go &= ~found
+        # inside the padded grid (a negative index wraps to a huge unsigned one)
+        go &= j.view(np.uintp) <= nx
+        go &= i.view(np.uintp) <= ny
+        if live is not None:
+            go &= live
+        if np.count_nonzero(go) < 0.7 * go.size:
+            g = np.flatnonzero(go)
+            F = F.take(g, axis=1)
+            Ist = Ist.take(g, axis=1)
+            live = None
+        else:  # most still walk: keep them all, the others idle
+            live = go
+    missed = ~bad & ~hit
+    status[missed & seen_nodata] = Status.NO_DEM_DATA
+    status[missed & ~seen_nodata] = Status.NO_INTERSECTION
+    idx = np.flatnonzero(hit)
+    # one Newton step on the quadratic trace itself (the chord is off it by up to a
+    # few mm), in t, kept in the same cell
+    (bx, qx), (by, qy) = bq
+    t0f = t0[idx]
+    w = t1[idx] - t0f
+    t = t0f + r_tau[idx] * w
+    bx, qx, by, qy = bx[idx], qx[idx], by[idx], qy[idx]
+    uf = px3[0, idx] + 1.0 + t * (bx + t * qx) - r_j[idx]
+    vf = py3[0, idx] + 1.0 + t * (by + t * qy) - r_i[idx]
+    kk = r_k[idx]
+    if cells is not None:
+        z00, A, B, C = np.ascontiguousarray(cells.take(kk, axis=0).T, float)
+    else:
+        z00 = padded.take(kk)
+        A = padded.take(kk + 1) - z00
+        B = padded.take(kk + W) - z00
+        C = padded.take(kk + W + 1) - z00 - A - B
+    gt = (h_top - span * t) - (z00 + A * uf + B * vf + C * uf * vf)
+    dg = -span - (A + C * vf) * (bx + 2 * qx * t) - (B + C * uf) * (by + 2 * qy * t)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tn = t - gt / dg
+    ta_c = t0f + r_ts[idx] * w
+    tb_c = t0f + r_te[idx] * w
+    tn = np.where(np.isfinite(tn) & (tn >= ta_c) & (tn <= tb_c), tn, t)
+    s = dg / -span
+    dfdh = np.where(np.isfinite(s) & (s > 0), s, 1.0)
+    return status, idx, h_top - span * tn, dfdh, h_top - span * tb_c, h_top - span * ta_c
 
 
 def _bracket(grid, px3, py3, bad, h_top, span, tol_m, step_px):
