@@ -303,3 +303,63 @@ def test_rpc_on_dem_agrees_with_gdal_rpc_dem(scene, rpc, tmp_path):
     assert np.hypot(dx, dy).max() < 1e-3
     z, _ = read_dem(p)(lon, lat)
     assert np.abs(h - z).max() <= 1e-3
+
+
+# -- the cell walk against the march; a vendor product model ------------------------------
+
+
+def test_cell_walk_agrees_with_the_march_on_hills(scene):
+    # the default search (an exact walk through the DEM cells) and the march on the
+    # quadratic ray (the search of models without rays, and the fallback) meet the
+    # same points on the same terrain
+    from pbsensor.sensor import terrain
+
+    m = scene.model
+    Z, gt = _grid(_box(m, scene), 1 / 3600, _hills)
+    dem = DemGrid(Z, gt)
+    r, c = _points(scene, 20000, seed=9)
+    lo_h, hi_h = dem.height_range()
+    walk = terrain._intersect(m, r, c, dem, lo_h, hi_h, 1e-3, 0.5)
+    march = terrain._intersect(m, r, c, dem, lo_h, hi_h, 1e-3, 0.5, walk=False)
+    assert not walk[3].any() and not march[3].any()
+    assert np.abs(walk[2] - march[2]).max() <= 1e-3
+    z, _ = dem(walk[0], walk[1])
+    assert np.abs(walk[2] - z).max() <= 1e-3
+    # the result is the model's own localization at the height found
+    lon0, lat0 = m.localize(r, c, walk[2])
+    assert np.abs(lon0 - walk[0]).max() < 1e-10 and np.abs(lat0 - walk[1]).max() < 1e-10
+
+
+WV1 = "/work/shared/data/real_metadata/worldview/wv_test1.xml"
+
+
+@pytest.mark.skipif(not os.path.exists(WV1), reason="WorldView fixture not available")
+def test_product_model_on_a_dem_projects_back_to_the_pixel():
+    from pbsensor.readers.worldview import read_worldview
+
+    s = read_worldview(WV1)
+    m = s.model
+    R = np.array([0, 0, s.n_rows - 1, s.n_rows - 1.0])
+    C = np.array([0, s.n_cols - 1, 0, s.n_cols - 1.0])
+    lon, lat = m.localize(R, C, 0.0)
+    Z, gt = _grid(
+        (lon.min() - 0.01, lat.min() - 0.01, lon.max() + 0.01, lat.max() + 0.01), 1 / 3600, _hills
+    )
+    dem = DemGrid(Z, gt)
+    rng = np.random.default_rng(10)
+    r = rng.uniform(0, s.n_rows - 1, 3000)
+    c = rng.uniform(0, s.n_cols - 1, 3000)
+    lo_, la_, h, st = localize_on_dem(m, r, c, dem, return_status=True)
+    ok = st == 0
+    # a few rays at the image's far edge leave the synthetic DEM
+    assert ok.mean() > 0.99 and (st[~ok] == Status.NO_DEM_DATA).all()
+    z, _ = dem(lo_[ok], la_[ok])
+    assert np.abs(h[ok] - z).max() <= 1e-3
+    rr, cc = m.project(lo_[ok], la_[ok], h[ok])
+    assert np.hypot(rr - r[ok], cc - c[ok]).max() < 1e-6
+    # the line of sight meets the terrain there and nowhere higher: a scan from the top
+    k = int(np.flatnonzero(ok)[0])
+    hs = np.linspace(1700.0, h[k] + 0.01, 40001)
+    a, b = m.localize(np.full(hs.size, r[k]), np.full(hs.size, c[k]), hs)
+    zz, _ = dem(a, b)
+    assert (hs - zz > -1e-3).all()

@@ -552,38 +552,36 @@ def _warm_localize(model, r, c, h, lon0, lat0):
 
 
 def _has_rays(model):
-    """Whether the model gives its lines of sight as straight rays (``ray(row, col)``
-    -> ``S, u``) on an Earth with ``intersect``: the ray is then met at the three
-    heights of the search by the Earth alone (one ray per point, not three
-    localizations)."""
+    """Whether the model's lines of sight are straight rays, ``ray(row, col)`` ->
+    ``S, u`` on an Earth with ``intersect``: one ray per point is then met at the
+    three heights of the search by the Earth alone (not three localizations).  A
+    model whose ray takes a height (a vendor product's refraction bends its line of
+    sight) is localized at the three heights instead."""
+    ray = getattr(model, "ray", None)
     earth = getattr(model, "earth", None)
-    return (
-        callable(getattr(model, "ray", None))
+    if not (
+        callable(ray)
         and callable(getattr(earth, "intersect", None))
         and callable(getattr(earth, "surface_lonlat_deg", None))
-    )
+    ):
+        return False
+    try:
+        return "h" not in inspect.signature(ray).parameters
+    except (TypeError, ValueError):
+        return False
 
 
 def _on_ray(model, r, c, hs):
     """lon, lat, status (3, n) of the points of each image point's ray at the heights
-    ``hs``.  Only the search uses them; the result is always the model's own
-    ``localize`` (a ray whose direction depends a little on the height, as a vendor
-    product model's corrections make it, is taken at the middle height)."""
+    ``hs`` (only the search uses them; the result is the model's own ``localize``)."""
     n = r.size
     lon3 = np.empty((3, n))
     lat3 = np.empty((3, n))
     st3 = np.zeros((3, n), dtype=np.int8)
     earth = model.earth
-    try:
-        takes_h = "h" in inspect.signature(model.ray).parameters
-    except (TypeError, ValueError):
-        takes_h = False
     for lo in range(0, n, _CHUNK):
         sl = slice(lo, min(n, lo + _CHUNK))
-        if takes_h:
-            S, u = model.ray(r[sl], c[sl], h=hs[1])
-        else:
-            S, u = model.ray(r[sl], c[sl])
+        S, u = model.ray(r[sl], c[sl])
         S = np.ascontiguousarray(np.asarray(S, float).T)
         u = np.ascontiguousarray(np.asarray(u, float).T)
         m = S.shape[1]
@@ -783,7 +781,7 @@ def _dem_for(model, r, c, dem, geoid, h_range, step_deg):
     return grid, lo, hi
 
 
-def _intersect(model, r, c, grid, lo_h, hi_h, tol_m, step_px):
+def _intersect(model, r, c, grid, lo_h, hi_h, tol_m, step_px, walk=True):
     n = r.size
     lon = np.full(n, np.nan)
     lat = np.full(n, np.nan)
@@ -826,7 +824,7 @@ def _intersect(model, r, c, grid, lo_h, hi_h, tol_m, step_px):
     hit = np.zeros(n, dtype=bool)
     for lo in range(0, n, _CHUNK):
         sl = slice(lo, min(n, lo + _CHUNK))
-        if isinstance(grid, DemGrid):
+        if walk and isinstance(grid, DemGrid):
             st_c, act_c, *vals = _walk(grid, px3[:, sl], py3[:, sl], bad[sl], h_top, span)
         else:
             st_c, act_c, *vals = _bracket(
@@ -847,6 +845,10 @@ def _intersect(model, r, c, grid, lo_h, hi_h, tol_m, step_px):
         lon_f = np.full(act.size, np.nan)
         lat_f = np.full(act.size, np.nan)
         st_f = np.zeros(act.size, dtype=np.int8)
+        h_prev = np.full(act.size, np.nan)
+        f_prev = np.full(act.size, np.nan)
+        lo_k = np.full(act.size, -np.inf)
+        hi_k = np.full(act.size, np.inf)
         # the ray's quadratic in t: a starting point for a model with a cheap project
         if getattr(model, "closed_form_project", False):
             l0, l1, l2 = (wrap_lon_deg(v[act] - lon3[1, act]) for v in lon3)
@@ -877,10 +879,29 @@ def _intersect(model, r, c, grid, lo_h, hi_h, tol_m, step_px):
                 st_f[cur[go]] = Status.NOT_CONVERGED
                 break
             gi = cur[go]
-            hn = h_cur[gi] - f[go] / dfdh[gi]
-            # keep inside the bracket widened by the model's own departure
-            w = 10.0 * np.abs(f[go]) + tol_m
+            fg, hg = f[go], h_cur[gi]
+            if it:
+                # secant: the slope between the last two exact evaluations (the
+                # search's slope is that of its own cell, maybe not of this one)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    sl = (fg - f_prev[gi]) / (hg - h_prev[gi])
+                dfdh[gi] = np.where(np.isfinite(sl) & (sl > 1e-3), sl, dfdh[gi])
+            # the exact evaluations bracket the root: f > 0 above it, f < 0 below
+            hi_k[gi] = np.where(fg > 0, np.minimum(hi_k[gi], hg), hi_k[gi])
+            lo_k[gi] = np.where(fg < 0, np.maximum(lo_k[gi], hg), lo_k[gi])
+            # a step that did not halve |f| (a ray nearly along the slope): bisect next
+            slow = np.abs(fg) > 0.5 * np.abs(f_prev[gi])
+            h_prev[gi], f_prev[gi] = hg, fg
+            hn = hg - fg / dfdh[gi]
+            # keep inside the search's bracket widened by the model's own departure
+            # (wider at each step: an ill-conditioned ray, nearly along the slope,
+            # may have its root a few cells away)
+            w = (10.0 * np.abs(fg) + tol_m) * 4.0**it
             hn = np.clip(hn, h_lo_b[gi] - w, h_hi_b[gi] + w)
+            lk, hk = lo_k[gi], hi_k[gi]
+            out = (slow | ~((hn > lk) & (hn < hk))) & np.isfinite(lk) & np.isfinite(hk)
+            if out.any():  # outside the known bracket: bisect it
+                hn[out] = 0.5 * (lk[out] + hk[out])
             h_cur[gi] = hn
             cur = gi
             if cur.size == 0:
@@ -890,6 +911,16 @@ def _intersect(model, r, c, grid, lo_h, hi_h, tol_m, step_px):
         lat[act] = np.where(okf, lat_f, np.nan)
         hres[act] = np.where(okf, h_cur, np.nan)
         status[act] = st_f
+    if walk and isinstance(grid, DemGrid):
+        # the few rays the exact stage could not settle from the walk's estimate (a
+        # ray grazing a ridge the model's exact line of sight passes a little
+        # differently): searched again by the march on the quadratic ray
+        again = np.flatnonzero(status == Status.NOT_CONVERGED)
+        if again.size:
+            out = _intersect(
+                model, r[again], c[again], grid, lo_h, hi_h, tol_m, step_px, walk=False
+            )
+            lon[again], lat[again], hres[again], status[again] = out
     return lon, lat, hres, status
 
 
