@@ -363,3 +363,46 @@ def test_product_model_on_a_dem_projects_back_to_the_pixel():
     a, b = m.localize(np.full(hs.size, r[k]), np.full(hs.size, c[k]), hs)
     zz, _ = dem(a, b)
     assert (hs - zz > -1e-3).all()
+
+
+# -- the footprint on a DEM --------------------------------------------------------------
+
+
+def test_footprint_on_a_dem_reads_its_window_and_meets_the_terrain(scene, tmp_path, monkeypatch):
+    pytest.importorskip("rasterio")
+    from pbsensor.gis import footprint as fp
+
+    m = scene.model
+    x0, y0, x1, y1 = _box(m, scene)
+    # a DEM four times the scene's extent each way: only the window is read
+    w, h = x1 - x0, y1 - y0
+    big = (x0 - 1.5 * w, y0 - 1.5 * h, x1 + 1.5 * w, y1 + 1.5 * h)
+    Z, gt = _grid(big, 1 / 1200, _hills)
+    p = _write_dem(tmp_path / "big.tif", Z, gt)
+    sizes = []
+    real = fp.read_dem
+
+    def spy(*a, **k):
+        g = real(*a, **k)
+        sizes.append(g.values.size)
+        return g
+
+    monkeypatch.setattr(fp, "read_dem", spy)
+    feat = fp.footprint_feature(scene, dem=p)
+    assert sizes and sizes[0] < 0.25 * Z.size
+    # every vertex is on the terrain and on its pixel's line of sight
+    ring = np.array(feat["geometry"]["coordinates"][0])
+    lon, lat = ring[:-1, 0], ring[:-1, 1]
+    z, ok = DemGrid(Z.astype("float32"), gt)(lon, lat)
+    assert ok.all()
+    rr, cc = m.project(lon, lat, z)
+    on_border = np.minimum.reduce(
+        [
+            np.abs(rr + 0.5),
+            np.abs(rr - scene.n_rows + 0.5),
+            np.abs(cc + 0.5),
+            np.abs(cc - scene.n_cols + 0.5),
+        ]
+    )
+    # 7 decimals of a degree are ~1 cm: well under a pixel
+    assert on_border.max() < 0.05

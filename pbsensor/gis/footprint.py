@@ -8,7 +8,9 @@ pixels, checked by projecting points at 1/4, 1/2 and 3/4 of every segment, at th
 into the image and measuring its distance from the border piece between the two
 vertices (so a projection on another branch counts as a deviation).  The height is
 constant (the scene's reference height, or an RPC's HEIGHT_OFF — not 0) or taken from
-a DEM, iterated per vertex (and the tolerance is checked at the DEM's heights).  When
+a DEM: the first intersection of each vertex's line of sight with the terrain
+(:func:`~pbsensor.sensor.terrain.localize_on_dem`, only the DEM window the image can
+see is read), and the tolerance is checked at the DEM's heights.  When
 the tolerance cannot be met within the vertex cap, :class:`ProjectionError` is raised
 instead of returning a polygon.
 
@@ -34,12 +36,13 @@ from typing import Callable, NamedTuple, Optional, Tuple
 import numpy as np
 
 from ..enums import Status
-from ..errors import InputError, ProjectionError
+from ..errors import InputError, PbsensorError, ProjectionError
 from ..geodesy.lon import wrap_lon_deg
 from ..sensor.rpc import RPC
+from ..sensor.terrain import SEARCH_RANGE, localize_on_dem, read_dem
 from ._common import _earth_of, _localize, _model_of, image_size, reference_height
 from .angles import view_angles
-from .dem import _dem_sampler, _heights_from_dem
+from .dem import _dem_sampler
 from .options import FootprintOptions, finite_height
 from .polygons import _polygon_from_ring, _round_coords
 
@@ -100,7 +103,7 @@ class _Border:
         if self.sample is None:
             lon, lat = _localize(self.model, rows, cols, self.h0)
             return lon, lat, np.full(rows.shape, self.h0)
-        return _heights_from_dem(self.model, rows, cols, self.h0, self.sample, self.dem)
+        return _on_dem(self.model, rows, cols, self.sample, self.dem)
 
     def height_at(self, lon, lat):
         if self.sample is None:
@@ -339,7 +342,7 @@ def footprint_feature(
     model = _model_of(source)
     n_rows, n_cols, guessed = _image_size(source, opts)
     h_used = finite_height(reference_height(source), None) if opts.h is None else opts.h
-    sample, dem_label = _height_source(opts.dem)
+    sample, dem_label = _height_source(opts.dem, model, n_rows, n_cols)
     _check_one_to_one(model, n_rows, n_cols, h_used)
     border = _Border(model, n_rows, n_cols, h_used, sample, dem_label)
     ring = _border_ring(border, opts)
@@ -387,9 +390,11 @@ def _image_size(source, opts: FootprintOptions) -> Tuple[int, int, bool]:
     return n_rows, n_cols, guessed
 
 
-def _height_source(dem) -> Tuple[Optional[Callable], object]:
+def _height_source(dem, model=None, n_rows=None, n_cols=None) -> Tuple[Optional[Callable], object]:
     """``(sampler, label)`` of the DEM option: no sampler for a constant height, the
-    caller's own sampler (labelled by its name), or a sampler of a DEM file."""
+    caller's own sampler (labelled by its name), or a grid of a DEM file (with the
+    model and image size: only the window the image's lines of sight can reach between
+    the heights of :data:`~pbsensor.sensor.terrain.SEARCH_RANGE`)."""
     if dem is None:
         return None, None
     if callable(dem):  # the caller's own height source (e.g. a QGIS raster layer)
@@ -399,8 +404,81 @@ def _height_source(dem) -> Tuple[Optional[Callable], object]:
             hh = np.asarray(hh, float)
             return hh, np.asarray(inside, bool) & np.isfinite(hh)
 
-        return sample, getattr(dem, "__name__", "DEM sampler")
-    return _dem_sampler(dem), dem
+        sample.__name__ = getattr(dem, "__name__", "DEM sampler")
+        if model is not None:
+            sample.h_range = _sampler_range(sample, model, n_rows, n_cols)  # type: ignore[attr-defined]
+        return sample, sample.__name__
+    if model is None:
+        return _dem_sampler(dem), dem
+    bounds = _ground_box(model, n_rows, n_cols, SEARCH_RANGE)
+    if bounds is None:
+        return _dem_sampler(dem), dem
+    return read_dem(dem, bounds), dem
+
+
+def _ground_box(model, n_rows, n_cols, heights, k=64):
+    """lon/lat box of the ground the image border reaches between ``heights`` (the
+    ground of the image is bounded by that of its border); None when no border point
+    can be localized."""
+    t = np.linspace(-0.5, 1.0, k + 1)[:-1]
+    t = np.clip(t + 0.5 / k, 0.0, 1.0)
+    r1, c1 = n_rows - 0.5, n_cols - 0.5
+    rows = np.r_[np.full(k, -0.5), -0.5 + t * n_rows, np.full(k, r1), r1 - t * n_rows]
+    cols = np.r_[-0.5 + t * n_cols, np.full(k, c1), c1 - t * n_cols, np.full(k, -0.5)]
+    lons, lats = [], []
+    for h in heights:
+        lon, lat, st = model.localize(rows, cols, float(h), return_status=True)
+        lon, lat = np.asarray(lon, float), np.asarray(lat, float)
+        ok = (np.asarray(st) == 0) & np.isfinite(lon) & np.isfinite(lat)
+        lons.append(lon[ok])
+        lats.append(lat[ok])
+    lon, lat = np.concatenate(lons), np.concatenate(lats)
+    if lon.size == 0:
+        return None
+    ref = float(lon[0])
+    ulon = ref + wrap_lon_deg(lon - ref)
+    return float(ulon.min()), float(lat.min()), float(ulon.max()), float(lat.max())
+
+
+def _sampler_range(sample, model, n_rows, n_cols, k=129):
+    """Heights bracketing a sampler's terrain over the ground the image can see: its
+    range on a k x k lon/lat grid over that ground, widened by 10 % and 50 m (None:
+    nothing there, the default search range applies)."""
+    box = _ground_box(model, n_rows, n_cols, SEARCH_RANGE)
+    if box is None:
+        return None
+    lon, lat = np.meshgrid(np.linspace(box[0], box[2], k), np.linspace(box[1], box[3], k))
+    hh, inside = sample(wrap_lon_deg(lon.ravel()), lat.ravel())
+    hh = np.asarray(hh, float)[np.asarray(inside, bool)]
+    hh = hh[np.isfinite(hh)]
+    if hh.size == 0:
+        return None
+    lo, hi = float(hh.min()), float(hh.max())
+    m = 50.0 + 0.1 * (hi - lo)
+    return lo - m, hi + m
+
+
+def _on_dem(model, rows, cols, sample, label):
+    """Ground points of image points on the DEM: the first intersection of their lines
+    of sight with the terrain (:func:`~pbsensor.sensor.terrain.localize_on_dem`)."""
+    h_range = getattr(sample, "h_range", None)
+    lon, lat, h, st = localize_on_dem(
+        model, rows, cols, sample, h_range=h_range, return_status=True
+    )
+    st = np.asarray(st)
+    if st.any():
+        bad = int(np.flatnonzero(st)[0])
+        where = f"border row {rows[bad]:g}, col {cols[bad]:g}"
+        if st[bad] in (Status.NO_DEM_DATA, Status.NO_INTERSECTION):
+            raise InputError(
+                f"DEM does not cover the scene: {Status.describe(int(st[bad]))} ({where})",
+                path=label,
+            )
+        raise PbsensorError(
+            f"{label}: no point on the DEM at {int(np.count_nonzero(st))} border points "
+            f"({Status.describe(int(st[bad]))} at {where})"
+        )
+    return np.asarray(lon, float), np.asarray(lat, float), np.asarray(h, float)
 
 
 class _Ring(NamedTuple):
@@ -445,9 +523,7 @@ def _properties(
     rc, cc = 0.5 * (n_rows - 1), 0.5 * (n_cols - 1)
     hc = h_used
     if sample is not None:
-        _, _, hcs = _heights_from_dem(
-            model, np.array([rc]), np.array([cc]), h_used, sample, border.dem
-        )
+        _, _, hcs = _on_dem(model, np.array([rc]), np.array([cc]), sample, border.dem)
         hc = float(hcs[0])
     inc, az, gsd_r, gsd_c = view_angles(model, rc, cc, hc)
     heights = ring.heights
