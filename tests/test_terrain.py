@@ -406,3 +406,20 @@ def test_footprint_on_a_dem_reads_its_window_and_meets_the_terrain(scene, tmp_pa
     )
     # 7 decimals of a degree are ~1 cm: well under a pixel
     assert on_border.max() < 0.05
+
+
+def test_near_lonlat_is_the_spheres_own(scene):
+    # the points of a ray at the search heights, from the one at the middle height
+    from pbsensor.sensor.terrain import _near_lonlat
+
+    m = scene.model
+    r, c = _points(scene, 5000, seed=11)
+    S, u = m.ray(r, c)
+    S, u = S.T.copy(), u.T.copy()
+    Xm, _ = m.earth.intersect(S, u, np.full(r.size, 800.0))
+    lon_m, lat_m = m.earth.surface_lonlat_deg(Xm, 800.0)
+    for h in (-500.0, 1600.0, 9000.0):
+        X, _ = m.earth.intersect(S, u, np.full(r.size, h))
+        lon, lat = m.earth.surface_lonlat_deg(X, h)
+        lo2, la2 = _near_lonlat(Xm, lon_m, lat_m, X)
+        assert np.abs(lo2 - lon).max() < 1e-12 and np.abs(la2 - lat).max() < 1e-12

@@ -37,6 +37,7 @@ from .._limits import H_MAX_M, H_MIN_M
 from ..enums import Status
 from ..errors import InputError
 from ..geodesy.lon import wrap_lon_deg
+from ..geodesy.sphere import SphericalEarth
 
 __all__ = ["DemGrid", "grid_sampler", "read_dem", "localize_on_dem", "GEOIDS"]
 
@@ -585,13 +586,38 @@ def _on_ray(model, r, c, hs):
         S = np.ascontiguousarray(np.asarray(S, float).T)
         u = np.ascontiguousarray(np.asarray(u, float).T)
         m = S.shape[1]
-        for k, h in enumerate(hs):
-            X, st = earth.intersect(S, u, np.full(m, h))
-            lon3[k, sl], lat3[k, sl] = earth.surface_lonlat_deg(X, h)
-            st3[k, sl] = st
+        Xm, st3[1, sl] = earth.intersect(S, u, np.full(m, hs[1]))
+        lon3[1, sl], lat3[1, sl] = earth.surface_lonlat_deg(Xm, hs[1])
+        for k in (0, 2):
+            X, st3[k, sl] = earth.intersect(S, u, np.full(m, hs[k]))
+            if isinstance(earth, SphericalEarth):
+                lon3[k, sl], lat3[k, sl] = _near_lonlat(Xm, lon3[1, sl], lat3[1, sl], X)
+            else:
+                lon3[k, sl], lat3[k, sl] = earth.surface_lonlat_deg(X, hs[k])
     fin = np.isfinite(lon3) & np.isfinite(lat3)
     st3[~fin & (st3 == 0)] = Status.MISSED_EARTH
     return lon3, lat3, st3
+
+
+def _near_lonlat(Xm, lon_m, lat_m, X):
+    """Geocentric lon/lat (degrees) of points X near points Xm whose lon/lat are known
+    (a few km apart on a ray): the angles between them by their tangents, arctan as
+    its series (|t| <= 1e-2: exact to 1e-16 rad), no trigonometric call."""
+    rm = np.sqrt(Xm[0] * Xm[0] + Xm[1] * Xm[1])
+    r = np.sqrt(X[0] * X[0] + X[1] * X[1])
+    out = []
+    for num, den, base in (
+        (Xm[0] * X[1] - Xm[1] * X[0], Xm[0] * X[0] + Xm[1] * X[1], lon_m),
+        (X[2] * rm - Xm[2] * r, r * rm + X[2] * Xm[2], lat_m),
+    ):
+        t = num / den
+        t2 = t * t
+        d = t * (1.0 - t2 * (1.0 / 3.0 - t2 * (0.2 - t2 / 7.0)))
+        far = ~(np.abs(t) <= 1e-2)
+        if far.any():
+            d[far] = np.arctan2(num[far], den[far])
+        out.append(base + np.degrees(d))
+    return out[0], out[1]
 
 
 def _grid_guess(model, r, c, h, k=33):
