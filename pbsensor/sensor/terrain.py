@@ -7,12 +7,20 @@ an RPC, a vendor product model): the line of sight of an image point is the curv
     f(h) = h - z(localize(row, col, h)),
 
 ``z`` the DEM's height (bilinear between pixel centres).  ``f`` is positive above the
-terrain, so marching down from the DEM's highest height over the window in steps of
-at most ``step_px`` DEM pixels (measured along the ray's footprint on the grid)
-brackets the **first** root, the one a grazing ray meets on a ridge before the
-valley behind it.  The bracket is refined by the Illinois variant of regula falsi on a
-quadratic interpolation of the ray in the DEM's pixel grid (three localizations per
-point), then by secant steps on the exact model until ``|f| <= tol_m``.
+terrain.  The ray's trace on the DEM's pixel grid is a quadratic through its points at
+three heights bracketing the terrain (a model with straight rays, ``ray(row, col)``,
+gives them by one ray per point met by the Earth at those heights; others by three
+localizations).  For a DEM grid the search walks that trace down from the DEM's
+highest height under it (the min/max of 8 x 8 pixel tiles narrow the height range)
+through every DEM cell it crosses, and solves the quadratic ``f`` of each cell
+exactly: the first cell where ``f`` reaches zero, or dips below it between the cell's
+edges, holds the **first** root, the one a grazing ray meets on a ridge before the
+valley behind it.  One Newton step on the quadratic trace, then secant steps on the
+exact model (bisecting the bracket the exact evaluations give when a step does not
+halve ``|f|``) end when ``|f| <= tol_m``; the result is the model's own
+localization at that height.  The rare rays the exact stage does not settle, and a
+sampler callable (no grid to walk), are searched by marching down in steps of at most
+``step_px`` DEM pixels and regula falsi (Illinois) on the quadratic ray.
 
 A DEM is a :class:`DemGrid` (a grid in memory: heights, GDAL geotransform, CRS), a
 raster path (only the window the points need is read, with rasterio), or any
@@ -1033,7 +1041,7 @@ def _walk(grid, px3, py3, bad, h_top, span):
     tmx = (j + (sx > 0) - X0) / DX
     tmy = (i + (sy > 0) - Y0) / DY
     F = np.stack([X0, Y0, DX, DY, HH, DHH, TB, tmx, tmy, 1 / np.abs(DX), 1 / np.abs(DY), ts])
-    Ist = np.stack([act, sx, sy, j, i])
+    Istate = np.stack([act, sx, sy, j, i])
     # per hit point: the root's tau, the cell's tau range and indices
     r_tau = np.empty(n)
     r_ts = np.empty(n)
@@ -1047,7 +1055,7 @@ def _walk(grid, px3, py3, bad, h_top, span):
         if F.shape[1] == 0:
             break
         X0, Y0, DX, DY, HH0, DH, te_end, tmx, tmy, tdx, tdy, ts = F
-        act, sx, sy, j, i = Ist
+        act, sx, sy, j, i = Istate
         te = np.minimum(np.minimum(tmx, tmy), te_end)
         L = te - ts
         k = i * W + j
@@ -1118,7 +1126,7 @@ def _walk(grid, px3, py3, bad, h_top, span):
         if np.count_nonzero(go) < 0.7 * go.size:
             g = np.flatnonzero(go)
             F = F.take(g, axis=1)
-            Ist = Ist.take(g, axis=1)
+            Istate = Istate.take(g, axis=1)
             live = None
         else:  # most still walk: keep them all, the others idle
             live = go
