@@ -423,3 +423,16 @@ def test_near_lonlat_is_the_spheres_own(scene):
         lon, lat = m.earth.surface_lonlat_deg(X, h)
         lo2, la2 = _near_lonlat(Xm, lon_m, lat_m, X)
         assert np.abs(lo2 - lon).max() < 1e-12 and np.abs(la2 - lat).max() < 1e-12
+
+
+def test_walk_without_cell_rows_is_the_same(scene):
+    # a grid too large for the per-cell rows walks on the heights themselves
+    m = scene.model
+    Z, gt = _grid(_box(m, scene), 1 / 3600, _hills)
+    r, c = _points(scene, 5000, seed=12)
+    a = localize_on_dem(m, r, c, DemGrid(Z, gt), return_status=True)
+    g = DemGrid(Z, gt)
+    g.__dict__["_cell_rows"] = None
+    b = localize_on_dem(m, r, c, g, return_status=True)
+    assert not a[3].any() and not b[3].any()
+    assert np.abs(a[2] - b[2]).max() <= 1e-3
