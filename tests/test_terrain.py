@@ -436,3 +436,11 @@ def test_walk_without_cell_rows_is_the_same(scene):
     b = localize_on_dem(m, r, c, g, return_status=True)
     assert not a[3].any() and not b[3].any()
     assert np.abs(a[2] - b[2]).max() <= 1e-3
+
+
+def test_footprint_on_a_dem_of_nodata_is_refused(scene, tmp_path):
+    pytest.importorskip("rasterio")
+    Z, gt = _grid(_box(scene.model, scene), 1 / 1200, lambda X, Y: np.full(X.shape, np.nan))
+    p = _write_dem(tmp_path / "holes.tif", Z, gt)
+    with pytest.raises(InputError, match="does not cover the scene"):
+        pbsensor.footprint(scene, dem=p)

@@ -413,7 +413,10 @@ def _height_source(dem, model=None, n_rows=None, n_cols=None) -> Tuple[Optional[
     bounds = _ground_box(model, n_rows, n_cols, SEARCH_RANGE)
     if bounds is None:
         return _dem_sampler(dem), dem
-    return read_dem(dem, bounds), dem
+    grid = read_dem(dem, bounds)
+    if not np.isfinite(grid.values).any():
+        raise InputError("DEM does not cover the scene: it is nodata everywhere under it", path=dem)
+    return grid, dem
 
 
 def _ground_box(model, n_rows, n_cols, heights, k=64):
