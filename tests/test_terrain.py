@@ -303,3 +303,144 @@ def test_rpc_on_dem_agrees_with_gdal_rpc_dem(scene, rpc, tmp_path):
     assert np.hypot(dx, dy).max() < 1e-3
     z, _ = read_dem(p)(lon, lat)
     assert np.abs(h - z).max() <= 1e-3
+
+
+# -- the cell walk against the march; a vendor product model ------------------------------
+
+
+def test_cell_walk_agrees_with_the_march_on_hills(scene):
+    # the default search (an exact walk through the DEM cells) and the march on the
+    # quadratic ray (the search of models without rays, and the fallback) meet the
+    # same points on the same terrain
+    from pbsensor.sensor import terrain
+
+    m = scene.model
+    Z, gt = _grid(_box(m, scene), 1 / 3600, _hills)
+    dem = DemGrid(Z, gt)
+    r, c = _points(scene, 20000, seed=9)
+    lo_h, hi_h = dem.height_range()
+    walk = terrain._intersect(m, r, c, dem, lo_h, hi_h, 1e-3, 0.5)
+    march = terrain._intersect(m, r, c, dem, lo_h, hi_h, 1e-3, 0.5, walk=False)
+    assert not walk[3].any() and not march[3].any()
+    assert np.abs(walk[2] - march[2]).max() <= 1e-3
+    z, _ = dem(walk[0], walk[1])
+    assert np.abs(walk[2] - z).max() <= 1e-3
+    # the result is the model's own localization at the height found
+    lon0, lat0 = m.localize(r, c, walk[2])
+    assert np.abs(lon0 - walk[0]).max() < 1e-10 and np.abs(lat0 - walk[1]).max() < 1e-10
+
+
+WV1 = "/work/shared/data/real_metadata/worldview/wv_test1.xml"
+
+
+@pytest.mark.skipif(not os.path.exists(WV1), reason="WorldView fixture not available")
+def test_product_model_on_a_dem_projects_back_to_the_pixel():
+    from pbsensor.readers.worldview import read_worldview
+
+    s = read_worldview(WV1)
+    m = s.model
+    R = np.array([0, 0, s.n_rows - 1, s.n_rows - 1.0])
+    C = np.array([0, s.n_cols - 1, 0, s.n_cols - 1.0])
+    lon, lat = m.localize(R, C, 0.0)
+    Z, gt = _grid(
+        (lon.min() - 0.01, lat.min() - 0.01, lon.max() + 0.01, lat.max() + 0.01), 1 / 3600, _hills
+    )
+    dem = DemGrid(Z, gt)
+    rng = np.random.default_rng(10)
+    r = rng.uniform(0, s.n_rows - 1, 3000)
+    c = rng.uniform(0, s.n_cols - 1, 3000)
+    lo_, la_, h, st = localize_on_dem(m, r, c, dem, return_status=True)
+    ok = st == 0
+    # a few rays at the image's far edge leave the synthetic DEM
+    assert ok.mean() > 0.99 and (st[~ok] == Status.NO_DEM_DATA).all()
+    z, _ = dem(lo_[ok], la_[ok])
+    assert np.abs(h[ok] - z).max() <= 1e-3
+    rr, cc = m.project(lo_[ok], la_[ok], h[ok])
+    assert np.hypot(rr - r[ok], cc - c[ok]).max() < 1e-6
+    # the line of sight meets the terrain there and nowhere higher: a scan from the top
+    k = int(np.flatnonzero(ok)[0])
+    hs = np.linspace(1700.0, h[k] + 0.01, 40001)
+    a, b = m.localize(np.full(hs.size, r[k]), np.full(hs.size, c[k]), hs)
+    zz, _ = dem(a, b)
+    assert (hs - zz > -1e-3).all()
+
+
+# -- the footprint on a DEM --------------------------------------------------------------
+
+
+def test_footprint_on_a_dem_reads_its_window_and_meets_the_terrain(scene, tmp_path, monkeypatch):
+    pytest.importorskip("rasterio")
+    from pbsensor.gis import footprint as fp
+
+    m = scene.model
+    x0, y0, x1, y1 = _box(m, scene)
+    # a DEM four times the scene's extent each way: only the window is read
+    w, h = x1 - x0, y1 - y0
+    big = (x0 - 1.5 * w, y0 - 1.5 * h, x1 + 1.5 * w, y1 + 1.5 * h)
+    Z, gt = _grid(big, 1 / 1200, _hills)
+    p = _write_dem(tmp_path / "big.tif", Z, gt)
+    sizes = []
+    real = fp.read_dem
+
+    def spy(*a, **k):
+        g = real(*a, **k)
+        sizes.append(g.values.size)
+        return g
+
+    monkeypatch.setattr(fp, "read_dem", spy)
+    feat = fp.footprint_feature(scene, dem=p)
+    assert sizes and sizes[0] < 0.25 * Z.size
+    # every vertex is on the terrain and on its pixel's line of sight
+    ring = np.array(feat["geometry"]["coordinates"][0])
+    lon, lat = ring[:-1, 0], ring[:-1, 1]
+    z, ok = DemGrid(Z.astype("float32"), gt)(lon, lat)
+    assert ok.all()
+    rr, cc = m.project(lon, lat, z)
+    on_border = np.minimum.reduce(
+        [
+            np.abs(rr + 0.5),
+            np.abs(rr - scene.n_rows + 0.5),
+            np.abs(cc + 0.5),
+            np.abs(cc - scene.n_cols + 0.5),
+        ]
+    )
+    # 7 decimals of a degree are ~1 cm: well under a pixel
+    assert on_border.max() < 0.05
+
+
+def test_near_lonlat_is_the_spheres_own(scene):
+    # the points of a ray at the search heights, from the one at the middle height
+    from pbsensor.sensor.terrain import _near_lonlat
+
+    m = scene.model
+    r, c = _points(scene, 5000, seed=11)
+    S, u = m.ray(r, c)
+    S, u = S.T.copy(), u.T.copy()
+    Xm, _ = m.earth.intersect(S, u, np.full(r.size, 800.0))
+    lon_m, lat_m = m.earth.surface_lonlat_deg(Xm, 800.0)
+    for h in (-500.0, 1600.0, 9000.0):
+        X, _ = m.earth.intersect(S, u, np.full(r.size, h))
+        lon, lat = m.earth.surface_lonlat_deg(X, h)
+        lo2, la2 = _near_lonlat(Xm, lon_m, lat_m, X)
+        assert np.abs(lo2 - lon).max() < 1e-12 and np.abs(la2 - lat).max() < 1e-12
+
+
+def test_walk_without_cell_rows_is_the_same(scene):
+    # a grid too large for the per-cell rows walks on the heights themselves
+    m = scene.model
+    Z, gt = _grid(_box(m, scene), 1 / 3600, _hills)
+    r, c = _points(scene, 5000, seed=12)
+    a = localize_on_dem(m, r, c, DemGrid(Z, gt), return_status=True)
+    g = DemGrid(Z, gt)
+    g.__dict__["_cell_rows"] = None
+    b = localize_on_dem(m, r, c, g, return_status=True)
+    assert not a[3].any() and not b[3].any()
+    assert np.abs(a[2] - b[2]).max() <= 1e-3
+
+
+def test_footprint_on_a_dem_of_nodata_is_refused(scene, tmp_path):
+    pytest.importorskip("rasterio")
+    Z, gt = _grid(_box(scene.model, scene), 1 / 1200, lambda X, Y: np.full(X.shape, np.nan))
+    p = _write_dem(tmp_path / "holes.tif", Z, gt)
+    with pytest.raises(InputError, match="does not cover the scene"):
+        pbsensor.footprint(scene, dem=p)
