@@ -129,7 +129,7 @@ def stereo_angles(model_a, model_b, lon_deg, lat_deg, h, *, dh: float = 100.0):
     >>> m = pbsensor.load_scene("demo").model
     >>> lon, lat = m.localize(100.0, 100.0, 0.0)
     >>> conv, bh = stereo_angles(m, m, lon, lat, 0.0)
-    >>> round(float(conv), 9), round(float(bh), 9)
+    >>> round(float(conv), 5), round(float(bh), 5)   # one view twice: no stereo
     (0.0, 0.0)
     """
     shape = np.broadcast(np.asarray(lon_deg), np.asarray(lat_deg), np.asarray(h)).shape

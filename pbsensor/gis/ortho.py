@@ -109,7 +109,8 @@ def orthorectify(
         Unreadable image, image of another size, unknown CRS or resampling, DEM off
         the scene; nothing is written then.
     """
-    try:  # osgeo: GDAL's warper is the engine here (GDAL's Python bindings)
+    try:
+        # osgeo: GDAL's warper is the engine here (GDAL's Python bindings)
         from osgeo import gdal, osr
     except ImportError:
         raise MissingDependencyError(
