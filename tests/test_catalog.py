@@ -32,6 +32,8 @@ from pbsensor.cli.main import cli  # noqa: E402
 SCHEMAS = Path(__file__).parent / "data" / "stac_schemas"
 SHARED = Path(os.environ.get("PBSENSOR_SHARED", "/work/shared"))
 VENDOR_RPC = sorted((SHARED / "data" / "vendor_rpc").glob("rpc_*"))
+#: the real product metadata (WorldView ISD, DIMAP V2, DIMAP v1), read from ../shared
+REAL_PRODUCTS = sorted((SHARED / "data" / "real_metadata").glob("*/*.[xX][mM][lL]"))
 N_SYNTHETIC = 200
 
 
@@ -103,6 +105,7 @@ def products(tmp_path_factory):
 def serial_and_cluster(products, tmp_path_factory):
     paths, broken = products
     inputs = paths[:100] + [broken] + paths[100:] + [str(p) for p in VENDOR_RPC]
+    inputs += [str(p) for p in REAL_PRODUCTS]
     out_s = tmp_path_factory.mktemp("serial")
     out_c = tmp_path_factory.mktemp("cluster")
     serial = build_catalog(inputs, out_s, rpc=False, scheduler="serial")
@@ -152,7 +155,24 @@ def test_items_read_back_with_pystac_and_validate_offline(serial_and_cluster):
         assert d["geometry"] == src["geometry"] and d["bbox"] == src["bbox"]
         assert it.properties["view:incidence_angle"] == src["properties"]["view:incidence_angle"]
         n_sat += "sat:orbit_state" in d["properties"]
-    assert n_sat == N_SYNTHETIC  # physical models: sat; RPC files: view only
+    # physical models (synthetic scenes and real products): sat; RPC files: view only
+    assert n_sat == N_SYNTHETIC + len(REAL_PRODUCTS)
+
+
+def test_real_products_are_catalogued(serial_and_cluster):
+    """Each real product is one Item: its sensor, its own acquisition time, a footprint
+    around the model's own scene centre."""
+    assert len(REAL_PRODUCTS) == 6
+    _, serial, _, _, _ = serial_and_cluster
+    by_id = {d["id"]: d for d in serial.items}
+    for p in REAL_PRODUCTS:
+        d = by_id[p.stem]
+        scene = pbsensor.load_scene(p)
+        assert d["properties"]["datetime"].startswith(scene.start_time[:19])
+        assert d["properties"]["instruments"] == [scene.sensor]
+        lon, lat = scene.model.localize(0.5 * (scene.n_rows - 1), 0.5 * (scene.n_cols - 1), 0.0)
+        w, s_, e, n = d["bbox"]
+        assert w < lon < e and s_ < lat < n
 
 
 def test_schemas_reject_a_bad_item(serial_and_cluster):
