@@ -203,3 +203,158 @@ def test_intersect_oblique_rays_and_high_surfaces(h, tilt_sigma):
     assert (st == Status.OK).all()
     assert np.linalg.norm(X - target[:, keep], axis=0).max() < 1e-4
     assert np.abs(E.to_geodetic_pyproj(X)[2] - h).max() < 1e-4
+
+
+# -- exactness of the closed-form kernels against an extended-precision reference ------
+
+LD = np.longdouble
+_A = LD(E.semi_major_axis_m)
+_F = 1 / LD(E.inverse_flattening)
+_E2 = _F * (2 - _F)
+
+
+def _ld_geodetic(X):
+    """(lon, lat) radians and h of X in extended precision (fixed point to convergence)."""
+    x, y, z = (np.asarray(v, dtype=LD) for v in X)
+    p = np.sqrt(x * x + y * y)
+    lat = np.arctan2(z, p * (1 - _E2))
+    for _ in range(8):
+        s = np.sin(lat)
+        N = _A / np.sqrt(1 - _E2 * s * s)
+        h = p * np.cos(lat) + z * s - N * (1 - _E2 * s * s)
+        lat = np.arctan2(z, p * (1 - _E2 * N / (N + h)))
+    s = np.sin(lat)
+    h = p * np.cos(lat) + z * s - _A * np.sqrt(1 - _E2 * s * s)
+    return np.arctan2(y, x), lat, h
+
+
+def _ld_cartesian(lon_deg, lat_deg, h):
+    lon = np.radians(np.asarray(lon_deg, dtype=LD))
+    lat = np.radians(np.asarray(lat_deg, dtype=LD))
+    h = np.asarray(h, dtype=LD)
+    s = np.sin(lat)
+    N = _A / np.sqrt(1 - _E2 * s * s)
+    rc = (N + h) * np.cos(lat)
+    return np.array([rc * np.cos(lon), rc * np.sin(lon), (N * (1 - _E2) + h) * s])
+
+
+def _ld_intersect(S, d, h, u):
+    """Newton on the ray parameter in extended precision, from ``u``."""
+    S, d, u, h = (np.asarray(v, dtype=LD) for v in (S, d, u, h))
+    for _ in range(6):
+        lon, lat, hg = _ld_geodetic(S + u * d)
+        n = np.array([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)])
+        u = u - (hg - h) / (n * d).sum(0)
+    return S + u * d
+
+
+def _oblique_rays(rng, lat, h, max_inc_deg=75.0, sigma=0.8):
+    n = lat.size
+    lon = rng.uniform(-180, 180, n)
+    T = _ld_cartesian(lon, lat, h)
+    up = E.up(T.astype(float))
+    tilt = rng.normal(0, sigma, (3, n))
+    dirs = up + tilt - (tilt * up).sum(0) * up
+    dirs /= np.linalg.norm(dirs, axis=0)
+    keep = (dirs * up).sum(0) > np.cos(np.radians(max_inc_deg))
+    S = (T[:, keep] + LD(7.0e5) * dirs[:, keep].astype(LD)).astype(float)
+    dd = T[:, keep] - S.astype(LD)
+    return S, (dd / np.sqrt((dd * dd).sum(0))).astype(float), np.asarray(h)[keep]
+
+
+@pytest.mark.parametrize("H", [-12.0e3, -450.0, 0.0, 300.0, 8848.0, 12.5e3, 2.0e4, 1.0e5])
+@pytest.mark.parametrize("polar", [False, True])
+def test_intersect_and_latitude_exact_in_extended_precision(H, polar):
+    """Up to 75° incidence, heights -12..100 km, all latitudes and the last 0.1° around
+    the poles: the intersection's geodetic height is h to the float64 floor of the ray
+    evaluation (~3e-9 m: S + u d with |S| ~ 7e6 m), the point is the exact intersection
+    (along the ray, amplified by 1/cos(incidence)) and its latitude and longitude
+    are exact to 1e-12 degree."""
+    rng = np.random.default_rng(int(abs(H)) + polar)
+    n = 6000
+    if polar:
+        lat = rng.choice([-1.0, 1.0], n) * rng.uniform(89.9, 90.0, n)
+    else:
+        lat = np.degrees(np.arcsin(rng.uniform(-1, 1, n)))
+    h = np.full(n, H) if H in (0.0, 8848.0) else H * rng.uniform(0.5, 1.0, n)
+    S, d, h = _oblique_rays(rng, lat, h)
+    X, st = E.intersect(S, d, h)
+    assert (st == Status.OK).all()
+    lon_r, lat_r, h_r = _ld_geodetic(X)
+    assert np.abs((h_r - h).astype(float)).max() < 5e-9
+    u = np.sqrt(((X - S) ** 2).sum(0))
+    Xr = _ld_intersect(S, d, h, u)
+    assert np.sqrt(((X - Xr) ** 2).sum(0)).astype(float).max() < 2e-8
+    lon, lat2 = E.surface_lonlat_deg(X, h)
+    assert np.abs(lat2 - np.degrees(lat_r).astype(float)).max() < 1e-12
+    dl = (lon - np.degrees(lon_r).astype(float) + 180.0) % 360.0 - 180.0
+    assert np.abs(dl).max() < 1e-12
+    # pyproj: the same to its own accuracy (PROJ's inverse drifts with height)
+    plon, plat, _ = E.to_geodetic_pyproj(X)
+    tol = 5e-11 if abs(H) <= 12.5e3 else 1e-9
+    assert np.abs(lat2 - plat).max() < tol
+    assert np.abs((lon - plon + 180.0) % 360.0 - 180.0).max() < 1e-12
+
+
+def test_intersect_scalar_and_array_heights_agree():
+    rng = np.random.default_rng(2)
+    S, d, h = _oblique_rays(rng, rng.uniform(-60, 60, 3000), np.full(3000, 1234.5))
+    X1, s1 = E.intersect(S, d, 1234.5)
+    X2, s2 = E.intersect(S, d, h)
+    h3 = h.copy()
+    h3[0] += 1e-3  # not uniform: the per-point path
+    X3, s3 = E.intersect(S, d, h3)
+    assert (s1 == 0).all() and (s2 == 0).all() and (s3 == 0).all()
+    assert np.abs(X1 - X2).max() == 0.0
+    assert np.abs(X1[:, 1:] - X3[:, 1:]).max() < 1e-8
+
+
+def test_grazing_rays_take_the_iterative_refinement():
+    """Rays within ~1-3° of the horizon: the closed-form step's second-order term is too
+    large there; those points go on with Newton and still land on the surface."""
+    rng = np.random.default_rng(4)
+    n = 400
+    lat = rng.uniform(-70, 70, n)
+    lon = rng.uniform(-180, 180, n)
+    h = np.full(n, 5000.0)
+    T = E.to_cartesian(lon, lat, h)
+    e_, n_, up = E.enu_basis(lon, lat)
+    inc = np.radians(rng.uniform(87.0, 89.0, n))
+    az = rng.uniform(0, 2 * np.pi, n)
+    horiz = np.cos(az) * e_ + np.sin(az) * n_
+    dirs = np.cos(inc) * up + np.sin(inc) * horiz  # from the target towards the sensor
+    S = T + 3.0e5 * dirs
+    X, st = E.intersect(S, -dirs, h)
+    ok = st == Status.OK
+    assert ok.mean() > 0.9
+    hg = _ld_geodetic(X[:, ok])[2].astype(float)
+    assert np.abs(hg - 5000.0).max() < 1e-7
+    assert np.linalg.norm(X[:, ok] - T[:, ok], axis=0).max() < 1e-5
+
+
+def test_longitude_half_angle_edges():
+    """Longitude by the half-angle formulas: both sides of the antimeridian, its
+    signed zeros, the axes and the poles (longitude 0 there, as arctan2)."""
+    a = E.semi_major_axis_m
+    x = np.array([a, -a, -a, 0.0, 0.0, -a, a * 1e-9, 0.0, 0.0])
+    y = np.array([0.0, 0.0, -0.0, a, -a, 1e-7, -a, 0.0, 0.0])
+    z = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, E.semi_minor_axis_m, -E.semi_minor_axis_m])
+    lon, lat = E.surface_lonlat_deg(np.array([x, y, z]), 0.0)
+    ref = np.degrees(np.arctan2(y, x))
+    assert np.abs(lon - ref).max() < 1e-12
+    assert lon[1] == 180.0 and lon[2] == -180.0
+    assert lat[7] == 90.0 and lat[8] == -90.0
+    lon, lat = E.surface_lonlat_deg(np.array([x, y, z + np.sign(z) * 500.0]), 500.0)
+    assert np.abs(lon - ref).max() < 1e-12 and lat[7] == 90.0 and lat[8] == -90.0
+
+
+def test_to_cartesian_exact_in_extended_precision():
+    rng = np.random.default_rng(9)
+    n = 20000
+    lon = np.concatenate([rng.uniform(-180, 180, n), [180.0, -180.0, 90.0, 0.0]])
+    lat = np.concatenate(
+        [np.degrees(np.arcsin(rng.uniform(-1, 1, n))), [90.0, -90.0, 89.999999, -89.9999]]
+    )
+    h = np.concatenate([rng.uniform(-1.2e4, 1e5, n), [0.0, 100.0, -5.0, 3.0]])
+    X = E.to_cartesian(lon, lat, h)
+    assert np.abs(X - _ld_cartesian(lon, lat, h).astype(float)).max() < 3e-9

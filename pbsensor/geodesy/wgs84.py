@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -35,9 +36,14 @@ from .sphere import enu_basis
 
 __all__ = ["WGS84Earth", "geodetic_from_cartesian", "popescu_latitude_deg"]
 
-_NEWTON_TOL_M = 1e-4  # last step; convergence is quadratic, so the error is ~1e-12 m
-_FAST_H_M = 1.0e4  # |h| up to which Bowring's formula alone is exact enough
+_NEWTON_TOL_M = 1e-10  # bound on the error left after the last Newton step
+_FAST_H_M = 1.0e4  # |h| up to which Bowring's formula alone is exact enough (up())
 _NEWTON_MAX_ITER = 12
+_ONE_STEP_H_M = 12.5e3  # |h| up to which intersect's closed-form step is exact
+_SECOND_ORDER_MAX_M = 1e-7  # beyond: that step's second-order term is not trusted
+_ONE_FIXED_POINT_H_M = 1.2e5  # |h| up to which surface_lonlat_deg's one step is exact
+_DEG = 180.0 / np.pi
+_RAD = np.pi / 180.0
 
 
 def geodetic_from_cartesian(
@@ -249,10 +255,29 @@ class WGS84Earth:
     def intersect(self, S, d, h, *, out=None, work=None):
         """First intersection of the rays ``S + u d`` (u > 0) with the surface at height h.
 
+        Closed form near the surface (``|h| <= 12.5 km``): the ray meets the raised
+        ellipsoid of semi-axes ``(a + h, b + h)`` (one quadratic, its near root in the
+        stable form ``qc / (-qb + sqrt(disc))``); that point's geodetic height is
+        ``h + delta`` with (``phi`` the latitude of the raised ellipsoid's normal there)
+
+            delta = -2 h (a - b)^2 cos^2(phi) sin^2(phi) / ((Q + P) (T + P + h)),
+            P = sqrt(a^2 c^2 + b^2 s^2), Q = a c^2 + b s^2, T = sqrt(A^2 c^2 + B^2 s^2)
+
+        (``h0 = T - P`` is the difference of the two support functions; written as above
+        it has no cancellation; ``|delta| <= 1.4e-6 |h|``), exact up to
+        ``(M + h) dphi^2 / 2`` where ``dphi <= 4.4e-13 |h| / m`` is the angle between
+        that normal and the geodetic one (< 1e-10 m at 12.5 km).  One Newton step along the ray
+        with its second-order term (``h'' = (|d|^2 - (n.d)^2) / (P + h)``, the curvature
+        known to ~0.7 %) then lands on the surface at height h to < 1e-9 m.  Points
+        where that second-order term exceeds 1e-7 m (grazing rays) and surfaces higher
+        than 12.5 km go on with the iterative Newton refinement (exact normal and
+        height, see the module notes).  ``h = 0``: the quadratic alone is exact.
+
         Parameters
         ----------
-        S, d : ndarray, shape (3, n)
-            Ray origins and directions (Earth-fixed, metres; ``d`` need not be unit).
+        S, d : array_like, shape (3, n)
+            Ray origins and directions (Earth-fixed, metres; ``d`` need not be unit);
+            any sequence of three arrays.
         h : ndarray, shape (n,) or scalar
             Geodetic height above the ellipsoid (m).
         out : sequence of three arrays, optional
@@ -262,7 +287,7 @@ class WGS84Earth:
 
         Returns
         -------
-        X : ndarray, shape (3, n)
+        X : ndarray, shape (3, n), or ``out``
             Intersection points (NaN where there is none).
         status : ndarray of int8, shape (n,)
             ``Status.OK``, ``MISSED_EARTH``, ``BEHIND_SENSOR`` or ``NOT_CONVERGED``.
@@ -277,99 +302,246 @@ class WGS84Earth:
         >>> round(float(e.to_geodetic(X)[2][0]), 6), int(st[0])
         (500.0, 0)
         """
-        S = np.asarray(S, dtype=float)
-        d = np.asarray(d, dtype=float)
-        n = S.shape[1:]
-        h = np.broadcast_to(np.asarray(h, dtype=float), n)
-        a = self.semi_major_axis_m
-        b = self.semi_minor_axis_m
-        u, disc = self._quadratic(S, d, a + h, b + h)
-        status = np.zeros(n, dtype=np.int8)
-        status[~(disc >= 0)] = Status.MISSED_EARTH
-        status[(disc >= 0) & ~(u > 0)] = Status.BEHIND_SENSOR
-        nz = (h != 0) & (status == 0)
-        if nz.any():
-            everyone = bool(nz.all())
-            idx = np.flatnonzero(nz)
-            if everyone:  # the usual case: no copies
-                Si, di, hi, ui = S, d, h, u
+        a, b = self.semi_major_axis_m, self.semi_minor_axis_m
+        Sx, Sy, Sz = (np.asarray(S[k], dtype=float) for k in range(3))
+        dx, dy, dz = (np.asarray(d[k], dtype=float) for k in range(3))
+        shape = np.broadcast(Sx, dx).shape
+        hh = np.asarray(h, dtype=float)
+        uniform = hh.size == 0 or hh.ndim == 0 or bool(hh.min() == hh.max())
+        if uniform:  # scalars: no per-point divisions
+            hv: Any = float(hh.flat[0]) if hh.size else 0.0
+            ia: Any = 1.0 / (a + hv)
+            ib: Any = 1.0 / (b + hv)
+            h_max = abs(hv)
+        else:
+            hv = np.broadcast_to(hh, shape)
+            ia = 1.0 / (hv + a)
+            ib = 1.0 / (hv + b)
+            h_max = float(np.abs(hh).max())
+        # the ray where the raised ellipsoid (a + h, b + h) is the unit sphere
+        px, py, pz = Sx * ia, Sy * ia, Sz * ib
+        qx, qy, qz = dx * ia, dy * ia, dz * ib
+        t = np.empty(shape)
+        qa = qx * qx
+        qa += np.multiply(qy, qy, out=t)
+        qa += np.multiply(qz, qz, out=t)
+        qb = px * qx
+        qb += np.multiply(py, qy, out=t)
+        qb += np.multiply(pz, qz, out=t)
+        qc = px * px
+        qc += np.multiply(py, py, out=t)
+        qc += np.multiply(pz, pz, out=t)
+        qc -= 1.0
+        disc = qb * qb
+        disc -= np.multiply(qa, qc, out=t)
+        status = np.zeros(shape, dtype=np.int8)
+        if not disc.min() >= 0:
+            miss = ~(disc >= 0)
+            status[miss] = Status.MISSED_EARTH
+            disc[miss] = np.nan
+        u = np.sqrt(disc, out=disc)
+        u -= qb
+        with np.errstate(divide="ignore", invalid="ignore"):
+            np.divide(qc, u, out=u)  # the near root, (-qb - sqrt(disc)) / qa
+        if h_max > 0.0:
+            if h_max <= _ONE_STEP_H_M:
+                far = self._height_step(u, px, py, pz, qx, qy, qz, dx, dy, dz, hv, ia, ib, t)
             else:
-                Si, di, hi, ui = S[:, idx], d[:, idx], h[idx], u[idx]
-            dn = np.sqrt((di * di).sum(axis=0))
-            conv = np.zeros(idx.size, dtype=bool)
-            act = None  # None: all points still iterate
-            e2 = self.e2
-            exact = np.abs(hi).max() > _FAST_H_M  # far from the surface: refined latitude
-            for _ in range(_NEWTON_MAX_ITER):
-                if act is None:
-                    Sa, da, ha, ua, dna = Si, di, hi, ui, dn
-                else:
-                    Sa, da, ha, ua, dna = Si[:, act], di[:, act], hi[act], ui[act], dn[act]
-                Xa = Sa + ua * da
-                if exact:
-                    lon, lat, hg = geodetic_from_cartesian(Xa, a, e2, 2)
-                    cl = np.cos(lat)
-                    nd = cl * np.cos(lon) * da[0] + cl * np.sin(lon) * da[1] + np.sin(lat) * da[2]
-                else:  # the height and the normal need no trigonometry
-                    p, num, den, hg = _bowring_sin_cos(Xa, a, e2)
-                    r = np.sqrt(num * num + den * den)
-                    nd = (den / (r * p)) * (Xa[0] * da[0] + Xa[1] * da[1]) + (num / r) * da[2]
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    step = (hg - ha) / nd
-                ua = ua - step
-                # Newton's error after this step is at most h''/(2 h') step^2, and along a
-                # ray h'' <= |d|^2 / R_min while h' = n.d: stop when that bound (or the
-                # step itself) is below the tolerance -- one evaluation fewer
-                moved = np.abs(step) * dna
-                cos_inc = np.abs(nd) / dna
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    bound = moved * moved / (2.0 * self._r_min * cos_inc)
-                done = (moved < _NEWTON_TOL_M) | (bound < 0.1 * _NEWTON_TOL_M)
-                keep = ~done & np.isfinite(step)
-                if act is None:
-                    ui = ua
-                    conv[done] = True
-                    act = np.flatnonzero(keep)
-                else:
-                    ui[act] = ua
-                    conv[act[done]] = True
-                    act = act[keep]
-                if act.size == 0:
-                    break
-            u[idx] = ui
-            bad = idx[~conv]
-            status[bad] = Status.NOT_CONVERGED
-            status[idx[conv & ~(ui > 0)]] = Status.BEHIND_SENSOR
-        if (status != 0).any():
-            u = np.where(status != 0, np.nan, u)
-        X = d * u
-        X += S
+                far = np.ones(shape, dtype=bool)
+            far &= status == 0
+            if far.any():
+                self._newton(Sx, Sy, Sz, dx, dy, dz, hv, u, far, status)
+        if not u.min() > 0:
+            status[(status == 0) & ~(u > 0)] = Status.BEHIND_SENSOR
+            u[status != 0] = np.nan
         if out is None:
-            return X, status
-        for k in range(3):
-            out[k][...] = X[k]
+            out = np.empty((3,) + shape)
+        for Sk, dk, ok in ((Sx, dx, out[0]), (Sy, dy, out[1]), (Sz, dz, out[2])):
+            np.multiply(dk, u, out=t)
+            np.add(Sk, t, out=ok)
         return out, status
+
+    def _height_step(self, u, px, py, pz, qx, qy, qz, dx, dy, dz, h, ia, ib, t):
+        """Move ``u`` (in place) from the raised ellipsoid onto the surface at height h;
+        True where the step's second-order term is too large to trust (see
+        :meth:`intersect`)."""
+        a, b, e2 = self.semi_major_axis_m, self.semi_minor_axis_m, self.e2
+        # w: the point on the raised ellipsoid, scaled; g = (wx / A, wy / A, wz / B) is
+        # half the gradient there, g.X = |w|^2 = 1
+        wx = qx * u
+        wx += px
+        wy = qy * u
+        wy += py
+        wz = qz * u
+        wz += pz
+        gd = wx * qx  # g . d
+        gd += np.multiply(wy, qy, out=t)
+        gd += np.multiply(wz, qz, out=t)
+        c2 = wx * wx  # |g_horizontal|^2, then cos^2(phi)
+        c2 += np.multiply(wy, wy, out=t)
+        c2 *= ia * ia if np.ndim(ia) == 0 else np.multiply(ia, ia, out=t)
+        s2 = np.multiply(wz, ib, out=wz)
+        s2 *= s2  # g_z^2, then sin^2(phi)
+        g2 = np.add(c2, s2, out=wx)  # |g|^2
+        c2 /= g2
+        s2 /= g2
+        np.sqrt(g2, out=g2)
+        nd = np.divide(gd, g2, out=gd)  # n . d
+        P = np.multiply(s2, -e2, out=wy)
+        P += 1.0
+        np.sqrt(P, out=P)
+        P *= a  # P = sqrt(a^2 c^2 + b^2 s^2) = a sqrt(1 - e^2 s^2)
+        if np.ndim(h) == 0:
+            A2, B2 = (a + h) ** 2, (b + h) ** 2
+            T = c2 * A2
+            T += np.multiply(s2, B2, out=t)
+        else:
+            T = h + a
+            T *= T
+            T *= c2
+            np.add(h, b, out=t)
+            t *= t
+            t *= s2
+            T += t
+        np.sqrt(T, out=T)
+        T += P
+        T += h  # T + P + h
+        Q = c2 * a
+        Q += np.multiply(s2, b, out=t)
+        Q += P  # Q + P
+        Q *= T  # the denominator
+        delta = np.multiply(c2, s2, out=c2)
+        delta *= (
+            (-2.0 * (a - b) ** 2) * h
+            if np.ndim(h) == 0
+            else np.multiply(h, -2.0 * (a - b) ** 2, out=T)
+        )
+        delta /= Q
+        # one Newton step -delta / (n.d) with its second-order term
+        step = np.divide(delta, nd, out=delta)
+        np.negative(step, out=step)
+        d2 = dx * dx
+        d2 += np.multiply(dy, dy, out=t)
+        d2 += np.multiply(dz, dz, out=t)
+        curv = np.multiply(nd, nd, out=s2)
+        np.subtract(d2, curv, out=curv)
+        P += h
+        curv /= P  # h'' along the ray
+        curv /= nd
+        curv *= step
+        curv *= step
+        curv *= 0.5  # h'' step^2 / (2 h')
+        step -= curv
+        u += step
+        np.abs(curv, out=curv)
+        np.sqrt(d2, out=d2)
+        curv *= d2
+        return ~(curv <= _SECOND_ORDER_MAX_M)
+
+    def _newton(self, Sx, Sy, Sz, dx, dy, dz, h, u, sel, status):
+        """Newton refinement of ``u`` (in place) where ``sel``: exact normal and height
+        at every step, until the next step's error bound is below 1e-10 m."""
+        a, e2 = self.semi_major_axis_m, self.e2
+        idx = np.flatnonzero(sel)
+        Si = np.stack([Sx.ravel()[idx], Sy.ravel()[idx], Sz.ravel()[idx]])
+        di = np.stack([dx.ravel()[idx], dy.ravel()[idx], dz.ravel()[idx]])
+        hi = np.broadcast_to(np.asarray(h, dtype=float), sel.shape).ravel()[idx]
+        uf = u.reshape(-1)
+        ui = uf[idx]
+        dn = np.sqrt((di * di).sum(axis=0))
+        conv = np.zeros(idx.size, dtype=bool)
+        act = np.arange(idx.size)
+        for _ in range(_NEWTON_MAX_ITER):
+            Sa, da, ha, ua, dna = Si[:, act], di[:, act], hi[act], ui[act], dn[act]
+            Xa = Sa + ua * da
+            lon, lat, hg = geodetic_from_cartesian(Xa, a, e2, 2)
+            cl = np.cos(lat)
+            nd = cl * np.cos(lon) * da[0] + cl * np.sin(lon) * da[1] + np.sin(lat) * da[2]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                step = (hg - ha) / nd
+            ua = ua - step
+            # Newton's error after this step is at most h''/(2 h') step^2, and along a
+            # ray h'' <= |d|^2 / R_min while h' = n.d
+            moved = np.abs(step) * dna
+            with np.errstate(divide="ignore", invalid="ignore"):
+                bound = moved * moved * dna / (2.0 * self._r_min * np.abs(nd))
+            done = (moved < _NEWTON_TOL_M) | (bound < _NEWTON_TOL_M)
+            ui[act] = ua
+            conv[act[done]] = True
+            act = act[~done & np.isfinite(step)]
+            if act.size == 0:
+                break
+        uf[idx] = ui
+        st = status.reshape(-1)
+        st[idx[~conv]] = Status.NOT_CONVERGED
 
     def surface_lonlat_deg(self, X, h, *, out=None, work=None):
         """Longitude and latitude (degrees) of points known to lie at height ``h``.
 
-        On the ellipsoid itself (``h == 0``) the latitude is closed-form,
-        ``tan(lat) = Z / ((1 - e^2) U)``; elsewhere it is the exact geodetic latitude.
+        ``h == 0``: ``tan(lat) = Z / ((1 - e^2) U)`` (closed form).  ``|h| <= 120 km``:
+        the latitude of the normal of the raised ellipsoid ``(a + h, b + h)`` through the
+        point (within ``4.4e-13 |h| / m`` rad of the geodetic one) and one step of the
+        exact relation ``tan(lat) = Z (N + h) / (U (N (1 - e^2) + h))``, whose only
+        unknown ``N(lat)`` varies slowly: the step contracts the error by
+        ``~e^4 h sin^2 cos^2 / N`` (< 2e-7), leaving < 1e-14 rad.  Higher: the general
+        conversion.  Longitude by the half-angle form ``2 arctan(Y / (U + X))`` (or
+        ``2 arctan((U - X) / Y)`` where ``X < 0``), half the cost of arctan2.
         """
-        X = np.asarray(X, dtype=float)
-        lon = np.degrees(np.arctan2(X[1], X[0]))
-        if np.all(np.asarray(h) == 0):
-            lat = np.degrees(np.arctan2(X[2], (1.0 - self.e2) * np.hypot(X[0], X[1])))
-        elif np.abs(h).max() <= _FAST_H_M:
-            _, num, den, _ = _bowring_sin_cos(X, self.semi_major_axis_m, self.e2)
-            lat = np.degrees(np.arctan2(num, den))
-        else:
-            lat = np.degrees(geodetic_from_cartesian(X, self.semi_major_axis_m, self.e2, 2)[1])
+        X0, X1, X2 = (np.asarray(X[k], dtype=float) for k in range(3))
+        shape = X0.shape
         if out is None:
-            return lon, lat
-        out[0][...] = lon
-        out[1][...] = lat
+            out = (np.empty(shape), np.empty(shape))
+        lon, lat = out
+        p = X0 * X0
+        p += X1 * X1
+        np.sqrt(p, out=p)
+        self._lon_deg(X0, X1, p, lon)
+        hh = np.asarray(h, dtype=float)
+        h_max = float(np.abs(hh).max()) if hh.size else 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if h_max == 0.0:
+                num = np.asarray(X2 / (1.0 - self.e2))
+            elif h_max <= _ONE_FIXED_POINT_H_M:
+                a, b, e2 = self.semi_major_axis_m, self.semi_minor_axis_m, self.e2
+                r = (hh + a) / (hh + b)
+                t0 = X2 * (r * r)  # tan(phi0) U
+                t0 *= t0
+                s2 = p * p
+                s2 += t0
+                np.divide(t0, s2, out=s2)  # sin^2(phi0)
+                s2 *= -e2
+                s2 += 1.0
+                N = np.sqrt(s2, out=s2)
+                np.divide(a, N, out=N)
+                num = N + hh
+                num *= X2
+                N *= 1.0 - e2
+                N += hh
+                p *= N
+            else:
+                num = np.asarray(
+                    geodetic_from_cartesian((X0, X1, X2), self.semi_major_axis_m, self.e2, 2)[1]
+                )
+                p = None
+            if p is not None:
+                np.divide(num, p, out=num)
+                np.arctan(num, out=num)
+            np.multiply(num, _DEG, out=lat)
         return out
+
+    @staticmethod
+    def _lon_deg(x, y, p, lon):
+        """``arctan2(y, x)`` in degrees into ``lon``, by the half-angle formulas."""
+        den = p + x
+        with np.errstate(divide="ignore", invalid="ignore"):
+            np.divide(y, den, out=den)
+            if not x.min() >= 0:
+                neg = x < 0
+                den[neg] = (p[neg] - x[neg]) / y[neg]
+            if not p.min() > 0:  # on the axis: longitude 0 (as arctan2)
+                den[p == 0] = 0.0
+        np.arctan(den, out=lon)
+        lon *= 2.0 * _DEG
 
     def to_geodetic(self, X):
         """Cartesian (3, ...) -> (lon_deg, lat_deg, h) (exact, see the module notes)."""
@@ -386,25 +558,25 @@ class WGS84Earth:
     def to_cartesian(self, lon_deg, lat_deg, h, *, out=None, work=None):
         """(lon_deg, lat_deg, h) -> Cartesian array of shape (3, ...) (closed form).
 
-        ``out`` (three arrays) is an optional destination; ``work`` is ignored.
+        ``out`` (three arrays) is an optional destination; ``work`` is ignored.  The
+        cosines are sines of the complements, ``cos(x) = sin(90° - |x|)`` (in degrees,
+        where ``90 - |x|`` is exact near the poles): four sines, no cosine (numpy's cosine
+        costs 1.6 sines), and ``cos(lat)`` keeps its full relative precision at the pole.
         """
-        lon = np.radians(np.asarray(lon_deg, dtype=float))
-        lat = np.radians(np.asarray(lat_deg, dtype=float))
+        lon = np.asarray(lon_deg, dtype=float)
+        lat = np.asarray(lat_deg, dtype=float)
         h = np.asarray(h, dtype=float)
         a, e2 = self.semi_major_axis_m, self.e2
-        s = np.sin(lat)
-        N = a / np.sqrt(1.0 - e2 * s * s)
+        s = np.sin(lat * _RAD)
+        cl = np.sin((90.0 - np.abs(lat)) * _RAD)
+        N = a / np.sqrt(1.0 - e2 * (s * s))
         shape = np.broadcast(lon, lat, h).shape
-        X = np.empty((3,) + shape)
-        rc = (N + h) * np.cos(lat)
-        X[0] = rc * np.cos(lon)
-        X[1] = rc * np.sin(lon)
-        X[2] = (N * (1.0 - e2) + h) * s
-        if out is None:
-            return X
-        for k in range(3):
-            out[k][...] = X[k]
-        return out
+        X = np.empty((3,) + shape) if out is None else out
+        rc = (N + h) * cl
+        np.multiply(rc, np.sin((90.0 - np.abs(lon)) * _RAD), out=X[0, ...] if out is None else X[0])
+        np.multiply(rc, np.sin(lon * _RAD), out=X[1, ...] if out is None else X[1])
+        np.multiply(N * (1.0 - e2) + h, s, out=X[2, ...] if out is None else X[2])
+        return X
 
     def up(self, X):
         """Unit geodetic normal (outward, ellipsoidal) at the points X (3, ...)."""
