@@ -25,6 +25,7 @@
 from __future__ import annotations
 
 import functools
+import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -146,6 +147,26 @@ def popescu_latitude_deg(X, e2=None):
     X = np.asarray(X, dtype=float)
     U = np.hypot(X[0], X[1])
     return np.degrees(np.arctan(X[2] / U) / (1.0 - e2))
+
+
+_POOL = threading.local()
+
+
+def _scratch(k, shape):
+    """``k`` scratch float arrays of ``shape``, reused between calls (per thread).
+
+    The kernels below run on chunks of ~16k points; fresh temporaries of that size cost
+    their page faults (~2 ns per element each, more than the arithmetic), so they work
+    in buffers that stay allocated.  Never returned to callers.
+    """
+    m = int(np.prod(shape, dtype=np.int64))
+    buf = getattr(_POOL, "buf", None)
+    if buf is None or buf.shape[0] < k or buf.shape[1] < m:
+        rows = k if buf is None else max(k, buf.shape[0])
+        cols = m if buf is None else max(m, buf.shape[1])
+        buf = np.empty((rows, cols))
+        _POOL.buf = buf
+    return [buf[j, :m].reshape(shape) for j in range(k)]
 
 
 @functools.lru_cache(maxsize=8)
@@ -306,6 +327,7 @@ class WGS84Earth:
         Sx, Sy, Sz = (np.asarray(S[k], dtype=float) for k in range(3))
         dx, dy, dz = (np.asarray(d[k], dtype=float) for k in range(3))
         shape = np.broadcast(Sx, dx).shape
+        w = _scratch(22, shape)
         hh = np.asarray(h, dtype=float)
         uniform = hh.size == 0 or hh.ndim == 0 or bool(hh.min() == hh.max())
         if uniform:  # scalars: no per-point divisions
@@ -315,24 +337,28 @@ class WGS84Earth:
             h_max = abs(hv)
         else:
             hv = np.broadcast_to(hh, shape)
-            ia = 1.0 / (hv + a)
-            ib = 1.0 / (hv + b)
+            ia = np.add(hv, a, out=w[20])
+            np.divide(1.0, ia, out=ia)
+            ib = np.add(hv, b, out=w[21])
+            np.divide(1.0, ib, out=ib)
             h_max = float(np.abs(hh).max())
         # the ray where the raised ellipsoid (a + h, b + h) is the unit sphere
-        px, py, pz = Sx * ia, Sy * ia, Sz * ib
-        qx, qy, qz = dx * ia, dy * ia, dz * ib
-        t = np.empty(shape)
-        qa = qx * qx
+        px, py, pz = (np.multiply(v, s, out=o) for v, s, o in zip((Sx, Sy, Sz), (ia, ia, ib), w))
+        qx, qy, qz = (
+            np.multiply(v, s, out=o) for v, s, o in zip((dx, dy, dz), (ia, ia, ib), w[3:])
+        )
+        t, qa, qb, qc = w[6:10]
+        np.multiply(qx, qx, out=qa)
         qa += np.multiply(qy, qy, out=t)
         qa += np.multiply(qz, qz, out=t)
-        qb = px * qx
+        np.multiply(px, qx, out=qb)
         qb += np.multiply(py, qy, out=t)
         qb += np.multiply(pz, qz, out=t)
-        qc = px * px
+        np.multiply(px, px, out=qc)
         qc += np.multiply(py, py, out=t)
         qc += np.multiply(pz, pz, out=t)
         qc -= 1.0
-        disc = qb * qb
+        disc = np.multiply(qb, qb, out=w[10])
         disc -= np.multiply(qa, qc, out=t)
         status = np.zeros(shape, dtype=np.int8)
         if not disc.min() >= 0:
@@ -345,7 +371,9 @@ class WGS84Earth:
             np.divide(qc, u, out=u)  # the near root, (-qb - sqrt(disc)) / qa
         if h_max > 0.0:
             if h_max <= _ONE_STEP_H_M:
-                far = self._height_step(u, px, py, pz, qx, qy, qz, dx, dy, dz, hv, ia, ib, t)
+                far = self._height_step(
+                    u, (px, py, pz), (qx, qy, qz), (dx, dy, dz), hv, ia, ib, w[11:20]
+                )
             else:
                 far = np.ones(shape, dtype=bool)
             far &= status == 0
@@ -361,23 +389,22 @@ class WGS84Earth:
             np.add(Sk, t, out=ok)
         return out, status
 
-    def _height_step(self, u, px, py, pz, qx, qy, qz, dx, dy, dz, h, ia, ib, t):
+    def _height_step(self, u, p, q, d, h, ia, ib, w):
         """Move ``u`` (in place) from the raised ellipsoid onto the surface at height h;
         True where the step's second-order term is too large to trust (see
-        :meth:`intersect`)."""
+        :meth:`intersect`).  ``p``, ``q``: the scaled ray; ``w``: 9 scratch arrays."""
         a, b, e2 = self.semi_major_axis_m, self.semi_minor_axis_m, self.e2
+        (px, py, pz), (qx, qy, qz), (dx, dy, dz) = p, q, d
+        wx, wy, wz, t, gd, c2, T, Q, d2 = w
         # w: the point on the raised ellipsoid, scaled; g = (wx / A, wy / A, wz / B) is
         # half the gradient there, g.X = |w|^2 = 1
-        wx = qx * u
-        wx += px
-        wy = qy * u
-        wy += py
-        wz = qz * u
-        wz += pz
-        gd = wx * qx  # g . d
+        for wk, pk, qk in ((wx, px, qx), (wy, py, qy), (wz, pz, qz)):
+            np.multiply(qk, u, out=wk)
+            wk += pk
+        np.multiply(wx, qx, out=gd)  # g . d
         gd += np.multiply(wy, qy, out=t)
         gd += np.multiply(wz, qz, out=t)
-        c2 = wx * wx  # |g_horizontal|^2, then cos^2(phi)
+        np.multiply(wx, wx, out=c2)  # |g_horizontal|^2, then cos^2(phi)
         c2 += np.multiply(wy, wy, out=t)
         c2 *= ia * ia if np.ndim(ia) == 0 else np.multiply(ia, ia, out=t)
         s2 = np.multiply(wz, ib, out=wz)
@@ -392,11 +419,10 @@ class WGS84Earth:
         np.sqrt(P, out=P)
         P *= a  # P = sqrt(a^2 c^2 + b^2 s^2) = a sqrt(1 - e^2 s^2)
         if np.ndim(h) == 0:
-            A2, B2 = (a + h) ** 2, (b + h) ** 2
-            T = c2 * A2
-            T += np.multiply(s2, B2, out=t)
+            np.multiply(c2, (a + h) ** 2, out=T)
+            T += np.multiply(s2, (b + h) ** 2, out=t)
         else:
-            T = h + a
+            np.add(h, a, out=T)
             T *= T
             T *= c2
             np.add(h, b, out=t)
@@ -406,21 +432,18 @@ class WGS84Earth:
         np.sqrt(T, out=T)
         T += P
         T += h  # T + P + h
-        Q = c2 * a
+        np.multiply(c2, a, out=Q)
         Q += np.multiply(s2, b, out=t)
         Q += P  # Q + P
         Q *= T  # the denominator
         delta = np.multiply(c2, s2, out=c2)
-        delta *= (
-            (-2.0 * (a - b) ** 2) * h
-            if np.ndim(h) == 0
-            else np.multiply(h, -2.0 * (a - b) ** 2, out=T)
-        )
+        k = -2.0 * (a - b) ** 2
+        delta *= k * h if np.ndim(h) == 0 else np.multiply(h, k, out=T)
         delta /= Q
         # one Newton step -delta / (n.d) with its second-order term
         step = np.divide(delta, nd, out=delta)
         np.negative(step, out=step)
-        d2 = dx * dx
+        np.multiply(dx, dx, out=d2)
         d2 += np.multiply(dy, dy, out=t)
         d2 += np.multiply(dz, dz, out=t)
         curv = np.multiply(nd, nd, out=s2)
@@ -484,44 +507,50 @@ class WGS84Earth:
         exact relation ``tan(lat) = Z (N + h) / (U (N (1 - e^2) + h))``, whose only
         unknown ``N(lat)`` varies slowly: the step contracts the error by
         ``~e^4 h sin^2 cos^2 / N`` (< 2e-7), leaving < 1e-14 rad.  Higher: the general
-        conversion.  Longitude by the half-angle form ``2 arctan(Y / (U + X))`` (or
-        ``2 arctan((U - X) / Y)`` where ``X < 0``), half the cost of arctan2.
+        conversion.  Longitude ``sign(Y) (90° - arctan(X / |Y|))``: one arctan, no
+        arctan2 (which costs two).
         """
         X0, X1, X2 = (np.asarray(X[k], dtype=float) for k in range(3))
-        shape = X0.shape
+        shape = np.broadcast(X0, X1, X2).shape
         if out is None:
             out = (np.empty(shape), np.empty(shape))
         lon, lat = out
-        p = X0 * X0
-        p += X1 * X1
+        p, t, s2, num = _scratch(4, shape)
+        np.multiply(X0, X0, out=p)
+        p += np.multiply(X1, X1, out=t)
         np.sqrt(p, out=p)
-        self._lon_deg(X0, X1, p, lon)
-        hh = np.asarray(h, dtype=float)
-        h_max = float(np.abs(hh).max()) if hh.size else 0.0
         with np.errstate(divide="ignore", invalid="ignore"):
+            self._lon_deg(X0, X1, p, lon, t)
+            hh = np.asarray(h, dtype=float)
+            h_max = float(np.abs(hh).max()) if hh.size else 0.0
             if h_max == 0.0:
-                num = np.asarray(X2 / (1.0 - self.e2))
+                np.multiply(X2, 1.0 / (1.0 - self.e2), out=num)
             elif h_max <= _ONE_FIXED_POINT_H_M:
                 a, b, e2 = self.semi_major_axis_m, self.semi_minor_axis_m, self.e2
-                r = (hh + a) / (hh + b)
-                t0 = X2 * (r * r)  # tan(phi0) U
+                if hh.ndim == 0:
+                    r2: Any = ((hh + a) / (hh + b)) ** 2
+                else:
+                    r2 = np.add(hh, a, out=s2)
+                    r2 /= np.add(hh, b, out=t)
+                    r2 *= r2
+                t0 = np.multiply(X2, r2, out=t)  # tan(phi0) U
                 t0 *= t0
-                s2 = p * p
+                np.multiply(p, p, out=s2)
                 s2 += t0
                 np.divide(t0, s2, out=s2)  # sin^2(phi0)
                 s2 *= -e2
                 s2 += 1.0
                 N = np.sqrt(s2, out=s2)
                 np.divide(a, N, out=N)
-                num = N + hh
+                np.add(N, hh, out=num)
                 num *= X2
                 N *= 1.0 - e2
                 N += hh
                 p *= N
             else:
-                num = np.asarray(
-                    geodetic_from_cartesian((X0, X1, X2), self.semi_major_axis_m, self.e2, 2)[1]
-                )
+                num[...] = geodetic_from_cartesian(
+                    (X0, X1, X2), a=self.semi_major_axis_m, e2=self.e2
+                )[1]
                 p = None
             if p is not None:
                 np.divide(num, p, out=num)
@@ -530,18 +559,18 @@ class WGS84Earth:
         return out
 
     @staticmethod
-    def _lon_deg(x, y, p, lon):
-        """``arctan2(y, x)`` in degrees into ``lon``, by the half-angle formulas."""
-        den = p + x
-        with np.errstate(divide="ignore", invalid="ignore"):
-            np.divide(y, den, out=den)
-            if not x.min() >= 0:
-                neg = x < 0
-                den[neg] = (p[neg] - x[neg]) / y[neg]
-            if not p.min() > 0:  # on the axis: longitude 0 (as arctan2)
-                den[p == 0] = 0.0
-        np.arctan(den, out=lon)
-        lon *= 2.0 * _DEG
+    def _lon_deg(x, y, p, lon, t):
+        """``arctan2(y, x)`` in degrees into ``lon`` as ``sign(y) (90 - arctan(x / |y|))``
+        (absolute error ~1 ulp of 90°; ``y = ±0`` gives ±180 or 0 as arctan2).  ``t``:
+        scratch."""
+        np.abs(y, out=t)
+        np.divide(x, t, out=t)
+        np.arctan(t, out=t)
+        np.multiply(t, -_DEG, out=lon)
+        lon += 90.0
+        np.copysign(lon, y, out=lon)
+        if not p.min() > 0:  # on the axis: longitude 0 (as arctan2)
+            lon[p == 0] = 0.0
 
     def to_geodetic(self, X):
         """Cartesian (3, ...) -> (lon_deg, lat_deg, h) (exact, see the module notes)."""
@@ -567,26 +596,87 @@ class WGS84Earth:
         lat = np.asarray(lat_deg, dtype=float)
         h = np.asarray(h, dtype=float)
         a, e2 = self.semi_major_axis_m, self.e2
-        s = np.sin(lat * _RAD)
-        cl = np.sin((90.0 - np.abs(lat)) * _RAD)
-        N = a / np.sqrt(1.0 - e2 * (s * s))
         shape = np.broadcast(lon, lat, h).shape
         X = np.empty((3,) + shape) if out is None else out
-        rc = (N + h) * cl
-        np.multiply(rc, np.sin((90.0 - np.abs(lon)) * _RAD), out=X[0, ...] if out is None else X[0])
-        np.multiply(rc, np.sin(lon * _RAD), out=X[1, ...] if out is None else X[1])
-        np.multiply(N * (1.0 - e2) + h, s, out=X[2, ...] if out is None else X[2])
+        Xs = [X[k, ...] for k in range(3)] if out is None else list(out)
+        s, cl, N, t = _scratch(4, shape)
+
+        def sin_deg(x, o, complement=False):  # sin(x) or sin(90 - |x|) = cos(x), degrees
+            if complement:
+                np.abs(x, out=o)
+                np.subtract(90.0, o, out=o)
+                o *= _RAD
+            else:
+                np.multiply(x, _RAD, out=o)
+            return np.sin(o, out=o)
+
+        sin_deg(lat, s)
+        sin_deg(lat, cl, True)
+        np.multiply(s, s, out=N)
+        N *= -e2
+        N += 1.0
+        np.sqrt(N, out=N)
+        np.divide(a, N, out=N)
+        np.add(N, h, out=t)
+        cl *= t  # (N + h) cos(lat)
+        np.multiply(cl, sin_deg(lon, t, True), out=Xs[0])
+        np.multiply(cl, sin_deg(lon, t), out=Xs[1])
+        N *= 1.0 - e2
+        N += h
+        np.multiply(N, s, out=Xs[2])
         return X
 
     def up(self, X):
         """Unit geodetic normal (outward, ellipsoidal) at the points X (3, ...)."""
         X = np.asarray(X, dtype=float)
-        p, num, den, h = _bowring_sin_cos(X, self.semi_major_axis_m, self.e2)
-        if np.all(np.abs(h) <= _FAST_H_M):  # Bowring alone is exact there: no trig
-            r = np.sqrt(num * num + den * den)
+        x, y, z = X[0], X[1], X[2]
+        a, e2 = self.semi_major_axis_m, self.e2
+        b = a * np.sqrt(1.0 - e2)
+        ep2 = e2 / (1.0 - e2)
+        shape = x.shape
+        p, t, su, cu, num, den = _scratch(6, shape)
+        # Bowring's latitude without trigonometry (see _bowring_sin_cos)
+        np.multiply(x, x, out=p)
+        p += np.multiply(y, y, out=t)
+        np.sqrt(p, out=p)
+        np.multiply(z, a, out=su)
+        np.multiply(p, b, out=cu)
+        np.multiply(su, su, out=t)
+        t += np.multiply(cu, cu, out=num)
+        np.sqrt(t, out=t)
+        su /= t
+        cu /= t
+        np.multiply(su, su, out=num)
+        num *= su
+        num *= ep2 * b
+        num += z
+        np.multiply(cu, cu, out=den)
+        den *= cu
+        den *= -e2 * a
+        den += p
+        r = np.multiply(num, num, out=t)
+        r += np.multiply(den, den, out=su)
+        np.sqrt(r, out=r)
+        sl = np.divide(num, r, out=num)
+        cl = np.divide(den, r, out=den)
+        hg = np.multiply(p, cl, out=su)  # the height: Bowring is exact to |h| <= 10 km
+        hg += np.multiply(z, sl, out=cu)
+        np.multiply(sl, sl, out=cu)
+        cu *= -e2
+        cu += 1.0
+        np.sqrt(cu, out=cu)
+        cu *= a
+        hg -= cu
+        if np.all(np.abs(hg) <= _FAST_H_M):
+            n = np.empty((3,) + shape)
             with np.errstate(divide="ignore", invalid="ignore"):
-                q = np.where(p > 0, (den / r) / p, 0.0)  # cos(lat) / p; 0 on the axis
-            return np.stack([q * X[0], q * X[1], num / r])
+                np.divide(cl, p, out=cl)  # cos(lat) / p; 0 on the axis
+            if not p.min() > 0:
+                cl[p == 0] = 0.0
+            np.multiply(cl, x, out=n[0, ...])
+            np.multiply(cl, y, out=n[1, ...])
+            n[2, ...] = sl
+            return n
         lon, lat, _ = geodetic_from_cartesian(X, self.semi_major_axis_m, self.e2)
         cl = np.cos(lat)
         return np.stack([cl * np.cos(lon), cl * np.sin(lon), np.sin(lat)])
