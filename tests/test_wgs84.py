@@ -358,3 +358,27 @@ def test_to_cartesian_exact_in_extended_precision():
     h = np.concatenate([rng.uniform(-1.2e4, 1e5, n), [0.0, 100.0, -5.0, 3.0]])
     X = E.to_cartesian(lon, lat, h)
     assert np.abs(X - _ld_cartesian(lon, lat, h).astype(float)).max() < 3e-9
+
+
+def test_up_exact_in_extended_precision():
+    rng = np.random.default_rng(12)
+    n = 20000
+    lat = np.concatenate([np.degrees(np.arcsin(rng.uniform(-1, 1, n))), [90.0, -90.0, 89.9999]])
+    lon = np.concatenate([rng.uniform(-180, 180, n), [0.0, 0.0, 33.0]])
+    for h in (rng.uniform(-1.2e4, 1.0e4, n + 3), rng.uniform(-1.2e4, 1.0e5, n + 3)):
+        X = E.to_cartesian(lon, lat, h)
+        lo, la, _ = _ld_geodetic(X)
+        ref = np.array([np.cos(la) * np.cos(lo), np.cos(la) * np.sin(lo), np.sin(la)])
+        assert np.abs(E.up(X) - ref.astype(float)).max() < 1e-14
+
+
+def test_to_cartesian_normal_out_is_up():
+    rng = np.random.default_rng(13)
+    n = 5000
+    lon = np.concatenate([rng.uniform(-180, 180, n), [0.0, 180.0]])
+    lat = np.concatenate([rng.uniform(-90, 90, n), [90.0, -90.0]])
+    h = np.concatenate([rng.uniform(-1.2e4, 1e4, n), [0.0, 10.0]])
+    nrm = [np.empty(n + 2) for _ in range(3)]
+    X = E.to_cartesian(lon, lat, h, normal_out=nrm)
+    assert np.abs(X - E.to_cartesian(lon, lat, h)).max() == 0.0
+    assert np.abs(np.array(nrm) - E.up(X)).max() < 1e-14

@@ -5,11 +5,17 @@
 
 * ``intersect(S, d, h)``: first intersection of rays with the surface at geodetic height
   ``h``.  For ``h = 0`` it is Popescu's quadratic ``A u^2 + 2 B u + C = 0`` (exact); for
-  ``h != 0`` the offset surface is not an ellipsoid: we start from the ellipsoid of
-  semi-axes ``(a + h, b + h)`` and Newton-iterate on the ray parameter with the exact
-  derivative ``d h / d u = n . d`` (``n`` = geodetic normal) until the step is below
-  1e-4 m (quadratic convergence: the remaining error is then ~1e-12 m; usually two
-  iterations).
+  ``h != 0`` the offset surface is not an ellipsoid: the ray meets the ellipsoid of
+  semi-axes ``(a + h, b + h)`` (one quadratic), whose height there differs from h by a
+  closed-form ``delta`` (<= 1.4e-6 |h|), and one Newton step with its second-order term
+  lands on the surface (|h| <= 12.5 km; float64 floor ~3e-9 m in height, tested against
+  an extended-precision reference).  Higher surfaces and grazing rays: Newton iterations
+  on the ray parameter with the exact derivative ``d h / d u = n . d`` (``n`` =
+  geodetic normal) until the error bound of the last step is below 1e-10 m.
+* ``surface_lonlat_deg(X, h)``: the latitude of a point known to lie at height h from the
+  raised ellipsoid's normal and one step of ``tan(lat) = Z (N + h) / (U (N (1 - e^2) +
+  h))`` (exact to < 1e-12 degree up to 120 km); one arctan each for longitude and
+  latitude (arctan2 costs two).  The kernels work in per-thread scratch buffers.
 * Geodetic conversion: :func:`geodetic_from_cartesian` (Bowring's start plus two
   fixed-point refinements) is exact to ~1e-14 degree against the closed-form forward
   conversion and agrees with pyproj (PROJ's ``cart`` inverse,
@@ -584,10 +590,12 @@ class WGS84Earth:
         lon, lat, h = fwd.transform(X[0], X[1], X[2])
         return np.asarray(lon, float), np.asarray(lat, float), np.asarray(h, float)
 
-    def to_cartesian(self, lon_deg, lat_deg, h, *, out=None, work=None):
+    def to_cartesian(self, lon_deg, lat_deg, h, *, out=None, work=None, normal_out=None):
         """(lon_deg, lat_deg, h) -> Cartesian array of shape (3, ...) (closed form).
 
-        ``out`` (three arrays) is an optional destination; ``work`` is ignored.  The
+        ``out`` (three arrays) is an optional destination; ``work`` is ignored;
+        ``normal_out`` (three arrays), if given, receives the unit geodetic normal
+        (what :meth:`up` would return at X, without its inverse conversion).  The
         cosines are sines of the complements, ``cos(x) = sin(90° - |x|)`` (in degrees,
         where ``90 - |x|`` is exact near the poles): four sines, no cosine (numpy's cosine
         costs 1.6 sines), and ``cos(lat)`` keeps its full relative precision at the pole.
@@ -618,9 +626,20 @@ class WGS84Earth:
         np.sqrt(N, out=N)
         np.divide(a, N, out=N)
         np.add(N, h, out=t)
-        cl *= t  # (N + h) cos(lat)
-        np.multiply(cl, sin_deg(lon, t, True), out=Xs[0])
-        np.multiply(cl, sin_deg(lon, t), out=Xs[1])
+        if normal_out is None:
+            cl *= t  # (N + h) cos(lat)
+            np.multiply(cl, sin_deg(lon, t, True), out=Xs[0])
+            np.multiply(cl, sin_deg(lon, t), out=Xs[1])
+        else:
+            n0, n1, n2 = normal_out
+            sin_deg(lon, n0, True)
+            sin_deg(lon, n1)
+            t *= cl  # (N + h) cos(lat); X exactly as without normal_out
+            np.multiply(t, n0, out=Xs[0])
+            np.multiply(t, n1, out=Xs[1])
+            n0 *= cl
+            n1 *= cl
+            np.copyto(n2, s)
         N *= 1.0 - e2
         N += h
         np.multiply(N, s, out=Xs[2])
