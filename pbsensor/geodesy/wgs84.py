@@ -31,6 +31,7 @@
 from __future__ import annotations
 
 import functools
+import math
 import threading
 from dataclasses import dataclass
 from typing import Any
@@ -165,7 +166,7 @@ def _scratch(k, shape):
     their page faults (~2 ns per element each, more than the arithmetic), so they work
     in buffers that stay allocated.  Never returned to callers.
     """
-    m = int(np.prod(shape, dtype=np.int64))
+    m = math.prod(shape)
     buf = getattr(_POOL, "buf", None)
     if buf is None or buf.shape[0] < k or buf.shape[1] < m:
         rows = k if buf is None else max(k, buf.shape[0])
@@ -342,7 +343,7 @@ class WGS84Earth:
             ib: Any = 1.0 / (b + hv)
             h_max = abs(hv)
         else:
-            hv = np.broadcast_to(hh, shape)
+            hv = hh if hh.shape == shape else np.broadcast_to(hh, shape)
             ia = np.add(hv, a, out=w[20])
             np.divide(1.0, ia, out=ia)
             ib = np.add(hv, b, out=w[21])
