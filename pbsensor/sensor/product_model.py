@@ -852,7 +852,12 @@ class ProductModel:
         tab = self.table
         cam = self.camera
         corr = self.corrections
-        X = self.earth.to_cartesian(lon, lat, h)
+        up = None
+        if isinstance(self.earth, WGS84Earth):  # the normal comes with X, no inversion
+            up = np.empty((3, lon.size))
+            X = self.earth.to_cartesian(lon, lat, h, normal_out=up)
+        else:
+            X = self.earth.to_cartesian(lon, lat, h)
         field_ = self.correction_field if corr.any else None
         if field_ is None:
             r0 = self.initial_projection(lon, lat, h)
@@ -882,7 +887,8 @@ class ProductModel:
         # enter the surface at X (not leave it on the far side)
         fS = f[None, :]
         S = C[0, 0:3] + fS * (C[1, 0:3] + fS * C[2, 0:3])
-        up = self.earth.up(X)
+        if up is None:
+            up = self.earth.up(X)
         facing = ((X - S) * up).sum(axis=0)
         st[(st == 0) & ~(gz > 0)] = Status.BEHIND_SENSOR
         st[(st == 0) & (facing > 0)] = Status.OCCLUDED
