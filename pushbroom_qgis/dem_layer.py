@@ -21,6 +21,7 @@ from ._vendor.pbsensor.errors import InputError
 from ._vendor.pbsensor.geodesy.lon import wrap_lon_deg
 from ._vendor.pbsensor.gis.dem import grid_sampler
 from ._vendor.pbsensor.gis.footprint import border_samples
+from ._vendor.pbsensor.sensor.terrain import DemGrid as TerrainGrid
 
 #: Heights (m) at which the scene's ground window is taken: every terrain height on
 #: Earth (the Dead Sea shore to above Everest), so every point the DEM footprint
@@ -243,3 +244,12 @@ def dem_layer_sampler(layer, scene=None):
     _check(layer)
     window = None if scene is None else scene_window(layer, scene)
     return read_dem_layer(layer, window).sampler()
+
+
+def dem_layer_grid(layer, scene) -> TerrainGrid:
+    """Band 1 of a QGIS raster layer over the window ``scene`` can see
+    (:func:`scene_window`), as the core's :class:`pbsensor.sensor.terrain.DemGrid`, for
+    ``model.localize(row, col, dem=...)``."""
+    _check(layer)
+    grid = read_dem_layer(layer, scene_window(layer, scene))
+    return TerrainGrid(grid.values, grid.geotransform, grid.crs_wkt, name=grid.label)

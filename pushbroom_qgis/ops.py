@@ -20,11 +20,6 @@ from ._vendor.pbsensor.gis import footprint as _fp
 from ._vendor.pbsensor.io.atomic import atomic_path, check_writable
 from ._vendor.pbsensor.io.gcps import GcpSet
 
-#: Localization on a DEM: fixed-point iterations h <- DEM(L(row, col, h)) and the height
-#: change (m) at which a point counts as converged.
-DEM_ITERATIONS = 50
-DEM_TOL_M = 1e-3
-
 
 def scene_input(text):
     """The scene of a ``SCENE`` value: a pbsensor scene JSON, a product metadata file
@@ -143,34 +138,22 @@ def footprint_geometry(source, *, h=None, dem=None, tol_px=0.05, size=None):
     return geom, props
 
 
-def localize(model, row, col, h=None, dem=None, *, cancelled=None):
+def localize(model, row, col, h=None, dem=None):
     """Ground points of image points: ``(lon_deg, lat_deg, h_m, ok)``.
 
-    With ``dem`` (a sampler ``f(lon, lat) -> (h, inside)``) each point is iterated to the
-    terrain: ``h <- dem(L(row, col, h))`` until the height changes by less than
-    :data:`DEM_TOL_M`; ``ok`` is False where the DEM has no height or the iteration did
-    not converge.  Without it, ``h`` is the height of each point."""
+    With ``dem`` (a :class:`pbsensor.sensor.terrain.DemGrid`, e.g. the DEM layer's
+    window from :func:`.dem_layer.dem_layer_grid`, or a sampler) each point is the
+    first intersection of its line of sight with the terrain: the core's
+    ``model.localize(row, col, dem=dem)``; ``ok`` is False where the ray leaves the DEM,
+    meets nodata or misses the terrain.  Without it, ``h`` is the height of each point."""
     row = np.asarray(row, float)
     col = np.asarray(col, float)
+    if dem is not None:
+        lon, lat, hh, st = model.localize(row, col, dem=dem, return_status=True)
+        return np.asarray(lon), np.asarray(lat), np.asarray(hh), np.asarray(st) == 0
     hh = np.broadcast_to(np.asarray(0.0 if h is None else h, float), row.shape).copy()
     lon, lat, st = model.localize(row, col, hh, return_status=True)
-    ok = np.asarray(st) == 0
-    if dem is None:
-        return np.asarray(lon), np.asarray(lat), hh, ok
-    done = np.zeros(row.shape, bool)
-    for _ in range(DEM_ITERATIONS):
-        if cancelled is not None and cancelled():
-            break
-        zh, inside = dem(np.asarray(lon), np.asarray(lat))
-        zh = np.where(inside, zh, np.nan)
-        step = np.abs(zh - hh)
-        done = np.isfinite(step) & (step < DEM_TOL_M)
-        hh = np.where(np.isfinite(zh), zh, hh)
-        if done.all() or not np.isfinite(zh).any():
-            break
-        lon, lat, st = model.localize(row, col, hh, return_status=True)
-        ok = ok & (np.asarray(st) == 0)
-    return np.asarray(lon), np.asarray(lat), hh, ok & done
+    return np.asarray(lon), np.asarray(lat), hh, np.asarray(st) == 0
 
 
 def gcps_of_layer(layer, id_field, row_field, col_field, h_field=None, enabled_field=None):

@@ -22,6 +22,7 @@ scene and the stack.
 
 from __future__ import annotations
 
+import os
 import traceback
 
 from qgis.core import Qgis, QgsApplication, QgsMessageLog, QgsProject
@@ -99,6 +100,12 @@ class PushbroomPlugin:
                 "Fit an RPC to the current scene and write it into a raster or an _RPC.TXT file"
             ),
         ),
+        (
+            "ortho",
+            tr_noop("Orthorectify…"),
+            "/mActionAddRasterLayer.svg",
+            tr_noop("Orthorectify the raw image of the current scene (Processing dialog)"),
+        ),
         ("help", tr_noop("Help"), "/mActionHelpContents.svg", tr_noop("The plugin's help page")),
     )
 
@@ -110,6 +117,7 @@ class PushbroomPlugin:
         self.actions = {}
         self.toolbar = None
         self.dialogs = {}
+        self.ortho_dialog = None  # Processing's orthorectify dialog (deletes itself)
         self.task = None
         self.layers = {}  # kind -> layer id of the last layer added
         self.last_summary = None
@@ -145,6 +153,7 @@ class PushbroomPlugin:
             "refine": self.open_refine_dialog,
             "undo": self.undo_refinement,
             "rpc": self.open_rpc_dialog,
+            "ortho": self.open_ortho_dialog,
             "help": self.open_help,
         }
         parent = self.iface.mainWindow()
@@ -214,6 +223,7 @@ class PushbroomPlugin:
             dlg.close()
             dlg.deleteLater()
         self.dialogs.clear()
+        self.close_ortho_dialog()
         for action in self.actions.values():
             self.iface.removePluginRasterMenu(MENU, action)
             self.iface.removeToolBarIcon(action)
@@ -818,6 +828,45 @@ class PushbroomPlugin:
 
     # -- Export RPC… ------------------------------------------------------------------
     @guarded
+    @guarded
+    def open_ortho_dialog(self, *_):
+        """The Processing dialog of ``pbsensor:orthorectify`` (non-modal, as the Toolbox
+        opens it), with the current scene (saved as a JSON in Processing's temporary
+        folder) and the active raster layer when it has the scene's size."""
+        import processing  # reason: QGIS's Processing plugin, loaded with the GUI
+        from qgis.core import QgsProcessingUtils, QgsRasterLayer
+
+        from ._vendor.pbsensor import save_scene
+
+        params = {}
+        if self.scene is not None:
+            path = os.path.join(QgsProcessingUtils.tempFolder(), "pbsensor_scene.json")
+            save_scene(self.scene, path)
+            params["SCENE"] = path
+            layer = self.iface.activeLayer()
+            if isinstance(layer, QgsRasterLayer) and (layer.height(), layer.width()) == (
+                self.scene.n_rows,
+                self.scene.n_cols,
+            ):
+                params["INPUT"] = layer
+        self.close_ortho_dialog()
+        dlg = processing.createAlgorithmDialog("pbsensor:orthorectify", params)
+        if dlg is None:
+            self.error(tr("The Processing algorithm pbsensor:orthorectify is not available."))
+            return None
+        # Processing's dialog deletes itself when closed: kept apart from self.dialogs
+        self.ortho_dialog = dlg
+        dlg.show()
+        return dlg
+
+    def close_ortho_dialog(self):
+        dlg, self.ortho_dialog = getattr(self, "ortho_dialog", None), None
+        if dlg is not None:
+            try:
+                dlg.close()
+            except RuntimeError:  # already deleted (closed by the user)
+                pass
+
     def open_rpc_dialog(self, *_):
         if not self.require_scene():
             return None

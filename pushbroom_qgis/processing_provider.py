@@ -9,8 +9,8 @@ pbsensor's one-line errors into :class:`QgsProcessingException`.  The computatio
 those of the dialogs (:mod:`.ops`, :mod:`.layers`, the vendored pbsensor).
 
 Algorithms: ``scenefromproduct``, ``footprint``, ``localizepoints``, ``refineattitude``,
-``refinerpc``, ``exportrpc``, ``geolocationgrid``.  (``orthorectify`` comes with the
-terrain work of the core, ``pbsensor ortho``, which this version does not have.)
+``refinerpc``, ``exportrpc``, ``geolocationgrid``, ``orthorectify`` (``pbsensor ortho``:
+GDAL's warper through the vendor's RPC or an RPC fit of the exact model).
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from qgis.core import (
     QgsProcessingAlgorithm,
     QgsProcessingException,
     QgsProcessingParameterBoolean,
+    QgsProcessingParameterCrs,
     QgsProcessingParameterEnum,
     QgsProcessingParameterFeatureSink,
     QgsProcessingParameterFeatureSource,
@@ -35,6 +36,7 @@ from qgis.core import (
     QgsProcessingParameterFile,
     QgsProcessingParameterFileDestination,
     QgsProcessingParameterNumber,
+    QgsProcessingParameterRasterDestination,
     QgsProcessingParameterRasterLayer,
     QgsProcessingParameterVectorLayer,
     QgsProcessingProvider,
@@ -346,9 +348,10 @@ class LocalizePoints(_Base):
     HELP = (
         "Image points (a table or layer with row and column fields; pixel centres are "
         "integers, 0-based) to ground points: at a height field, a constant height, or on "
-        "a DEM layer (each point iterated to the terrain height).  The output keeps every "
-        "input attribute and adds lon_deg, lat_deg, h_m and ok (0 where the ray misses "
-        "the Earth or the DEM has no height)." + SCENE_HELP + EARTH_NOTE
+        "a DEM layer (the first intersection of each line of sight with the terrain, "
+        "pbsensor's localize on a DEM; only the DEM window under the scene is read).  "
+        "The output keeps every input attribute and adds lon_deg, lat_deg, h_m and ok "
+        "(0 where the ray misses the Earth or the DEM has no height)." + SCENE_HELP + EARTH_NOTE
     )
 
     def initAlgorithm(self, config=None):  # noqa: N802
@@ -443,12 +446,11 @@ class LocalizePoints(_Base):
         self.check(feedback, 0.2)
         dem = None
         if dem_layer is not None:
-            from .dem_layer import dem_layer_sampler
+            from .dem_layer import dem_layer_grid
 
-            dem = self.call(feedback, dem_layer_sampler, dem_layer, scene)
-        lon, lat, hh, ok = self.call(
-            feedback, ops.localize, scene.model, row, col, h, dem, cancelled=feedback.isCanceled
-        )
+            dem = self.call(feedback, dem_layer_grid, dem_layer, scene)
+            self.check(feedback, 0.3)
+        lon, lat, hh, ok = self.call(feedback, ops.localize, scene.model, row, col, h, dem)
         self.check(feedback, 0.8)
         fields = QgsFields(src.fields())
         for name, kind in (
@@ -851,6 +853,203 @@ class GeolocationGrid(_Base):
         }
 
 
+# ------------------------------------------------------------------------ orthorectify
+
+
+def raster_path(layer):
+    """The file (or GDAL dataset name) of a GDAL raster layer, as GDAL opens it."""
+    if layer.providerType() != "gdal":
+        raise QgsProcessingException(
+            f"{layer.name()}: a GDAL raster (file) is needed, not a '{layer.providerType()}' layer"
+        )
+    return layer.source().split("|")[0]
+
+
+class Orthorectify(_Base):
+    NAME = "orthorectify"
+    TITLE = "Orthorectify"
+    RESAMPLINGS = ("near", "bilinear", "cubic", "cubicspline", "lanczos", "average")
+    HELP = (
+        "Orthorectifies the raw image (a raster of the scene's size, rows along track) "
+        "with GDAL's warper: through the vendor's RPC (RPC file, or the raster's own RPC "
+        "metadata when neither a scene nor an RPC is given), or through an RPC fitted to "
+        "the scene's physical model (about 1e-4 px over the DEM's heights).  With a DEM "
+        "layer (a GDAL raster, heights above the ellipsoid) the terrain displacement is "
+        "corrected; without it the image is put at the scene's reference height."
+        + SCENE_HELP
+        + "<p><b>Resolution</b>: the output pixel size in the target CRS's units (0: the "
+        "ground sampling distance at the scene centre).  <b>Target CRS</b>: empty gives "
+        "the UTM zone of the scene centre.  <b>COG</b> writes a Cloud Optimized "
+        "GeoTIFF.  The input raster is never modified.</p>"
+    )
+
+    def initAlgorithm(self, config=None):  # noqa: N802
+        self.addParameter(QgsProcessingParameterRasterLayer("INPUT", tr("Raw image")))
+        self.add_scene(optional=True)
+        self.addParameter(
+            QgsProcessingParameterFile(
+                "RPC", tr("or an RPC (raster or RPC text file)"), optional=True
+            )
+        )
+        self.addParameter(QgsProcessingParameterRasterLayer("DEM", tr("DEM"), optional=True))
+        self.addParameter(
+            QgsProcessingParameterNumber(
+                "RESOLUTION",
+                tr("Resolution (target CRS units; 0: the scene's GSD)"),
+                QgsProcessingParameterNumber.Double,
+                defaultValue=0.0,
+                minValue=0.0,
+            )
+        )
+        self.addParameter(
+            QgsProcessingParameterCrs(
+                "TARGET_CRS", tr("Target CRS (empty: UTM zone of the scene)"), optional=True
+            )
+        )
+        self.addParameter(
+            QgsProcessingParameterEnum(
+                "RESAMPLING", tr("Resampling"), options=list(self.RESAMPLINGS), defaultValue=1
+            )
+        )
+        self.addParameter(
+            QgsProcessingParameterNumber(
+                "NODATA",
+                tr("Output nodata value"),
+                QgsProcessingParameterNumber.Double,
+                defaultValue=0.0,
+            )
+        )
+        self.addParameter(
+            QgsProcessingParameterBoolean("COG", tr("Cloud Optimized GeoTIFF"), defaultValue=False)
+        )
+        self.addParameter(QgsProcessingParameterRasterDestination("OUTPUT", tr("Orthoimage")))
+
+    def source(self, parameters, context, image):
+        from ._vendor.pbsensor.io.rpc_files import read_rpc
+
+        rpc_path = self.parameterAsFile(parameters, "RPC", context)
+        scene_text = self.parameterAsString(parameters, "SCENE", context)
+        if rpc_path and scene_text:
+            raise QgsProcessingException(tr("Give a scene or an RPC, not both."))
+        if scene_text:
+            return self.scene(parameters, context)
+        try:
+            return read_rpc(rpc_path or image)
+        except Exception as exc:  # noqa: BLE001 - pbsensor's errors are one line
+            if rpc_path:
+                raise _fail(exc) from None
+            raise QgsProcessingException(
+                tr("Give a scene (SCENE) or an RPC (RPC): the raw image has no RPC ({})").format(
+                    exc
+                )
+            ) from None
+
+    def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        from ._vendor.pbsensor.gis.ortho import orthorectify
+
+        layer = self.parameterAsRasterLayer(parameters, "INPUT", context)
+        if layer is None:
+            raise QgsProcessingException(self.invalidRasterError(parameters, "INPUT"))
+        image = raster_path(layer)
+        source = self.source(parameters, context, image)
+        dem_layer = self.parameterAsRasterLayer(parameters, "DEM", context)
+        dem = None if dem_layer is None else raster_path(dem_layer)
+        res = self.parameterAsDouble(parameters, "RESOLUTION", context) or None
+        crs = None
+        if parameters.get("TARGET_CRS") not in (None, ""):
+            qcrs = self.parameterAsCrs(parameters, "TARGET_CRS", context)
+            if qcrs.isValid():
+                crs = qcrs.authid() or qcrs.toWkt()
+        name = self.RESAMPLINGS[self.parameterAsEnum(parameters, "RESAMPLING", context)]
+        nodata = self.parameterAsDouble(parameters, "NODATA", context)
+        cog = self.parameterAsBool(parameters, "COG", context)
+        out = self.parameterAsOutputLayer(parameters, "OUTPUT", context)
+        self.check(feedback, 0.02)
+        fit_note = None
+        if dem_layer is not None and hasattr(source, "model"):
+            # the RPC is fitted here over the heights of the DEM layer's window under the
+            # scene (read through QGIS): pbsensor's own DEM height range reads the file
+            # with rasterio and shapely, which a stock QGIS Python lacks; GDAL's warper
+            # then reads the DEM itself (RPC_DEM)
+            source, res, crs, fit_note = self.rpc_over_dem(feedback, source, dem_layer, res, crs)
+        self.check(feedback, 0.05)
+        feedback.pushInfo(tr("Warping with GDAL…"))
+
+        def progress(complete, _message, _data):  # GDAL's callback: 0 stops the warp
+            feedback.setProgress(5.0 + 95.0 * float(complete))
+            return 0 if feedback.isCanceled() else 1
+
+        try:
+            rep = self.call(
+                feedback,
+                orthorectify,
+                image,
+                source,
+                out,
+                dem=dem,
+                res=res,
+                crs=crs,
+                resampling=name,
+                nodata=nodata,
+                cog=cog,
+                progress=progress,
+            )
+        except QgsProcessingException:
+            if feedback.isCanceled():
+                raise QgsProcessingException(tr("Cancelled.")) from None
+            raise
+        text = str(rep)
+        if fit_note:
+            text = text.replace("vendor RPC", fit_note)
+        feedback.pushInfo(text)
+        feedback.setProgress(100)
+        return {"OUTPUT": out, "CRS": rep.crs, "RESOLUTION": rep.res}
+
+    def rpc_over_dem(self, feedback, scene, dem_layer, res, crs):
+        """``(rpc, res, crs, note)``: the scene's RPC fitted over the DEM layer's heights
+        under the scene (margin as pbsensor's ``dem_height_range``: 10 %, at least 50 m;
+        widened to the scene's reference height),
+        and the default resolution and CRS that :func:`pbsensor.gis.ortho.orthorectify`
+        takes from the scene centre at the scene's reference height."""
+        import math
+
+        from ._vendor.pbsensor import fit_rpc
+        from ._vendor.pbsensor.gis._common import image_size, reference_height
+        from ._vendor.pbsensor.gis.angles import view_angles
+        from ._vendor.pbsensor.gis.ortho import utm_crs
+        from .dem_layer import dem_layer_grid
+
+        grid = self.call(feedback, dem_layer_grid, dem_layer, scene)
+        zmin, zmax = self.call(feedback, grid.height_range)
+        m = max(50.0, 0.1 * (zmax - zmin))
+        model, h0 = scene.model, reference_height(scene)
+        # a given range must hold the scene's working height (pbsensor's rule)
+        lo, hi = min(zmin - m, h0), max(zmax + m, h0)
+        self.check(feedback, 0.03)
+        n_rows, n_cols = image_size(scene)
+        rpc, rep = self.call(
+            feedback, fit_rpc, scene, height_range=(lo, hi), n_rows=n_rows, n_cols=n_cols
+        )
+        rc, cc = 0.5 * (n_rows - 1), 0.5 * (n_cols - 1)
+        if crs is None:
+            lon_c, lat_c = model.localize(rc, cc, h0)
+            if math.isfinite(lon_c) and math.isfinite(lat_c):
+                crs = utm_crs(lon_c, lat_c)
+        if res is None and crs is not None:
+            from osgeo import osr  # reason: GDAL's bindings, always in QGIS's Python
+
+            srs = osr.SpatialReference()
+            srs.SetFromUserInput(str(crs))
+            _, _, gsd_r, gsd_c = view_angles(model, rc, cc, h0)
+            gsd = math.sqrt(gsd_r * gsd_c)
+            res = round(gsd / 111320.0, 9) if srs.IsGeographic() else round(gsd, 3)
+        note = (
+            f"RPC fit of the exact model (max error {rep.g2i_max_px:.1e} px) over "
+            f"{lo:.0f} .. {hi:.0f} m, the DEM layer's heights under the scene"
+        )
+        return rpc, res, crs, note
+
+
 ALGORITHMS = (
     SceneFromProduct,
     Footprint,
@@ -859,6 +1058,7 @@ ALGORITHMS = (
     RefineRpc,
     ExportRpc,
     GeolocationGrid,
+    Orthorectify,
 )
 
 

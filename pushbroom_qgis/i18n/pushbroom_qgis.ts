@@ -302,6 +302,42 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>Raw image</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Resolution (target CRS units; 0: the scene's GSD)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Target CRS (empty: UTM zone of the scene)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Resampling</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Output nodata value</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Cloud Optimized GeoTIFF</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Orthoimage</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Give a scene (SCENE) or an RPC (RPC): the raw image has no RPC ({})</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Warping with GDAL…</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Pushbroom Sensor</source>
         <translation type="unfinished"></translation>
     </message>
@@ -361,6 +397,14 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>Orthorectify…</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Orthorectify the raw image of the current scene (Processing dialog)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Help</source>
         <translation type="unfinished"></translation>
     </message>
@@ -402,6 +446,10 @@
     </message>
     <message>
         <source>Undone: the previous scene is current again.</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>The Processing algorithm pbsensor:orthorectify is not available.</source>
         <translation type="unfinished"></translation>
     </message>
 </context>

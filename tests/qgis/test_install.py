@@ -19,6 +19,7 @@ ENTRIES = [
     "Refine attitude",
     "Undo scene change",
     "Export RPC…",
+    "Orthorectify…",
     "Help",
 ]
 

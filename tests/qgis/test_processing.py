@@ -22,6 +22,7 @@ ALGS = {
     "refinerpc",
     "exportrpc",
     "geolocationgrid",
+    "orthorectify",
 }
 
 

@@ -2,7 +2,7 @@
 
 MENU = "&Pushbroom Sensor"
 PLUGIN = "pushbroom_qgis"
-ENTRIES = 7
+ENTRIES = 8
 
 
 def test_unload_removes_entries_and_reload(installed, menus):
