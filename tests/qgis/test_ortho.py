@@ -341,3 +341,39 @@ def test_menu_entry_opens_the_processing_dialog_with_the_scene(
     finally:
         plugin.close_ortho_dialog()
     assert plugin.ortho_dialog is None
+
+
+def test_cancel_during_the_warp_stops_gdal_and_writes_nothing(installed, ortho_case):
+    from qgis.core import QgsProcessingContext, QgsProcessingException, QgsProject, QgsRasterLayer
+    from test_processing import feedback_recorder, registry
+
+    case = ortho_case
+    img = QgsRasterLayer(str(case["image"]), "raw")
+    QgsProject.instance().addMapLayer(img)
+    out = case["dir"] / "ortho_cancelled.tif"
+    alg = registry().algorithmById("pbsensor:orthorectify")
+    ctx = QgsProcessingContext()
+    ctx.setProject(QgsProject.instance())
+    fb = feedback_recorder()
+    # the user presses Cancel as soon as GDAL's warper reports progress (past the 5 % of
+    # the RPC fit); GDAL calls back from its threads, so this is not a signal slot
+    report = fb.setProgress
+
+    def set_progress(p):
+        report(p)
+        fb.progress.append(p)
+        if p > 5.0:
+            fb.cancel()
+
+    fb.setProgress = set_progress
+    params = {
+        "INPUT": img.id(),
+        "SCENE": str(case["sfile"]),
+        "RESOLUTION": 0.5,
+        "OUTPUT": str(out),
+    }
+    with pytest.raises(QgsProcessingException, match="Cancelled"):
+        alg.processAlgorithm(params, ctx, fb)
+    assert any(p > 5.0 for p in fb.progress) and max(fb.progress) < 100.0, fb.progress
+    assert not out.exists()
+    assert not [p for p in case["dir"].iterdir() if p.name.startswith("ortho_cancelled")]
