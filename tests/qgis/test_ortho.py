@@ -377,3 +377,71 @@ def test_cancel_during_the_warp_stops_gdal_and_writes_nothing(installed, ortho_c
     assert any(p > 5.0 for p in fb.progress) and max(fb.progress) < 100.0, fb.progress
     assert not out.exists()
     assert not [p for p in case["dir"].iterdir() if p.name.startswith("ortho_cancelled")]
+
+
+def test_qgis_process_localizepoints_on_a_dem(fresh_profile, ortho_case):  # noqa: F811
+    from qgis.core import QgsVectorLayer
+
+    _base, env = fresh_profile
+    case = ortho_case
+    rows, cols = np.array([10.0, 1000.0, 1990.5]), np.array([20.0, 750.0, 1400.0])
+    csv = case["dir"] / "pts.csv"
+    csv.write_text(
+        "row,col\n" + "".join(f"{r},{c}\n" for r, c in zip(rows, cols)), encoding="utf-8"
+    )
+    out = case["dir"] / "ground.gpkg"
+    res = qp_run(
+        env,
+        "run",
+        "pbsensor:localizepoints",
+        "--",
+        f"SCENE={case['sfile']}",
+        f"INPUT={csv}",
+        f"DEM={case['dem']}",
+        f"OUTPUT={out}",
+    )
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    layer = QgsVectorLayer(str(out), "g", "ogr")
+    feats = sorted(layer.getFeatures(), key=lambda f: float(f["row"]))
+    lon, lat, h = case["scene"].model.localize(rows, cols, dem=str(case["dem"]))
+    np.testing.assert_allclose([f["lon_deg"] for f in feats], lon, atol=1e-9, rtol=0)
+    np.testing.assert_allclose([f["lat_deg"] for f in feats], lat, atol=1e-9, rtol=0)
+    np.testing.assert_allclose([f["h_m"] for f in feats], h, atol=2e-3, rtol=0)
+    assert [f["ok"] for f in feats] == [1, 1, 1]
+    del layer
+
+
+def test_orthorectify_through_the_rasters_own_rpc(installed, ortho_case):
+    import shutil
+
+    from qgis.core import QgsProject, QgsRasterLayer
+
+    import pbsensor
+    from pbsensor.io.rpc_files import write_rpc_into_raster
+
+    case = ortho_case
+    rpc, _ = pbsensor.fit_rpc(case["scene"], height_range=(0.0, 2500.0))
+    image = case["dir"] / "raw_rpc.tif"
+    shutil.copy(case["image"], image)
+    write_rpc_into_raster(rpc, image)
+    img = QgsRasterLayer(str(image), "raw_rpc")
+    dem = QgsRasterLayer(str(case["dem"]), "dem")
+    QgsProject.instance().addMapLayers([img, dem])
+    out = str(case["dir"] / "ortho_rpc.tif")
+    res, ok, fb, _ = run(
+        "pbsensor:orthorectify",
+        {
+            "INPUT": img.id(),
+            "DEM": dem.id(),
+            "RESOLUTION": RES_M,
+            "TARGET_CRS": case["crs"],
+            "RESAMPLING": 0,
+            "OUTPUT": out,
+        },
+    )
+    assert ok, fb.errors
+    assert any("vendor RPC" in i for i in fb.infos), fb.infos
+    got, ds = check_ortho(out, case, case["crs"])
+    want, _h = expected_marker(case, case["crs"])
+    np.testing.assert_allclose(got, want, atol=1.0 * RES_M, rtol=0)
+    del ds
