@@ -216,7 +216,8 @@ test-fast:
 # The library suite as on a machine without GDAL's Python bindings: a blocker package
 # `osgeo` first on PYTHONPATH fails to import exactly like a missing module, so every
 # test that needs osgeo must skip (pytest.importorskip), never fail.  Not part of `make
-# test`; run it after adding a test that uses GDAL/OGR.
+# test`; run it after adding a test that uses GDAL/OGR.  The slow tests (the statistical
+# runs, the large part of the hostile corpus) run once, in test-lib.
 NO_GDAL_DIR := $(VENV)/no-gdal
 test-no-gdal:
 	@test -x $(PY) || { echo "ERROR: run 'make setup' first" >&2; exit 1; }
@@ -224,18 +225,19 @@ test-no-gdal:
 	@printf '%s\n' "raise ModuleNotFoundError(\"No module named 'osgeo' (blocked by make test-no-gdal)\", name='osgeo')" \
 	  > $(NO_GDAL_DIR)/osgeo/__init__.py
 	@echo ">> pytest (library env $(VENV), osgeo blocked): tests --ignore=tests/qgis"
-	PYTHONPATH=$(NO_GDAL_DIR)$${PYTHONPATH:+:$$PYTHONPATH} $(PY) -m pytest -q tests --ignore=tests/qgis $(PYTEST_ARGS)
+	PYTHONPATH=$(NO_GDAL_DIR)$${PYTHONPATH:+:$$PYTHONPATH} $(PY) -m pytest -q tests --ignore=tests/qgis -m "not slow" $(PYTEST_ARGS)
 
 # Library suite: everything except tests/qgis, in .venv.
 test-lib:
 	@echo ">> pytest (library env $(VENV)): tests --ignore=tests/qgis"
 	$(PY) -m pytest -q tests --ignore=tests/qgis $(PYTEST_ARGS)
 
-# numpy-1.24 compatibility: the GDAL-free core tests in .venv-qgis (pytest-qgis off).
+# numpy-1.24 compatibility: the GDAL-free core tests in .venv-qgis (pytest-qgis off);
+# the slow tests run once, in test-lib.
 test-compat:
 ifneq ($(strip $(CORE_COMPAT_TESTS)),)
 	@echo ">> pytest (QGIS env $(QVENV), numpy 1.24 compat): $(CORE_COMPAT_TESTS)"
-	$(QGIS_ENV) $(QPY) -m pytest -q -p no:cacheprovider -p no:pytest_qgis $(CORE_COMPAT_TESTS) $(PYTEST_ARGS)
+	$(QGIS_ENV) $(QPY) -m pytest -q -p no:cacheprovider -p no:pytest_qgis -m "not slow" $(CORE_COMPAT_TESTS) $(PYTEST_ARGS)
 else
 	@echo ">> numpy 1.24 compat suite skipped (CORE_COMPAT_TESTS is empty)"
 endif
