@@ -19,6 +19,7 @@ The cases marked ``slow`` are the ones that may run a whole command.  The proper
 
 from __future__ import annotations
 
+import importlib
 import os
 import signal
 import subprocess
@@ -98,19 +99,20 @@ def _check(case, res, before, after, folder):
     return len(inputs) == len(before)
 
 
-#: commands whose engine is GDAL's Python bindings (without them: one line, exit 2)
-NEEDS_OSGEO = {"ortho"}
+#: commands that need an optional package (GDAL's bindings for the warper, pystac for
+#: STAC): without it, one line naming it and exit status 2
+NEEDS = {"ortho": "osgeo", "catalog": "pystac"}
 
 
-def _have_osgeo():
+def _have(module):
     try:
-        import osgeo  # noqa: F401  (make test-no-gdal blocks it)
+        importlib.import_module(module)  # make test-no-gdal blocks osgeo
     except ImportError:
         return False
     return True
 
 
-HAVE_OSGEO = _have_osgeo()
+HAVE = {m: _have(m) for m in set(NEEDS.values())}
 
 
 @pytest.mark.parametrize(
@@ -127,8 +129,9 @@ def test_corpus(case, library, tmp_path, monkeypatch):
     after = corpus.digest(folder)
     unchanged = _check(case, res, before, after, folder)
     if case.id.endswith("-baseline"):  # the good command line works (else nothing is tested)
-        if case.command in NEEDS_OSGEO and not HAVE_OSGEO:  # a clean refusal instead
-            assert res.exit_code == 2 and "osgeo" in res.stderr, (case.id, res.stderr)
+        need = NEEDS.get(case.command)
+        if need is not None and not HAVE[need]:  # a clean refusal instead
+            assert res.exit_code == 2 and need in res.stderr, (case.id, res.stderr)
         else:
             assert res.exit_code == 0, (case.id, res.stderr)
     TALLY["cases"] += 1
