@@ -22,7 +22,19 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import re
-from typing import Any, Callable, Iterable, List, Optional, Sequence, Tuple, Union, cast
+from contextlib import contextmanager
+from typing import (
+    Any,
+    Callable,
+    Iterable,
+    Iterator,
+    List,
+    Optional,
+    Sequence,
+    Tuple,
+    Union,
+    cast,
+)
 from xml.etree.ElementTree import Element, TreeBuilder
 from xml.parsers import expat
 
@@ -33,6 +45,8 @@ from ..errors import EphemerisError, ProductError
 from ..platforms.ephemeris import StateVectorEphemeris
 
 __all__ = [
+    "as_product_error",
+    "floats_tuple",
     "MAX_XML_BYTES",
     "Node",
     "parse_xml",
@@ -461,3 +475,20 @@ def ephemeris_covering(
     P, V = np.array(pv[0]), np.array(pv[1])
     P[k0 : k0 + t.size], V[k0 : k0 + t.size] = p, v  # the samples themselves, as given
     return build(t_ext, P, V)
+
+
+@contextmanager
+def as_product_error(file: str, field: str) -> Iterator[None]:
+    """Turn a component's ``ValueError`` (bad values) into a ProductError naming the
+    file and the element the values came from."""
+    try:
+        yield
+    except ProductError:
+        raise
+    except ValueError as exc:
+        raise ProductError(str(exc), path=file, field=field) from None
+
+
+def floats_tuple(a: ArrayLike) -> Tuple[float, ...]:
+    """The values of ``a`` as a flat tuple of Python floats (component arguments)."""
+    return tuple(float(x) for x in np.ravel(a))

@@ -53,9 +53,8 @@ strictly increase and numbers that are empty, not plain decimals or not finite.
 from __future__ import annotations
 
 import os
-from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Iterator, List, Optional, Tuple
+from typing import List, Optional, Tuple
 
 import numpy as np
 
@@ -70,10 +69,12 @@ from ..sensor.scene import Scene
 from ._xml import (
     Node,
     PathLike,
+    as_product_error,
     check_increasing,
     column,
     ephemeris_covering,
     extend_samples,
+    floats_tuple,
     format_utc_ns,
     parse_xml,
     seconds_between,
@@ -411,19 +412,23 @@ def build_model(
 
     ypr = np.stack([prod.yaw_rad, prod.pitch_rad, prod.roll_rad], axis=1)
     at, ypr = extend_samples(prod.att_times_s, ypr, t_first, t_last, error=att_error)
-    with _as_product_error(prod.path, att_path):
+    with as_product_error(prod.path, att_path):
         attitude = OrbitalYawPitchRoll(
-            _floats(at), _floats(ypr[:, 0]), _floats(ypr[:, 1]), _floats(ypr[:, 2]), platform
+            floats_tuple(at),
+            floats_tuple(ypr[:, 0]),
+            floats_tuple(ypr[:, 1]),
+            floats_tuple(ypr[:, 2]),
+            platform,
         )
-    with _as_product_error(prod.path, prod.look_angles_path):
+    with as_product_error(prod.path, prod.look_angles_path):
         camera = TabulatedLookAngles(
             prod.n_cols,
-            _floats(prod.detector_cols),
-            _floats(prod.psi_x_rad),
-            _floats(prod.psi_y_rad),
+            floats_tuple(prod.detector_cols),
+            floats_tuple(prod.psi_x_rad),
+            floats_tuple(prod.psi_y_rad),
             axes="spot",
         )
-    with _as_product_error(prod.path, _STRIP + "/Sensor_Configuration/Time_Stamp"):
+    with as_product_error(prod.path, _STRIP + "/Sensor_Configuration/Time_Stamp"):
         timing = AffineLineTiming(prod.row0_s, prod.line_period_s)
     return ProductModel(
         camera,
@@ -436,22 +441,6 @@ def build_model(
         epoch_utc=format_utc_ns(prod.epoch_ns),
         name=prod.name,
     )
-
-
-def _floats(a: np.ndarray) -> Tuple[float, ...]:
-    return tuple(float(x) for x in np.ravel(a))
-
-
-@contextmanager
-def _as_product_error(file: str, field: str) -> Iterator[None]:
-    """Turn a component's ``ValueError`` (bad values) into a ProductError naming the
-    file and the element the values came from."""
-    try:
-        yield
-    except ProductError:
-        raise
-    except ValueError as exc:
-        raise ProductError(str(exc), path=file, field=field) from None
 
 
 def read_dimap_v1(

@@ -46,14 +46,12 @@ from __future__ import annotations
 
 import os
 import re
-from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Dict, Iterator, List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
 from ..attitude.quaternion import PolynomialQuaternionAttitude, QuaternionAttitude
-from ..errors import ProductError
 from ..geodesy.wgs84 import WGS84Earth
 from ..sensor.corrections import RayCorrections
 from ..sensor.line_of_sight import PolynomialLookAngles
@@ -63,9 +61,11 @@ from ..sensor.scene import Scene
 from ._xml import (
     Node,
     PathLike,
+    as_product_error,
     check_increasing,
     ephemeris_covering,
     extend_samples,
+    floats_tuple,
     format_utc_ns,
     parse_xml,
     seconds_between,
@@ -443,7 +443,7 @@ def build_model(
     attitude: Any
     if prod.poly_coefs is not None:
         assert prod.poly_offset_s is not None and prod.poly_scale_s is not None
-        with _as_product_error(prod.path, _MODEL + "/Attitudes/Polynomial_Quaternions"):
+        with as_product_error(prod.path, _MODEL + "/Attitudes/Polynomial_Quaternions"):
             attitude = PolynomialQuaternionAttitude(
                 prod.poly_offset_s, prod.poly_scale_s, _tuples(prod.poly_coefs)
             )
@@ -453,13 +453,17 @@ def build_model(
         qt, qw = extend_samples(
             prod.quat_times_s, _aligned(prod.quat_wxyz), t_first, t_last, error=q_node.error
         )
-        with _as_product_error(prod.path, q_node.path):
-            attitude = QuaternionAttitude(_floats(qt), _tuples(qw))  # type: ignore[arg-type]
-    with _as_product_error(prod.path, prod.look_angles_path):
+        with as_product_error(prod.path, q_node.path):
+            attitude = QuaternionAttitude(floats_tuple(qt), _tuples(qw))  # type: ignore[arg-type]
+    with as_product_error(prod.path, prod.look_angles_path):
         camera = PolynomialLookAngles(
-            prod.n_cols, prod.first_col, _floats(prod.xlos), _floats(prod.ylos), axes="dimap_v2"
+            prod.n_cols,
+            prod.first_col,
+            floats_tuple(prod.xlos),
+            floats_tuple(prod.ylos),
+            axes="dimap_v2",
         )
-    with _as_product_error(prod.path, _MODEL + "/Time/Time_Stamp/LINE_PERIOD"):
+    with as_product_error(prod.path, _MODEL + "/Time/Time_Stamp/LINE_PERIOD"):
         timing = AffineLineTiming(0.0, prod.line_period_s)
     return ProductModel(
         camera,
@@ -474,10 +478,6 @@ def build_model(
     )
 
 
-def _floats(a: np.ndarray) -> Tuple[float, ...]:
-    return tuple(float(x) for x in np.ravel(a))
-
-
 def _tuples(a: np.ndarray) -> Tuple[Tuple[float, ...], ...]:
     return tuple(tuple(float(x) for x in r) for r in np.asarray(a))
 
@@ -489,18 +489,6 @@ def _aligned(q: np.ndarray) -> np.ndarray:
         if np.dot(q[k], q[k - 1]) < 0:
             q[k] = -q[k]
     return q
-
-
-@contextmanager
-def _as_product_error(file: str, field: str) -> Iterator[None]:
-    """Turn a component's ``ValueError`` (bad values) into a ProductError naming the
-    file and the element the values came from."""
-    try:
-        yield
-    except ProductError:
-        raise
-    except ValueError as exc:
-        raise ProductError(str(exc), path=file, field=field) from None
 
 
 def _node_at(file: str, path: str) -> Node:
