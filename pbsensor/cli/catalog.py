@@ -80,7 +80,7 @@ def catalog(products, out_dir, dem, scheduler, n_workers, rpc, strict):
       pbsensor catalog scenes/*.json DIM_*.XML -o catalog/
       pbsensor catalog products/*.XML -o cat --scheduler tcp://10.0.0.5:8786
     """
-    target = _check_target(out_dir, products, dem)
+    target = _check_target(out_dir)
     t0 = time.perf_counter()
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}-tmp-", dir=target.parent))
     try:
@@ -140,8 +140,8 @@ class _NoBar:
         pass
 
 
-def _check_target(out_dir, products, dem):
-    """The catalog folder to create: a new path in an existing folder, never an input."""
+def _check_target(out_dir):
+    """The catalog folder to create: a new path (so never an input) in a writable folder."""
     target = Path(os.path.abspath(out_dir))
     if os.path.lexists(target):
         raise InputError(

@@ -28,7 +28,7 @@ from ..geodesy.lon import wrap_lon_deg
 from ..geodesy.sphere import SphericalEarth
 from .instrument import Instrument
 from .protocols import AttitudeModel, EarthModel, Platform
-from .terrain import localize_on_dem
+from .terrain import localize_dem_option
 
 __all__ = ["PushbroomModel", "Status"]
 
@@ -422,10 +422,8 @@ class PushbroomModel:
             NaN where the ray misses the Earth (status says why).
         """
         if dem is not None:
-            if np.any(np.asarray(h) != 0.0):
-                raise ValueError("give a height h or a DEM, not both")
-            return localize_on_dem(
-                self, row, col, dem, geoid=geoid, return_status=return_status, errcheck=errcheck
+            return localize_dem_option(
+                self, row, col, h, dem, geoid=geoid, return_status=return_status, errcheck=errcheck
             )
         (r, c, hh), shape, scalar = flatten(row, col, h)
         n = r.size

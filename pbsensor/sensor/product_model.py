@@ -73,7 +73,7 @@ from .corrections import (
 from .line_of_sight import line_of_sight_from_dict
 from .line_timing import line_timing_from_dict
 from .model import _quadratic_cells
-from .terrain import localize_on_dem
+from .terrain import localize_dem_option
 
 __all__ = ["ProductModel", "product_model_from_dict", "product_attitude_from_dict"]
 
@@ -615,10 +615,8 @@ class ProductModel:
         (:func:`pbsensor.sensor.terrain.localize_on_dem`; ``geoid`` as there).
         """
         if dem is not None:
-            if np.any(np.asarray(h) != 0.0):
-                raise ValueError("give a height h or a DEM, not both")
-            return localize_on_dem(
-                self, row, col, dem, geoid=geoid, return_status=return_status, errcheck=errcheck
+            return localize_dem_option(
+                self, row, col, h, dem, geoid=geoid, return_status=return_status, errcheck=errcheck
             )
         (r, c, hh), shape, scalar = flatten(row, col, h)
         n = r.size

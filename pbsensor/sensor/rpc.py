@@ -36,7 +36,7 @@ from .._parallel import run_chunks
 from ..enums import Status
 from ..errors import RpcError
 from ..geodesy.lon import wrap_lon_deg
-from .terrain import localize_on_dem
+from .terrain import localize_dem_option
 
 __all__ = [
     "TERM_ORDER",
@@ -444,10 +444,8 @@ class RPC:
         >>> lon, lat = rpc.localize(0.0, 0.0, 0.0)
         """
         if dem is not None:
-            if np.any(np.asarray(h) != 0.0):
-                raise ValueError("give a height h or a DEM, not both")
-            return localize_on_dem(
-                self, row, col, dem, geoid=geoid, return_status=return_status, errcheck=errcheck
+            return localize_dem_option(
+                self, row, col, h, dem, geoid=geoid, return_status=return_status, errcheck=errcheck
             )
         (r, c, hh), shape, scalar = flatten(row, col, h)
         n = r.size

@@ -740,6 +740,26 @@ class _PlainSampler:
         return np.where(ok, h, np.nan), ok
 
 
+def localize_dem_option(
+    model: Any,
+    row: Any,
+    col: Any,
+    h: Any,
+    dem: Any,
+    *,
+    geoid: Any = None,
+    return_status: bool = False,
+    errcheck: bool = False,
+) -> tuple:
+    """What an image model's ``localize(row, col, dem=...)`` runs: a height ``h`` may not
+    be given with the DEM; then :func:`localize_on_dem`."""
+    if np.any(np.asarray(h) != 0.0):
+        raise ValueError("give a height h or a DEM, not both")
+    return localize_on_dem(
+        model, row, col, dem, geoid=geoid, return_status=return_status, errcheck=errcheck
+    )
+
+
 def localize_on_dem(
     model: Any,
     row: Any,
