@@ -130,7 +130,7 @@ def test_geoloc_on_a_dem_and_from_an_rpc(tmp_path, scene, demo_rpc):
     assert gdal.Open(str(tmp_path / "r2.vrt")).RasterXSize == scene.n_cols
 
 
-def test_geoloc_vrt_names_the_image_relative_to_itself(tmp_path, scene):
+def test_geoloc_vrt_names_image_and_grid_relative_to_itself(tmp_path, scene, monkeypatch):
     import shutil
 
     d = tmp_path / "a"
@@ -151,10 +151,23 @@ def test_geoloc_vrt_names_the_image_relative_to_itself(tmp_path, scene):
     assert res.exit_code == 0, res.output
     text = (d / "g.vrt").read_text()
     assert '<SourceFilename relativeToVRT="1">img.tif</SourceFilename>' in text
+    assert '<MDI key="X_DATASET">g_lonlat.tif</MDI>' in text
+    assert str(tmp_path) not in text  # no absolute path left anywhere
+    before = gdal.Transformer(gdal.Open(str(d / "g.vrt")), None, [])
+    want = before.TransformPoint(0, 1234.5, 2345.5)[1]
+    del before
     shutil.move(str(d), str(tmp_path / "b"))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)  # neither the old folder nor the new one
     moved = gdal.Open(str(tmp_path / "b" / "g.vrt"))
-    # the pixel data follows the folder
+    # the pixel data and the geolocation grid both follow the folder
     assert moved.GetRasterBand(1).ReadAsArray(0, 0, 4, 4).shape == (4, 4)
+    ok, got = gdal.Transformer(moved, None, []).TransformPoint(0, 1234.5, 2345.5)
+    assert ok and np.allclose(got[:2], want[:2], rtol=0, atol=1e-12)
+    # and GDAL's warper orthorectifies from the moved folder
+    gdal.Warp(str(elsewhere / "o.tif"), moved, width=16, height=16)
+    assert gdal.Open(str(elsewhere / "o.tif")).GetGeoTransform()[1] > 0
 
 
 def test_guessed_size_below_2x2_is_an_error(tmp_path, demo_rpc):

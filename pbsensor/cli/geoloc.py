@@ -64,8 +64,8 @@ def geoloc(scene_path, rpc_path, size, step, height_m, dem, image, output):
     the VRT carries the geolocation only (gdalwarp would give an empty raster); its
     <stem>_lonlat.tif grid can still be attached to any raster's VRT.  A scene across
     the antimeridian gets longitudes in 0..360 (continuous, as GDAL needs them).
-    The VRT names the image relative to itself; GDAL opens the lon/lat grid by its
-    absolute path.
+    The VRT names the image and the lon/lat grid by paths relative to itself, so
+    the folder can be moved or shared as a whole.
 
     \b
     Examples:

@@ -213,9 +213,13 @@ def _vrt_text(
     )
     md = [
         ("SRS", srs),
+        # the grid is named relative to the VRT's folder; GDAL (3.6) opens geolocation
+        # datasets from the working directory unless *_RELATIVE_TO_SOURCE says otherwise
         ("X_DATASET", lonlat_path),
+        ("X_DATASET_RELATIVE_TO_SOURCE", "YES"),
         ("X_BAND", "1"),
         ("Y_DATASET", lonlat_path),
+        ("Y_DATASET_RELATIVE_TO_SOURCE", "YES"),
         ("Y_BAND", "2"),
         ("PIXEL_OFFSET", "0.5"),
         ("LINE_OFFSET", "0.5"),
@@ -292,9 +296,9 @@ def write_geolocation(
     so ``gdalwarp -geoloc out.vrt ortho.tif`` orthorectifies it.  Without ``image`` the
     VRT carries the geolocation only (one empty band): ``gdalwarp`` on it gives an
     empty raster.  Both files are checked writable first, then written through
-    temporary files and renamed.  The VRT names the image by its path relative to the
-    VRT (``relativeToVRT="1"``), the grid by its absolute path (GDAL 3.6 opens the
-    geolocation datasets from the working directory, whatever the VRT's folder).  ``dem``: as for
+    temporary files and renamed.  The VRT names both the image (``relativeToVRT="1"``)
+    and the grid (``X_DATASET_RELATIVE_TO_SOURCE=YES``) by paths relative to the VRT's
+    folder, so the folder can be moved or shared as a whole.  ``dem``: as for
     :func:`geolocation_grid`.
 
     Examples
@@ -347,9 +351,6 @@ def write_geolocation(
                 ds.write(grid.lat_deg, 2)
                 ds.set_band_description(1, "longitude (deg)")
                 ds.set_band_description(2, "latitude (deg)")
-        # GDAL (3.6) opens X_DATASET/Y_DATASET from the working directory, not the
-        # VRT's folder: the grid's path stays absolute, the image's is relative
-        tmp_vrt.write_text(
-            _vrt_text(grid, str(tif.resolve()), image, bands, dtype), encoding="utf-8"
-        )
+        # the grid sits beside the VRT: its bare name, relative to the VRT's folder
+        tmp_vrt.write_text(_vrt_text(grid, tif.name, image, bands, dtype), encoding="utf-8")
     return grid
