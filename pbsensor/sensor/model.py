@@ -323,13 +323,15 @@ class PushbroomModel:
                 o[...] = v
             return
         tmp = work.f(1, n)
+        # ``_locate`` checked 0 <= ii < n_cells: mode="wrap" then changes nothing, and it
+        # is numpy's cheapest bound handling (a third faster than "clip")
         for c, o in zip(cols, outs):
-            np.take(tab.C2[c], ii, out=o, mode="clip")
+            np.take(tab.C2[c], ii, out=o, mode="wrap")
             o *= u
-            np.take(tab.C1[c], ii, out=tmp, mode="clip")
+            np.take(tab.C1[c], ii, out=tmp, mode="wrap")
             o += tmp
             o *= u
-            np.take(tab.C0[c], ii, out=tmp, mode="clip")
+            np.take(tab.C0[c], ii, out=tmp, mode="wrap")
             o += tmp
 
     def _interp(self, rows, cols):
@@ -658,11 +660,11 @@ class PushbroomModel:
         G = work.fs(14, 3, n)
         if ii is not None:
             tmp = work.f(1, n)
-            for Gj, T in zip(G, (tab.C0, tab.C1, tab.C2)):
-                np.take(T[_QX], ii, out=Gj, mode="clip")
+            for Gj, T in zip(G, (tab.C0, tab.C1, tab.C2)):  # ii in range: "wrap" is a no-op
+                np.take(T[_QX], ii, out=Gj, mode="wrap")
                 np.negative(Gj, out=Gj)
                 for k in range(3):
-                    np.take(T[_EX[k]], ii, out=tmp, mode="clip")
+                    np.take(T[_EX[k]], ii, out=tmp, mode="wrap")
                     tmp *= X[k]
                     Gj += tmp
         else:
