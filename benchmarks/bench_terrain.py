@@ -2,12 +2,15 @@
 the physical model (demo scene), of its RPC fit, and of a real WorldView product
 model, next to GDAL's RPC_DEM transformer on the same points and the same DEM file.
 
-Timings are CPU times (the machine is shared), each run interleaved with a plain
-``localize(row, col, h)`` of the same points: the ratio DEM / plain (in speed) is
-what carries across machines.  Prints points per second, that ratio, the ratio to
-GDAL (ours / GDAL's speed: > 1 is faster) and the largest ground difference from
-GDAL (m).  Targets: >= 1e6 points/s with the physical model; no slower than GDAL.
-Run with ``python benchmarks/bench_terrain.py [N]``.
+Timings are CPU times of one thread (the machine is shared), each run interleaved
+with a plain ``localize(row, col, h)`` of the same points: the ratio DEM / plain (in
+speed) is what carries across machines; then the wall-clock throughput with every
+core (the search runs in chunks on the thread pool).  Prints points per second,
+that ratio, the ratio to GDAL (ours / GDAL's speed, both one thread: > 1 is faster)
+and the largest ground difference from GDAL (m).  Targets: >= 1e6 points/s with the
+physical model on this machine with all its cores (issue 11, printed, not checked:
+absolute rates do not carry across machines); no slower than GDAL (checked: the exit
+status is 1 if missed).  Run with ``python benchmarks/bench_terrain.py [N]``.
 """
 
 import os
@@ -18,6 +21,7 @@ import time
 import numpy as np
 
 import pbsensor
+from pbsensor._parallel import resolve_workers, threads
 from pbsensor.sensor.terrain import DemGrid, localize_on_dem
 
 WV1 = "/work/shared/data/real_metadata/worldview/wv_test1.xml"
@@ -61,17 +65,29 @@ def write_dem(path, Z, gt):
 
 
 def interleaved(model, r, c, on_dem, runs=3):
-    """(best CPU s of the DEM run, best CPU s of a plain localize, the DEM result)."""
+    """(best CPU s of the DEM run, best CPU s of a plain localize, the DEM result), one
+    thread."""
     t_dem, t_loc, out = [], [], None
-    for _ in range(runs):
-        t0 = time.process_time()
-        model.localize(r, c, 500.0)
-        t1 = time.process_time()
-        out = on_dem()
-        t2 = time.process_time()
-        t_loc.append(t1 - t0)
-        t_dem.append(t2 - t1)
+    with threads(1):
+        for _ in range(runs):
+            t0 = time.process_time()
+            model.localize(r, c, 500.0)
+            t1 = time.process_time()
+            out = on_dem()
+            t2 = time.process_time()
+            t_loc.append(t1 - t0)
+            t_dem.append(t2 - t1)
     return min(t_dem), min(t_loc), out
+
+
+def wall(fn, runs=3):
+    """Best wall-clock seconds of ``fn()`` with the default threads."""
+    best = np.inf
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def report(name, n, t_dem, t_loc, st):
@@ -103,9 +119,19 @@ def main(n=1_000_000, n_gdal=100_000):
     t_dem, t_loc, out = interleaved(
         m, r, c, lambda: localize_on_dem(m, r, c, grid, return_status=True)
     )
-    report("physical model, DEM grid", n, t_dem, t_loc, out[3])
+    report("physical model, DEM grid, 1 thread", n, t_dem, t_loc, out[3])
+    nw = resolve_workers()
+    t_all = wall(lambda: localize_on_dem(m, r, c, grid))
+    with threads(1):
+        t_one = wall(lambda: localize_on_dem(m, r, c, grid))
+    rate = n / t_all
+    print(
+        f"physical model, DEM grid, {nw} threads: {rate:.3g} points/s wall-clock "
+        f"({t_one / t_all:.2f}x one thread's {n / t_one:.3g}); target on this machine "
+        f">= 1e6: {'OK' if rate >= 1e6 else 'MISSED'} (not checked: absolute)"
+    )
     t_dem, t_loc, out = interleaved(m, r, c, lambda: m.localize(r, c, dem=dem, return_status=True))
-    report("physical model, DEM file", n, t_dem, t_loc, out[3])
+    report("physical model, DEM file, 1 thread", n, t_dem, t_loc, out[3])
 
     k = n_gdal
     mem = gdal.GetDriverByName("MEM").Create("", scene.n_cols, scene.n_rows, 1)
@@ -130,6 +156,7 @@ def main(n=1_000_000, n_gdal=100_000):
         rpc, r[:k], c[:k], lambda: rpc.localize(r[:k], c[:k], dem=dem, return_status=True), 2
     )
     t_phys_k, _, _ = interleaved(m, r[:k], c[:k], lambda: m.localize(r[:k], c[:k], dem=dem), 2)
+    missed = [name for name, t in (("our RPC", t_rpc), ("physical", t_phys_k)) if not t <= t_gdal]
     dx = (out_g[:, 0] - lo2) * 111320.0 * np.cos(np.radians(la2))
     dy = (out_g[:, 1] - la2) * 110574.0
     diff = np.hypot(dx, dy)
@@ -146,6 +173,10 @@ def main(n=1_000_000, n_gdal=100_000):
         f"physical:      {k} points = {k / t_phys_k:.3g} points/s, ratio to GDAL "
         f"{t_gdal / t_phys_k:.2f}"
     )
+    print(
+        "no slower than GDAL RPC_DEM (target ratio >= 1): "
+        + ("OK" if not missed else "MISSED by " + ", ".join(missed))
+    )
 
     if os.path.exists(WV1):
         from pbsensor.readers.worldview import read_worldview
@@ -161,9 +192,14 @@ def main(n=1_000_000, n_gdal=100_000):
             pm, rw, cw, lambda: localize_on_dem(pm, rw, cw, gw, return_status=True), 2
         )
         report(
-            f"WorldView product model ({os.path.basename(WV1)}), DEM grid", kw, t_dem, t_loc, out[3]
+            f"WorldView product model ({os.path.basename(WV1)}), DEM grid, 1 thread",
+            kw,
+            t_dem,
+            t_loc,
+            out[3],
         )
+    return 1 if missed else 0
 
 
 if __name__ == "__main__":
-    main(*(int(a) for a in sys.argv[1:]))
+    sys.exit(main(*(int(a) for a in sys.argv[1:])))

@@ -108,15 +108,27 @@ def run_chunks(
     *,
     scratch: Callable[[], Any] = lambda: None,
     workers: Optional[int] = None,
+    first_alone: bool = False,
 ) -> None:
     """Call ``kernel(sl, buffers)`` for every chunk ``sl`` of ``range(n)``.
 
     ``kernel`` writes its results into arrays it closes over (each chunk into its own
     slice), so the order in which chunks finish does not matter.  ``buffers`` is the
     result of ``scratch()``, made once per thread.  The first exception raised by a
-    kernel is re-raised here after every thread has stopped.
+    kernel is re-raised here after every thread has stopped.  ``first_alone``: the
+    first chunk runs by itself before the others start (it builds the lazily cached
+    tables the other chunks then share, instead of every thread building them).
     """
     slices = chunk_slices(n, chunk)
+    if first_alone and len(slices) > 1 and resolve_workers(workers) > 1:
+        kernel(slices[0], scratch())
+        rest = slices[1:]
+        n_rest = n - rest[0].start
+
+        def shifted(sl: slice, buf: Any) -> None:
+            kernel(slice(sl.start + rest[0].start, sl.stop + rest[0].start), buf)
+
+        return run_chunks(shifted, n_rest, chunk, scratch=scratch, workers=workers)
     nw = min(resolve_workers(workers), len(slices))
     if nw <= 1 or getattr(_local, "inside", False):
         buf = scratch() if slices else None

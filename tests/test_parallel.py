@@ -90,6 +90,52 @@ def test_run_chunks_covers_every_index_once_and_uses_threads():
     assert len(scratches) == 3 and all(nm.startswith("pbsensor") for nm in names)
 
 
+def test_run_chunks_first_alone_runs_the_first_chunk_before_the_rest():
+    n, chunk = 1050, 100
+    seen = []
+    lock = threading.Lock()
+    hits = np.zeros(n, dtype=int)
+
+    def kernel(sl, _):
+        with lock:
+            seen.append((sl.start, sl.stop, threading.current_thread().name))
+        hits[sl] += 1
+
+    _parallel.run_chunks(kernel, n, chunk, workers=2, first_alone=True)
+    assert (hits == 1).all()
+    # the same chunk boundaries as without first_alone; the first one in the caller's
+    # thread, before any other (the pool's threads run the rest)
+    assert sorted((a, b) for a, b, _ in seen) == [
+        (s.start, s.stop) for s in _parallel.chunk_slices(n, chunk)
+    ]
+    assert seen[0][:2] == (0, 100) and not seen[0][2].startswith("pbsensor")
+    assert all(nm.startswith("pbsensor") for _, _, nm in seen[1:])
+
+
+def test_dem_search_identical_to_one_thread(scene, monkeypatch):
+    from pbsensor.sensor import terrain
+
+    monkeypatch.setattr(terrain, "_DEM_CHUNK", 1000)  # several chunks on few points
+    m = scene.model
+    lon0, lat0 = m.localize(scene.n_rows / 2, scene.n_cols / 2, 0.0)
+    x = np.linspace(-0.2, 0.2, 201)
+    X, Y = np.meshgrid(x, x)
+    Z = 700 + 400 * np.sin(40 * X) * np.cos(30 * Y)
+    dem = terrain.DemGrid(Z, (lon0 - 0.2, 0.002, 0, lat0 + 0.2, 0, -0.002))
+    rng = np.random.default_rng(3)
+    r = rng.uniform(0.3, 0.7, 4500) * scene.n_rows
+    c = rng.uniform(0.3, 0.7, 4500) * scene.n_cols
+    one = m.localize(r, c, dem=dem, return_status=True, workers=1)
+    two = m.localize(r, c, dem=dem, return_status=True, workers=2)
+    assert (one[3] == 0).mean() > 0.9  # most points on the DEM
+    for a, b in zip(one, two):
+        assert np.array_equal(a, b, equal_nan=True)
+    # each point on the terrain: the DEM's height at its own lon/lat
+    ok = one[3] == 0
+    z, _ = dem(one[0][ok], one[1][ok])
+    assert np.abs(z - one[2][ok]).max() <= 1e-3
+
+
 def test_run_chunks_reraises_and_nested_calls_run_serially():
     def boom(sl, _):
         if sl.start == 500:
@@ -155,6 +201,7 @@ def test_env_var_sets_the_default(monkeypatch, demo):
         calls.append(real(workers))
         return calls[-1]
 
+    demo.model.localize(np.zeros(10), np.zeros(10))  # warm: builds the cached tables
     monkeypatch.setattr(_parallel, "resolve_workers", spy)
     monkeypatch.setenv(_parallel.ENV_VAR, "1")
     demo.model.localize(np.zeros(10), np.zeros(10))

@@ -425,7 +425,15 @@ class PushbroomModel:
         """
         if dem is not None:
             return localize_dem_option(
-                self, row, col, h, dem, geoid=geoid, return_status=return_status, errcheck=errcheck
+                self,
+                row,
+                col,
+                h,
+                dem,
+                geoid=geoid,
+                return_status=return_status,
+                errcheck=errcheck,
+                workers=workers,
             )
         (r, c, hh), shape, scalar = flatten(row, col, h)
         n = r.size

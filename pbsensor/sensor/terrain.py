@@ -42,6 +42,7 @@ import numpy as np
 
 from .._batch import finish, flatten
 from .._limits import H_MAX_M, H_MIN_M
+from .._parallel import run_chunks
 from ..enums import Status
 from ..errors import InputError
 from ..geodesy.lon import wrap_lon_deg
@@ -58,6 +59,8 @@ SEARCH_RANGE = (-500.0, 9000.0)
 _ILLINOIS_ITER = 60
 _EXACT_ITER = 12
 _CHUNK = 1 << 15
+# points per task of the thread pool (each runs the whole search on its points)
+_DEM_CHUNK = 1 << 16
 _WARM_ITER = 6
 _MARCH_BLOCK = 2
 #: largest padded grid (cells) given per-cell coefficient rows (16 bytes a cell)
@@ -750,13 +753,21 @@ def localize_dem_option(
     geoid: Any = None,
     return_status: bool = False,
     errcheck: bool = False,
+    workers: Optional[int] = None,
 ) -> tuple:
     """What an image model's ``localize(row, col, dem=...)`` runs: a height ``h`` may not
     be given with the DEM; then :func:`localize_on_dem`."""
     if np.any(np.asarray(h) != 0.0):
         raise ValueError("give a height h or a DEM, not both")
     return localize_on_dem(
-        model, row, col, dem, geoid=geoid, return_status=return_status, errcheck=errcheck
+        model,
+        row,
+        col,
+        dem,
+        geoid=geoid,
+        return_status=return_status,
+        errcheck=errcheck,
+        workers=workers,
     )
 
 
@@ -773,6 +784,7 @@ def localize_on_dem(
     step_deg: float = 1e-4,
     return_status: bool = False,
     errcheck: bool = False,
+    workers: Optional[int] = None,
 ) -> tuple:
     """Localize image points on a DEM: ``(row, col) -> (lon_deg, lat_deg, h)``.
 
@@ -806,6 +818,10 @@ def localize_on_dem(
     return_status, errcheck : bool
         As for ``localize``: also return the int8 :class:`Status` codes
         (``NO_DEM_DATA``, ``NO_INTERSECTION``, the model's own); raise on failure.
+    workers : int, optional
+        Threads: the points are searched in chunks of 65536 on a thread pool
+        (default ``PBSENSOR_NUM_THREADS`` or the cores available; a sampler callable
+        is always called from one thread).  The result does not depend on it.
 
     Returns
     -------
@@ -832,9 +848,21 @@ def localize_on_dem(
     status[~good] = Status.INVALID_INPUT
     idx = np.flatnonzero(good)
     if idx.size:
-        grid, lo_h, hi_h = _dem_for(model, r[idx], c[idx], dem, geoid, h_range, step_deg)
-        out = _intersect(model, r[idx], c[idx], grid, lo_h, hi_h, tol_m, step_px)
-        lon[idx], lat[idx], hout[idx], status[idx] = out
+        ri, ci = r[idx], c[idx]
+        grid, lo_h, hi_h = _dem_for(model, ri, ci, dem, geoid, h_range, step_deg)
+        m = idx.size
+        res = (np.empty(m), np.empty(m), np.empty(m), np.empty(m, dtype=np.int8))
+
+        def kernel(sl, _buffers):
+            out = _intersect(model, ri[sl], ci[sl], grid, lo_h, hi_h, tol_m, step_px)
+            for dst, val in zip(res, out):
+                dst[sl] = val
+
+        # a user's sampler may not be thread-safe: it is called from this thread only
+        nw = 1 if isinstance(grid, _PlainSampler) else workers
+        # the first chunk alone builds the grid's and the model's cached tables
+        run_chunks(kernel, m, _DEM_CHUNK, workers=nw, first_alone=True)
+        lon[idx], lat[idx], hout[idx], status[idx] = res
     return finish(
         (lon, lat, hout), status, shape, scalar, return_status, errcheck, "localize on DEM"
     )
