@@ -12,6 +12,9 @@ and tracemalloc's peak).
 Targets (ratios only, no absolute speed):
   1 thread   localize >= 2.5x rpcm and >= 5x GDAL; project >= 1.5x rpcm and >= 3x GDAL
   N threads  the same times the scaling target, 0.85 x N (1.7 on 2 cores)
+The scaling is printed next to that of plain numpy arithmetic over the same chunks
+and pool (no model code): the machine's own ceiling for streaming numpy code, which
+on a shared 2-core VM moves with the other tenants (1.6x .. 1.9x).
   memory     streaming 1e8 points: < 200 MB above the inputs and outputs
 Exit status 1 when a target is missed, 0 otherwise (yardsticks not installed: skipped).
 
@@ -30,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 import pbsensor
-from pbsensor._parallel import resolve_workers
+from pbsensor._parallel import resolve_workers, run_chunks
 
 HERE = Path(__file__).resolve().parent
 _SHARED = (
@@ -110,6 +113,28 @@ def yardsticks(rng, n):
     return out, rpc
 
 
+def numpy_stream(x, y, out, workers, chunk=1 << 16):
+    """The machine's own yardstick for thread scaling: plain numpy element-wise
+    arithmetic (products, sums, a square root: the mix of ``localize``) over the same
+    chunks and thread pool as the model, no model code.  Its 1 -> N scaling is what
+    this machine gives streaming numpy code at that moment (memory bandwidth and
+    caches shared by the cores, other tenants of the host)."""
+
+    def kernel(sl, w):
+        m = sl.stop - sl.start
+        a, b = w[0, :m], w[1, :m]
+        xs, ys = x[sl], y[sl]
+        np.multiply(xs, ys, out=a)
+        a += xs
+        np.multiply(a, a, out=b)
+        b += ys
+        a *= ys
+        b += a
+        np.sqrt(b, out=out[sl])
+
+    run_chunks(kernel, x.size, chunk, scratch=lambda: np.empty((2, chunk)), workers=workers)
+
+
 def best_times(fns, rounds):
     """{name: (best, median)} over ``rounds`` interleaved rounds of every function."""
     times = {k: [] for k in fns}
@@ -185,6 +210,9 @@ def main(argv=None):
         ("project", 1): lambda: m.project(lon, lat, h, workers=1),
         ("project", nw): lambda: m.project(lon, lat, h, workers=nw),
     }
+    sx, sy, sout = row / scene.n_rows, col / scene.n_cols, np.empty(n)
+    for w in sorted({1, nw}):
+        fns[("numpy stream", w)] = lambda w=w: [numpy_stream(sx, sy, sout, w) for _ in range(8)]
     if rpc is not None:  # pbsensor's own RPC on the vendor file, for information
         rz = rpc.height_off + rng.uniform(-0.5, 0.5, n) * rpc.height_scale
         rlon = rpc.long_off + rng.uniform(-0.5, 0.5, n) * rpc.long_scale
@@ -239,6 +267,12 @@ def main(argv=None):
     for op in ("RPC project",):
         if (op, nw) in bt and nw > 1:
             print(f"  {op:9s} {bt[(op, 1)][0] / bt[(op, nw)][0]:6.2f}x  (for information)")
+    if nw > 1:
+        ceiling = bt[("numpy stream", 1)][0] / bt[("numpy stream", nw)][0]
+        print(
+            f"  numpy element-wise arithmetic alone, same chunks and pool (what this "
+            f"machine gives streaming numpy code now): {ceiling:.2f}x"
+        )
     print("ratios, time of the yardstick / time of pbsensor:")
     for op in ("localize", "project"):
         for name in [k for k in ys if not k.startswith("_")]:
