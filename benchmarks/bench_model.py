@@ -14,7 +14,10 @@ Targets (ratios only, no absolute speed):
   N threads  the same times the scaling target, 0.85 x N (1.7 on 2 cores)
 The scaling is printed next to that of plain numpy arithmetic over the same chunks
 and pool (no model code): the machine's own ceiling for streaming numpy code, which
-on a shared 2-core VM moves with the other tenants (1.6x .. 1.9x).
+on a shared 2-core VM moves with the other tenants (1.6x .. 1.9x); and next to that
+of a compute-bound operation (arctan2) on the same pool, which tells the pool's
+overhead (both low) from arithmetic units or memory shared by the cores (arctan2
+near N, streaming arithmetic lower).
   memory     streaming 1e8 points: < 200 MB above the inputs and outputs
 Exit status 1 when a target is missed, 0 otherwise (yardsticks not installed: skipped).
 
@@ -135,6 +138,17 @@ def numpy_stream(x, y, out, workers, chunk=1 << 16):
     run_chunks(kernel, x.size, chunk, scratch=lambda: np.empty((2, chunk)), workers=workers)
 
 
+def numpy_arctan2(x, y, out, workers, chunk=1 << 16):
+    """The same chunks and pool doing a compute-bound operation (``arctan2``, tens of
+    ns per element): the contrast that tells a pool's overhead (both low) from
+    shared arithmetic units or memory (arctan2 high, streaming low)."""
+
+    def kernel(sl, _w):
+        np.arctan2(x[sl], y[sl], out=out[sl])
+
+    run_chunks(kernel, x.size, chunk, workers=workers)
+
+
 def best_times(fns, rounds):
     """{name: (best, median)} over ``rounds`` interleaved rounds of every function."""
     times = {k: [] for k in fns}
@@ -213,6 +227,7 @@ def main(argv=None):
     sx, sy, sout = row / scene.n_rows, col / scene.n_cols, np.empty(n)
     for w in sorted({1, nw}):
         fns[("numpy stream", w)] = lambda w=w: [numpy_stream(sx, sy, sout, w) for _ in range(8)]
+        fns[("numpy arctan2", w)] = lambda w=w: numpy_arctan2(sx, sy, sout, w)
     if rpc is not None:  # pbsensor's own RPC on the vendor file, for information
         rz = rpc.height_off + rng.uniform(-0.5, 0.5, n) * rpc.height_scale
         rlon = rpc.long_off + rng.uniform(-0.5, 0.5, n) * rpc.long_scale
@@ -269,9 +284,11 @@ def main(argv=None):
             print(f"  {op:9s} {bt[(op, 1)][0] / bt[(op, nw)][0]:6.2f}x  (for information)")
     if nw > 1:
         ceiling = bt[("numpy stream", 1)][0] / bt[("numpy stream", nw)][0]
+        atan = bt[("numpy arctan2", 1)][0] / bt[("numpy arctan2", nw)][0]
         print(
             f"  numpy element-wise arithmetic alone, same chunks and pool (what this "
-            f"machine gives streaming numpy code now): {ceiling:.2f}x"
+            f"machine gives streaming numpy code now): {ceiling:.2f}x; numpy arctan2 "
+            f"(compute-bound) {atan:.2f}x"
         )
     print("ratios, time of the yardstick / time of pbsensor:")
     for op in ("localize", "project"):
