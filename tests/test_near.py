@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import pbsensor
-from pbsensor.geodesy._near import MAX_OFFSET_RAD, atan_small, sincos_small
+from pbsensor.geodesy import _near
+from pbsensor.geodesy._near import MAX_OFFSET_RAD, atan_small, sincos_small, small_bound
 
 CASES = [(-149.5, -0.3, 0.3), (10.0, 70.0, 2.5), (0.0, 89.5, 0.4), (30.0, -89.9, 0.05)]
 
@@ -23,6 +24,31 @@ def test_series_against_numpy():
     sincos_small(t, s, c, u)
     np.testing.assert_allclose(s, np.sin(t), rtol=4e-16, atol=1e-300)
     np.testing.assert_allclose(c, np.cos(t), rtol=3e-16)
+
+
+@pytest.mark.parametrize("bound", [MAX_OFFSET_RAD, 1e-2, 5e-3, 1e-4, 1e-7, 1e-12, 0.0])
+def test_series_cut_to_the_bound_stay_exact(bound):
+    # points spread up to the bound, its ends included: the shortened series (fewer
+    # terms for a smaller bound) against numpy's functions, to the last bits
+    t = np.linspace(-bound, bound, 20_001)
+    assert small_bound(t) == bound
+    u = np.empty_like(t)
+    a, s, c = np.empty_like(t), np.empty_like(t), np.empty_like(t)
+    np.testing.assert_allclose(atan_small(t, a, u, bound), np.arctan(t), rtol=4e-16, atol=1e-300)
+    sincos_small(t, s, c, u, bound)
+    np.testing.assert_allclose(s, np.sin(t), rtol=4e-16, atol=1e-300)
+    np.testing.assert_allclose(c, np.cos(t), rtol=3e-16)
+    n_atan = _near._terms(_near._ATAN, bound, 1)
+    assert 1 <= n_atan <= len(_near._ATAN)
+    if bound <= 5e-3:  # a scene's offsets: the series is shorter than the full one
+        assert n_atan < len(_near._ATAN) and _near._terms(_near._COS, bound, 0) < len(_near._COS)
+
+
+def test_small_bound_refuses_far_and_nan():
+    assert small_bound(np.array([0.01, -0.02])) == 0.02
+    assert small_bound(np.array([0.01, 2 * MAX_OFFSET_RAD])) is None
+    assert small_bound(np.array([0.01, np.nan])) is None
+    assert small_bound(np.array([])) == 0.0
 
 
 @pytest.mark.parametrize("lon0, lat0, span", CASES + [(179.5, 0.0, 0.4), (0.0, 0.0, 20.0)])

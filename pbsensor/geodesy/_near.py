@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-__all__ = ["MAX_OFFSET_RAD", "atan_small", "sincos_small"]
+__all__ = ["MAX_OFFSET_RAD", "atan_small", "sincos_small", "small_bound"]
 
 #: Largest offset (rad, about 2.9 degrees) the series are used for.
 MAX_OFFSET_RAD = 0.05
@@ -27,6 +27,24 @@ _SIN = [(-1.0) ** k / math.factorial(2 * k + 1) for k in range(6)]
 _COS = [(-1.0) ** k / math.factorial(2 * k) for k in range(7)]
 
 
+# a series is cut where its next term is below this fraction of the result (2^-60, a
+# sixteenth of the last bit of a double)
+_CUT = 2.0**-60
+
+
+def _terms(coefs, bound, power0):
+    """How many of ``coefs`` (of ``x^(power0 + 2k)``) a series needs for ``|x| <=
+    bound``: the first term left out is below ``_CUT`` of the leading term (all of
+    them for ``bound`` None)."""
+    if bound is None or not bound > 0.0:
+        return len(coefs) if bound is None else 1
+    lead = abs(coefs[0])
+    for k in range(1, len(coefs)):
+        if abs(coefs[k]) * bound ** (2 * k) <= _CUT * lead:
+            return k
+    return len(coefs)
+
+
 def _horner_u(coefs, u, out):
     """``sum coefs[k] u^k`` into ``out``."""
     np.multiply(u, coefs[-1], out=out)
@@ -37,23 +55,48 @@ def _horner_u(coefs, u, out):
     return out
 
 
-def atan_small(t, out, u):
-    """arctan(t) for |t| <= MAX_OFFSET_RAD (``u``: a scratch array)."""
+def atan_small(t, out, u, bound=None):
+    """arctan(t) for |t| <= MAX_OFFSET_RAD (``u``: a scratch array).  ``bound``: a
+    bound on ``|t|`` (:func:`small_bound`) that shortens the series to the terms
+    that still count (e.g. 4 of 7 for the 0.3 deg of a scene)."""
+    k = _terms(_ATAN, bound, 1)
+    if k == 1:
+        np.copyto(out, t)
+        return out
     np.multiply(t, t, out=u)
-    _horner_u(_ATAN, u, out)
+    _horner_u(_ATAN[:k], u, out)
     out *= t
     return out
 
 
-def sincos_small(x, sin_out, cos_out, u):
-    """sin(x), cos(x) for |x| <= MAX_OFFSET_RAD (``u``: a scratch array)."""
+def sincos_small(x, sin_out, cos_out, u, bound=None):
+    """sin(x), cos(x) for |x| <= MAX_OFFSET_RAD (``u``: a scratch array; ``bound`` as
+    for :func:`atan_small`)."""
     np.multiply(x, x, out=u)
-    _horner_u(_SIN, u, sin_out)
-    sin_out *= x
-    _horner_u(_COS, u, cos_out)
+    ks, kc = _terms(_SIN, bound, 1), _terms(_COS, bound, 0)
+    if ks == 1:
+        np.copyto(sin_out, x)
+    else:
+        _horner_u(_SIN[:ks], u, sin_out)
+        sin_out *= x
+    if kc == 1:
+        cos_out.fill(1.0)
+    else:
+        _horner_u(_COS[:kc], u, cos_out)
     return sin_out, cos_out
+
+
+def small_bound(a: np.ndarray, limit: float = MAX_OFFSET_RAD):
+    """``max |a|`` when every value of ``a`` is finite and within ``±limit`` (0.0 for
+    an empty array), else None."""
+    if a.size == 0:
+        return 0.0
+    hi, lo = float(a.max()), float(a.min())
+    if hi <= limit and lo >= -limit:
+        return max(hi, -lo)
+    return None
 
 
 def small(a: np.ndarray, limit: float = MAX_OFFSET_RAD) -> bool:
     """True when every value of ``a`` is finite and within ``±limit``."""
-    return bool(a.size == 0 or (a.max() <= limit and a.min() >= -limit))
+    return small_bound(a, limit) is not None

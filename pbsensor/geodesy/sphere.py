@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..enums import Status
-from ._near import MAX_OFFSET_RAD, atan_small, sincos_small, small
+from ._near import MAX_OFFSET_RAD, atan_small, sincos_small, small_bound
 
 __all__ = ["SphericalEarth", "enu_basis"]
 
@@ -189,9 +189,10 @@ class SphericalEarth:
         if not (a.size == 0 or a.min() > 0):
             return self.surface_lonlat_deg(X, h, out=out, work=rho)
         b /= a
-        if not small(b):
+        bound = small_bound(b)
+        if bound is None:
             return self.surface_lonlat_deg(X, h, out=out, work=rho)
-        atan_small(b, lon, u)
+        atan_small(b, lon, u, bound)
         lon *= 180.0 / math.pi
         lon += lon0_deg
         p0 = math.radians(lat0_deg)
@@ -202,12 +203,12 @@ class SphericalEarth:
         np.multiply(z, c1, out=b)
         np.multiply(rho, s1, out=u)
         b -= u
-        ok = a.size == 0 or a.min() > 0
-        if ok:
+        bound = None
+        if a.size == 0 or a.min() > 0:
             b /= a
-            ok = small(b)
-        if ok:
-            atan_small(b, lat, u)
+            bound = small_bound(b)
+        if bound is not None:
+            atan_small(b, lat, u, bound)
             lat *= 180.0 / math.pi
             lat += lat0_deg
         else:
@@ -225,10 +226,11 @@ class SphericalEarth:
         dx *= math.pi / 180.0
         np.subtract(lat_deg, lat0_deg, out=dy)
         dy *= math.pi / 180.0
-        if not (small(dx) and small(dy)):
+        bx, by = small_bound(dx), small_bound(dy)
+        if bx is None or by is None:
             return self.to_cartesian(lon_deg, lat_deg, h, out=out, work=work[:3])
-        sincos_small(dx, sx, cx, u)
-        sincos_small(dy, sy, cy, u)
+        sincos_small(dx, sx, cx, u, bx)
+        sincos_small(dy, sy, cy, u, by)
         l0, p0 = math.radians(lon0_deg), math.radians(lat0_deg)
         c0, s0, c1, s1 = math.cos(l0), math.sin(l0), math.cos(p0), math.sin(p0)
         cos_lat, sin_lat = dy, dx  # the offsets are no longer needed
