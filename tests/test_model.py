@@ -296,3 +296,20 @@ def test_round_trip_over_a_pole():
     row, col, st_ = s.model.project(lon, lat, 0.0, return_status=True)
     assert (st_ == 0).all()
     assert np.abs(row - r).max() < 1e-6 and np.abs(col - c).max() < 1e-6
+
+
+def test_huge_finite_inputs_get_a_status_not_a_recursion(demo):
+    # finite values whose element-wise sum overflows (the chunks' one-pass finiteness
+    # check) are finite inputs: each point gets its own status, the good one its value
+    m = demo.model
+    with np.errstate(all="ignore"):
+        lon, lat, status = m.localize(
+            [1e308, np.nan, 5.0], [1e308, 1.0, 5.0], [1e308, 0.0, 0.0], return_status=True
+        )
+        row, col, pst = m.project(
+            [1e308, lon[2]], [1e308, lat[2]], [1e308, 0.0], return_status=True
+        )
+    assert status[0] != 0 and status[1] == Status.INVALID_INPUT and status[2] == 0
+    assert np.isnan(lon[:2]).all() and np.isfinite(lon[2])
+    assert pst[0] != 0 and pst[1] == 0
+    assert abs(row[1] - 5.0) < 1e-6 and abs(col[1] - 5.0) < 1e-6

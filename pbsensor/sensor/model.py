@@ -81,6 +81,13 @@ def _quadratic_cells(v0, vm, v1):
     return np.ascontiguousarray(v0), np.ascontiguousarray(c1), np.ascontiguousarray(c2)
 
 
+def _all_finite(total, *arrays):
+    """Whether every value of ``arrays`` is finite, given ``total``, their element-wise
+    sum: one pass when the sum is finite; else each array is checked (finite values
+    whose sum overflows, 1e308 + 1e308, are finite inputs all the same)."""
+    return bool(np.isfinite(total).all()) or all(bool(np.isfinite(a).all()) for a in arrays)
+
+
 class _Work:
     """Preallocated scratch buffers for one call (avoids a page-faulting allocation per
     temporary, which costs more than the arithmetic at these sizes)."""
@@ -472,7 +479,7 @@ class PushbroomModel:
         chk = work.f(13, n)
         np.add(r, c, out=chk)
         chk += h
-        if not np.isfinite(chk).all():
+        if not _all_finite(chk, r, c, h):
             self._on_finite_subset(self._localize_chunk, (r, c, h), (lon_out, lat_out), st_out, 14)
             return
         V = work.fs(2, 9, n)
@@ -599,7 +606,7 @@ class PushbroomModel:
         chk = work.f(19, n)
         np.add(lon, lat, out=chk)
         chk += h
-        if not np.isfinite(chk).all():
+        if not _all_finite(chk, lon, lat, h):
             self._on_finite_subset(
                 self._project_chunk, (lon, lat, h), (row_out, col_out), st_out, 20, tol_px, max_iter
             )
