@@ -313,3 +313,29 @@ def test_huge_finite_inputs_get_a_status_not_a_recursion(demo):
     assert np.isnan(lon[:2]).all() and np.isfinite(lon[2])
     assert pst[0] != 0 and pst[1] == 0
     assert abs(row[1] - 5.0) < 1e-6 and abs(col[1] - 5.0) < 1e-6
+
+
+def test_points_past_the_limb_are_occluded_as_the_closed_form_says(demo):
+    # across the track, up to 30 deg from the scene centre: a ground point X is seen
+    # from S iff it faces S, S . X > |X|^2 (its tangent plane below S); S at the
+    # centre row (the points' rows are within seconds of it: a 0.5 deg band around
+    # the limb is left out)
+    m = demo.model
+    lon_c, lat_c = m.localize(demo.n_rows / 2, demo.n_cols / 2)
+    d = np.linspace(0.0, 30.0, 601)
+    lon, lat = lon_c + d, np.full_like(d, lat_c)
+    with np.errstate(all="ignore"):
+        row, col, st_ = m.project(lon, lat, 0.0, return_status=True)
+    S, _ = m.ray(demo.n_rows / 2, demo.n_cols / 2)
+    X = np.asarray(m.earth.to_cartesian(lon, lat, 0.0)).T
+    margin_deg = np.degrees(
+        np.arccos(m.earth.radius_m / np.linalg.norm(S))
+        - np.arccos(np.clip((X @ S) / np.linalg.norm(X, axis=1) / np.linalg.norm(S), -1, 1))
+    )
+    seen, hidden = margin_deg > 0.5, margin_deg < -0.5
+    assert seen.sum() > 100 and hidden.sum() > 20
+    assert (st_[seen] == Status.OK).all()
+    assert (st_[hidden] == Status.OCCLUDED).all()
+    # the antipode of the scene centre: in front of the camera, behind the Earth
+    _, _, st_anti = m.project(lon_c + 180.0, -lat_c, 0.0, return_status=True)
+    assert st_anti == Status.OCCLUDED

@@ -297,6 +297,11 @@ class SphericalEarth:
         X = np.asarray(X, dtype=float)
         return X / np.sqrt((X * X).sum(axis=0))
 
+    def up_direction(self, X):
+        """A vector along the outward normal at the points X, of any positive length
+        (for sign tests): on a sphere, X itself (no copy)."""
+        return X
+
     def enu_basis(self, lon_deg, lat_deg):
         """East, North, Up unit vectors (each (3, ...)) at geographic positions."""
         return enu_basis(lon_deg, lat_deg)

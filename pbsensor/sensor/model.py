@@ -641,7 +641,9 @@ class PushbroomModel:
         # the ray from S must *enter* the surface at X: (X - S) . up(X) < 0.  In the
         # camera axes X - S = g e_x + vy e_y + vz e_z, and g = 0 at the solved row
         # (to ~1e-6 px), so (X - S) . up = vy (e_y . up) + vz (e_z . up): no S needed.
-        nrm = self.earth.up(np.asarray(X))
+        # only the sign counts: an Earth may give the normal's direction unscaled
+        up_direction = getattr(self.earth, "up_direction", None)
+        nrm = up_direction(X) if up_direction is not None else self.earth.up(np.asarray(X))
         facing, a = work.f(17, n), work.f(18, n)
         np.multiply(ey[0], nrm[0], out=facing)
         np.multiply(ez[0], nrm[0], out=a)
