@@ -382,3 +382,53 @@ def test_to_cartesian_normal_out_is_up():
     X = E.to_cartesian(lon, lat, h, normal_out=nrm)
     assert np.abs(X - E.to_cartesian(lon, lat, h)).max() == 0.0
     assert np.abs(np.array(nrm) - E.up(X)).max() < 1e-14
+
+
+@pytest.mark.parametrize(
+    "lon0, lat0, span",
+    [(-149.5, -0.3, 0.3), (10.0, 70.0, 2.5), (0.0, 89.5, 0.4), (-105.0, 40.0, 0.3)]
+    + [(179.5, 0.0, 0.4), (0.0, 0.0, 20.0)],  # fallbacks: antimeridian, far points
+)
+@pytest.mark.parametrize("kind", ["varying", "zero", "constant"])
+def test_near_reference_paths_match_the_direct_ones_and_pyproj(lon0, lat0, span, kind):
+    rng = np.random.default_rng(1)
+    n = 20_000
+    lon = lon0 + rng.uniform(-span, span, n)
+    lat = np.clip(lat0 + rng.uniform(-span, span, n), -90.0, 90.0)
+    h = {"varying": rng.uniform(-500.0, 9000.0, n), "zero": 0.0, "constant": 750.0}[kind]
+    ref = E.to_cartesian(lon, lat, h)
+    nref = np.empty((3, n))
+    E.to_cartesian(lon, lat, h, normal_out=nref)  # the closed form
+    out = [np.empty(n) for _ in range(3)]
+    nrm = [np.empty(n) for _ in range(3)]
+    work = [np.empty(n) for _ in range(7)]
+    E.to_cartesian_near(lon, lat, h, lon0, lat0, out=out, work=work, normal_out=nrm)
+    assert max(np.abs(out[k] - ref[k]).max() for k in range(3)) < 1e-8  # m
+    assert max(np.abs(nrm[k] - nref[k]).max() for k in range(3)) < 1e-14
+    assert np.abs(np.asarray(nrm) - E.up(ref)).max() < 1e-13
+    o = (np.empty(n), np.empty(n))
+    E.surface_lonlat_deg_near(ref, h, lon0, lat0, out=o, work=work[:4])
+    assert np.abs(o[0] - lon).max() < 1e-12 and np.abs(o[1] - lat).max() < 1e-12
+    assert o[0].max() <= 180.0 and o[0].min() > -180.0
+    tr = ProjTransformer.from_crs("EPSG:4978", "EPSG:4979", always_xy=True)
+    plon, plat, _ = tr.transform(ref[0], ref[1], ref[2])
+    assert np.abs(o[1] - plat).max() < 1e-9
+    assert np.abs(((o[0] - plon) + 180) % 360 - 180).max() < 1e-9
+
+
+def test_near_reference_paths_fall_back_on_nan_and_far_points():
+    lon = np.array([10.0, np.nan, 10.1, 40.0])
+    lat = np.array([5.0, 5.0, np.nan, 5.0])
+    out = [np.empty(4) for _ in range(3)]
+    E.to_cartesian_near(lon, lat, 0.0, 10.0, 5.0, out=out, work=[np.empty(4) for _ in range(7)])
+    ref = E.to_cartesian(lon, lat, 0.0)
+    np.testing.assert_array_equal(np.isnan(out), np.isnan(ref))
+    ok = np.isfinite(ref[0])
+    assert np.abs(np.asarray(out)[:, ok] - ref[:, ok]).max() < 1e-8
+    X = E.to_cartesian(np.array([10.0, 10.2, 80.0]), np.array([5.0, 5.1, -20.0]), 300.0)
+    X[:, 1] = np.nan
+    o = (np.empty(3), np.empty(3))
+    E.surface_lonlat_deg_near(X, 300.0, 10.0, 5.0, out=o, work=[np.empty(3) for _ in range(4)])
+    lo, la = E.surface_lonlat_deg(X, 300.0)
+    np.testing.assert_array_equal(np.isnan(o[0]), np.isnan(lo))
+    assert np.nanmax(np.abs(o[0] - lo)) < 1e-12 and np.nanmax(np.abs(o[1] - la)) < 1e-12

@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..enums import Status
+from ._near import MAX_OFFSET_RAD, atan_small, sincos_small, small
 from .sphere import enu_basis
 
 __all__ = ["WGS84Earth", "geodetic_from_cartesian", "popescu_latitude_deg"]
@@ -563,6 +564,148 @@ class WGS84Earth:
                 np.divide(num, p, out=num)
                 np.arctan(num, out=num)
             np.multiply(num, _DEG, out=lat)
+        return out
+
+    def surface_lonlat_deg_near(self, X, h, lon0_deg, lat0_deg, *, out, work):
+        """:meth:`surface_lonlat_deg` of 1-D points near (``lon0_deg``, ``lat0_deg``):
+        the same relations, the two arctangents replaced by short series of the angles
+        from the reference (:mod:`pbsensor.geodesy._near`): ``(x, y)`` turned by
+        ``-lon0`` gives the longitude offset, ``(U', Z')`` (the denominator and numerator
+        of ``tan(lat)`` in :meth:`surface_lonlat_deg`) turned by ``-lat0`` the latitude
+        offset.  The same values to ~1e-14 degree; the direct formula when a point is
+        more than ~2.9 degrees away (or NaN) or ``|h| > 120 km``.  ``work``: four arrays
+        like ``X[0]``."""
+        lon, lat = out
+        a, b, rho, u = work
+        hh = np.asarray(h, dtype=float)
+        h_max = float(np.abs(hh).max()) if hh.size else 0.0
+        if not (
+            abs(lon0_deg) < 180.0 - 2.0 * math.degrees(MAX_OFFSET_RAD)
+            and h_max <= _ONE_FIXED_POINT_H_M
+        ):
+            return self.surface_lonlat_deg(X, h, out=out)
+        x, y, z = X
+        l0 = math.radians(lon0_deg)
+        c0, s0 = math.cos(l0), math.sin(l0)
+        np.multiply(x, c0, out=a)  # x, y turned by -lon0: the point is near the +x axis
+        np.multiply(y, s0, out=u)
+        a += u
+        np.multiply(y, c0, out=b)
+        np.multiply(x, s0, out=u)
+        b -= u
+        np.multiply(x, x, out=rho)
+        np.multiply(y, y, out=u)
+        rho += u
+        np.sqrt(rho, out=rho)
+        if not (a.size == 0 or a.min() > 0):
+            return self.surface_lonlat_deg(X, h, out=out)
+        b /= a
+        if not small(b):
+            return self.surface_lonlat_deg(X, h, out=out)
+        atan_small(b, lon, u)
+        lon *= _DEG
+        lon += lon0_deg
+        A, B, e2 = self.semi_major_axis_m, self.semi_minor_axis_m, self.e2
+        # tan(lat) = num / den (surface_lonlat_deg): num in a, den in b
+        if h_max == 0.0:
+            np.multiply(z, 1.0 / (1.0 - e2), out=a)
+            np.copyto(b, rho)
+        else:
+            if hh.ndim == 0:
+                np.multiply(z, ((float(hh) + A) / (float(hh) + B)) ** 2, out=a)
+            else:
+                np.add(hh, A, out=a)
+                np.add(hh, B, out=u)
+                a /= u
+                a *= a
+                a *= z  # tan(phi0) U
+            a *= a
+            np.multiply(rho, rho, out=b)
+            b += a
+            np.divide(a, b, out=b)  # sin^2(phi0)
+            b *= -e2
+            b += 1.0
+            np.sqrt(b, out=b)
+            np.divide(A, b, out=b)  # N
+            np.add(b, hh, out=a)
+            a *= z  # num = Z (N + h)
+            b *= 1.0 - e2
+            b += hh
+            b *= rho  # den = U (N (1 - e^2) + h)
+        p0 = math.radians(lat0_deg)
+        c1, s1 = math.cos(p0), math.sin(p0)
+        np.multiply(b, c1, out=u)  # (den, num) turned by -lat0
+        np.multiply(a, s1, out=rho)
+        u += rho
+        np.multiply(a, c1, out=lat)
+        np.multiply(b, s1, out=rho)
+        lat -= rho
+        ok = u.size == 0 or u.min() > 0
+        if ok:
+            np.divide(lat, u, out=a)
+            ok = small(a)
+        if ok:
+            atan_small(a, lat, u)
+            lat *= _DEG
+            lat += lat0_deg
+        else:  # far or NaN: the angle of the turned (den, num) itself
+            np.arctan2(lat, u, out=lat)
+            lat *= _DEG
+            lat += lat0_deg
+        return lon, lat
+
+    def to_cartesian_near(
+        self, lon_deg, lat_deg, h, lon0_deg, lat0_deg, *, out, work, normal_out=None
+    ):
+        """:meth:`to_cartesian` of 1-D points near (``lon0_deg``, ``lat0_deg``): the sines
+        and cosines of the offsets from the reference by short series
+        (:mod:`pbsensor.geodesy._near`), turned by the reference's; the same values to
+        ~1e-9 m, and the direct formula when a point is more than ~2.9 degrees away (or
+        NaN).  ``work``: seven arrays like ``lon_deg``; ``normal_out`` as in
+        :meth:`to_cartesian`."""
+        dx, sx, cx, dy, sy, cy, u = work
+        np.subtract(lon_deg, lon0_deg, out=dx)
+        dx *= _RAD
+        np.subtract(lat_deg, lat0_deg, out=dy)
+        dy *= _RAD
+        if not (small(dx) and small(dy)):
+            return self.to_cartesian(lon_deg, lat_deg, h, out=out, normal_out=normal_out)
+        sincos_small(dx, sx, cx, u)
+        sincos_small(dy, sy, cy, u)
+        l0, p0 = math.radians(lon0_deg), math.radians(lat0_deg)
+        c0, s0, c1, s1 = math.cos(l0), math.sin(l0), math.cos(p0), math.sin(p0)
+        cos_lat, sin_lat, cos_lon, sin_lon = dy, dx, cy, sy
+        np.multiply(cy, c1, out=cos_lat)
+        np.multiply(sy, s1, out=u)
+        cos_lat -= u  # cos(lat) = cos dy cos lat0 - sin dy sin lat0
+        np.multiply(sy, c1, out=sin_lat)
+        np.multiply(cy, s1, out=u)
+        sin_lat += u  # sin(lat) = sin dy cos lat0 + cos dy sin lat0
+        np.multiply(cx, c0, out=cos_lon)
+        np.multiply(sx, s0, out=u)
+        cos_lon -= u  # cos(lon) = cos dx cos lon0 - sin dx sin lon0
+        np.multiply(sx, c0, out=sin_lon)
+        np.multiply(cx, s0, out=u)
+        sin_lon += u  # sin(lon) = sin dx cos lon0 + cos dx sin lon0
+        a, e2 = self.semi_major_axis_m, self.e2
+        N = u
+        np.multiply(sin_lat, sin_lat, out=N)
+        N *= -e2
+        N += 1.0
+        np.sqrt(N, out=N)
+        np.divide(a, N, out=N)
+        np.multiply(N, 1.0 - e2, out=out[2])
+        out[2] += h
+        out[2] *= sin_lat  # Z = (N (1 - e^2) + h) sin(lat)
+        N += h
+        if normal_out is not None:
+            n0, n1, n2 = normal_out
+            np.multiply(cos_lon, cos_lat, out=n0)
+            np.multiply(sin_lon, cos_lat, out=n1)
+            np.copyto(n2, sin_lat)
+        cos_lat *= N  # (N + h) cos(lat)
+        np.multiply(cos_lon, cos_lat, out=out[0])
+        np.multiply(sin_lon, cos_lat, out=out[1])
         return out
 
     @staticmethod
