@@ -225,6 +225,7 @@ class CorrectionField:
         self._kmax = max([k for _, _, k, _ in self.terms_a + self.terms_b] + [0])
         self._cm: Optional[np.ndarray] = None
         self._lip: Optional[float] = None
+        self._plans: dict = {}
 
     def lipschitz(self):
         """Bounds on ``|d(da, db)/d row|`` and ``|d(da, db)/d col|`` over the box
@@ -326,6 +327,104 @@ class CorrectionField:
         """The stated bound: :attr:`error_rad` plus what an evaluation may drop."""
         return self.error_rad + self.slack_rad
 
+    def _plan(self, zm: float, zr: float, slack: Optional[float] = None):
+        """The coefficients for heights ``z = zm + zr t`` (``|t| <= 1``): ``(K, pairs,
+        Cm)`` with ``Cm`` of shape ``(2 (K + 1), len(pairs))``, every coefficient whose
+        share of the bound is not needed dropped: the smallest ones first while their
+        sum stays below :attr:`slack_rad` (``|t^k x^i y^j| <= 1`` in the box, so that
+        is a bound), then the monomial pairs and powers left without coefficients.
+        ``slack`` (rad): another budget for the dropped coefficients (a coarser plan,
+        bound ``error_rad + slack``)."""
+        slack = self.slack_rad if slack is None else float(slack)
+        key = (zm, zr, slack)
+        plan = self._plans.get(key)
+        if plan is not None:
+            return plan
+        K = self._kmax
+        P = len(self._pairs)
+        B = np.zeros((K + 1, K + 1))
+        for k in range(K + 1):
+            for j in range(k + 1):
+                B[k, j] = math.comb(k, j) * zm ** (k - j) * zr**j
+        Ct = np.einsum("tkp,kj->tjp", self._matrix().reshape(2, K + 1, P), B)
+        flat = np.abs(Ct).ravel()
+        order = np.argsort(flat, kind="stable")
+        drop = order[np.cumsum(flat[order]) <= slack]
+        Ct.reshape(-1)[drop] = 0.0
+        used_k = np.flatnonzero(np.abs(Ct).sum(axis=(0, 2)) > 0)
+        Kt = int(used_k.max()) if used_k.size else 0
+        used_p = np.flatnonzero(np.abs(Ct).sum(axis=(0, 1)) > 0)
+        if used_p.size == 0:
+            used_p = np.array([0])
+        pairs = [self._pairs[q] for q in used_p]
+        Cm = np.ascontiguousarray(Ct[:, : Kt + 1][:, :, used_p].reshape(2 * (Kt + 1), -1))
+        plan = (Kt, pairs, Cm)
+        if len(self._plans) > 64:
+            self._plans.clear()
+        self._plans[key] = plan
+        return plan
+
+    def work_rows(self) -> int:
+        """Rows of the ``work`` array :meth:`evaluate_into` needs (at most)."""
+        return 4 + len(self._pairs) + 2 * (self._kmax + 1) + 2 * 8
+
+    def evaluate_into(self, rows, cols, h, out_a, out_b, work, *, slack=None):
+        """``(da, db)`` of 1-D points of the box into ``out_a``, ``out_b`` (the same
+        reduction of the height polynomials as :meth:`__call__`), in the scratch
+        ``work`` (a 2-D array of at least :meth:`work_rows` rows of the points'
+        length); ``h`` an array like ``rows`` or a scalar.  ``slack`` (rad, default
+        :attr:`slack_rad`): what the dropped coefficients may sum to (a larger one
+        gives a cheaper, coarser evaluation: error up to ``error_rad + slack``)."""
+        n = rows.shape[0]
+        W = work[:, :n]
+        x, y, z, t = W[0], W[1], W[2], W[3]
+        np.subtract(rows, self._mid[0], out=x)
+        x *= self._inv[0]
+        np.subtract(cols, self._mid[1], out=y)
+        y *= self._inv[1]
+        hh = np.asarray(h, dtype=float)
+        const_h = hh.ndim == 0 or hh.size == 1 or bool(hh.min() == hh.max())
+        if const_h:
+            zm = (float(hh.flat[0]) - self._mid[2]) * self._inv[2]
+            zr = 0.0
+        else:
+            np.subtract(hh, self._mid[2], out=z)
+            z *= self._inv[2]
+            zl, zh = float(z.min()), float(z.max())
+            zm, zr = 0.5 * (zl + zh), 0.5 * (zh - zl)
+        K, pairs, Cm = self._plan(zm, zr, slack)
+        if K > 0:
+            z -= zm
+            z *= 1.0 / zr
+        P = len(pairs)
+        imax = max(i for i, _ in pairs)
+        jmax = max(j for _, j in pairs)
+        M = W[4 : 4 + P]
+        pw = 4 + P + Cm.shape[0]
+        xp = [None, x]
+        for _ in range(2, imax + 1):
+            xp.append(np.multiply(xp[-1], x, out=W[pw]))
+            pw += 1
+        yp = [None, y]
+        for _ in range(2, jmax + 1):
+            yp.append(np.multiply(yp[-1], y, out=W[pw]))
+            pw += 1
+        for q, (i, j) in enumerate(pairs):
+            if i and j:
+                np.multiply(xp[i], yp[j], out=M[q])
+            elif i or j:
+                np.copyto(M[q], xp[i] if i else yp[j])
+            else:
+                M[q] = 1.0
+        Q = W[4 + P : 4 + P + Cm.shape[0]]
+        np.einsum("qp,pn->qn", Cm, M, out=Q)  # no BLAS: one pass over M
+        for o, base in ((out_a, 0), (out_b, K + 1)):
+            np.copyto(o, Q[base + K])
+            for k in range(K - 1, -1, -1):  # Horner in t
+                o *= z
+                o += Q[base + k]
+        return out_a, out_b
+
     def __call__(self, rows, cols, h, *, reduce=True):
         """``(da, db)`` at points of the box (rad, arrays like ``rows``).
 
@@ -338,6 +437,15 @@ class CorrectionField:
         """
         rows = np.asarray(rows, dtype=float)
         n = rows.shape
+        if reduce:
+            r = rows.ravel()
+            c = np.broadcast_to(np.asarray(cols, dtype=float), n).ravel()
+            hh = np.asarray(h, dtype=float)
+            if hh.size > 1:
+                hh = np.broadcast_to(hh, n).ravel()
+            oa, ob = np.empty(r.size), np.empty(r.size)
+            self.evaluate_into(r, c, hh, oa, ob, np.empty((self.work_rows(), r.size)))
+            return oa.reshape(n), ob.reshape(n)
         x = (rows - self._mid[0]).ravel()
         x *= self._inv[0]
         y = np.broadcast_to(np.asarray(cols, dtype=float), n).ravel() - self._mid[1]

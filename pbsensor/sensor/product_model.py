@@ -56,7 +56,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._batch import finish, flatten
-from .._parallel import run_chunks
+from .._parallel import resolve_workers, run_chunks
 from ..attitude.orbital_ypr import OrbitalYawPitchRoll, orbital_ypr_from_dict
 from ..attitude.polynomial import PolynomialAttitude
 from ..attitude.quaternion import quaternion_attitude_from_dict
@@ -70,9 +70,9 @@ from .corrections import (
     ground_factor,
     ray_corrections_from_dict,
 )
-from .line_of_sight import line_of_sight_from_dict
+from .line_of_sight import DetectorArrayCamera, line_of_sight_from_dict
 from .line_timing import line_timing_from_dict
-from .model import _quadratic_cells
+from .model import _quadratic_cells, _Work
 from .terrain import localize_dem_option
 
 __all__ = ["ProductModel", "product_model_from_dict", "product_attitude_from_dict"]
@@ -98,7 +98,7 @@ _PRJ_F = _PRJ + _T  # and a project
 _LOC_COR = _LOC + _COR  # what a corrected localize needs
 _COR_IN_ALL = [0, 1, 2, 15, 16, 17, 18, 19, 20]  # S, V, H, R_loc, p2
 
-_CHUNK = 1 << 14
+_CHUNK = 1 << 16
 _POS_TOL_M = 1e-6
 _DIR_TOL = 1e-12
 _MIN_STEP = 0.5  # rows: cells never shorter (unless between two breakpoints)
@@ -108,6 +108,7 @@ _FIELD_H_M = (-1000.0, 10000.0)
 _FIELD_MARGIN = 0.05
 _FIELD_TOL_PX = 1e-5
 _FIELD_DEGREES = ((2, 2, 4), (3, 3, 6), (4, 4, 8))
+_COARSE_FIELD_PX = 1e-4  # the term budget of project's first pass with the field
 
 
 class _Table:
@@ -254,20 +255,50 @@ def _time_range(component):
     return float(tr[0]), float(tr[1])
 
 
-def _run_warm(kernel, n, workers):
+class _Buffers:
+    """Scratch of one thread for the chunk kernels: a 2-D float array and an index
+    array, grown on demand and reused from chunk to chunk (a fresh temporary of a
+    chunk's size costs its page faults, more than the arithmetic)."""
+
+    def __init__(self) -> None:
+        self._f = np.empty((0, 0))
+        self._i = np.empty(0, dtype=np.intp)
+
+    def floats(self, k: int, n: int) -> np.ndarray:
+        """``(k, n)`` scratch rows (each one contiguous)."""
+        F = self._f
+        if F.shape[0] < k or F.shape[1] < n:
+            F = np.empty((max(k, F.shape[0]), max(n, F.shape[1])))
+            self._f = F
+        return F[:k, :n]
+
+    def ints(self, n: int) -> np.ndarray:
+        if self._i.size < n:
+            self._i = np.empty(n, dtype=np.intp)
+        return self._i[:n]
+
+
+def _run_warm(kernel, n, workers, scratch=lambda: None):
     """``kernel`` over the chunks of ``range(n)``: the first chunk alone (it builds the
     model's lazily cached tables: row table, correction field, first guess), then the
-    others on the thread pool (:func:`pbsensor._parallel.run_chunks`)."""
+    others on the thread pool (:func:`pbsensor._parallel.run_chunks`); ``scratch()``
+    makes a thread's buffers (once per thread)."""
     first = min(n, _CHUNK)
+    buf = None
     if first:
-        kernel(slice(0, first), None)
+        buf = scratch()
+        kernel(slice(0, first), buf)
     rest = n - first
     if rest > 0:
 
         def shifted(sl, buffers):
             kernel(slice(sl.start + first, sl.stop + first), buffers)
 
-        run_chunks(shifted, rest, _CHUNK, workers=workers)
+        if resolve_workers(workers) == 1:  # this thread: its buffers again
+            for lo in range(0, rest, _CHUNK):
+                shifted(slice(lo, min(rest, lo + _CHUNK)), buf)
+        else:
+            run_chunks(shifted, rest, _CHUNK, scratch=scratch, workers=workers)
 
 
 @dataclass(frozen=True)
@@ -624,10 +655,10 @@ class ProductModel:
         lat = np.empty(n)
         status = np.zeros(n, dtype=np.int8)
 
-        def kernel(sl, _buffers):
-            self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl])
+        def kernel(sl, buffers):
+            self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl], buffers)
 
-        _run_warm(kernel, n, workers)
+        _run_warm(kernel, n, workers, _Buffers)
         return finish((lon, lat), status, shape, scalar, return_status, errcheck, "localize")
 
     @staticmethod
@@ -644,11 +675,14 @@ class ProductModel:
                 o[good] = v
             st_out[good] = st
 
-    def _localize_chunk(self, r, c, h, lon_out, lat_out, st_out):
+    def _localize_chunk(self, r, c, h, lon_out, lat_out, st_out, buffers=None):
         if not np.isfinite(r.sum() + c.sum() + h.sum()):
             self._finite_subset(self._localize_chunk, (r, c, h), (lon_out, lat_out), st_out)
             return
         field_ = self.correction_field if self.corrections.any else None
+        if (field_ is not None or not self.corrections.any) and buffers is not None:
+            if self._localize_fast(r, c, h, lon_out, lat_out, st_out, field_, buffers):
+                return
         if self.corrections.any and field_ is None:
             vals = self._interp(r, _LOC_COR)
             d = self._directions(vals, c, h, cor=12)
@@ -686,6 +720,129 @@ class ProductModel:
                 lat_out[st != 0] = np.nan
         st_out[:] = st
 
+    def _locate_into(self, rows, buffers, n):
+        """``(f, ii)``: fractions (scratch row 0) and cells of ``rows`` in the row
+        table, or None when some row lies outside it."""
+        tab = self.table
+        if tab.uniform:
+            F = buffers.floats(2, n)
+            u, fi = F[0], F[1]
+            np.subtract(rows, tab.lo, out=u)
+            u *= tab.inv_step
+            np.floor(u, out=fi)
+            if not (fi.min() >= 0 and fi.max() < tab.n_cells):
+                return None
+            ii = buffers.ints(n)
+            np.copyto(ii, fi, casting="unsafe")
+            u -= fi
+            return u, ii
+        i, f = tab.locate(rows)
+        if not (i.min() >= 0 and i.max() < tab.n_cells):
+            return None
+        F = buffers.floats(1, n)
+        np.copyto(F[0], f)
+        return F[0], i
+
+    def _gather_into(self, ii, f, cols, outs, tmp):
+        """Row-table columns ``cols`` at the cells ``ii`` (all inside the table) and
+        fractions ``f``, into ``outs`` (the same arithmetic as :meth:`_interp`)."""
+        T = self.table.T
+        # the cells are checked: mode="wrap" changes nothing, numpy's cheapest bounds
+        for c, o in zip(cols, outs):
+            np.take(T[2 * _NCOL + c], ii, out=o, mode="wrap")
+            o *= f
+            np.take(T[_NCOL + c], ii, out=tmp, mode="wrap")
+            o += tmp
+            o *= f
+            np.take(T[c], ii, out=tmp, mode="wrap")
+            o += tmp
+
+    def _ratios_into(self, c, a_out, b_out):
+        """The camera's ratios of the columns ``c`` into ``a_out``, ``b_out``."""
+        cam = self.camera
+        if isinstance(cam, DetectorArrayCamera):
+            a0, b0, b1 = cam._ab
+            a_out[...] = a0
+            np.multiply(c, b1, out=b_out)
+            b_out += b0
+        else:
+            a, b = cam.ratios(c)
+            np.copyto(a_out, a)
+            np.copyto(b_out, b)
+
+    def _near_reference(self):
+        """(lon_deg, lat_deg) of the image centre at h = 0, the reference of the Earth
+        model's near-reference paths (``surface_lonlat_deg_near``,
+        ``to_cartesian_near``), or None (no such paths, or the centre does not
+        localize).  Computed once (the first chunk of a call runs alone)."""
+        if "near" in self._cache:
+            return self._cache["near"]
+        self._cache["near"] = None  # the centre itself is localized the direct way
+        if not (
+            hasattr(self.earth, "surface_lonlat_deg_near")
+            and hasattr(self.earth, "to_cartesian_near")
+        ):
+            return None
+        lon, lat = self.localize(0.5 * (self.n_rows - 1), 0.5 * (self.n_cols - 1), 0.0, workers=1)
+        if np.isfinite(lon) and np.isfinite(lat):
+            self._cache["near"] = (float(lon), float(lat))
+        return self._cache["near"]
+
+    def _localize_fast(self, r, c, h, lon_out, lat_out, st_out, field_, buffers):
+        """:meth:`_localize_chunk` in scratch buffers for the usual case: every row in
+        the row table and (with the tabulated corrections) every point in the field's
+        box; False (nothing written) otherwise."""
+        n = r.size
+        if field_ is not None and not field_.all_inside(r, c, h):
+            return False
+        near = self._near_reference()
+        loc = self._locate_into(r, buffers, n)
+        if loc is None:
+            return False
+        f, ii = loc
+        extra = field_.work_rows() if field_ is not None else 0
+        F = buffers.floats(16 + extra, n)
+        tmp = F[1]
+        S, EX, EY, D = F[2:5], F[5:8], F[8:11], F[11:14]
+        A, B = F[14], F[15]
+        self._gather_into(
+            ii, f, _S + _EX + _EY + (_EZ if field_ is None else _EZT), list(F[2:14]), tmp
+        )
+        if field_ is not None:
+            a, b = F[0], F[1]  # the fractions are no longer needed
+            self._ratios_into(c, a, b)
+            field_.evaluate_into(r, c, h, A, B, F[16:])
+            # (T_a, T_b)(row) are in the boresight column
+            A += a
+            B += b
+        else:
+            self._ratios_into(c, A, B)
+        for k in range(3):  # d = e_z + a e_along + b e_across
+            np.multiply(A, EX[k], out=tmp)
+            D[k] += tmp
+            np.multiply(B, EY[k], out=tmp)
+            D[k] += tmp
+        X, st = self.earth.intersect(S, D, h, out=S)
+        if near is not None:
+            self.earth.surface_lonlat_deg_near(
+                X, h, near[0], near[1], out=(lon_out, lat_out), work=list(F[5:9])
+            )
+        else:
+            self.earth.surface_lonlat_deg(X, h, out=(lon_out, lat_out))
+        if st.any() or not np.isfinite(lon_out).all():
+            st[~np.isfinite(lon_out) & (st == 0)] = Status.MISSED_EARTH
+            self._flag_out_of_range(r, st)
+            lon_out[st != 0] = np.nan
+            lat_out[st != 0] = np.nan
+        else:
+            v0, v1 = self.valid_rows
+            if r.min() < v0 or r.max() > v1:
+                self._flag_out_of_range(r, st)
+                lon_out[st != 0] = np.nan
+                lat_out[st != 0] = np.nan
+        st_out[:] = st
+        return True
+
     # -- project -------------------------------------------------------------
     @property
     def initial_projection(self):
@@ -715,12 +872,12 @@ class ProductModel:
         col = np.empty(n)
         status = np.zeros(n, dtype=np.int8)
 
-        def kernel(sl, _buffers):
+        def kernel(sl, buffers):
             self._project_chunk(
-                lo_[sl], la_[sl], hh[sl], row[sl], col[sl], status[sl], tol_px, max_iter
+                lo_[sl], la_[sl], hh[sl], row[sl], col[sl], status[sl], tol_px, max_iter, buffers
             )
 
-        _run_warm(kernel, n, workers)
+        _run_warm(kernel, n, workers, _Buffers)
         return finish((row, col), status, shape, scalar, return_status, errcheck, "project")
 
     def _valid_cells(self):
@@ -841,12 +998,26 @@ class ProductModel:
             Xa = X[:, act]
         return i, f_out, gy_out, gz_out, code
 
-    def _project_chunk(self, lon, lat, h, row_out, col_out, st_out, tol_px, max_iter):
+    def _project_chunk(self, lon, lat, h, row_out, col_out, st_out, tol_px, max_iter, buffers=None):
         if not np.isfinite(lon.sum() + lat.sum() + h.sum()):
             self._finite_subset(
                 self._project_chunk, (lon, lat, h), (row_out, col_out), st_out, tol_px, max_iter
             )
             return
+        if buffers is not None:
+            field_ = self.correction_field if self.corrections.any else None
+            if field_ is not None or not self.corrections.any:
+                rest = self._project_fast(
+                    lon, lat, h, row_out, col_out, st_out, field_, buffers, tol_px
+                )
+                if rest is None:
+                    return
+                if rest is not False:  # the points the fast path left: the general one
+                    k = rest
+                    ro, co, so = np.empty(k.size), np.empty(k.size), np.empty(k.size, np.int8)
+                    self._project_chunk(lon[k], lat[k], h[k], ro, co, so, tol_px, max_iter)
+                    row_out[k], col_out[k], st_out[k] = ro, co, so
+                    return
         tab = self.table
         cam = self.camera
         corr = self.corrections
@@ -901,6 +1072,225 @@ class ProductModel:
         row_out[:] = row
         col_out[:] = col
         st_out[:] = st
+
+    def _project_fast(self, lon, lat, h, row_out, col_out, st_out, field_, buffers, tol_px):
+        """:meth:`_project_chunk` in scratch buffers for a camera of constant
+        along-ratio on WGS84, with the tabulated corrections or none: the root of the
+        first guess's cell (:meth:`_solve_cells`' closed form), then with the field the
+        offsets at that point and one Newton step on the same quadratic (the second pass
+        of :meth:`_project_field`).  Returns None when every point is done, else the
+        indices of the points to hand to the general path (whose root lies in another
+        cell, which leave the field's box or need more passes), or False (nothing
+        written) when the fast path does not apply."""
+        cam = self.camera
+        if not (cam.along_is_constant and isinstance(self.earth, WGS84Earth)):
+            return False
+        earth = self.earth
+        tab = self.table
+        n = lon.size
+        near = self._near_reference()
+        p0 = self.initial_projection
+        c_lo, c_hi = self._valid_cells()
+        lo_cell, hi_cell = max(c_lo, 0), min(c_hi, tab.n_cells - 1)
+        if hi_cell < lo_cell:
+            return False
+        F = buffers.floats(44 + (field_.work_rows() if field_ is not None else 0), n)
+        X, UP = F[0:3], F[3:6]
+        if near is not None:
+            earth.to_cartesian_near(
+                lon, lat, h, near[0], near[1], out=X, work=list(F[6:13]), normal_out=UP
+            )
+        else:
+            earth.to_cartesian(lon, lat, h, out=X, normal_out=UP)
+        r0, c0 = F[6], F[7]
+        p0.row_col_into(lon, lat, h, r0, c0, list(F[8:13]))
+        # the first guess's cell (clipped to the valid cells) and fraction
+        f0 = F[8]
+        ii = buffers.ints(n)
+        if tab.uniform:
+            fi = F[9]
+            np.subtract(r0, tab.lo, out=f0)
+            f0 *= tab.inv_step
+            np.floor(f0, out=fi)
+            np.clip(fi, lo_cell, hi_cell, out=fi)
+            np.copyto(ii, fi, casting="unsafe")
+            f0 -= fi
+        else:
+            i_, _ = tab.locate(r0)
+            np.clip(i_, lo_cell, hi_cell, out=ii)
+            np.copyto(f0, (r0 - tab.start(ii)) * tab.inv_size_of(ii))
+        Tm = tab.T
+        tmp, tmp2 = F[10], F[11]
+        # G[axis][k]: coefficient k of e_axis . X - q_axis in the cell (as _solve_cells)
+        G = [[F[12 + 3 * ax + k] for k in range(3)] for ax in range(3)]
+        for ax, (ecols, qcol) in enumerate(((_EX, _QX), (_EY, _QY), (_EZ, _QZ))):
+            for k in range(3):
+                g = G[ax][k]
+                base = k * _NCOL
+                # ii is clipped into the table: mode="wrap" changes nothing
+                np.take(Tm[base + qcol], ii, out=g, mode="wrap")
+                np.negative(g, out=g)
+                for cc in range(3):
+                    np.take(Tm[base + ecols[cc]], ii, out=tmp, mode="wrap")
+                    tmp *= X[cc]
+                    g += tmp
+        Gx, Gy, Gz = G
+        a0 = float(cam.ratios(np.array([0.5 * (cam.n_cols - 1)]))[0][0])
+        H0, H1, H2, f1 = F[21], F[22], F[23], F[24]
+        da, db = F[25], F[26]
+        gy, gz = F[27], F[28]
+        rows, cols = F[29], F[30]
+        TA, TB = F[31:34], F[34:37]
+        fc, hc = F[37], F[38]
+        na, nb = F[39], F[40]
+        fw = F[44:]
+
+        def target_quadratic(offset):
+            """H_k = Gx_k - (a0 + offset) Gz_k (offset None: a0)."""
+            for Hk, gx, gzk in zip((H0, H1, H2), Gx, Gz):
+                np.multiply(gzk, -a0, out=Hk)
+                if offset is not None:
+                    np.multiply(gzk, offset, out=tmp)
+                    Hk -= tmp
+                Hk += gx
+
+        def at(Q, f, out):
+            np.multiply(Q[2], f, out=out)
+            out += Q[1]
+            out *= f
+            out += Q[0]
+            return out
+
+        def row_of(f, out):
+            if tab.uniform:
+                np.add(ii, f, out=out)
+                out *= tab.step
+                out += tab.lo
+            else:
+                np.copyto(out, tab.start(ii) + f * tab.size_of(ii))
+            return out
+
+        def col_of(db_, out):
+            np.divide(gy, gz, out=out)
+            if db_ is not None:
+                out -= db_
+            if isinstance(cam, DetectorArrayCamera):
+                _, b0, b1 = cam._ab
+                out -= b0
+                out *= 1.0 / b1
+            else:
+                np.copyto(out, cam.col_of_across(out))
+            return out
+
+        def offsets(f, rows_, cols_, oa, ob, slack=None):
+            """The ratio offsets at (rows_, cols_, h): the field (clipped to its box)
+            plus (T_a, T_b) at the fraction f of the cell."""
+            hh = h
+            if not field_.all_inside(rows_, cols_, h):
+                (r0_, r1_), (c0_, c1_), (h0_, h1_) = field_.box
+                np.clip(rows_, r0_, r1_, out=rows_)
+                np.clip(cols_, c0_, c1_, out=cols_)
+                hh = np.clip(h, h0_, h1_, out=hc)
+            field_.evaluate_into(rows_, cols_, hh, oa, ob, fw, slack=slack)
+            oa += at(TA, f, tmp)
+            ob += at(TB, f, tmp)
+
+        if field_ is not None:
+            for k in range(3):
+                np.take(Tm[k * _NCOL + _TA], ii, out=TA[k], mode="wrap")
+                np.take(Tm[k * _NCOL + _TB], ii, out=TB[k], mode="wrap")
+            np.clip(f0, 0.0, 1.0, out=fc)
+            np.copyto(cols, c0)
+            # the first pass only needs to land within ~1e-4 px (the second one, at
+            # the point it gives, moves it by the change of the offsets times their
+            # slope, < 1e-6 px per px): the field with a coarser term budget
+            coarse = _COARSE_FIELD_PX * self.pixel_angle_rad
+            offsets(fc, row_of(fc, rows), cols, da, db, slack=coarse)
+            target_quadratic(da)
+        else:
+            target_quadratic(None)
+        # the root of the cell's quadratic nearest -H0 / H1 (_quad_root)
+        disc, q = tmp, tmp2
+        np.multiply(H0, H2, out=disc)
+        disc *= -4.0
+        np.multiply(H1, H1, out=q)
+        disc += q
+        no_root = ~(disc >= 0)
+        np.maximum(disc, 0.0, out=disc)
+        np.sqrt(disc, out=disc)
+        np.copysign(disc, H1, out=disc)
+        np.add(H1, disc, out=q)
+        q *= -0.5
+        with np.errstate(invalid="ignore", divide="ignore"):
+            np.divide(H0, q, out=f1)
+            if no_root.any():
+                f1[no_root] = -H0[no_root] / H1[no_root]
+        eps = (1e-3 * tol_px) * tab.inv_size_of(ii)
+        bad = ~((f1 >= -eps) & (f1 <= 1.0 + eps))  # another cell (or NaN): general path
+        np.clip(f1, 0.0, 1.0, out=f1)
+        at(Gy, f1, gy)
+        at(Gz, f1, gz)
+        f = f1
+        dbf = None
+        if field_ is not None:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                col_of(db, cols)
+            offsets(f1, row_of(f1, rows), cols, na, nb)
+            # the second pass: the point moves by the change of the offsets (px)
+            unit = 1.0 / self.pixel_angle_rad
+            np.subtract(na, da, out=tmp)
+            np.abs(tmp, out=tmp)
+            np.subtract(nb, db, out=tmp2)
+            np.abs(tmp2, out=tmp2)
+            np.maximum(tmp, tmp2, out=tmp)
+            tmp *= (unit * field_.lipschitz_max + unit * self._t_slope()) * unit
+            bad |= ~(tmp < 0.1 * tol_px)  # not done after this pass
+            # one Newton step on the cell's quadratic for the new target
+            target_quadratic(na)
+            at((H0, H1, H2), f1, tmp)  # H(f)
+            np.multiply(H2, f1, out=tmp2)
+            tmp2 *= 2.0
+            tmp2 += H1  # H'(f)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                tmp /= tmp2
+            f = fc
+            np.subtract(f1, tmp, out=f)
+            bad |= ~((f >= 0.0) & (f <= 1.0))
+            at(Gy, f, gy)
+            at(Gz, f, gz)
+            dbf = nb
+        row_of(f, row_out)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            col_of(dbf, col_out)
+        if field_ is not None:
+            bad |= ~field_.inside(row_out, col_out, h)  # outside the box: exact corrections
+        st = np.zeros(n, dtype=np.int8)
+        # the ray must reach X from the camera's side: boresight component > 0, and
+        # enter the surface at X (not leave it on the far side)
+        S = F[21:24]
+        self._gather_into(ii, f, _S, list(S), tmp)
+        facing = F[24]
+        np.subtract(X[0], S[0], out=facing)
+        facing *= UP[0]
+        for k in (1, 2):
+            np.subtract(X[k], S[k], out=tmp)
+            tmp *= UP[k]
+            facing += tmp
+        st[~(gz > 0)] = Status.BEHIND_SENSOR
+        st[(st == 0) & (facing > 0)] = Status.OCCLUDED
+        v0, v1 = self.valid_rows
+        if not (row_out.min() >= v0 and row_out.max() <= v1):
+            ok = st == 0
+            sub = np.zeros(int(ok.sum()), dtype=np.int8)
+            self._flag_out_of_range(row_out[ok], sub)
+            st[ok] = sub
+        if st.any():
+            row_out[st != 0] = np.nan
+            col_out[st != 0] = np.nan
+        st_out[:] = st
+        if bad.any():
+            return np.flatnonzero(bad)
+        return None
 
     def _project_field(self, X, h, i, f, C, a0, tol_px, max_iter, field_, c0):
         """The corrected projection with the tabulated corrections: solve for the
@@ -1236,6 +1626,45 @@ class _InitialProjection:
         r2 = A @ self.coefs[1]
         w = (np.asarray(h, dtype=float) - self.h1) / (self.h2 - self.h1)
         return r1 + (r2 - r1) * w, self._col(A, w)
+
+    def row_col_into(self, lon, lat, h, row_out, col_out, work):
+        """:meth:`row_col` into ``row_out``, ``col_out`` (``work``: five scratch arrays
+        like ``lon``), without the design matrix: each quadratic by Horner's scheme."""
+        if self.coefs[0] is None or self.coefs[1] is None:
+            row_out[...] = self.row_c
+            col_out[...] = self.col_c
+            return
+        x, y, w, t, u = work
+        np.subtract(lon, self.lon_c, out=x)  # wrapped to [-180, 180] (rint: no fmod)
+        np.multiply(x, 1.0 / 360.0, out=t)
+        np.rint(t, out=t)
+        t *= 360.0
+        x -= t
+        np.subtract(lat, self.lat_c, out=y)
+        np.subtract(h, self.h1, out=w)
+        w *= 1.0 / (self.h2 - self.h1)
+
+        def quad(c, out):  # c0 + x (c1 + c3 x + c5 y) + y (c2 + c4 y)
+            np.multiply(x, c[3], out=out)
+            out += c[1]
+            np.multiply(y, c[5], out=u)
+            out += u
+            out *= x
+            np.multiply(y, c[4], out=u)
+            np.add(u, c[2], out=u)
+            np.multiply(u, y, out=u)
+            out += u
+            out += c[0]
+            return out
+
+        for coefs, out in ((self.coefs, row_out), (self.col_coefs, col_out)):
+            if coefs[0] is None or coefs[1] is None:
+                out[...] = self.col_c
+                continue
+            quad(coefs[0], out)
+            quad(np.asarray(coefs[1]) - np.asarray(coefs[0]), t)
+            t *= w
+            out += t
 
     def _col(self, A, w):
         if self.col_coefs[0] is None or self.col_coefs[1] is None:
