@@ -379,8 +379,8 @@ class WGS84Earth:
             np.divide(qc, u, out=u)  # the near root, (-qb - sqrt(disc)) / qa
         if h_max > 0.0:
             if h_max <= _ONE_STEP_H_M:
-                far = self._height_step(
-                    u, (px, py, pz), (qx, qy, qz), (dx, dy, dz), hv, ia, ib, w[11:20]
+                far = self._height_step_near(
+                    u, (px, py, pz), (qx, qy, qz), (dx, dy, dz), hv, ia, ib, qa, qb, w[11:20]
                 )
             else:
                 far = np.ones(shape, dtype=bool)
@@ -396,6 +396,93 @@ class WGS84Earth:
             np.multiply(dk, u, out=t)
             np.add(Sk, t, out=ok)
         return out, status
+
+    def _height_step_near(self, u, p, q, d, h, ia, ib, qa, qb, w):
+        """:meth:`_height_step` in fewer operations: on the raised ellipsoid the scaled
+        point ``w`` is a unit vector, so ``|g|^2 = ia^2 + w_z^2 (ib^2 - ia^2)`` and
+        ``g . d = w . q = qb + u qa`` (``qa``, ``qb``: the quadratic's coefficients)
+        need only ``w_z``; and the step's second-order term is left out when its bound
+        ``h'' step^2 / (2 h') <= |d|^2 delta^2 / (2 (b - |h|) |n.d|^3)`` (with
+        ``|delta| <= 1.4e-6 |h|``) is below 1e-11 m for every point (else the per-point
+        term and the grazing-ray test of :meth:`_height_step`)."""
+        a, b, e2 = self.semi_major_axis_m, self.semi_minor_axis_m, self.e2
+        pz, qz, (dx, dy, dz) = p[2], q[2], d
+        wz, gd, s2, c2, g2, P, T, Q, t = w
+        np.multiply(qz, u, out=wz)
+        wz += pz
+        np.multiply(qa, u, out=gd)
+        gd += qb  # g . d
+        np.multiply(wz, wz, out=s2)
+        if np.ndim(ia) == 0:
+            np.multiply(s2, ib * ib - ia * ia, out=g2)
+            g2 += ia * ia
+            s2 *= ib * ib
+        else:
+            np.multiply(ib, ib, out=t)
+            np.multiply(ia, ia, out=g2)
+            np.subtract(t, g2, out=c2)
+            c2 *= s2
+            g2 += c2  # |g|^2
+            s2 *= t  # g_z^2
+        s2 /= g2  # sin^2(phi)
+        np.subtract(1.0, s2, out=c2)  # cos^2(phi)
+        np.sqrt(g2, out=g2)
+        nd = np.divide(gd, g2, out=gd)  # n . d
+        np.multiply(s2, -e2, out=P)
+        P += 1.0
+        np.sqrt(P, out=P)
+        P *= a  # P = a sqrt(1 - e^2 s^2)
+        if np.ndim(h) == 0:
+            np.multiply(c2, (a + h) ** 2, out=T)
+            T += np.multiply(s2, (b + h) ** 2, out=t)
+        else:
+            np.add(h, a, out=T)
+            T *= T
+            T *= c2
+            np.add(h, b, out=t)
+            t *= t
+            t *= s2
+            T += t
+        np.sqrt(T, out=T)
+        T += P
+        T += h  # T + P + h
+        np.multiply(c2, a, out=Q)
+        Q += np.multiply(s2, b, out=t)
+        Q += P  # Q + P
+        Q *= T  # the denominator
+        delta = np.multiply(c2, s2, out=c2)
+        k = -2.0 * (a - b) ** 2
+        delta *= k * h if np.ndim(h) == 0 else np.multiply(h, k, out=T)
+        delta /= Q
+        step = np.divide(delta, nd, out=delta)
+        np.negative(step, out=step)  # Newton: -delta / (n.d)
+        h_max = float(np.max(np.abs(h)))
+        nd_min = float(np.abs(nd).min()) if nd.size else 1.0
+        # |d|^2 <= qa (a + |h|)^2 (q is d scaled by 1 / (a + h) and 1 / (b + h))
+        d2_max = float(qa.max()) * (a + h_max) ** 2 if qa.size else 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = d2_max**1.5 * (1.4e-6 * h_max) ** 2 / (2.0 * (b - h_max) * nd_min**3)
+        if bound <= 1e-11:
+            u += step
+            return np.zeros(u.shape, dtype=bool)
+        d2 = T
+        np.multiply(dx, dx, out=d2)
+        d2 += np.multiply(dy, dy, out=t)
+        d2 += np.multiply(dz, dz, out=t)
+        curv = np.multiply(nd, nd, out=s2)
+        np.subtract(d2, curv, out=curv)
+        P += h
+        curv /= P  # h'' along the ray
+        curv /= nd
+        curv *= step
+        curv *= step
+        curv *= 0.5  # h'' step^2 / (2 h')
+        step -= curv
+        u += step
+        np.abs(curv, out=curv)
+        np.sqrt(d2, out=d2)
+        curv *= d2
+        return ~(curv <= _SECOND_ORDER_MAX_M)
 
     def _height_step(self, u, p, q, d, h, ia, ib, w):
         """Move ``u`` (in place) from the raised ellipsoid onto the surface at height h;

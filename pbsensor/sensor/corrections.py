@@ -328,13 +328,13 @@ class CorrectionField:
         return self.error_rad + self.slack_rad
 
     def _plan(self, zm: float, zr: float, slack: Optional[float] = None):
-        """The coefficients for heights ``z = zm + zr t`` (``|t| <= 1``): ``(K, pairs,
-        Cm)`` with ``Cm`` of shape ``(2 (K + 1), len(pairs))``, every coefficient whose
-        share of the bound is not needed dropped: the smallest ones first while their
-        sum stays below :attr:`slack_rad` (``|t^k x^i y^j| <= 1`` in the box, so that
-        is a bound), then the monomial pairs and powers left without coefficients.
-        ``slack`` (rad): another budget for the dropped coefficients (a coarser plan,
-        bound ``error_rad + slack``)."""
+        """The polynomial for heights ``z = zm + zr t`` (``|t| <= 1``): ``(K, mono,
+        Cm)``, the monomials ``x^i y^j t^k`` (``mono``, without the constant) and their
+        coefficients ``Cm`` (2, len(mono) + 1; the constant last), every coefficient
+        whose share of the bound is not needed dropped: the smallest ones first while
+        their sum stays below :attr:`slack_rad` (``|t^k x^i y^j| <= 1`` in the box, so
+        that is a bound).  ``slack`` (rad): another budget for the dropped coefficients
+        (a coarser polynomial, bound ``error_rad + slack``)."""
         slack = self.slack_rad if slack is None else float(slack)
         key = (zm, zr, slack)
         plan = self._plans.get(key)
@@ -351,78 +351,118 @@ class CorrectionField:
         order = np.argsort(flat, kind="stable")
         drop = order[np.cumsum(flat[order]) <= slack]
         Ct.reshape(-1)[drop] = 0.0
-        used_k = np.flatnonzero(np.abs(Ct).sum(axis=(0, 2)) > 0)
-        Kt = int(used_k.max()) if used_k.size else 0
-        used_p = np.flatnonzero(np.abs(Ct).sum(axis=(0, 1)) > 0)
-        if used_p.size == 0:
-            used_p = np.array([0])
-        pairs = [self._pairs[q] for q in used_p]
-        Cm = np.ascontiguousarray(Ct[:, : Kt + 1][:, :, used_p].reshape(2 * (Kt + 1), -1))
-        plan = (Kt, pairs, Cm)
+        used = np.abs(Ct).sum(axis=0) > 0  # (K + 1, P)
+        mono = [
+            (i, j, k)
+            for q, (i, j) in enumerate(self._pairs)
+            for k in range(K + 1)
+            if used[k, q] and (i, j, k) != (0, 0, 0)
+        ]
+        pos = {p: q for q, p in enumerate(self._pairs)}
+        Cm = np.zeros((2, len(mono) + 1))
+        for m, (i, j, k) in enumerate(mono):
+            Cm[:, m] = Ct[:, k, pos[(i, j)]]
+        if (0, 0) in pos:
+            Cm[:, -1] = Ct[:, 0, pos[(0, 0)]]
+        Kt = max([k for _, _, k in mono] + [0])
+        # the monomials evaluate_into forms on the way (powers, pairs): the rows it needs
+        seen = set(mono)
+        stack = list(mono)
+        while stack:
+            i, j, k = stack.pop()
+            if k and (i or j):
+                deps = [(i, j, 0), (0, 0, k)]
+            elif k > 1:
+                deps = [(0, 0, k - 1), (0, 0, 1)]
+            elif i and j:
+                deps = [(i, 0, 0), (0, j, 0)]
+            elif j > 1:
+                deps = [(0, j - 1, 0), (0, 1, 0)]
+            elif i > 1:
+                deps = [(i - 1, 0, 0), (1, 0, 0)]
+            else:
+                deps = []
+            for dep in deps:
+                if dep not in seen:
+                    seen.add(dep)
+                    stack.append(dep)
+        plan = (Kt, mono, Cm, 3 + len(seen) + 2)
         if len(self._plans) > 64:
             self._plans.clear()
         self._plans[key] = plan
         return plan
 
-    def work_rows(self) -> int:
-        """Rows of the ``work`` array :meth:`evaluate_into` needs (at most)."""
-        return 4 + len(self._pairs) + 2 * (self._kmax + 1) + 2 * 8
-
-    def evaluate_into(self, rows, cols, h, out_a, out_b, work, *, slack=None):
+    def evaluate_into(self, rows, cols, h, out_a, out_b, work, *, slack=None, h_range=None):
         """``(da, db)`` of 1-D points of the box into ``out_a``, ``out_b`` (the same
         reduction of the height polynomials as :meth:`__call__`), in the scratch
-        ``work`` (a 2-D array of at least :meth:`work_rows` rows of the points'
-        length); ``h`` an array like ``rows`` or a scalar.  ``slack`` (rad, default
-        :attr:`slack_rad`): what the dropped coefficients may sum to (a larger one
-        gives a cheaper, coarser evaluation: error up to ``error_rad + slack``)."""
-        n = rows.shape[0]
-        W = work[:, :n]
-        x, y, z, t = W[0], W[1], W[2], W[3]
-        np.subtract(rows, self._mid[0], out=x)
-        x *= self._inv[0]
-        np.subtract(cols, self._mid[1], out=y)
-        y *= self._inv[1]
+        ``work(k)`` (a callable giving ``k`` rows of the points' length); ``h``
+        an array like ``rows`` or a scalar, ``h_range`` its (min, max) if known.
+        ``slack`` (rad, default :attr:`slack_rad`): what the dropped coefficients may
+        sum to (a larger one gives a cheaper, coarser evaluation: error up to
+        ``error_rad + slack``).  The monomials ``x^i y^j t^k`` in use are formed once
+        each and summed in one pass (one einsum)."""
         hh = np.asarray(h, dtype=float)
-        const_h = hh.ndim == 0 or hh.size == 1 or bool(hh.min() == hh.max())
-        if const_h:
-            zm = (float(hh.flat[0]) - self._mid[2]) * self._inv[2]
-            zr = 0.0
+        if h_range is None:
+            h_range = (float(hh.min()), float(hh.max())) if hh.size else (0.0, 0.0)
+        zl = (h_range[0] - self._mid[2]) * self._inv[2]
+        zh = (h_range[1] - self._mid[2]) * self._inv[2]
+        if h_range[0] == h_range[1]:
+            zm, zr = zl, 0.0
         else:
-            np.subtract(hh, self._mid[2], out=z)
-            z *= self._inv[2]
-            zl, zh = float(z.min()), float(z.max())
             zm, zr = 0.5 * (zl + zh), 0.5 * (zh - zl)
-        K, pairs, Cm = self._plan(zm, zr, slack)
-        if K > 0:
-            z -= zm
-            z *= 1.0 / zr
-        P = len(pairs)
-        imax = max(i for i, _ in pairs)
-        jmax = max(j for _, j in pairs)
-        M = W[4 : 4 + P]
-        pw = 4 + P + Cm.shape[0]
-        xp = [None, x]
-        for _ in range(2, imax + 1):
-            xp.append(np.multiply(xp[-1], x, out=W[pw]))
-            pw += 1
-        yp = [None, y]
-        for _ in range(2, jmax + 1):
-            yp.append(np.multiply(yp[-1], y, out=W[pw]))
-            pw += 1
-        for q, (i, j) in enumerate(pairs):
-            if i and j:
-                np.multiply(xp[i], yp[j], out=M[q])
-            elif i or j:
-                np.copyto(M[q], xp[i] if i else yp[j])
+        K, mono, Cm, need = self._plan(zm, zr, slack)
+        nm = len(mono)
+        W = work(need)
+        slot = {m: 3 + q for q, m in enumerate(mono)}
+        M = W[3 : 3 + nm]
+        free = [3 + nm]
+        vals: dict = {}
+
+        def row_for(m):
+            if m in slot:
+                return W[slot[m]]
+            r = W[free[0]]
+            free[0] += 1
+            return r
+
+        def get(m):
+            v = vals.get(m)
+            if v is not None:
+                return v
+            i, j, k = m
+            o = row_for(m)
+            if m == (1, 0, 0):
+                np.subtract(rows, self._mid[0], out=o)
+                o *= self._inv[0]
+            elif m == (0, 1, 0):
+                np.subtract(cols, self._mid[1], out=o)
+                o *= self._inv[1]
+            elif m == (0, 0, 1):
+                np.subtract(hh, self._mid[2] + zm / self._inv[2], out=o)
+                o *= self._inv[2] / zr
+            elif k and (i or j):
+                np.multiply(get((i, j, 0)), get((0, 0, k)), out=o)
+            elif k:
+                np.multiply(get((0, 0, k - 1)), get((0, 0, 1)), out=o)
+            elif i and j:
+                np.multiply(get((i, 0, 0)), get((0, j, 0)), out=o)
+            elif j:
+                np.multiply(get((0, j - 1, 0)), get((0, 1, 0)), out=o)
             else:
-                M[q] = 1.0
-        Q = W[4 + P : 4 + P + Cm.shape[0]]
-        np.einsum("qp,pn->qn", Cm, M, out=Q)  # no BLAS: one pass over M
-        for o, base in ((out_a, 0), (out_b, K + 1)):
-            np.copyto(o, Q[base + K])
-            for k in range(K - 1, -1, -1):  # Horner in t
-                o *= z
-                o += Q[base + k]
+                np.multiply(get((i - 1, 0, 0)), get((1, 0, 0)), out=o)
+            vals[m] = o
+            return o
+
+        for m in mono:
+            get(m)
+        if nm:
+            Q = W[free[0] : free[0] + 2]
+            np.einsum("qp,pn->qn", Cm[:, :nm], M, out=Q)  # no BLAS: one pass over M
+            np.add(Q[0], Cm[0, nm], out=out_a)
+            np.add(Q[1], Cm[1, nm], out=out_b)
+        else:
+            out_a[...] = Cm[0, nm]
+            out_b[...] = Cm[1, nm]
         return out_a, out_b
 
     def __call__(self, rows, cols, h, *, reduce=True):
@@ -444,7 +484,7 @@ class CorrectionField:
             if hh.size > 1:
                 hh = np.broadcast_to(hh, n).ravel()
             oa, ob = np.empty(r.size), np.empty(r.size)
-            self.evaluate_into(r, c, hh, oa, ob, np.empty((self.work_rows(), r.size)))
+            self.evaluate_into(r, c, hh, oa, ob, lambda k: np.empty((k, r.size)))
             return oa.reshape(n), ob.reshape(n)
         x = (rows - self._mid[0]).ravel()
         x *= self._inv[0]

@@ -72,7 +72,7 @@ from .corrections import (
 )
 from .line_of_sight import DetectorArrayCamera, line_of_sight_from_dict
 from .line_timing import line_timing_from_dict
-from .model import _quadratic_cells, _Work
+from .model import _quadratic_cells
 from .terrain import localize_dem_option
 
 __all__ = ["ProductModel", "product_model_from_dict", "product_attitude_from_dict"]
@@ -263,6 +263,7 @@ class _Buffers:
     def __init__(self) -> None:
         self._f = np.empty((0, 0))
         self._i = np.empty(0, dtype=np.intp)
+        self._named: dict = {}
 
     def floats(self, k: int, n: int) -> np.ndarray:
         """``(k, n)`` scratch rows (each one contiguous)."""
@@ -270,6 +271,15 @@ class _Buffers:
         if F.shape[0] < k or F.shape[1] < n:
             F = np.empty((max(k, F.shape[0]), max(n, F.shape[1])))
             self._f = F
+        return F[:k, :n]
+
+    def named(self, name: str, k: int, n: int) -> np.ndarray:
+        """``(k, n)`` scratch rows of their own (apart from :meth:`floats`')."""
+        F = self._named.get(name)
+        if F is None or F.shape[0] < k or F.shape[1] < n:
+            r0, c0 = (0, 0) if F is None else F.shape
+            F = np.empty((max(k, r0), max(n, c0)))
+            self._named[name] = F
         return F[:k, :n]
 
     def ints(self, n: int) -> np.ndarray:
@@ -800,8 +810,7 @@ class ProductModel:
         if loc is None:
             return False
         f, ii = loc
-        extra = field_.work_rows() if field_ is not None else 0
-        F = buffers.floats(16 + extra, n)
+        F = buffers.floats(16, n)
         tmp = F[1]
         S, EX, EY, D = F[2:5], F[5:8], F[8:11], F[11:14]
         A, B = F[14], F[15]
@@ -811,7 +820,7 @@ class ProductModel:
         if field_ is not None:
             a, b = F[0], F[1]  # the fractions are no longer needed
             self._ratios_into(c, a, b)
-            field_.evaluate_into(r, c, h, A, B, F[16:])
+            field_.evaluate_into(r, c, h, A, B, lambda k: buffers.named("field", k, n))
             # (T_a, T_b)(row) are in the boresight column
             A += a
             B += b
@@ -1094,7 +1103,7 @@ class ProductModel:
         lo_cell, hi_cell = max(c_lo, 0), min(c_hi, tab.n_cells - 1)
         if hi_cell < lo_cell:
             return False
-        F = buffers.floats(44 + (field_.work_rows() if field_ is not None else 0), n)
+        F = buffers.floats(44, n)
         X, UP = F[0:3], F[3:6]
         if near is not None:
             earth.to_cartesian_near(
@@ -1143,7 +1152,9 @@ class ProductModel:
         TA, TB = F[31:34], F[34:37]
         fc, hc = F[37], F[38]
         na, nb = F[39], F[40]
-        fw = F[44:]
+
+        def fw(k):
+            return buffers.named("field", k, n)
 
         def target_quadratic(offset):
             """H_k = Gx_k - (a0 + offset) Gz_k (offset None: a0)."""
