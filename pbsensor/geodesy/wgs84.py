@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..enums import Status
-from ._near import MAX_OFFSET_RAD, atan_small, sincos_small, small
+from ._near import MAX_OFFSET_RAD, atan_small_upto, max_abs, sincos_small_upto
 from .sphere import enu_basis
 
 __all__ = ["WGS84Earth", "geodetic_from_cartesian", "popescu_latitude_deg"]
@@ -687,9 +687,10 @@ class WGS84Earth:
         if not (a.size == 0 or a.min() > 0):
             return self.surface_lonlat_deg(X, h, out=out)
         b /= a
-        if not small(b):
+        tmax = max_abs(b)
+        if not tmax <= MAX_OFFSET_RAD:
             return self.surface_lonlat_deg(X, h, out=out)
-        atan_small(b, lon, u)
+        atan_small_upto(b, lon, u, tmax)
         lon *= _DEG
         lon += lon0_deg
         A, B, e2 = self.semi_major_axis_m, self.semi_minor_axis_m, self.e2
@@ -728,11 +729,13 @@ class WGS84Earth:
         np.multiply(b, s1, out=rho)
         lat -= rho
         ok = u.size == 0 or u.min() > 0
+        tmax = 0.0
         if ok:
             np.divide(lat, u, out=a)
-            ok = small(a)
+            tmax = max_abs(a)
+            ok = tmax <= MAX_OFFSET_RAD
         if ok:
-            atan_small(a, lat, u)
+            atan_small_upto(a, lat, u, tmax)
             lat *= _DEG
             lat += lat0_deg
         else:  # far or NaN: the angle of the turned (den, num) itself
@@ -755,10 +758,11 @@ class WGS84Earth:
         dx *= _RAD
         np.subtract(lat_deg, lat0_deg, out=dy)
         dy *= _RAD
-        if not (small(dx) and small(dy)):
+        xmax, ymax = max_abs(dx), max_abs(dy)
+        if not (xmax <= MAX_OFFSET_RAD and ymax <= MAX_OFFSET_RAD):
             return self.to_cartesian(lon_deg, lat_deg, h, out=out, normal_out=normal_out)
-        sincos_small(dx, sx, cx, u)
-        sincos_small(dy, sy, cy, u)
+        sincos_small_upto(dx, sx, cx, u, xmax)
+        sincos_small_upto(dy, sy, cy, u, ymax)
         l0, p0 = math.radians(lon0_deg), math.radians(lat0_deg)
         c0, s0, c1, s1 = math.cos(l0), math.sin(l0), math.cos(p0), math.sin(p0)
         cos_lat, sin_lat, cos_lon, sin_lon = dy, dx, cy, sy

@@ -108,7 +108,7 @@ _FIELD_H_M = (-1000.0, 10000.0)
 _FIELD_MARGIN = 0.05
 _FIELD_TOL_PX = 1e-5
 _FIELD_DEGREES = ((2, 2, 4), (3, 3, 6), (4, 4, 8))
-_COARSE_FIELD_PX = 1e-4  # the term budget of project's first pass with the field
+_COARSE_FIELD_PX = 1e-3  # the term budget of project's first pass with the field
 
 
 class _Table:
@@ -1021,10 +1021,22 @@ class ProductModel:
                 )
                 if rest is None:
                     return
-                if rest is not False:  # the points the fast path left: the general one
-                    k = rest
+                if rest is not False:
+                    # the points the fast path left: again from the row of their root
+                    # (most lie in the next cell), then the general path
+                    k, rg, cg = rest
                     ro, co, so = np.empty(k.size), np.empty(k.size), np.empty(k.size, np.int8)
-                    self._project_chunk(lon[k], lat[k], h[k], ro, co, so, tol_px, max_iter)
+                    sub = (lon[k], lat[k], h[k])
+                    again = self._project_fast(
+                        *sub, ro, co, so, field_, _Buffers(), tol_px, guess=(rg, cg)
+                    )
+                    if again is not None:
+                        j = again[0]
+                        r2, c2, s2 = np.empty(j.size), np.empty(j.size), np.empty(j.size, np.int8)
+                        self._project_chunk(
+                            sub[0][j], sub[1][j], sub[2][j], r2, c2, s2, tol_px, max_iter
+                        )
+                        ro[j], co[j], so[j] = r2, c2, s2
                     row_out[k], col_out[k], st_out[k] = ro, co, so
                     return
         tab = self.table
@@ -1082,15 +1094,19 @@ class ProductModel:
         col_out[:] = col
         st_out[:] = st
 
-    def _project_fast(self, lon, lat, h, row_out, col_out, st_out, field_, buffers, tol_px):
+    def _project_fast(
+        self, lon, lat, h, row_out, col_out, st_out, field_, buffers, tol_px, guess=None
+    ):
         """:meth:`_project_chunk` in scratch buffers for a camera of constant
         along-ratio on WGS84, with the tabulated corrections or none: the root of the
         first guess's cell (:meth:`_solve_cells`' closed form), then with the field the
         offsets at that point and one Newton step on the same quadratic (the second pass
         of :meth:`_project_field`).  Returns None when every point is done, else the
         indices of the points to hand to the general path (whose root lies in another
-        cell, which leave the field's box or need more passes), or False (nothing
-        written) when the fast path does not apply."""
+        cell, which leave the field's box or need more passes) with better first
+        guesses of their rows and columns, or False (nothing written) when the fast
+        path does not apply.  ``guess``: the first guesses (rows, columns) to start
+        from instead of :attr:`initial_projection`'s."""
         cam = self.camera
         if not (cam.along_is_constant and isinstance(self.earth, WGS84Earth)):
             return False
@@ -1112,7 +1128,11 @@ class ProductModel:
         else:
             earth.to_cartesian(lon, lat, h, out=X, normal_out=UP)
         r0, c0 = F[6], F[7]
-        p0.row_col_into(lon, lat, h, r0, c0, list(F[8:13]))
+        if guess is None:
+            p0.row_col_into(lon, lat, h, r0, c0, list(F[8:13]))
+        else:
+            np.copyto(r0, guess[0])
+            np.copyto(c0, guess[1])
         # the first guess's cell (clipped to the valid cells) and fraction
         f0 = F[8]
         ii = buffers.ints(n)
@@ -1238,6 +1258,11 @@ class ProductModel:
                 f1[no_root] = -H0[no_root] / H1[no_root]
         eps = (1e-3 * tol_px) * tab.inv_size_of(ii)
         bad = ~((f1 >= -eps) & (f1 <= 1.0 + eps))  # another cell (or NaN): general path
+        miss = np.flatnonzero(bad)
+        if miss.size:  # the row of the root there: the next guess
+            with np.errstate(invalid="ignore"):
+                rg = tab.row(ii[miss], f1[miss])
+            rg = np.where(np.isfinite(rg), rg, r0[miss])
         np.clip(f1, 0.0, 1.0, out=f1)
         at(Gy, f1, gy)
         at(Gz, f1, gz)
@@ -1300,7 +1325,12 @@ class ProductModel:
             col_out[st != 0] = np.nan
         st_out[:] = st
         if bad.any():
-            return np.flatnonzero(bad)
+            k = np.flatnonzero(bad)
+            rows_k = row_out[k].copy()
+            if miss.size:
+                rows_k[np.searchsorted(k, miss)] = rg
+            rows_k = np.where(np.isfinite(rows_k), rows_k, r0[k])
+            return k, rows_k, c0[k].copy()
         return None
 
     def _project_field(self, X, h, i, f, C, a0, tol_px, max_iter, field_, c0):
