@@ -456,11 +456,13 @@ class WGS84Earth:
         delta /= Q
         step = np.divide(delta, nd, out=delta)
         np.negative(step, out=step)  # Newton: -delta / (n.d)
-        h_max = float(np.max(np.abs(h)))
-        nd_min = float(np.abs(nd).min()) if nd.size else 1.0
+        h_max = float(abs(h)) if np.ndim(h) == 0 else max(float(h.max()), -float(h.min()))
+        nd_lo, nd_hi = (float(nd.min()), float(nd.max())) if nd.size else (1.0, 1.0)
+        nd_min = -nd_hi if nd_hi < 0 else (nd_lo if nd_lo > 0 else 0.0)
         # |d|^2 <= qa (a + |h|)^2 (q is d scaled by 1 / (a + h) and 1 / (b + h))
         d2_max = float(qa.max()) * (a + h_max) ** 2 if qa.size else 0.0
-        with np.errstate(divide="ignore", invalid="ignore"):
+        bound = np.inf  # (grazing rays, NaN: the per-point term)
+        if nd_min > 0 and h_max < b:
             bound = d2_max**1.5 * (1.4e-6 * h_max) ** 2 / (2.0 * (b - h_max) * nd_min**3)
         if bound <= 1e-11:
             u += step

@@ -61,6 +61,7 @@ __all__ = [
 LIGHT_SPEED_M_S = 299792458.0
 EARTH_ROTATION_RAD_S = 2.0 * np.pi / 86164.0905
 _P2_BASE = 0.8540
+_FIELD_BLOCK = 1 << 14  # points per block of CorrectionField.evaluate_into
 
 
 def ground_factor(h_km):
@@ -411,8 +412,30 @@ class CorrectionField:
         else:
             zm, zr = 0.5 * (zl + zh), 0.5 * (zh - zl)
         K, mono, Cm, need = self._plan(zm, zr, slack)
+        n = rows.shape[0]
+        block = _FIELD_BLOCK
+        if n > block:  # blocks whose monomials stay in the cache
+            W = work(need)
+            for lo in range(0, n, block):
+                sl = slice(lo, min(n, lo + block))
+                self._evaluate_block(
+                    rows[sl],
+                    cols[sl],
+                    hh if hh.ndim == 0 else hh[sl],
+                    out_a[sl],
+                    out_b[sl],
+                    W[:, : sl.stop - sl.start],
+                    zm,
+                    zr,
+                    mono,
+                    Cm,
+                )
+            return out_a, out_b
+        self._evaluate_block(rows, cols, hh, out_a, out_b, work(need), zm, zr, mono, Cm)
+        return out_a, out_b
+
+    def _evaluate_block(self, rows, cols, hh, out_a, out_b, W, zm, zr, mono, Cm):
         nm = len(mono)
-        W = work(need)
         slot = {m: 3 + q for q, m in enumerate(mono)}
         M = W[3 : 3 + nm]
         free = [3 + nm]
@@ -463,7 +486,6 @@ class CorrectionField:
         else:
             out_a[...] = Cm[0, nm]
             out_b[...] = Cm[1, nm]
-        return out_a, out_b
 
     def __call__(self, rows, cols, h, *, reduce=True):
         """``(da, db)`` at points of the box (rad, arrays like ``rows``).

@@ -99,6 +99,7 @@ _LOC_COR = _LOC + _COR  # what a corrected localize needs
 _COR_IN_ALL = [0, 1, 2, 15, 16, 17, 18, 19, 20]  # S, V, H, R_loc, p2
 
 _CHUNK = 1 << 16
+_LOCALIZE_CHUNK = 1 << 16  # (the same: fewer chunks, less Python overhead)
 _POS_TOL_M = 1e-6
 _DIR_TOL = 1e-12
 _MIN_STEP = 0.5  # rows: cells never shorter (unless between two breakpoints)
@@ -288,12 +289,14 @@ class _Buffers:
         return self._i[:n]
 
 
-def _run_warm(kernel, n, workers, scratch=lambda: None):
+def _run_warm(kernel, n, workers, scratch=lambda: None, chunk=None):
     """``kernel`` over the chunks of ``range(n)``: the first chunk alone (it builds the
     model's lazily cached tables: row table, correction field, first guess), then the
     others on the thread pool (:func:`pbsensor._parallel.run_chunks`); ``scratch()``
-    makes a thread's buffers (once per thread)."""
-    first = min(n, _CHUNK)
+    makes a thread's buffers (once per thread); ``chunk``: points per chunk
+    (default ``_CHUNK``)."""
+    chunk = _CHUNK if chunk is None else chunk
+    first = min(n, chunk)
     buf = None
     if first:
         buf = scratch()
@@ -305,10 +308,10 @@ def _run_warm(kernel, n, workers, scratch=lambda: None):
             kernel(slice(sl.start + first, sl.stop + first), buffers)
 
         if resolve_workers(workers) == 1:  # this thread: its buffers again
-            for lo in range(0, rest, _CHUNK):
-                shifted(slice(lo, min(rest, lo + _CHUNK)), buf)
+            for lo in range(0, rest, chunk):
+                shifted(slice(lo, min(rest, lo + chunk)), buf)
         else:
-            run_chunks(shifted, rest, _CHUNK, scratch=scratch, workers=workers)
+            run_chunks(shifted, rest, chunk, scratch=scratch, workers=workers)
 
 
 @dataclass(frozen=True)
@@ -668,7 +671,7 @@ class ProductModel:
         def kernel(sl, buffers):
             self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl], buffers)
 
-        _run_warm(kernel, n, workers, _Buffers)
+        _run_warm(kernel, n, workers, _Buffers, _LOCALIZE_CHUNK)
         return finish((lon, lat), status, shape, scalar, return_status, errcheck, "localize")
 
     @staticmethod
@@ -686,13 +689,16 @@ class ProductModel:
             st_out[good] = st
 
     def _localize_chunk(self, r, c, h, lon_out, lat_out, st_out, buffers=None):
+        field_ = self.correction_field if self.corrections.any else None
+        if (field_ is not None or not self.corrections.any) and buffers is not None and r.size:
+            # the extremes: the finiteness check and every range test of the fast path
+            ext = (r.min(), r.max(), c.min(), c.max(), h.min(), h.max())
+            if max(abs(v) for v in ext) < 1e300:  # (False for NaN)
+                if self._localize_fast(r, c, h, lon_out, lat_out, st_out, field_, buffers, ext):
+                    return
         if not np.isfinite(r.sum() + c.sum() + h.sum()):
             self._finite_subset(self._localize_chunk, (r, c, h), (lon_out, lat_out), st_out)
             return
-        field_ = self.correction_field if self.corrections.any else None
-        if (field_ is not None or not self.corrections.any) and buffers is not None:
-            if self._localize_fast(r, c, h, lon_out, lat_out, st_out, field_, buffers):
-                return
         if self.corrections.any and field_ is None:
             vals = self._interp(r, _LOC_COR)
             d = self._directions(vals, c, h, cor=12)
@@ -798,18 +804,42 @@ class ProductModel:
             self._cache["near"] = (float(lon), float(lat))
         return self._cache["near"]
 
-    def _localize_fast(self, r, c, h, lon_out, lat_out, st_out, field_, buffers):
+    def _localize_fast(self, r, c, h, lon_out, lat_out, st_out, field_, buffers, ext):
         """:meth:`_localize_chunk` in scratch buffers for the usual case: every row in
         the row table and (with the tabulated corrections) every point in the field's
-        box; False (nothing written) otherwise."""
+        box; False (nothing written) otherwise.  ``ext``: the extremes of ``r``, ``c``,
+        ``h`` (finite)."""
         n = r.size
-        if field_ is not None and not field_.all_inside(r, c, h):
-            return False
+        rmin, rmax, cmin, cmax, hmin, hmax = (float(v) for v in ext)
+        if field_ is not None:
+            (r0, r1), (c0, c1), (h0, h1) = field_.box
+            if not (r0 <= rmin and rmax <= r1 and c0 <= cmin and cmax <= c1):
+                return False
+            if not (h0 <= hmin and hmax <= h1):
+                return False
         near = self._near_reference()
-        loc = self._locate_into(r, buffers, n)
-        if loc is None:
-            return False
-        f, ii = loc
+        tab = self.table
+        if tab.uniform:
+            # (r - lo) / step is monotone in r: the extremes' cells bound every cell
+            if not (
+                np.floor((rmin - tab.lo) * tab.inv_step) >= 0
+                and np.floor((rmax - tab.lo) * tab.inv_step) < tab.n_cells
+            ):
+                return False
+            F = buffers.floats(2, n)
+            f = F[0]
+            np.subtract(r, tab.lo, out=f)
+            f *= tab.inv_step
+            np.floor(f, out=F[1])
+            ii = buffers.ints(n)
+            np.copyto(ii, F[1], casting="unsafe")
+            f -= F[1]
+        else:
+            loc = self._locate_into(r, buffers, n)
+            if loc is None:
+                return False
+            f, ii = loc
+        hk = hmin if hmin == hmax else h  # one height: a scalar for the kernels below
         F = buffers.floats(16, n)
         tmp = F[1]
         S, EX, EY, D = F[2:5], F[5:8], F[8:11], F[11:14]
@@ -820,7 +850,9 @@ class ProductModel:
         if field_ is not None:
             a, b = F[0], F[1]  # the fractions are no longer needed
             self._ratios_into(c, a, b)
-            field_.evaluate_into(r, c, h, A, B, lambda k: buffers.named("field", k, n))
+            field_.evaluate_into(
+                r, c, hk, A, B, lambda k: buffers.named("field", k, n), h_range=(hmin, hmax)
+            )
             # (T_a, T_b)(row) are in the boresight column
             A += a
             B += b
@@ -831,21 +863,21 @@ class ProductModel:
             D[k] += tmp
             np.multiply(B, EY[k], out=tmp)
             D[k] += tmp
-        X, st = self.earth.intersect(S, D, h, out=S)
+        X, st = self.earth.intersect(S, D, hk, out=S)
         if near is not None:
             self.earth.surface_lonlat_deg_near(
-                X, h, near[0], near[1], out=(lon_out, lat_out), work=list(F[5:9])
+                X, hk, near[0], near[1], out=(lon_out, lat_out), work=list(F[5:9])
             )
         else:
-            self.earth.surface_lonlat_deg(X, h, out=(lon_out, lat_out))
-        if st.any() or not np.isfinite(lon_out).all():
+            self.earth.surface_lonlat_deg(X, hk, out=(lon_out, lat_out))
+        if st.any() or not np.isfinite(lon_out.sum()):
             st[~np.isfinite(lon_out) & (st == 0)] = Status.MISSED_EARTH
             self._flag_out_of_range(r, st)
             lon_out[st != 0] = np.nan
             lat_out[st != 0] = np.nan
         else:
             v0, v1 = self.valid_rows
-            if r.min() < v0 or r.max() > v1:
+            if rmin < v0 or rmax > v1:
                 self._flag_out_of_range(r, st)
                 lon_out[st != 0] = np.nan
                 lat_out[st != 0] = np.nan
