@@ -281,7 +281,7 @@ class WGS84Earth:
             u = (-qb - np.sqrt(disc)) / qa
         return u, disc
 
-    def intersect(self, S, d, h, *, out=None, work=None):
+    def intersect(self, S, d, h, *, out=None, work=None, h_range=None):
         """First intersection of the rays ``S + u d`` (u > 0) with the surface at height h.
 
         Closed form near the surface (``|h| <= 12.5 km``): the ray meets the raised
@@ -313,6 +313,8 @@ class WGS84Earth:
             Where to write X (may be ``S`` itself).
         work : ignored
             Accepted for interface compatibility with :class:`SphericalEarth`.
+        h_range : (float, float), optional
+            ``(min, max)`` of ``h`` when the caller knows them (saves two passes).
 
         Returns
         -------
@@ -337,7 +339,10 @@ class WGS84Earth:
         shape = np.broadcast(Sx, dx).shape
         w = _scratch(22, shape)
         hh = np.asarray(h, dtype=float)
-        uniform = hh.size == 0 or hh.ndim == 0 or bool(hh.min() == hh.max())
+        if h_range is not None and hh.size:
+            uniform = hh.ndim == 0 or h_range[0] == h_range[1]
+        else:
+            uniform = hh.size == 0 or hh.ndim == 0 or bool(hh.min() == hh.max())
         if uniform:  # scalars: no per-point divisions
             hv: Any = float(hh.flat[0]) if hh.size else 0.0
             ia: Any = 1.0 / (a + hv)
@@ -349,7 +354,10 @@ class WGS84Earth:
             np.divide(1.0, ia, out=ia)
             ib = np.add(hv, b, out=w[21])
             np.divide(1.0, ib, out=ib)
-            h_max = float(np.abs(hh).max())
+            if h_range is not None:
+                h_max = max(abs(float(h_range[0])), abs(float(h_range[1])))
+            else:
+                h_max = float(np.abs(hh).max())
         # the ray where the raised ellipsoid (a + h, b + h) is the unit sphere
         px, py, pz = (np.multiply(v, s, out=o) for v, s, o in zip((Sx, Sy, Sz), (ia, ia, ib), w))
         qx, qy, qz = (
@@ -380,7 +388,17 @@ class WGS84Earth:
         if h_max > 0.0:
             if h_max <= _ONE_STEP_H_M:
                 far = self._height_step_near(
-                    u, (px, py, pz), (qx, qy, qz), (dx, dy, dz), hv, ia, ib, qa, qb, w[11:20]
+                    u,
+                    (px, py, pz),
+                    (qx, qy, qz),
+                    (dx, dy, dz),
+                    hv,
+                    ia,
+                    ib,
+                    qa,
+                    qb,
+                    w[11:20],
+                    h_max,
                 )
             else:
                 far = np.ones(shape, dtype=bool)
@@ -397,7 +415,7 @@ class WGS84Earth:
             np.add(Sk, t, out=ok)
         return out, status
 
-    def _height_step_near(self, u, p, q, d, h, ia, ib, qa, qb, w):
+    def _height_step_near(self, u, p, q, d, h, ia, ib, qa, qb, w, h_max):
         """:meth:`_height_step` in fewer operations: on the raised ellipsoid the scaled
         point ``w`` is a unit vector, so ``|g|^2 = ia^2 + w_z^2 (ib^2 - ia^2)`` and
         ``g . d = w . q = qb + u qa`` (``qa``, ``qb``: the quadratic's coefficients)
@@ -456,7 +474,6 @@ class WGS84Earth:
         delta /= Q
         step = np.divide(delta, nd, out=delta)
         np.negative(step, out=step)  # Newton: -delta / (n.d)
-        h_max = float(abs(h)) if np.ndim(h) == 0 else max(float(h.max()), -float(h.min()))
         nd_lo, nd_hi = (float(nd.min()), float(nd.max())) if nd.size else (1.0, 1.0)
         nd_min = -nd_hi if nd_hi < 0 else (nd_lo if nd_lo > 0 else 0.0)
         # |d|^2 <= qa (a + |h|)^2 (q is d scaled by 1 / (a + h) and 1 / (b + h))
@@ -655,7 +672,7 @@ class WGS84Earth:
             np.multiply(num, _DEG, out=lat)
         return out
 
-    def surface_lonlat_deg_near(self, X, h, lon0_deg, lat0_deg, *, out, work):
+    def surface_lonlat_deg_near(self, X, h, lon0_deg, lat0_deg, *, out, work, h_absmax=None):
         """:meth:`surface_lonlat_deg` of 1-D points near (``lon0_deg``, ``lat0_deg``):
         the same relations, the two arctangents replaced by short series of the angles
         from the reference (:mod:`pbsensor.geodesy._near`): ``(x, y)`` turned by
@@ -663,11 +680,14 @@ class WGS84Earth:
         of ``tan(lat)`` in :meth:`surface_lonlat_deg`) turned by ``-lat0`` the latitude
         offset.  The same values to ~1e-14 degree; the direct formula when a point is
         more than ~2.9 degrees away (or NaN) or ``|h| > 120 km``.  ``work``: four arrays
-        like ``X[0]``."""
+        like ``X[0]``; ``h_absmax``: ``max |h|`` if known."""
         lon, lat = out
         a, b, rho, u = work
         hh = np.asarray(h, dtype=float)
-        h_max = float(np.abs(hh).max()) if hh.size else 0.0
+        if h_absmax is not None:
+            h_max = float(h_absmax)
+        else:
+            h_max = float(np.abs(hh).max()) if hh.size else 0.0
         if not (
             abs(lon0_deg) < 180.0 - 2.0 * math.degrees(MAX_OFFSET_RAD)
             and h_max <= _ONE_FIXED_POINT_H_M

@@ -863,8 +863,21 @@ class ProductModel:
             D[k] += tmp
             np.multiply(B, EY[k], out=tmp)
             D[k] += tmp
-        X, st = self.earth.intersect(S, D, hk, out=S)
-        if near is not None:
+        if isinstance(self.earth, WGS84Earth):
+            X, st = self.earth.intersect(S, D, hk, out=S, h_range=(hmin, hmax))
+        else:
+            X, st = self.earth.intersect(S, D, hk, out=S)
+        if near is not None and isinstance(self.earth, WGS84Earth):
+            self.earth.surface_lonlat_deg_near(
+                X,
+                hk,
+                near[0],
+                near[1],
+                out=(lon_out, lat_out),
+                work=list(F[5:9]),
+                h_absmax=max(abs(hmin), abs(hmax)),
+            )
+        elif near is not None:
             self.earth.surface_lonlat_deg_near(
                 X, hk, near[0], near[1], out=(lon_out, lat_out), work=list(F[5:9])
             )
