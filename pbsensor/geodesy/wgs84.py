@@ -450,22 +450,16 @@ class WGS84Earth:
         P += 1.0
         np.sqrt(P, out=P)
         P *= a  # P = a sqrt(1 - e^2 s^2)
-        if np.ndim(h) == 0:
-            np.multiply(c2, (a + h) ** 2, out=T)
-            T += np.multiply(s2, (b + h) ** 2, out=t)
-        else:
-            np.add(h, a, out=T)
-            T *= T
-            T *= c2
-            np.add(h, b, out=t)
-            t *= t
-            t *= s2
-            T += t
-        np.sqrt(T, out=T)
-        T += P
-        T += h  # T + P + h
         np.multiply(c2, a, out=Q)
-        Q += np.multiply(s2, b, out=t)
+        Q += np.multiply(s2, b, out=t)  # a c^2 + b s^2
+        # T = sqrt(P^2 + 2 h Q + h^2) = P + h Q / P + h^2 (P^2 - Q^2) / (2 P^3) + ...,
+        # and (P^2 - Q^2) / (2 P^3) < 2.3e-13 / m: dropped, T is off by < 4e-5 m at
+        # 12.5 km, the denominator below by < 3e-12 (relative), delta by < 1e-13 m
+        np.divide(Q, P, out=T)
+        T *= h
+        T += h
+        T += P
+        T += P  # T + P + h
         Q += P  # Q + P
         Q *= T  # the denominator
         delta = np.multiply(c2, s2, out=c2)

@@ -848,14 +848,22 @@ class ProductModel:
             ii, f, _S + _EX + _EY + (_EZ if field_ is None else _EZT), list(F[2:14]), tmp
         )
         if field_ is not None:
-            a, b = F[0], F[1]  # the fractions are no longer needed
-            self._ratios_into(c, a, b)
             field_.evaluate_into(
                 r, c, hk, A, B, lambda k: buffers.named("field", k, n), h_range=(hmin, hmax)
             )
             # (T_a, T_b)(row) are in the boresight column
-            A += a
-            B += b
+            cam = self.camera
+            if isinstance(cam, DetectorArrayCamera):
+                a0, b0, b1 = cam._ab
+                A += a0
+                np.multiply(c, b1, out=tmp)
+                tmp += b0
+                B += tmp
+            else:
+                a, b = F[0], F[1]  # the fractions are no longer needed
+                self._ratios_into(c, a, b)
+                A += a
+                B += b
         else:
             self._ratios_into(c, A, B)
         for k in range(3):  # d = e_z + a e_along + b e_across
@@ -1319,19 +1327,23 @@ class ProductModel:
             offsets(f1, row_of(f1, rows), cols, na, nb)
             # the second pass: the point moves by the change of the offsets (px)
             unit = 1.0 / self.pixel_angle_rad
-            np.subtract(na, da, out=tmp)
-            np.abs(tmp, out=tmp)
+            dd = F[41]
+            np.subtract(na, da, out=dd)
+            np.abs(dd, out=tmp)
             np.subtract(nb, db, out=tmp2)
             np.abs(tmp2, out=tmp2)
             np.maximum(tmp, tmp2, out=tmp)
             tmp *= (unit * field_.lipschitz_max + unit * self._t_slope()) * unit
             bad |= ~(tmp < 0.1 * tol_px)  # not done after this pass
-            # one Newton step on the cell's quadratic for the new target
-            target_quadratic(na)
-            at((H0, H1, H2), f1, tmp)  # H(f)
+            # one Newton step on the cell's quadratic for the new target a0 + na:
+            # H_new(f) = H(f) - (na - da) Gz(f), and its slope is H's to ~1e-9
+            # (relative; the step is < 1e-3 px: 1e-12 px)
+            at((H0, H1, H2), f1, tmp)  # H(f1)
+            dd *= gz
+            tmp -= dd
             np.multiply(H2, f1, out=tmp2)
             tmp2 *= 2.0
-            tmp2 += H1  # H'(f)
+            tmp2 += H1  # H'(f1)
             with np.errstate(invalid="ignore", divide="ignore"):
                 tmp /= tmp2
             f = fc
