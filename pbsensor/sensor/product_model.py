@@ -56,7 +56,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._batch import finish, flatten
-from .._parallel import resolve_workers, run_chunks
+from .._parallel import run_chunks
 from ..attitude.orbital_ypr import OrbitalYawPitchRoll, orbital_ypr_from_dict
 from ..attitude.polynomial import PolynomialAttitude
 from ..attitude.quaternion import quaternion_attitude_from_dict
@@ -99,7 +99,6 @@ _LOC_COR = _LOC + _COR  # what a corrected localize needs
 _COR_IN_ALL = [0, 1, 2, 15, 16, 17, 18, 19, 20]  # S, V, H, R_loc, p2
 
 _CHUNK = 1 << 16
-_LOCALIZE_CHUNK = 1 << 16  # (the same: fewer chunks, less Python overhead)
 _POS_TOL_M = 1e-6
 _DIR_TOL = 1e-12
 _MIN_STEP = 0.5  # rows: cells never shorter (unless between two breakpoints)
@@ -287,31 +286,6 @@ class _Buffers:
         if self._i.size < n:
             self._i = np.empty(n, dtype=np.intp)
         return self._i[:n]
-
-
-def _run_warm(kernel, n, workers, scratch=lambda: None, chunk=None):
-    """``kernel`` over the chunks of ``range(n)``: the first chunk alone (it builds the
-    model's lazily cached tables: row table, correction field, first guess), then the
-    others on the thread pool (:func:`pbsensor._parallel.run_chunks`); ``scratch()``
-    makes a thread's buffers (once per thread); ``chunk``: points per chunk
-    (default ``_CHUNK``)."""
-    chunk = _CHUNK if chunk is None else chunk
-    first = min(n, chunk)
-    buf = None
-    if first:
-        buf = scratch()
-        kernel(slice(0, first), buf)
-    rest = n - first
-    if rest > 0:
-
-        def shifted(sl, buffers):
-            kernel(slice(sl.start + first, sl.stop + first), buffers)
-
-        if resolve_workers(workers) == 1:  # this thread: its buffers again
-            for lo in range(0, rest, chunk):
-                shifted(slice(lo, min(rest, lo + chunk)), buf)
-        else:
-            run_chunks(shifted, rest, chunk, scratch=scratch, workers=workers)
 
 
 @dataclass(frozen=True)
@@ -671,7 +645,9 @@ class ProductModel:
         def kernel(sl, buffers):
             self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl], buffers)
 
-        _run_warm(kernel, n, workers, _Buffers, _LOCALIZE_CHUNK)
+        if n:
+            self._prepare()
+        run_chunks(kernel, n, _CHUNK, scratch=_Buffers, workers=workers)
         return finish((lon, lat), status, shape, scalar, return_status, errcheck, "localize")
 
     @staticmethod
@@ -735,6 +711,22 @@ class ProductModel:
                 lon_out[st != 0] = np.nan
                 lat_out[st != 0] = np.nan
         st_out[:] = st
+
+    def _prepare(self, project: bool = False) -> None:
+        """Build the lazily cached tables the chunk kernels read (row table, correction
+        field and its bounds, near reference, first guess) before the threads share
+        them."""
+        _ = self.table
+        _ = self.valid_rows
+        field_ = self.correction_field if self.corrections.any else None
+        if field_ is not None:
+            _ = field_.lipschitz_max
+            _ = self.pixel_angle_rad
+            self._t_slope()
+        self._near_reference()
+        if project:
+            _ = self.initial_projection
+            self._valid_cells()
 
     def _locate_into(self, rows, buffers, n):
         """``(f, ii)``: fractions (scratch row 0) and cells of ``rows`` in the row
@@ -939,7 +931,9 @@ class ProductModel:
                 lo_[sl], la_[sl], hh[sl], row[sl], col[sl], status[sl], tol_px, max_iter, buffers
             )
 
-        _run_warm(kernel, n, workers, _Buffers)
+        if n:
+            self._prepare(project=True)
+        run_chunks(kernel, n, _CHUNK, scratch=_Buffers, workers=workers)
         return finish((row, col), status, shape, scalar, return_status, errcheck, "project")
 
     def _valid_cells(self):
