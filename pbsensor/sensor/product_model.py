@@ -727,6 +727,7 @@ class ProductModel:
         if project:
             _ = self.initial_projection
             self._valid_cells()
+            self._s_move()
 
     def _locate_into(self, rows, buffers, n):
         """``(f, ii)``: fractions (scratch row 0) and cells of ``rows`` in the row
@@ -1305,6 +1306,35 @@ class ProductModel:
                 f1[no_root] = -H0[no_root] / H1[no_root]
         eps = (1e-3 * tol_px) * tab.inv_size_of(ii)
         bad = ~((f1 >= -eps) & (f1 <= 1.0 + eps))  # another cell (or NaN): general path
+        miss = np.flatnonzero(bad & np.isfinite(f1))
+        if miss.size:
+            # the root lies in another cell (the first guess was off by more than the
+            # cell): once more in the cell of that root, for those points only (the
+            # offsets of the first pass stay: they change by ~1e-6 px per pixel)
+            step = np.clip(np.floor(f1[miss]), -1e7, 1e7).astype(np.intp)
+            ni = np.clip(ii[miss] + step, lo_cell, hi_cell)
+            ii[miss] = ni
+            Xm = X[:, miss]
+            for ax, (ecols, qcol) in enumerate(((_EX, _QX), (_EY, _QY), (_EZ, _QZ))):
+                for k in range(3):
+                    base = k * _NCOL
+                    g = -Tm[base + qcol].take(ni)
+                    for cc in range(3):
+                        g += Tm[base + ecols[cc]].take(ni) * Xm[cc]
+                    G[ax][k][miss] = g
+            if field_ is not None:
+                for k in range(3):
+                    TA[k][miss] = Tm[k * _NCOL + _TA].take(ni)
+                    TB[k][miss] = Tm[k * _NCOL + _TB].take(ni)
+                am = a0 + da[miss]
+            else:
+                am = a0
+            Hm = [Gx[k][miss] - am * Gz[k][miss] for k in range(3)]
+            H0[miss], H1[miss], H2[miss] = Hm
+            fm = _quad_root(*Hm)
+            f1[miss] = fm
+            em = (1e-3 * tol_px) * tab.inv_size_of(ni)
+            bad[miss] = ~((fm >= -em) & (fm <= 1.0 + em))
         miss = np.flatnonzero(bad)
         if miss.size:  # the row of the root there: the next guess
             with np.errstate(invalid="ignore"):
@@ -1354,15 +1384,22 @@ class ProductModel:
         st = np.zeros(n, dtype=np.int8)
         # the ray must reach X from the camera's side: boresight component > 0, and
         # enter the surface at X (not leave it on the far side)
-        S = F[21:24]
-        self._gather_into(ii, f, _S, list(S), tmp)
+        # (X - S) . up with S at the cell's start: off by less than the cell's move
+        # of S; the points within that margin of 0 take S at their row
         facing = F[24]
-        np.subtract(X[0], S[0], out=facing)
-        facing *= UP[0]
-        for k in (1, 2):
-            np.subtract(X[k], S[k], out=tmp)
+        for k in range(3):
+            np.take(Tm[_S[k]], ii, out=tmp, mode="wrap")
+            np.subtract(X[k], tmp, out=tmp)
             tmp *= UP[k]
-            facing += tmp
+            if k == 0:
+                np.copyto(facing, tmp)
+            else:
+                facing += tmp
+        np.abs(facing, out=tmp)
+        near0 = np.flatnonzero(tmp <= self._s_move())
+        if near0.size:
+            Sx = self._interp(tab.row(ii[near0], f[near0]), _S)
+            facing[near0] = ((X[:, near0] - Sx) * UP[:, near0]).sum(axis=0)
         st[~(gz > 0)] = Status.BEHIND_SENSOR
         st[(st == 0) & (facing > 0)] = Status.OCCLUDED
         v0, v1 = self.valid_rows
@@ -1515,6 +1552,17 @@ class ProductModel:
             i[k], f[k], gy[k], gz[k], code[k] = ik, fk, yk, zk, ck
             db[k] = 0.0
         return i, f, gy, gz, code, db
+
+    def _s_move(self) -> float:
+        """An upper bound (m) on how far the camera centre moves within a row-table
+        cell (``|C1| + |C2|`` per axis), with a 1 m margin."""
+        v = self._cache.get("s_move")
+        if v is None:
+            T = self.table.T.reshape(3, _NCOL, -1)
+            m = (np.abs(T[1][list(_S)]) + np.abs(T[2][list(_S)])).max(axis=1)
+            v = float(np.sqrt((m * m).sum())) + 1.0 if self.table.n_cells else np.inf
+            self._cache["s_move"] = v
+        return v
 
     def _t_slope(self) -> float:
         """Largest ``|d(T_a, T_b)/d row|`` of the row table (rad per row)."""
@@ -1749,12 +1797,22 @@ class _InitialProjection:
             out += c[0]
             return out
 
-        for coefs, out in ((self.coefs, row_out), (self.col_coefs, col_out)):
+        def lin(c, out):  # c0 + c1 x + c2 y
+            np.multiply(x, c[1], out=out)
+            np.multiply(y, c[2], out=u)
+            out += u
+            out += c[0]
+            return out
+
+        # the row: the quadratics (it must land in the right cell of the row table);
+        # the column only feeds the first evaluation of the corrections, which change
+        # by ~1e-6 px per pixel: their linear part is enough
+        for coefs, out, ev in ((self.coefs, row_out, quad), (self.col_coefs, col_out, lin)):
             if coefs[0] is None or coefs[1] is None:
                 out[...] = self.col_c
                 continue
-            quad(coefs[0], out)
-            quad(np.asarray(coefs[1]) - np.asarray(coefs[0]), t)
+            ev(coefs[0], out)
+            ev(np.asarray(coefs[1]) - np.asarray(coefs[0]), t)
             t *= w
             out += t
 
