@@ -86,7 +86,9 @@ _QX, _QY, _QZ = 12, 13, 14
 _V = (15, 16, 17)
 _HK, _RL, _P2 = 18, 19, 20
 _TA, _TB = 21, 22  # the corrections' ratio offsets at the reference column and height
-_EZT = (23, 24, 25)  # e_z + T_a e_along + T_b e_across: the corrected boresight
+# e_z + (T_a + a0) e_along + (T_b + b0) e_across: the corrected boresight (a0, b0: the
+# ratios of a detector-array camera at column 0, 0 for the others; _ratio_offsets)
+_EZT = (23, 24, 25)
 _NCOL = 26
 _LOC = tuple(range(12))  # S, axes
 _PRJ = tuple(range(15))  # S, axes, e.S
@@ -400,12 +402,21 @@ class ProductModel:
         out[_RL] = np.sqrt((out[0:3] ** 2).sum(axis=0)) - H
         out[_P2] = np.power(0.8540, out[_HK] - 11.0)
         out[_TA] = out[_TB] = 0.0
-        out[23:26] = out[9:12]
         if self.corrections.any:
             cref = np.full(rows.size, 0.5 * (self.n_cols - 1))
             out[_TA], out[_TB] = self._offsets_of(out, cref, np.zeros(rows.size))
-            out[23:26] += out[_TA] * out[3:6] + out[_TB] * out[6:9]
+        a0, b0 = self._ratio_offsets()
+        out[23:26] = out[9:12] + (out[_TA] + a0) * out[3:6] + (out[_TB] + b0) * out[6:9]
         return out
+
+    def _ratio_offsets(self):
+        """``(a0, b0)`` folded into the row table's corrected boresight (``_EZT``): a
+        detector-array camera's ratios are ``a0`` and ``b0 + b1 col`` (so localize adds
+        ``b1 col e_across`` only); 0, 0 for the other cameras."""
+        cam = self.camera
+        if isinstance(cam, DetectorArrayCamera):
+            return float(cam._ab[0]), float(cam._ab[1])
+        return 0.0, 0.0
 
     # -- validity and the row table ------------------------------------------
     @property
@@ -688,9 +699,10 @@ class ProductModel:
                 else:
                     out = ~field_.inside(r, c, h)
                     da, db = field_(*field_.clip(r, c, h))
-                # (T_a, T_b)(row) are in the boresight column
-                a = a + da
-                b = b + db
+                # (T_a, T_b)(row) and the camera's (a0, b0) are in the boresight column
+                a0, b0 = self._ratio_offsets()
+                a = a + da - a0
+                b = b + db - b0
             d = a * vals[3:6]
             d += vals[9:12]
             d += b * vals[6:9]
@@ -837,6 +849,33 @@ class ProductModel:
         tmp = F[1]
         S, EX, EY, D = F[2:5], F[5:8], F[8:11], F[11:14]
         A, B = F[14], F[15]
+        if isinstance(self.camera, DetectorArrayCamera):
+            # d = e_z + (T_a + a0 + da) e_along + (T_b + b0 + b1 col + db) e_across, the
+            # constant ratios in the table's boresight (_EZT): d = EZT + da e_along +
+            # (b1 col + db) e_across, e_along only for da (~1e-6): linear in the cell
+            # (its quadratic term is < 1e-9: 1e-15 rad)
+            self._gather_into(ii, f, _S + _EY + _EZT, list(S) + list(EY) + list(D), tmp)
+            b1 = self.camera._ab[2]
+            if field_ is not None:
+                field_.evaluate_into(
+                    r, c, hk, A, B, lambda k: buffers.named("field", k, n), h_range=(hmin, hmax)
+                )
+                np.multiply(c, b1, out=tmp)
+                B += tmp
+                Tm = self.table.T
+                for k in range(3):
+                    np.take(Tm[_NCOL + _EX[k]], ii, out=EX[k], mode="wrap")
+                    EX[k] *= f
+                    np.take(Tm[_EX[k]], ii, out=tmp, mode="wrap")
+                    EX[k] += tmp
+                    EX[k] *= A
+                    D[k] += EX[k]
+            else:
+                np.multiply(c, b1, out=B)
+            for k in range(3):
+                np.multiply(B, EY[k], out=tmp)
+                D[k] += tmp
+            return self._localize_finish(r, hk, near, S, D, lon_out, lat_out, st_out, F, ext)
         self._gather_into(
             ii, f, _S + _EX + _EY + (_EZ if field_ is None else _EZT), list(F[2:14]), tmp
         )
@@ -864,6 +903,12 @@ class ProductModel:
             D[k] += tmp
             np.multiply(B, EY[k], out=tmp)
             D[k] += tmp
+        return self._localize_finish(r, hk, near, S, D, lon_out, lat_out, st_out, F, ext)
+
+    def _localize_finish(self, r, hk, near, S, D, lon_out, lat_out, st_out, F, ext):
+        """The rays ``S + u D`` onto the surface at the heights ``hk``: lon, lat and
+        the status (scratch rows 5-8 of ``F``); True."""
+        rmin, rmax, _, _, hmin, hmax = (float(v) for v in ext)
         if isinstance(self.earth, WGS84Earth):
             X, st = self.earth.intersect(S, D, hk, out=S, h_range=(hmin, hmax))
         else:
