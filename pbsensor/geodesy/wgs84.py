@@ -337,7 +337,7 @@ class WGS84Earth:
         Sx, Sy, Sz = (np.asarray(S[k], dtype=float) for k in range(3))
         dx, dy, dz = (np.asarray(d[k], dtype=float) for k in range(3))
         shape = np.broadcast(Sx, dx).shape
-        w = _scratch(22, shape)
+        w = _scratch(14, shape)
         hh = np.asarray(h, dtype=float)
         if h_range is not None and hh.size:
             uniform = hh.ndim == 0 or h_range[0] == h_range[1]
@@ -350,9 +350,9 @@ class WGS84Earth:
             h_max = abs(hv)
         else:
             hv = hh if hh.shape == shape else np.broadcast_to(hh, shape)
-            ia = np.add(hv, a, out=w[20])
+            ia = np.add(hv, a, out=w[12])
             np.divide(1.0, ia, out=ia)
-            ib = np.add(hv, b, out=w[21])
+            ib = np.add(hv, b, out=w[13])
             np.divide(1.0, ib, out=ib)
             if h_range is not None:
                 h_max = max(abs(float(h_range[0])), abs(float(h_range[1])))
@@ -397,7 +397,9 @@ class WGS84Earth:
                     ib,
                     qa,
                     qb,
-                    w[11:20],
+                    # rows dead by then (px, py, qx, qy, qc, t; ia, ib once squared):
+                    # fewer cold rows for the caches
+                    [w[0], w[1], w[3], w[4], w[9], w[6], w[12], w[13], w[11]],
                     h_max,
                 )
             else:
