@@ -311,8 +311,9 @@ class WGS84Earth:
             Geodetic height above the ellipsoid (m).
         out : sequence of three arrays, optional
             Where to write X (may be ``S`` itself).
-        work : ignored
-            Accepted for interface compatibility with :class:`SphericalEarth`.
+        work : sequence of arrays, optional
+            Fourteen scratch arrays like ``d[0]`` (fewer: ignored, as for
+            :class:`SphericalEarth`'s five; the kernel then uses its own).
         h_range : (float, float), optional
             ``(min, max)`` of ``h`` when the caller knows them (saves two passes).
 
@@ -337,7 +338,10 @@ class WGS84Earth:
         Sx, Sy, Sz = (np.asarray(S[k], dtype=float) for k in range(3))
         dx, dy, dz = (np.asarray(d[k], dtype=float) for k in range(3))
         shape = np.broadcast(Sx, dx).shape
-        w = _scratch(14, shape)
+        if work is not None and len(work) >= 14 and all(np.shape(x) == shape for x in work[:14]):
+            w = list(work[:14])  # the caller's rows (warm in the caches)
+        else:
+            w = _scratch(14, shape)
         hh = np.asarray(h, dtype=float)
         if h_range is not None and hh.size:
             uniform = hh.ndim == 0 or h_range[0] == h_range[1]

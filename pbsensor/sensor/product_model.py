@@ -845,7 +845,7 @@ class ProductModel:
                 return False
             f, ii = loc
         hk = hmin if hmin == hmax else h  # one height: a scalar for the kernels below
-        F = buffers.floats(16, n)
+        F = buffers.floats(20, n)
         tmp = F[1]
         S, EX, EY, D = F[2:5], F[5:8], F[8:11], F[11:14]
         A, B = F[14], F[15]
@@ -910,7 +910,9 @@ class ProductModel:
         the status (scratch rows 5-8 of ``F``); True."""
         rmin, rmax, _, _, hmin, hmax = (float(v) for v in ext)
         if isinstance(self.earth, WGS84Earth):
-            X, st = self.earth.intersect(S, D, hk, out=S, h_range=(hmin, hmax))
+            # scratch: the rows free by now (the fractions, the axes, the ratios)
+            work = [F[0], F[1]] + list(F[5:11]) + list(F[14:20])
+            X, st = self.earth.intersect(S, D, hk, out=S, h_range=(hmin, hmax), work=work)
         else:
             X, st = self.earth.intersect(S, D, hk, out=S)
         if near is not None and isinstance(self.earth, WGS84Earth):
