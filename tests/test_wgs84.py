@@ -432,3 +432,28 @@ def test_near_reference_paths_fall_back_on_nan_and_far_points():
     lo, la = E.surface_lonlat_deg(X, 300.0)
     np.testing.assert_array_equal(np.isnan(o[0]), np.isnan(lo))
     assert np.nanmax(np.abs(o[0] - lo)) < 1e-12 and np.nanmax(np.abs(o[1] - la)) < 1e-12
+
+
+@pytest.mark.parametrize("h", [0.0, 750.0, "varying", 12000.0])
+def test_intersect_sin2_feeds_the_near_latitude(h):
+    # the raised ellipsoid's normal found by the intersection gives the latitude of
+    # surface_lonlat_deg_near to the same digits as its own evaluation at X
+    rng = np.random.default_rng(5)
+    n = 5000
+    lon0, lat0 = -105.0, 40.0
+    lon = lon0 + rng.uniform(-0.2, 0.2, n)
+    lat = lat0 + rng.uniform(-0.2, 0.2, n)
+    hh = rng.uniform(-500.0, 3000.0, n) if h == "varying" else h
+    target = E.to_cartesian(lon, lat, hh)
+    S = E.to_cartesian(lon0 + 1.0, lat0 - 2.0, 700e3)[:, None] + np.zeros((3, n))
+    d = _rays_to(target, S)
+    sin2 = np.empty(n)
+    X, st, filled = E.intersect(S, d, hh, sin2_out=sin2)
+    assert not st.any() and filled == (h != 0.0)
+    work = [np.empty(n) for _ in range(4)]
+    o1 = (np.empty(n), np.empty(n))
+    E.surface_lonlat_deg_near(X, hh, lon0, lat0, out=o1, work=work)
+    o2 = (np.empty(n), np.empty(n))
+    E.surface_lonlat_deg_near(X, hh, lon0, lat0, out=o2, work=work, sin2=sin2 if filled else None)
+    assert np.abs(o2[1] - o1[1]).max() < 1e-13 and np.array_equal(o1[0], o2[0])
+    assert np.abs(o2[1] - lat).max() < 1e-9 and np.abs(o2[0] - lon).max() < 1e-9

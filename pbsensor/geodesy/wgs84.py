@@ -281,7 +281,7 @@ class WGS84Earth:
             u = (-qb - np.sqrt(disc)) / qa
         return u, disc
 
-    def intersect(self, S, d, h, *, out=None, work=None, h_range=None):
+    def intersect(self, S, d, h, *, out=None, work=None, h_range=None, sin2_out=None):
         """First intersection of the rays ``S + u d`` (u > 0) with the surface at height h.
 
         Closed form near the surface (``|h| <= 12.5 km``): the ray meets the raised
@@ -316,6 +316,11 @@ class WGS84Earth:
             :class:`SphericalEarth`'s five; the kernel then uses its own).
         h_range : (float, float), optional
             ``(min, max)`` of ``h`` when the caller knows them (saves two passes).
+        sin2_out : ndarray, optional
+            Receives ``sin^2`` of the latitude of the raised ellipsoid's normal at the
+            intersections (the one :meth:`surface_lonlat_deg` starts from, to ~1e-9
+            relative: taken 2 cm or less away) when the closed-form step ran for every
+            point; the result is then ``(X, status, filled)``.
 
         Returns
         -------
@@ -335,6 +340,7 @@ class WGS84Earth:
         (500.0, 0)
         """
         a, b = self.semi_major_axis_m, self.semi_minor_axis_m
+        filled = False  # sin2_out written
         Sx, Sy, Sz = (np.asarray(S[k], dtype=float) for k in range(3))
         dx, dy, dz = (np.asarray(d[k], dtype=float) for k in range(3))
         shape = np.broadcast(Sx, dx).shape
@@ -405,12 +411,15 @@ class WGS84Earth:
                     # fewer cold rows for the caches
                     [w[0], w[1], w[3], w[4], w[9], w[6], w[12], w[13], w[11]],
                     h_max,
+                    sin2_out,
                 )
             else:
                 far = np.ones(shape, dtype=bool)
             far &= status == 0
             if far.any():
                 self._newton(Sx, Sy, Sz, dx, dy, dz, hv, u, far, status)
+            else:
+                filled = sin2_out is not None and h_max <= _ONE_STEP_H_M
         if not u.min() > 0:
             status[(status == 0) & ~(u > 0)] = Status.BEHIND_SENSOR
             u[status != 0] = np.nan
@@ -419,9 +428,11 @@ class WGS84Earth:
         for Sk, dk, ok in ((Sx, dx, out[0]), (Sy, dy, out[1]), (Sz, dz, out[2])):
             np.multiply(dk, u, out=t)
             np.add(Sk, t, out=ok)
+        if sin2_out is not None:
+            return out, status, filled
         return out, status
 
-    def _height_step_near(self, u, p, q, d, h, ia, ib, qa, qb, w, h_max):
+    def _height_step_near(self, u, p, q, d, h, ia, ib, qa, qb, w, h_max, sin2_out=None):
         """:meth:`_height_step` in fewer operations: on the raised ellipsoid the scaled
         point ``w`` is a unit vector, so ``|g|^2 = ia^2 + w_z^2 (ib^2 - ia^2)`` and
         ``g . d = w . q = qb + u qa`` (``qa``, ``qb``: the quadratic's coefficients)
@@ -449,6 +460,8 @@ class WGS84Earth:
             g2 += c2  # |g|^2
             s2 *= t  # g_z^2
         s2 /= g2  # sin^2(phi)
+        if sin2_out is not None:
+            np.copyto(sin2_out, s2)
         np.subtract(1.0, s2, out=c2)  # cos^2(phi)
         np.sqrt(g2, out=g2)
         nd = np.divide(gd, g2, out=gd)  # n . d
@@ -672,7 +685,9 @@ class WGS84Earth:
             np.multiply(num, _DEG, out=lat)
         return out
 
-    def surface_lonlat_deg_near(self, X, h, lon0_deg, lat0_deg, *, out, work, h_absmax=None):
+    def surface_lonlat_deg_near(
+        self, X, h, lon0_deg, lat0_deg, *, out, work, h_absmax=None, sin2=None
+    ):
         """:meth:`surface_lonlat_deg` of 1-D points near (``lon0_deg``, ``lat0_deg``):
         the same relations, the two arctangents replaced by short series of the angles
         from the reference (:mod:`pbsensor.geodesy._near`): ``(x, y)`` turned by
@@ -680,7 +695,9 @@ class WGS84Earth:
         of ``tan(lat)`` in :meth:`surface_lonlat_deg`) turned by ``-lat0`` the latitude
         offset.  The same values to ~1e-14 degree; the direct formula when a point is
         more than ~2.9 degrees away (or NaN) or ``|h| > 120 km``.  ``work``: four arrays
-        like ``X[0]``; ``h_absmax``: ``max |h|`` if known."""
+        like ``X[0]``; ``h_absmax``: ``max |h|`` if known; ``sin2``: the ``sin^2`` of
+        the raised ellipsoid's normal at the points, if known (``intersect``'s
+        ``sin2_out``)."""
         lon, lat = out
         a, b, rho, u = work
         hh = np.asarray(h, dtype=float)
@@ -721,18 +738,21 @@ class WGS84Earth:
             np.multiply(z, 1.0 / (1.0 - e2), out=a)
             np.copyto(b, rho)
         else:
-            if hh.ndim == 0:
-                np.multiply(z, ((float(hh) + A) / (float(hh) + B)) ** 2, out=a)
+            if sin2 is not None:
+                np.copyto(b, sin2)  # sin^2(phi0)
             else:
-                np.add(hh, A, out=a)
-                np.add(hh, B, out=u)
-                a /= u
+                if hh.ndim == 0:
+                    np.multiply(z, ((float(hh) + A) / (float(hh) + B)) ** 2, out=a)
+                else:
+                    np.add(hh, A, out=a)
+                    np.add(hh, B, out=u)
+                    a /= u
+                    a *= a
+                    a *= z  # tan(phi0) U
                 a *= a
-                a *= z  # tan(phi0) U
-            a *= a
-            np.multiply(rho, rho, out=b)
-            b += a
-            np.divide(a, b, out=b)  # sin^2(phi0)
+                np.multiply(rho, rho, out=b)
+                b += a
+                np.divide(a, b, out=b)  # sin^2(phi0)
             b *= -e2
             b += 1.0
             np.sqrt(b, out=b)

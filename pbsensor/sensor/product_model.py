@@ -845,7 +845,7 @@ class ProductModel:
                 return False
             f, ii = loc
         hk = hmin if hmin == hmax else h  # one height: a scalar for the kernels below
-        F = buffers.floats(20, n)
+        F = buffers.floats(21, n)
         tmp = F[1]
         S, EX, EY, D = F[2:5], F[5:8], F[8:11], F[11:14]
         A, B = F[14], F[15]
@@ -912,7 +912,10 @@ class ProductModel:
         if isinstance(self.earth, WGS84Earth):
             # scratch: the rows free by now (the fractions, the axes, the ratios)
             work = [F[0], F[1]] + list(F[5:11]) + list(F[14:20])
-            X, st = self.earth.intersect(S, D, hk, out=S, h_range=(hmin, hmax), work=work)
+            X, st, filled = self.earth.intersect(
+                S, D, hk, out=S, h_range=(hmin, hmax), work=work, sin2_out=F[20]
+            )
+            sin2 = F[20] if filled else None
         else:
             X, st = self.earth.intersect(S, D, hk, out=S)
         if near is not None and isinstance(self.earth, WGS84Earth):
@@ -924,6 +927,7 @@ class ProductModel:
                 out=(lon_out, lat_out),
                 work=list(F[5:9]),
                 h_absmax=max(abs(hmin), abs(hmax)),
+                sin2=sin2,
             )
         elif near is not None:
             self.earth.surface_lonlat_deg_near(
