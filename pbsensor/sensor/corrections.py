@@ -328,16 +328,17 @@ class CorrectionField:
         """The stated bound: :attr:`error_rad` plus what an evaluation may drop."""
         return self.error_rad + self.slack_rad
 
-    def _plan(self, zm: float, zr: float, slack: Optional[float] = None):
+    def _plan(self, zm: float, zr: float, slack: Optional[float] = None, lin_b=None):
         """The polynomial for heights ``z = zm + zr t`` (``|t| <= 1``): ``(K, mono,
         Cm)``, the monomials ``x^i y^j t^k`` (``mono``, without the constant) and their
         coefficients ``Cm`` (2, len(mono) + 1; the constant last), every coefficient
         whose share of the bound is not needed dropped: the smallest ones first while
         their sum stays below :attr:`slack_rad` (``|t^k x^i y^j| <= 1`` in the box, so
         that is a bound).  ``slack`` (rad): another budget for the dropped coefficients
-        (a coarser polynomial, bound ``error_rad + slack``)."""
+        (a coarser polynomial, bound ``error_rad + slack``).  ``lin_b = (c0, c1)``:
+        ``c0 + c1 y`` added to the second offset (exactly: not pruned)."""
         slack = self.slack_rad if slack is None else float(slack)
-        key = (zm, zr, slack)
+        key = (zm, zr, slack, lin_b)
         plan = self._plans.get(key)
         if plan is not None:
             return plan
@@ -365,6 +366,12 @@ class CorrectionField:
             Cm[:, m] = Ct[:, k, pos[(i, j)]]
         if (0, 0) in pos:
             Cm[:, -1] = Ct[:, 0, pos[(0, 0)]]
+        if lin_b is not None:
+            if (0, 1, 0) not in mono:
+                mono.append((0, 1, 0))
+                Cm = np.concatenate([Cm[:, :-1], np.zeros((2, 1)), Cm[:, -1:]], axis=1)
+            Cm[1, mono.index((0, 1, 0))] += lin_b[1]
+            Cm[1, -1] += lin_b[0]
         Kt = max([k for _, _, k in mono] + [0])
         # the monomials evaluate_into forms on the way (powers, pairs): the rows it needs
         seen = set(mono)
@@ -393,7 +400,9 @@ class CorrectionField:
         self._plans[key] = plan
         return plan
 
-    def evaluate_into(self, rows, cols, h, out_a, out_b, work, *, slack=None, h_range=None):
+    def evaluate_into(
+        self, rows, cols, h, out_a, out_b, work, *, slack=None, h_range=None, lin_b=None
+    ):
         """``(da, db)`` of 1-D points of the box into ``out_a``, ``out_b`` (the same
         reduction of the height polynomials as :meth:`__call__`), in the scratch
         ``work(k)`` (a callable giving ``k`` rows of the points' length); ``h``
@@ -401,7 +410,8 @@ class CorrectionField:
         ``slack`` (rad, default :attr:`slack_rad`): what the dropped coefficients may
         sum to (a larger one gives a cheaper, coarser evaluation: error up to
         ``error_rad + slack``).  The monomials ``x^i y^j t^k`` in use are formed once
-        each and summed in one pass (one einsum)."""
+        each and summed in one pass (one einsum).  ``lin_b = (b0, b1)``: ``b0 + b1
+        cols`` added to ``out_b`` (as a term of the polynomial, never dropped)."""
         hh = np.asarray(h, dtype=float)
         if h_range is None:
             h_range = (float(hh.min()), float(hh.max())) if hh.size else (0.0, 0.0)
@@ -411,7 +421,12 @@ class CorrectionField:
             zm, zr = zl, 0.0
         else:
             zm, zr = 0.5 * (zl + zh), 0.5 * (zh - zl)
-        K, mono, Cm, need = self._plan(zm, zr, slack)
+        if lin_b is not None:  # b0 + b1 col = b0 + b1 mid + (b1 / inv) y
+            lin_b = (
+                float(lin_b[0] + lin_b[1] * self._mid[1]),
+                float(lin_b[1] / self._inv[1]),
+            )
+        K, mono, Cm, need = self._plan(zm, zr, slack, lin_b)
         n = rows.shape[0]
         block = _FIELD_BLOCK
         if n > block:  # blocks whose monomials stay in the cache

@@ -857,11 +857,17 @@ class ProductModel:
             self._gather_into(ii, f, _S + _EY + _EZT, list(S) + list(EY) + list(D), tmp)
             b1 = self.camera._ab[2]
             if field_ is not None:
+                # db + b1 col, the camera's term as one of the field's
                 field_.evaluate_into(
-                    r, c, hk, A, B, lambda k: buffers.named("field", k, n), h_range=(hmin, hmax)
+                    r,
+                    c,
+                    hk,
+                    A,
+                    B,
+                    lambda k: buffers.named("field", k, n),
+                    h_range=(hmin, hmax),
+                    lin_b=(0.0, b1),
                 )
-                np.multiply(c, b1, out=tmp)
-                B += tmp
                 Tm = self.table.T
                 for k in range(3):
                     np.take(Tm[_NCOL + _EX[k]], ii, out=EX[k], mode="wrap")
