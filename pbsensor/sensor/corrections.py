@@ -405,7 +405,7 @@ class CorrectionField:
     ):
         """``(da, db)`` of 1-D points of the box into ``out_a``, ``out_b`` (the same
         reduction of the height polynomials as :meth:`__call__`), in the scratch
-        ``work(k)`` (a callable giving ``k`` rows of the points' length); ``h``
+        ``work(k, m)`` (a callable giving ``k`` rows of ``m`` values); ``h``
         an array like ``rows`` or a scalar, ``h_range`` its (min, max) if known.
         ``slack`` (rad, default :attr:`slack_rad`): what the dropped coefficients may
         sum to (a larger one gives a cheaper, coarser evaluation: error up to
@@ -430,7 +430,7 @@ class CorrectionField:
         n = rows.shape[0]
         block = _FIELD_BLOCK
         if n > block:  # blocks whose monomials stay in the cache
-            W = work(need)
+            W = work(need, block)
             for lo in range(0, n, block):
                 sl = slice(lo, min(n, lo + block))
                 self._evaluate_block(
@@ -446,7 +446,7 @@ class CorrectionField:
                     Cm,
                 )
             return out_a, out_b
-        self._evaluate_block(rows, cols, hh, out_a, out_b, work(need), zm, zr, mono, Cm)
+        self._evaluate_block(rows, cols, hh, out_a, out_b, work(need, n), zm, zr, mono, Cm)
         return out_a, out_b
 
     def _evaluate_block(self, rows, cols, hh, out_a, out_b, W, zm, zr, mono, Cm):
@@ -521,7 +521,7 @@ class CorrectionField:
             if hh.size > 1:
                 hh = np.broadcast_to(hh, n).ravel()
             oa, ob = np.empty(r.size), np.empty(r.size)
-            self.evaluate_into(r, c, hh, oa, ob, lambda k: np.empty((k, r.size)))
+            self.evaluate_into(r, c, hh, oa, ob, lambda k, m: np.empty((k, m)))
             return oa.reshape(n), ob.reshape(n)
         x = (rows - self._mid[0]).ravel()
         x *= self._inv[0]

@@ -257,6 +257,9 @@ def _time_range(component):
     return float(tr[0]), float(tr[1])
 
 
+_PAD = 8  # values of padding per scratch row (see _Buffers.floats)
+
+
 class _Buffers:
     """Scratch of one thread for the chunk kernels: a 2-D float array and an index
     array, grown on demand and reused from chunk to chunk (a fresh temporary of a
@@ -268,19 +271,21 @@ class _Buffers:
         self._named: dict = {}
 
     def floats(self, k: int, n: int) -> np.ndarray:
-        """``(k, n)`` scratch rows (each one contiguous)."""
+        """``(k, n)`` scratch rows (each one contiguous; the rows 64 bytes more than a
+        power of two apart, so that the same offset of several rows does not fall in
+        one cache set)."""
         F = self._f
-        if F.shape[0] < k or F.shape[1] < n:
-            F = np.empty((max(k, F.shape[0]), max(n, F.shape[1])))
+        if F.shape[0] < k or F.shape[1] < n + _PAD:
+            F = np.empty((max(k, F.shape[0]), max(n + _PAD, F.shape[1])))
             self._f = F
         return F[:k, :n]
 
     def named(self, name: str, k: int, n: int) -> np.ndarray:
         """``(k, n)`` scratch rows of their own (apart from :meth:`floats`')."""
         F = self._named.get(name)
-        if F is None or F.shape[0] < k or F.shape[1] < n:
+        if F is None or F.shape[0] < k or F.shape[1] < n + _PAD:
             r0, c0 = (0, 0) if F is None else F.shape
-            F = np.empty((max(k, r0), max(n, c0)))
+            F = np.empty((max(k, r0), max(n + _PAD, c0)))
             self._named[name] = F
         return F[:k, :n]
 
@@ -864,7 +869,7 @@ class ProductModel:
                     hk,
                     A,
                     B,
-                    lambda k: buffers.named("field", k, n),
+                    lambda k, m: buffers.named("field", k, m),
                     h_range=(hmin, hmax),
                     lin_b=(0.0, b1),
                 )
@@ -887,7 +892,7 @@ class ProductModel:
         )
         if field_ is not None:
             field_.evaluate_into(
-                r, c, hk, A, B, lambda k: buffers.named("field", k, n), h_range=(hmin, hmax)
+                r, c, hk, A, B, lambda k, m: buffers.named("field", k, m), h_range=(hmin, hmax)
             )
             # (T_a, T_b)(row) are in the boresight column
             cam = self.camera
@@ -1278,8 +1283,8 @@ class ProductModel:
         fc, hc = F[37], F[38]
         na, nb = F[39], F[40]
 
-        def fw(k):
-            return buffers.named("field", k, n)
+        def fw(k, m):
+            return buffers.named("field", k, m)
 
         def target_quadratic(offset):
             """H_k = Gx_k - (a0 + offset) Gz_k (offset None: a0)."""
