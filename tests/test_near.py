@@ -70,16 +70,3 @@ def test_model_uses_the_scene_centre_and_stays_exact(demo):
     l2, b2 = m.localize([0.0, 1234.5], [0.0, 20000.0])
     np.testing.assert_allclose(l2, lo, rtol=0, atol=1e-12)
     np.testing.assert_allclose(b2, la, rtol=0, atol=1e-12)
-
-
-@pytest.mark.parametrize("xmax", [0.0, 1e-9, 1e-4, 2e-3, 0.02, MAX_OFFSET_RAD])
-def test_cut_series_against_numpy(xmax):
-    from pbsensor.geodesy._near import atan_small_upto, max_abs, sincos_small_upto
-
-    t = np.linspace(-xmax, xmax, 20_001)
-    assert max_abs(t) == xmax and np.isnan(max_abs(np.array([0.0, np.nan])))
-    u, a, s, c = (np.empty_like(t) for _ in range(4))
-    np.testing.assert_allclose(atan_small_upto(t, a, u, xmax), np.arctan(t), rtol=4e-16, atol=0)
-    sincos_small_upto(t, s, c, u, xmax)
-    np.testing.assert_allclose(s, np.sin(t), rtol=4e-16, atol=0)
-    np.testing.assert_allclose(c, np.cos(t), rtol=3e-16)

@@ -8,6 +8,7 @@ from pyproj import Transformer as ProjTransformer
 
 import pbsensor
 from pbsensor.enums import Status
+from pbsensor.geodesy._near import MAX_OFFSET_RAD, atan_small_upto, max_abs, sincos_small_upto
 from pbsensor.geodesy.wgs84 import WGS84Earth, geodetic_from_cartesian, popescu_latitude_deg
 
 E = WGS84Earth()
@@ -457,3 +458,15 @@ def test_intersect_sin2_feeds_the_near_latitude(h):
     E.surface_lonlat_deg_near(X, hh, lon0, lat0, out=o2, work=work, sin2=sin2 if filled else None)
     assert np.abs(o2[1] - o1[1]).max() < 1e-13 and np.array_equal(o1[0], o2[0])
     assert np.abs(o2[1] - lat).max() < 1e-9 and np.abs(o2[0] - lon).max() < 1e-9
+
+
+@pytest.mark.parametrize("xmax", [0.0, 1e-9, 1e-4, 2e-3, 0.02, MAX_OFFSET_RAD])
+def test_cut_series_against_numpy(xmax):
+    # the near-reference series cut to the offsets at hand (pbsensor.geodesy._near)
+    t = np.linspace(-xmax, xmax, 20_001)
+    assert max_abs(t) == xmax and np.isnan(max_abs(np.array([0.0, np.nan])))
+    u, a, s, c = (np.empty_like(t) for _ in range(4))
+    np.testing.assert_allclose(atan_small_upto(t, a, u, xmax), np.arctan(t), rtol=4e-16, atol=0)
+    sincos_small_upto(t, s, c, u, xmax)
+    np.testing.assert_allclose(s, np.sin(t), rtol=4e-16, atol=0)
+    np.testing.assert_allclose(c, np.cos(t), rtol=3e-16)

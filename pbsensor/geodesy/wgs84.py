@@ -297,7 +297,8 @@ class WGS84Earth:
         ``(M + h) dphi^2 / 2`` where ``dphi <= 4.4e-13 |h| / m`` is the angle between
         that normal and the geodetic one (< 1e-10 m at 12.5 km).  One Newton step along the ray
         with its second-order term (``h'' = (|d|^2 - (n.d)^2) / (P + h)``, the curvature
-        known to ~0.7 %) then lands on the surface at height h to < 1e-9 m.  Points
+        known to ~0.7 %; left out when its bound is below 1e-11 m for every ray) then lands
+        on the surface at height h to < 1e-9 m.  Points
         where that second-order term exceeds 1e-7 m (grazing rays) and surfaces higher
         than 12.5 km go on with the iterative Newton refinement (exact normal and
         height, see the module notes).  ``h = 0``: the quadratic alone is exact.
@@ -433,13 +434,17 @@ class WGS84Earth:
         return out, status
 
     def _height_step_near(self, u, p, q, d, h, ia, ib, qa, qb, w, h_max, sin2_out=None):
-        """:meth:`_height_step` in fewer operations: on the raised ellipsoid the scaled
-        point ``w`` is a unit vector, so ``|g|^2 = ia^2 + w_z^2 (ib^2 - ia^2)`` and
-        ``g . d = w . q = qb + u qa`` (``qa``, ``qb``: the quadratic's coefficients)
-        need only ``w_z``; and the step's second-order term is left out when its bound
-        ``h'' step^2 / (2 h') <= |d|^2 delta^2 / (2 (b - |h|) |n.d|^3)`` (with
-        ``|delta| <= 1.4e-6 |h|``) is below 1e-11 m for every point (else the per-point
-        term and the grazing-ray test of :meth:`_height_step`)."""
+        """Move ``u`` (in place) from the raised ellipsoid onto the surface at height h
+        (:meth:`intersect`: one Newton step ``-delta / (n . d)`` with its second-order
+        term); True where that term is too large to trust (grazing rays).  ``p``,
+        ``q``: the scaled ray; ``w``: 9 scratch arrays.
+
+        On the raised ellipsoid the scaled point ``w`` is a unit vector, so ``|g|^2 =
+        ia^2 + w_z^2 (ib^2 - ia^2)`` and ``g . d = w . q = qb + u qa`` (``qa``, ``qb``:
+        the quadratic's coefficients) need only ``w_z``; the second-order term is left
+        out when its bound ``|d|^3 delta^2 / (2 (b - |h|) |n.d|^3)`` (with ``|delta| <=
+        1.4e-6 |h|``) is below 1e-11 m for every point.  ``sin2_out``, if given,
+        receives ``sin^2`` of the latitude of the raised ellipsoid's normal."""
         a, b, e2 = self.semi_major_axis_m, self.semi_minor_axis_m, self.e2
         pz, qz, (dx, dy, dz) = p[2], q[2], d
         wz, gd, s2, c2, g2, P, T, Q, t = w
@@ -498,78 +503,6 @@ class WGS84Earth:
             u += step
             return np.zeros(u.shape, dtype=bool)
         d2 = T
-        np.multiply(dx, dx, out=d2)
-        d2 += np.multiply(dy, dy, out=t)
-        d2 += np.multiply(dz, dz, out=t)
-        curv = np.multiply(nd, nd, out=s2)
-        np.subtract(d2, curv, out=curv)
-        P += h
-        curv /= P  # h'' along the ray
-        curv /= nd
-        curv *= step
-        curv *= step
-        curv *= 0.5  # h'' step^2 / (2 h')
-        step -= curv
-        u += step
-        np.abs(curv, out=curv)
-        np.sqrt(d2, out=d2)
-        curv *= d2
-        return ~(curv <= _SECOND_ORDER_MAX_M)
-
-    def _height_step(self, u, p, q, d, h, ia, ib, w):
-        """Move ``u`` (in place) from the raised ellipsoid onto the surface at height h;
-        True where the step's second-order term is too large to trust (see
-        :meth:`intersect`).  ``p``, ``q``: the scaled ray; ``w``: 9 scratch arrays."""
-        a, b, e2 = self.semi_major_axis_m, self.semi_minor_axis_m, self.e2
-        (px, py, pz), (qx, qy, qz), (dx, dy, dz) = p, q, d
-        wx, wy, wz, t, gd, c2, T, Q, d2 = w
-        # w: the point on the raised ellipsoid, scaled; g = (wx / A, wy / A, wz / B) is
-        # half the gradient there, g.X = |w|^2 = 1
-        for wk, pk, qk in ((wx, px, qx), (wy, py, qy), (wz, pz, qz)):
-            np.multiply(qk, u, out=wk)
-            wk += pk
-        np.multiply(wx, qx, out=gd)  # g . d
-        gd += np.multiply(wy, qy, out=t)
-        gd += np.multiply(wz, qz, out=t)
-        np.multiply(wx, wx, out=c2)  # |g_horizontal|^2, then cos^2(phi)
-        c2 += np.multiply(wy, wy, out=t)
-        c2 *= ia * ia if np.ndim(ia) == 0 else np.multiply(ia, ia, out=t)
-        s2 = np.multiply(wz, ib, out=wz)
-        s2 *= s2  # g_z^2, then sin^2(phi)
-        g2 = np.add(c2, s2, out=wx)  # |g|^2
-        c2 /= g2
-        s2 /= g2
-        np.sqrt(g2, out=g2)
-        nd = np.divide(gd, g2, out=gd)  # n . d
-        P = np.multiply(s2, -e2, out=wy)
-        P += 1.0
-        np.sqrt(P, out=P)
-        P *= a  # P = sqrt(a^2 c^2 + b^2 s^2) = a sqrt(1 - e^2 s^2)
-        if np.ndim(h) == 0:
-            np.multiply(c2, (a + h) ** 2, out=T)
-            T += np.multiply(s2, (b + h) ** 2, out=t)
-        else:
-            np.add(h, a, out=T)
-            T *= T
-            T *= c2
-            np.add(h, b, out=t)
-            t *= t
-            t *= s2
-            T += t
-        np.sqrt(T, out=T)
-        T += P
-        T += h  # T + P + h
-        np.multiply(c2, a, out=Q)
-        Q += np.multiply(s2, b, out=t)
-        Q += P  # Q + P
-        Q *= T  # the denominator
-        delta = np.multiply(c2, s2, out=c2)
-        k = -2.0 * (a - b) ** 2
-        delta *= k * h if np.ndim(h) == 0 else np.multiply(h, k, out=T)
-        delta /= Q
-        # one Newton step -delta / (n.d) with its second-order term
-        step = np.divide(delta, nd, out=delta)
-        np.negative(step, out=step)
         np.multiply(dx, dx, out=d2)
         d2 += np.multiply(dy, dy, out=t)
         d2 += np.multiply(dz, dz, out=t)

@@ -328,7 +328,9 @@ class CorrectionField:
         """The stated bound: :attr:`error_rad` plus what an evaluation may drop."""
         return self.error_rad + self.slack_rad
 
-    def _plan(self, zm: float, zr: float, slack: Optional[float] = None, lin_b=None):
+    def _plan(
+        self, zm: float, zr: float, slack: Optional[float] = None, lin_b: Optional[tuple] = None
+    ) -> tuple:
         """The polynomial for heights ``z = zm + zr t`` (``|t| <= 1``): ``(K, mono,
         Cm)``, the monomials ``x^i y^j t^k`` (``mono``, without the constant) and their
         coefficients ``Cm`` (2, len(mono) + 1; the constant last), every coefficient
@@ -506,11 +508,11 @@ class CorrectionField:
         """``(da, db)`` at points of the box (rad, arrays like ``rows``).
 
         The height polynomials are re-expanded in the local variable ``t`` of the
-        heights at hand (``z = zm + zr t``, ``|t| <= 1``) and their highest powers
-        dropped while the sum of the dropped coefficients stays below
-        :attr:`slack_rad` (a bound: ``|t^k x^i y^j| <= 1``): a set of points of one
-        height, or of a few hundred metres, needs one to three powers instead of the
-        box's five to seven (``reduce=False``: every power).
+        heights at hand (``z = zm + zr t``, ``|t| <= 1``) and the smallest coefficients
+        dropped while their sum stays below :attr:`slack_rad` (a bound: ``|t^k x^i
+        y^j| <= 1``): a set of points of one height, or of a few hundred metres, needs
+        one to three powers instead of the box's five to seven, and fewer monomials
+        (:meth:`evaluate_into`; ``reduce=False``: every term, Horner in z).
         """
         rows = np.asarray(rows, dtype=float)
         n = rows.shape

@@ -40,6 +40,22 @@ quadratic (the offsets change by < 1e-4 px per pixel: the second pass lands with
 :meth:`ProductModel.with_exact_corrections` uses them everywhere.  Models without
 corrections are not affected.
 
+The chunk kernels (65536 points, every chunk on the thread pool once the cached tables
+are built) work in per-thread scratch rows (:class:`_Buffers`) and, for the usual case —
+rows in the table, points in the field's box, a detector-array or other constant
+along-ratio camera on WGS84 — take a fast path: ``localize`` gathers the table columns
+one at a time (``np.take(..., mode="wrap")`` on checked cells), with the camera's
+constant ratios folded into the tabulated boresight and the field's ``da e_along`` on a
+linear ``e_along`` (its quadratic term is < 1e-9: 1e-15 rad), then the WGS84
+intersection and the near-reference longitude/latitude series
+(:meth:`~pbsensor.geodesy.wgs84.WGS84Earth.surface_lonlat_deg_near`); ``project``
+solves the first guess's cell in closed form (a second cell in place for the points
+whose root lies next door), evaluates the field's first pass with a coarser term budget
+(``_COARSE_FIELD_PX`` = 1e-3 px: the second pass, at the point it gives, moves it by
+that times the field's slope, < 1e-8 px) and takes the Newton step of the second pass
+on the same quadratic.  Points the fast path cannot finish go to the general code
+below, which gives the same results to ~1e-9 px.
+
 Rows outside the span of the ephemeris and attitude give NaN and
 ``Status.OUT_OF_RANGE``; rays missing the Earth ``MISSED_EARTH``; projections that do
 not converge ``NOT_CONVERGED``; ground points behind the camera ``BEHIND_SENSOR`` or on
@@ -1136,15 +1152,15 @@ class ProductModel:
                     # (most lie in the next cell), then the general path
                     k, rg, cg = rest
                     ro, co, so = np.empty(k.size), np.empty(k.size), np.empty(k.size, np.int8)
-                    sub = (lon[k], lat[k], h[k])
+                    part = (lon[k], lat[k], h[k])
                     again = self._project_fast(
-                        *sub, ro, co, so, field_, _Buffers(), tol_px, guess=(rg, cg)
+                        *part, ro, co, so, field_, _Buffers(), tol_px, guess=(rg, cg)
                     )
                     if again is not None:
                         j = again[0]
                         r2, c2, s2 = np.empty(j.size), np.empty(j.size), np.empty(j.size, np.int8)
                         self._project_chunk(
-                            sub[0][j], sub[1][j], sub[2][j], r2, c2, s2, tol_px, max_iter
+                            part[0][j], part[1][j], part[2][j], r2, c2, s2, tol_px, max_iter
                         )
                         ro[j], co[j], so[j] = r2, c2, s2
                     row_out[k], col_out[k], st_out[k] = ro, co, so
@@ -1475,12 +1491,12 @@ class ProductModel:
             col_out[st != 0] = np.nan
         st_out[:] = st
         if bad.any():
-            k = np.flatnonzero(bad)
-            rows_k = row_out[k].copy()
+            kk = np.flatnonzero(bad)
+            rows_k = row_out[kk].copy()
             if miss.size:
-                rows_k[np.searchsorted(k, miss)] = rg
-            rows_k = np.where(np.isfinite(rows_k), rows_k, r0[k])
-            return k, rows_k, c0[k].copy()
+                rows_k[np.searchsorted(kk, miss)] = rg
+            rows_k = np.where(np.isfinite(rows_k), rows_k, r0[kk])
+            return kk, rows_k, c0[kk].copy()
         return None
 
     def _project_field(self, X, h, i, f, C, a0, tol_px, max_iter, field_, c0):
