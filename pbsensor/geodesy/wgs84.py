@@ -672,7 +672,7 @@ class WGS84Earth:
             np.copyto(b, rho)
         else:
             if sin2 is not None:
-                np.copyto(b, sin2)  # sin^2(phi0)
+                np.multiply(sin2, -e2, out=b)  # -e^2 sin^2(phi0)
             else:
                 if hh.ndim == 0:
                     np.multiply(z, ((float(hh) + A) / (float(hh) + B)) ** 2, out=a)
@@ -686,7 +686,7 @@ class WGS84Earth:
                 np.multiply(rho, rho, out=b)
                 b += a
                 np.divide(a, b, out=b)  # sin^2(phi0)
-            b *= -e2
+                b *= -e2
             b += 1.0
             np.sqrt(b, out=b)
             np.divide(A, b, out=b)  # N
