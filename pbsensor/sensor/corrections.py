@@ -192,6 +192,50 @@ def ray_corrections_from_dict(d: dict) -> RayCorrections:
     return RayCorrections(bool(d.get("aberration", False)), bool(d.get("refraction", False)))
 
 
+def _schedule(mono):
+    """The operations forming the monomials ``mono`` (rows 3.. of the scratch, in that
+    order; the intermediate powers and pairs they need after them): ``(op, dst, a,
+    b)`` with op 0 ``W[dst] = W[a] W[b]``, 1, 2, 3 the scaled row, column, height."""
+    slot = {m: 3 + q for q, m in enumerate(mono)}
+    nxt = [3 + len(mono)]
+    done: dict = {}
+    ops: list = []
+
+    def get(m):
+        if m in done:
+            return done[m]
+        if m in slot:
+            dst = slot[m]
+        else:
+            dst = nxt[0]
+            nxt[0] += 1
+        i, j, k = m
+        if m == (1, 0, 0):
+            ops.append((1, dst, 0, 0))
+        elif m == (0, 1, 0):
+            ops.append((2, dst, 0, 0))
+        elif m == (0, 0, 1):
+            ops.append((3, dst, 0, 0))
+        else:
+            if k and (i or j):
+                a, b = get((i, j, 0)), get((0, 0, k))
+            elif k:
+                a, b = get((0, 0, k - 1)), get((0, 0, 1))
+            elif i and j:
+                a, b = get((i, 0, 0)), get((0, j, 0))
+            elif j:
+                a, b = get((0, j - 1, 0)), get((0, 1, 0))
+            else:
+                a, b = get((i - 1, 0, 0)), get((1, 0, 0))
+            ops.append((0, dst, a, b))
+        done[m] = dst
+        return dst
+
+    for m in mono:
+        get(m)
+    return tuple(ops)
+
+
 class CorrectionField:
     """The ray corrections tabulated as offsets of the camera's chart ratios.
 
@@ -396,7 +440,7 @@ class CorrectionField:
                 if dep not in seen:
                     seen.add(dep)
                     stack.append(dep)
-        plan = (Kt, mono, Cm, 3 + len(seen) + 2)
+        plan = (Kt, mono, Cm, 3 + len(seen) + 2, _schedule(mono))
         if len(self._plans) > 64:
             self._plans.clear()
         self._plans[key] = plan
@@ -428,7 +472,7 @@ class CorrectionField:
                 float(lin_b[0] + lin_b[1] * self._mid[1]),
                 float(lin_b[1] / self._inv[1]),
             )
-        K, mono, Cm, need = self._plan(zm, zr, slack, lin_b)
+        K, mono, Cm, need, ops = self._plan(zm, zr, slack, lin_b)
         n = rows.shape[0]
         block = _FIELD_BLOCK
         if n > block:  # blocks whose monomials stay in the cache
@@ -446,57 +490,30 @@ class CorrectionField:
                     zr,
                     mono,
                     Cm,
+                    ops,
                 )
             return out_a, out_b
-        self._evaluate_block(rows, cols, hh, out_a, out_b, work(need, n), zm, zr, mono, Cm)
+        self._evaluate_block(rows, cols, hh, out_a, out_b, work(need, n), zm, zr, mono, Cm, ops)
         return out_a, out_b
 
-    def _evaluate_block(self, rows, cols, hh, out_a, out_b, W, zm, zr, mono, Cm):
+    def _evaluate_block(self, rows, cols, hh, out_a, out_b, W, zm, zr, mono, Cm, ops):
         nm = len(mono)
-        slot = {m: 3 + q for q, m in enumerate(mono)}
         M = W[3 : 3 + nm]
-        free = [3 + nm]
-        vals: dict = {}
-
-        def row_for(m):
-            if m in slot:
-                return W[slot[m]]
-            r = W[free[0]]
-            free[0] += 1
-            return r
-
-        def get(m):
-            v = vals.get(m)
-            if v is not None:
-                return v
-            i, j, k = m
-            o = row_for(m)
-            if m == (1, 0, 0):
+        for op, dst, s1, s2 in ops:  # the monomials (_schedule)
+            o = W[dst]
+            if op == 0:
+                np.multiply(W[s1], W[s2], out=o)
+            elif op == 1:
                 np.subtract(rows, self._mid[0], out=o)
                 o *= self._inv[0]
-            elif m == (0, 1, 0):
+            elif op == 2:
                 np.subtract(cols, self._mid[1], out=o)
                 o *= self._inv[1]
-            elif m == (0, 0, 1):
+            else:
                 np.subtract(hh, self._mid[2] + zm / self._inv[2], out=o)
                 o *= self._inv[2] / zr
-            elif k and (i or j):
-                np.multiply(get((i, j, 0)), get((0, 0, k)), out=o)
-            elif k:
-                np.multiply(get((0, 0, k - 1)), get((0, 0, 1)), out=o)
-            elif i and j:
-                np.multiply(get((i, 0, 0)), get((0, j, 0)), out=o)
-            elif j:
-                np.multiply(get((0, j - 1, 0)), get((0, 1, 0)), out=o)
-            else:
-                np.multiply(get((i - 1, 0, 0)), get((1, 0, 0)), out=o)
-            vals[m] = o
-            return o
-
-        for m in mono:
-            get(m)
         if nm:
-            Q = W[free[0] : free[0] + 2]
+            Q = W[3 + len(ops) : 5 + len(ops)]  # after every monomial formed
             np.einsum("qp,pn->qn", Cm[:, :nm], M, out=Q)  # no BLAS: one pass over M
             np.add(Q[0], Cm[0, nm], out=out_a)
             np.add(Q[1], Cm[1, nm], out=out_b)
