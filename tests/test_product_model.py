@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import pbsensor
 from pbsensor.attitude.orbital_ypr import OrbitalYawPitchRoll, spot_orbital_frame, ypr_matrix
 from pbsensor.attitude.polynomial import PolynomialAttitude
 from pbsensor.attitude.quaternion import (
@@ -464,3 +465,42 @@ def test_threads_give_the_same_results_on_a_product():
     for a, b in zip(p1, p2):
         assert np.array_equal(a, b, equal_nan=True)
     assert np.abs(p1[0] - r).max() < 1e-6
+
+
+@pytest.mark.parametrize(
+    "path, corr",
+    [
+        ("worldview/wv_test1.xml", None),  # the default: aberration + refraction
+        ("worldview/wv_test1.xml", (False, False)),
+        ("dimap_v2/SPOT6.XML", (True, True)),  # polynomial look angles, uneven cells
+        ("dimap_v2/SPOT6.XML", None),
+    ],
+)
+def test_fast_chunk_paths_match_the_general_code(path, corr):
+    """The scratch-buffer fast paths of localize and project (near-reference series,
+    folded camera ratios, the field's passes on the first guess's cell) against the
+    general code of the same model, chunk by chunk: the same statuses, 1e-13 degree
+    and 1e-7 px."""
+    from _shared import SHARED
+
+    m = pbsensor.read_product(SHARED / "data/real_metadata" / path).model
+    if corr is not None:
+        m = m.with_corrections(*corr)
+    rng = np.random.default_rng(2)
+    n = 20_000
+    r = rng.uniform(-30, m.n_rows + 30, n)
+    c = rng.uniform(-30, m.n_cols + 30, n)
+    h = rng.uniform(-200.0, 3000.0, n)
+    lon, lat, st = m.localize(r, c, h, return_status=True)
+    lon2, lat2, st2 = np.empty(n), np.empty(n), np.zeros(n, np.int8)
+    m._localize_chunk(r, c, h, lon2, lat2, st2, None)  # no buffers: the general code
+    assert np.array_equal(st, st2) and (st == 0).mean() > 0.99
+    ok = st == 0
+    assert max(np.abs(lon - lon2)[ok].max(), np.abs(lat - lat2)[ok].max()) < 1e-13
+    row, col, sp = m.project(lon[ok], lat[ok], h[ok], return_status=True)
+    k = int(ok.sum())
+    row2, col2, sp2 = np.empty(k), np.empty(k), np.zeros(k, np.int8)
+    m._project_chunk(lon[ok], lat[ok], h[ok], row2, col2, sp2, 1e-6, 30, None)
+    assert np.array_equal(sp, sp2) and (sp == 0).all()
+    assert max(np.abs(row - row2).max(), np.abs(col - col2).max()) < 1e-7
+    assert np.hypot(row - r[ok], col - c[ok]).max() < 1e-6
