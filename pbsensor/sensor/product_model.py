@@ -117,6 +117,7 @@ _LOC_COR = _LOC + _COR  # what a corrected localize needs
 _COR_IN_ALL = [0, 1, 2, 15, 16, 17, 18, 19, 20]  # S, V, H, R_loc, p2
 
 _CHUNK = 1 << 16
+_GENERAL_CHUNK = 1 << 14
 _POS_TOL_M = 1e-6
 _DIR_TOL = 1e-12
 _MIN_STEP = 0.5  # rows: cells never shorter (unless between two breakpoints)
@@ -679,7 +680,7 @@ class ProductModel:
 
         if n:
             self._prepare()
-        run_chunks(kernel, n, _CHUNK, scratch=_Buffers, workers=workers)
+        run_chunks(kernel, n, self._chunk(False), scratch=_Buffers, workers=workers)
         return finish((lon, lat), status, shape, scalar, return_status, errcheck, "localize")
 
     @staticmethod
@@ -761,6 +762,14 @@ class ProductModel:
             _ = self.initial_projection
             self._valid_cells()
             self._s_move()
+
+    def _chunk(self, project: bool) -> int:
+        """Points per chunk: ``_CHUNK`` for the fast paths (fewer Python calls per
+        point), ``_GENERAL_CHUNK`` for the general code (its temporaries stay small)."""
+        fast = self.correction_field is not None or not self.corrections.any
+        if project:
+            fast = fast and self.camera.along_is_constant and isinstance(self.earth, WGS84Earth)
+        return _CHUNK if fast else _GENERAL_CHUNK
 
     def _locate_into(self, rows, buffers, n):
         """``(f, ii)``: fractions (scratch row 0) and cells of ``rows`` in the row
@@ -1012,7 +1021,7 @@ class ProductModel:
 
         if n:
             self._prepare(project=True)
-        run_chunks(kernel, n, _CHUNK, scratch=_Buffers, workers=workers)
+        run_chunks(kernel, n, self._chunk(True), scratch=_Buffers, workers=workers)
         return finish((row, col), status, shape, scalar, return_status, errcheck, "project")
 
     def _valid_cells(self):
