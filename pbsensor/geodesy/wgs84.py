@@ -474,8 +474,8 @@ class WGS84Earth:
         P += 1.0
         np.sqrt(P, out=P)
         P *= a  # P = a sqrt(1 - e^2 s^2)
-        np.multiply(c2, a, out=Q)
-        Q += np.multiply(s2, b, out=t)  # a c^2 + b s^2
+        np.multiply(s2, b - a, out=Q)
+        Q += a  # a c^2 + b s^2
         # T = sqrt(P^2 + 2 h Q + h^2) = P + h Q / P + h^2 (P^2 - Q^2) / (2 P^3) + ...,
         # and (P^2 - Q^2) / (2 P^3) < 2.3e-13 / m: dropped, T is off by < 4e-5 m at
         # 12.5 km, the denominator below by < 3e-12 (relative), delta by < 1e-13 m
