@@ -504,3 +504,30 @@ def test_fast_chunk_paths_match_the_general_code(path, corr):
     assert np.array_equal(sp, sp2) and (sp == 0).all()
     assert max(np.abs(row - row2).max(), np.abs(col - col2).max()) < 1e-7
     assert np.hypot(row - r[ok], col - c[ok]).max() < 1e-6
+
+
+def test_non_finite_inputs_are_invalid_on_every_path():
+    """NaN or inf in any input of a chunk: INVALID_INPUT there, the other points as
+    without them (the fast paths check the chunk's extremes)."""
+    from _shared import SHARED
+
+    m = pbsensor.read_product(SHARED / "data/real_metadata/worldview/wv_test1.xml").model
+    for mm in (m, m.with_corrections(False, False)):
+        r = np.array([100.0, 200.0, 300.0, 400.0, 500.0])
+        c = np.array([1000.0, np.nan, 3000.0, 4000.0, 5000.0])
+        h = np.array([0.0, 10.0, np.inf, 30.0, 40.0])
+        rr = r.copy()
+        rr[3] = np.nan
+        lon, lat, st = mm.localize(rr, c, h, return_status=True)
+        assert st.tolist() == [0, Status.INVALID_INPUT, Status.INVALID_INPUT] + [
+            Status.INVALID_INPUT,
+            0,
+        ]
+        ok = st == 0
+        want = mm.localize(rr[ok], c[ok], h[ok])
+        # (that chunk took the general code: the same values to ~1e-14 degree)
+        assert np.abs(np.array(want) - np.array((lon[ok], lat[ok]))).max() < 1e-12
+        lo = np.array([lon[0], np.nan, lon[4]])
+        la = np.array([lat[0], lat[4], lat[4]])
+        _, _, sp = mm.project(lo, la, np.array([0.0, 40.0, 40.0]), return_status=True)
+        assert sp.tolist() == [0, Status.INVALID_INPUT, 0]

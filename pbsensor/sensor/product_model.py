@@ -702,7 +702,7 @@ class ProductModel:
         if (field_ is not None or not self.corrections.any) and buffers is not None and r.size:
             # the extremes: the finiteness check and every range test of the fast path
             ext = (r.min(), r.max(), c.min(), c.max(), h.min(), h.max())
-            if max(abs(v) for v in ext) < 1e300:  # (False for NaN)
+            if all(abs(float(v)) < 1e300 for v in ext):  # (False for NaN, inf)
                 if self._localize_fast(r, c, h, lon_out, lat_out, st_out, field_, buffers, ext):
                     return
         if not np.isfinite(r.sum() + c.sum() + h.sum()):
