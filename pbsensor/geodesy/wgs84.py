@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..enums import Status
+from ._near import MAX_OFFSET_RAD, atan_small, sincos_small, small_bound
 from .sphere import enu_basis
 
 __all__ = ["WGS84Earth", "geodetic_from_cartesian", "popescu_latitude_deg"]
@@ -280,7 +281,7 @@ class WGS84Earth:
             u = (-qb - np.sqrt(disc)) / qa
         return u, disc
 
-    def intersect(self, S, d, h, *, out=None, work=None):
+    def intersect(self, S, d, h, *, out=None, work=None, h_range=None, sin2_out=None):
         """First intersection of the rays ``S + u d`` (u > 0) with the surface at height h.
 
         Closed form near the surface (``|h| <= 12.5 km``): the ray meets the raised
@@ -296,7 +297,8 @@ class WGS84Earth:
         ``(M + h) dphi^2 / 2`` where ``dphi <= 4.4e-13 |h| / m`` is the angle between
         that normal and the geodetic one (< 1e-10 m at 12.5 km).  One Newton step along the ray
         with its second-order term (``h'' = (|d|^2 - (n.d)^2) / (P + h)``, the curvature
-        known to ~0.7 %) then lands on the surface at height h to < 1e-9 m.  Points
+        known to ~0.7 %; left out when its bound is below 1e-11 m for every ray) then lands
+        on the surface at height h to < 1e-9 m.  Points
         where that second-order term exceeds 1e-7 m (grazing rays) and surfaces higher
         than 12.5 km go on with the iterative Newton refinement (exact normal and
         height, see the module notes).  ``h = 0``: the quadratic alone is exact.
@@ -310,8 +312,16 @@ class WGS84Earth:
             Geodetic height above the ellipsoid (m).
         out : sequence of three arrays, optional
             Where to write X (may be ``S`` itself).
-        work : ignored
-            Accepted for interface compatibility with :class:`SphericalEarth`.
+        work : sequence of arrays, optional
+            Fourteen scratch arrays like ``d[0]`` (fewer: ignored, as for
+            :class:`SphericalEarth`'s five; the kernel then uses its own).
+        h_range : (float, float), optional
+            ``(min, max)`` of ``h`` when the caller knows them (saves two passes).
+        sin2_out : ndarray, optional
+            Receives ``sin^2`` of the latitude of the raised ellipsoid's normal at the
+            intersections (the one :meth:`surface_lonlat_deg` starts from, to ~1e-9
+            relative: taken 2 cm or less away) when the closed-form step ran for every
+            point; the result is then ``(X, status, filled)``.
 
         Returns
         -------
@@ -331,12 +341,19 @@ class WGS84Earth:
         (500.0, 0)
         """
         a, b = self.semi_major_axis_m, self.semi_minor_axis_m
+        filled = False  # sin2_out written
         Sx, Sy, Sz = (np.asarray(S[k], dtype=float) for k in range(3))
         dx, dy, dz = (np.asarray(d[k], dtype=float) for k in range(3))
         shape = np.broadcast(Sx, dx).shape
-        w = _scratch(22, shape)
+        if work is not None and len(work) >= 14 and all(np.shape(x) == shape for x in work[:14]):
+            w = list(work[:14])  # the caller's rows (warm in the caches)
+        else:
+            w = _scratch(14, shape)
         hh = np.asarray(h, dtype=float)
-        uniform = hh.size == 0 or hh.ndim == 0 or bool(hh.min() == hh.max())
+        if h_range is not None and hh.size:
+            uniform = hh.ndim == 0 or h_range[0] == h_range[1]
+        else:
+            uniform = hh.size == 0 or hh.ndim == 0 or bool(hh.min() == hh.max())
         if uniform:  # scalars: no per-point divisions
             hv: Any = float(hh.flat[0]) if hh.size else 0.0
             ia: Any = 1.0 / (a + hv)
@@ -344,11 +361,14 @@ class WGS84Earth:
             h_max = abs(hv)
         else:
             hv = hh if hh.shape == shape else np.broadcast_to(hh, shape)
-            ia = np.add(hv, a, out=w[20])
+            ia = np.add(hv, a, out=w[12])
             np.divide(1.0, ia, out=ia)
-            ib = np.add(hv, b, out=w[21])
+            ib = np.add(hv, b, out=w[13])
             np.divide(1.0, ib, out=ib)
-            h_max = float(np.abs(hh).max())
+            if h_range is not None:
+                h_max = max(abs(float(h_range[0])), abs(float(h_range[1])))
+            else:
+                h_max = float(np.abs(hh).max())
         # the ray where the raised ellipsoid (a + h, b + h) is the unit sphere
         px, py, pz = (np.multiply(v, s, out=o) for v, s, o in zip((Sx, Sy, Sz), (ia, ia, ib), w))
         qx, qy, qz = (
@@ -378,14 +398,29 @@ class WGS84Earth:
             np.divide(qc, u, out=u)  # the near root, (-qb - sqrt(disc)) / qa
         if h_max > 0.0:
             if h_max <= _ONE_STEP_H_M:
-                far = self._height_step(
-                    u, (px, py, pz), (qx, qy, qz), (dx, dy, dz), hv, ia, ib, w[11:20]
+                far = self._height_step_near(
+                    u,
+                    (px, py, pz),
+                    (qx, qy, qz),
+                    (dx, dy, dz),
+                    hv,
+                    ia,
+                    ib,
+                    qa,
+                    qb,
+                    # rows dead by then (px, py, qx, qy, qc, t; ia, ib once squared):
+                    # fewer cold rows for the caches
+                    [w[0], w[1], w[3], w[4], w[9], w[6], w[12], w[13], w[11]],
+                    h_max,
+                    sin2_out,
                 )
             else:
                 far = np.ones(shape, dtype=bool)
             far &= status == 0
             if far.any():
                 self._newton(Sx, Sy, Sz, dx, dy, dz, hv, u, far, status)
+            else:
+                filled = sin2_out is not None and h_max <= _ONE_STEP_H_M
         if not u.min() > 0:
             status[(status == 0) & ~(u > 0)] = Status.BEHIND_SENSOR
             u[status != 0] = np.nan
@@ -394,62 +429,80 @@ class WGS84Earth:
         for Sk, dk, ok in ((Sx, dx, out[0]), (Sy, dy, out[1]), (Sz, dz, out[2])):
             np.multiply(dk, u, out=t)
             np.add(Sk, t, out=ok)
+        if sin2_out is not None:
+            return out, status, filled
         return out, status
 
-    def _height_step(self, u, p, q, d, h, ia, ib, w):
-        """Move ``u`` (in place) from the raised ellipsoid onto the surface at height h;
-        True where the step's second-order term is too large to trust (see
-        :meth:`intersect`).  ``p``, ``q``: the scaled ray; ``w``: 9 scratch arrays."""
+    def _height_step_near(self, u, p, q, d, h, ia, ib, qa, qb, w, h_max, sin2_out=None):
+        """Move ``u`` (in place) from the raised ellipsoid onto the surface at height h
+        (:meth:`intersect`: one Newton step ``-delta / (n . d)`` with its second-order
+        term); True where that term is too large to trust (grazing rays).  ``p``,
+        ``q``: the scaled ray; ``w``: 9 scratch arrays.
+
+        On the raised ellipsoid the scaled point ``w`` is a unit vector, so ``|g|^2 =
+        ia^2 + w_z^2 (ib^2 - ia^2)`` and ``g . d = w . q = qb + u qa`` (``qa``, ``qb``:
+        the quadratic's coefficients) need only ``w_z``; the second-order term is left
+        out when its bound ``|d|^3 delta^2 / (2 (b - |h|) |n.d|^3)`` (with ``|delta| <=
+        1.4e-6 |h|``) is below 1e-11 m for every point.  ``sin2_out``, if given,
+        receives ``sin^2`` of the latitude of the raised ellipsoid's normal."""
         a, b, e2 = self.semi_major_axis_m, self.semi_minor_axis_m, self.e2
-        (px, py, pz), (qx, qy, qz), (dx, dy, dz) = p, q, d
-        wx, wy, wz, t, gd, c2, T, Q, d2 = w
-        # w: the point on the raised ellipsoid, scaled; g = (wx / A, wy / A, wz / B) is
-        # half the gradient there, g.X = |w|^2 = 1
-        for wk, pk, qk in ((wx, px, qx), (wy, py, qy), (wz, pz, qz)):
-            np.multiply(qk, u, out=wk)
-            wk += pk
-        np.multiply(wx, qx, out=gd)  # g . d
-        gd += np.multiply(wy, qy, out=t)
-        gd += np.multiply(wz, qz, out=t)
-        np.multiply(wx, wx, out=c2)  # |g_horizontal|^2, then cos^2(phi)
-        c2 += np.multiply(wy, wy, out=t)
-        c2 *= ia * ia if np.ndim(ia) == 0 else np.multiply(ia, ia, out=t)
-        s2 = np.multiply(wz, ib, out=wz)
-        s2 *= s2  # g_z^2, then sin^2(phi)
-        g2 = np.add(c2, s2, out=wx)  # |g|^2
-        c2 /= g2
-        s2 /= g2
+        pz, qz, (dx, dy, dz) = p[2], q[2], d
+        wz, gd, s2, c2, g2, P, T, Q, t = w
+        np.multiply(qz, u, out=wz)
+        wz += pz
+        np.multiply(qa, u, out=gd)
+        gd += qb  # g . d
+        np.multiply(wz, wz, out=s2)
+        if np.ndim(ia) == 0:
+            np.multiply(s2, ib * ib - ia * ia, out=g2)
+            g2 += ia * ia
+            s2 *= ib * ib
+        else:
+            np.multiply(ib, ib, out=t)
+            np.multiply(ia, ia, out=g2)
+            np.subtract(t, g2, out=c2)
+            c2 *= s2
+            g2 += c2  # |g|^2
+            s2 *= t  # g_z^2
+        s2 /= g2  # sin^2(phi)
+        if sin2_out is not None:
+            np.copyto(sin2_out, s2)
+        np.subtract(1.0, s2, out=c2)  # cos^2(phi)
         np.sqrt(g2, out=g2)
         nd = np.divide(gd, g2, out=gd)  # n . d
-        P = np.multiply(s2, -e2, out=wy)
+        np.multiply(s2, -e2, out=P)
         P += 1.0
         np.sqrt(P, out=P)
-        P *= a  # P = sqrt(a^2 c^2 + b^2 s^2) = a sqrt(1 - e^2 s^2)
-        if np.ndim(h) == 0:
-            np.multiply(c2, (a + h) ** 2, out=T)
-            T += np.multiply(s2, (b + h) ** 2, out=t)
-        else:
-            np.add(h, a, out=T)
-            T *= T
-            T *= c2
-            np.add(h, b, out=t)
-            t *= t
-            t *= s2
-            T += t
-        np.sqrt(T, out=T)
+        P *= a  # P = a sqrt(1 - e^2 s^2)
+        np.multiply(s2, b - a, out=Q)
+        Q += a  # a c^2 + b s^2
+        # T = sqrt(P^2 + 2 h Q + h^2) = P + h Q / P + h^2 (P^2 - Q^2) / (2 P^3) + ...,
+        # and (P^2 - Q^2) / (2 P^3) < 2.3e-13 / m: dropped, T is off by < 4e-5 m at
+        # 12.5 km, the denominator below by < 3e-12 (relative), delta by < 1e-13 m
+        np.divide(Q, P, out=T)
+        T *= h
+        T += h
         T += P
-        T += h  # T + P + h
-        np.multiply(c2, a, out=Q)
-        Q += np.multiply(s2, b, out=t)
+        T += P  # T + P + h
         Q += P  # Q + P
         Q *= T  # the denominator
         delta = np.multiply(c2, s2, out=c2)
         k = -2.0 * (a - b) ** 2
         delta *= k * h if np.ndim(h) == 0 else np.multiply(h, k, out=T)
         delta /= Q
-        # one Newton step -delta / (n.d) with its second-order term
         step = np.divide(delta, nd, out=delta)
-        np.negative(step, out=step)
+        np.negative(step, out=step)  # Newton: -delta / (n.d)
+        nd_lo, nd_hi = (float(nd.min()), float(nd.max())) if nd.size else (1.0, 1.0)
+        nd_min = -nd_hi if nd_hi < 0 else (nd_lo if nd_lo > 0 else 0.0)
+        # |d|^2 <= qa (a + |h|)^2 (q is d scaled by 1 / (a + h) and 1 / (b + h))
+        d2_max = float(qa.max()) * (a + h_max) ** 2 if qa.size else 0.0
+        bound = np.inf  # (grazing rays, NaN: the per-point term)
+        if nd_min > 0 and h_max < b:
+            bound = d2_max**1.5 * (1.4e-6 * h_max) ** 2 / (2.0 * (b - h_max) * nd_min**3)
+        if bound <= 1e-11:
+            u += step
+            return np.zeros(u.shape, dtype=bool)
+        d2 = T
         np.multiply(dx, dx, out=d2)
         d2 += np.multiply(dy, dy, out=t)
         d2 += np.multiply(dz, dz, out=t)
@@ -563,6 +616,162 @@ class WGS84Earth:
                 np.divide(num, p, out=num)
                 np.arctan(num, out=num)
             np.multiply(num, _DEG, out=lat)
+        return out
+
+    def surface_lonlat_deg_near(
+        self, X, h, lon0_deg, lat0_deg, *, out, work, h_absmax=None, sin2=None
+    ):
+        """:meth:`surface_lonlat_deg` of 1-D points near (``lon0_deg``, ``lat0_deg``):
+        the same relations, the two arctangents replaced by short series of the angles
+        from the reference (:mod:`pbsensor.geodesy._near`): ``(x, y)`` turned by
+        ``-lon0`` gives the longitude offset, ``(U', Z')`` (the denominator and numerator
+        of ``tan(lat)`` in :meth:`surface_lonlat_deg`) turned by ``-lat0`` the latitude
+        offset.  The same values to ~1e-14 degree; the direct formula when a point is
+        more than ~2.9 degrees away (or NaN) or ``|h| > 120 km``.  ``work``: four arrays
+        like ``X[0]``; ``h_absmax``: ``max |h|`` if known; ``sin2``: the ``sin^2`` of
+        the raised ellipsoid's normal at the points, if known (``intersect``'s
+        ``sin2_out``)."""
+        lon, lat = out
+        a, b, rho, u = work
+        hh = np.asarray(h, dtype=float)
+        if h_absmax is not None:
+            h_max = float(h_absmax)
+        else:
+            h_max = float(np.abs(hh).max()) if hh.size else 0.0
+        if not (
+            abs(lon0_deg) < 180.0 - 2.0 * math.degrees(MAX_OFFSET_RAD)
+            and h_max <= _ONE_FIXED_POINT_H_M
+        ):
+            return self.surface_lonlat_deg(X, h, out=out)
+        x, y, z = X
+        l0 = math.radians(lon0_deg)
+        c0, s0 = math.cos(l0), math.sin(l0)
+        np.multiply(x, c0, out=a)  # x, y turned by -lon0: the point is near the +x axis
+        np.multiply(y, s0, out=u)
+        a += u
+        np.multiply(y, c0, out=b)
+        np.multiply(x, s0, out=u)
+        b -= u
+        np.multiply(x, x, out=rho)
+        np.multiply(y, y, out=u)
+        rho += u
+        np.sqrt(rho, out=rho)
+        if not (a.size == 0 or a.min() > 0):
+            return self.surface_lonlat_deg(X, h, out=out)
+        b /= a
+        tmax = small_bound(b)
+        if tmax is None:
+            return self.surface_lonlat_deg(X, h, out=out)
+        atan_small(b, lon, u, tmax)
+        lon *= _DEG
+        lon += lon0_deg
+        A, B, e2 = self.semi_major_axis_m, self.semi_minor_axis_m, self.e2
+        # tan(lat) = num / den (surface_lonlat_deg): num in a, den in b
+        if h_max == 0.0:
+            np.multiply(z, 1.0 / (1.0 - e2), out=a)
+            np.copyto(b, rho)
+        else:
+            if sin2 is not None:
+                np.multiply(sin2, -e2, out=b)  # -e^2 sin^2(phi0)
+            else:
+                if hh.ndim == 0:
+                    np.multiply(z, ((float(hh) + A) / (float(hh) + B)) ** 2, out=a)
+                else:
+                    np.add(hh, A, out=a)
+                    np.add(hh, B, out=u)
+                    a /= u
+                    a *= a
+                    a *= z  # tan(phi0) U
+                a *= a
+                np.multiply(rho, rho, out=b)
+                b += a
+                np.divide(a, b, out=b)  # sin^2(phi0)
+                b *= -e2
+            b += 1.0
+            np.sqrt(b, out=b)
+            np.divide(A, b, out=b)  # N
+            np.add(b, hh, out=a)
+            a *= z  # num = Z (N + h)
+            b *= 1.0 - e2
+            b += hh
+            b *= rho  # den = U (N (1 - e^2) + h)
+        p0 = math.radians(lat0_deg)
+        c1, s1 = math.cos(p0), math.sin(p0)
+        np.multiply(b, c1, out=u)  # (den, num) turned by -lat0
+        np.multiply(a, s1, out=rho)
+        u += rho
+        np.multiply(a, c1, out=lat)
+        np.multiply(b, s1, out=rho)
+        lat -= rho
+        ok = u.size == 0 or u.min() > 0
+        tmax = None
+        if ok:
+            np.divide(lat, u, out=a)
+            tmax = small_bound(a)
+            ok = tmax is not None
+        if ok:
+            atan_small(a, lat, u, tmax)
+            lat *= _DEG
+            lat += lat0_deg
+        else:  # far or NaN: the angle of the turned (den, num) itself
+            np.arctan2(lat, u, out=lat)
+            lat *= _DEG
+            lat += lat0_deg
+        return lon, lat
+
+    def to_cartesian_near(
+        self, lon_deg, lat_deg, h, lon0_deg, lat0_deg, *, out, work, normal_out=None
+    ):
+        """:meth:`to_cartesian` of 1-D points near (``lon0_deg``, ``lat0_deg``): the sines
+        and cosines of the offsets from the reference by short series
+        (:mod:`pbsensor.geodesy._near`), turned by the reference's; the same values to
+        ~1e-9 m, and the direct formula when a point is more than ~2.9 degrees away (or
+        NaN).  ``work``: seven arrays like ``lon_deg``; ``normal_out`` as in
+        :meth:`to_cartesian`."""
+        dx, sx, cx, dy, sy, cy, u = work
+        np.subtract(lon_deg, lon0_deg, out=dx)
+        dx *= _RAD
+        np.subtract(lat_deg, lat0_deg, out=dy)
+        dy *= _RAD
+        xmax, ymax = small_bound(dx), small_bound(dy)
+        if xmax is None or ymax is None:
+            return self.to_cartesian(lon_deg, lat_deg, h, out=out, normal_out=normal_out)
+        sincos_small(dx, sx, cx, u, xmax)
+        sincos_small(dy, sy, cy, u, ymax)
+        l0, p0 = math.radians(lon0_deg), math.radians(lat0_deg)
+        c0, s0, c1, s1 = math.cos(l0), math.sin(l0), math.cos(p0), math.sin(p0)
+        cos_lat, sin_lat, cos_lon, sin_lon = dy, dx, cy, sy
+        np.multiply(cy, c1, out=cos_lat)
+        np.multiply(sy, s1, out=u)
+        cos_lat -= u  # cos(lat) = cos dy cos lat0 - sin dy sin lat0
+        np.multiply(sy, c1, out=sin_lat)
+        np.multiply(cy, s1, out=u)
+        sin_lat += u  # sin(lat) = sin dy cos lat0 + cos dy sin lat0
+        np.multiply(cx, c0, out=cos_lon)
+        np.multiply(sx, s0, out=u)
+        cos_lon -= u  # cos(lon) = cos dx cos lon0 - sin dx sin lon0
+        np.multiply(sx, c0, out=sin_lon)
+        np.multiply(cx, s0, out=u)
+        sin_lon += u  # sin(lon) = sin dx cos lon0 + cos dx sin lon0
+        a, e2 = self.semi_major_axis_m, self.e2
+        N = u
+        np.multiply(sin_lat, sin_lat, out=N)
+        N *= -e2
+        N += 1.0
+        np.sqrt(N, out=N)
+        np.divide(a, N, out=N)
+        np.multiply(N, 1.0 - e2, out=out[2])
+        out[2] += h
+        out[2] *= sin_lat  # Z = (N (1 - e^2) + h) sin(lat)
+        N += h
+        if normal_out is not None:
+            n0, n1, n2 = normal_out
+            np.multiply(cos_lon, cos_lat, out=n0)
+            np.multiply(sin_lon, cos_lat, out=n1)
+            np.copyto(n2, sin_lat)
+        cos_lat *= N  # (N + h) cos(lat)
+        np.multiply(cos_lon, cos_lat, out=out[0])
+        np.multiply(sin_lon, cos_lat, out=out[1])
         return out
 
     @staticmethod

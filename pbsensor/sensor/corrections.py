@@ -61,6 +61,7 @@ __all__ = [
 LIGHT_SPEED_M_S = 299792458.0
 EARTH_ROTATION_RAD_S = 2.0 * np.pi / 86164.0905
 _P2_BASE = 0.8540
+_FIELD_BLOCK = 1 << 14  # points per block of CorrectionField.evaluate_into
 
 
 def ground_factor(h_km):
@@ -191,6 +192,50 @@ def ray_corrections_from_dict(d: dict) -> RayCorrections:
     return RayCorrections(bool(d.get("aberration", False)), bool(d.get("refraction", False)))
 
 
+def _schedule(mono):
+    """The operations forming the monomials ``mono`` (rows 3.. of the scratch, in that
+    order; the intermediate powers and pairs they need after them): ``(op, dst, a,
+    b)`` with op 0 ``W[dst] = W[a] W[b]``, 1, 2, 3 the scaled row, column, height."""
+    slot = {m: 3 + q for q, m in enumerate(mono)}
+    nxt = [3 + len(mono)]
+    done: dict = {}
+    ops: list = []
+
+    def get(m):
+        if m in done:
+            return done[m]
+        if m in slot:
+            dst = slot[m]
+        else:
+            dst = nxt[0]
+            nxt[0] += 1
+        i, j, k = m
+        if m == (1, 0, 0):
+            ops.append((1, dst, 0, 0))
+        elif m == (0, 1, 0):
+            ops.append((2, dst, 0, 0))
+        elif m == (0, 0, 1):
+            ops.append((3, dst, 0, 0))
+        else:
+            if k and (i or j):
+                a, b = get((i, j, 0)), get((0, 0, k))
+            elif k:
+                a, b = get((0, 0, k - 1)), get((0, 0, 1))
+            elif i and j:
+                a, b = get((i, 0, 0)), get((0, j, 0))
+            elif j:
+                a, b = get((0, j - 1, 0)), get((0, 1, 0))
+            else:
+                a, b = get((i - 1, 0, 0)), get((1, 0, 0))
+            ops.append((0, dst, a, b))
+        done[m] = dst
+        return dst
+
+    for m in mono:
+        get(m)
+    return tuple(ops)
+
+
 class CorrectionField:
     """The ray corrections tabulated as offsets of the camera's chart ratios.
 
@@ -225,6 +270,7 @@ class CorrectionField:
         self._kmax = max([k for _, _, k, _ in self.terms_a + self.terms_b] + [0])
         self._cm: Optional[np.ndarray] = None
         self._lip: Optional[float] = None
+        self._plans: dict = {}
 
     def lipschitz(self):
         """Bounds on ``|d(da, db)/d row|`` and ``|d(da, db)/d col|`` over the box
@@ -326,18 +372,176 @@ class CorrectionField:
         """The stated bound: :attr:`error_rad` plus what an evaluation may drop."""
         return self.error_rad + self.slack_rad
 
+    def _plan(
+        self, zm: float, zr: float, slack: Optional[float] = None, lin_b: Optional[tuple] = None
+    ) -> tuple:
+        """The polynomial for heights ``z = zm + zr t`` (``|t| <= 1``): ``(K, mono,
+        Cm)``, the monomials ``x^i y^j t^k`` (``mono``, without the constant) and their
+        coefficients ``Cm`` (2, len(mono) + 1; the constant last), every coefficient
+        whose share of the bound is not needed dropped: the smallest ones first while
+        their sum stays below :attr:`slack_rad` (``|t^k x^i y^j| <= 1`` in the box, so
+        that is a bound).  ``slack`` (rad): another budget for the dropped coefficients
+        (a coarser polynomial, bound ``error_rad + slack``).  ``lin_b = (c0, c1)``:
+        ``c0 + c1 y`` added to the second offset (exactly: not pruned)."""
+        slack = self.slack_rad if slack is None else float(slack)
+        key = (zm, zr, slack, lin_b)
+        plan = self._plans.get(key)
+        if plan is not None:
+            return plan
+        K = self._kmax
+        P = len(self._pairs)
+        B = np.zeros((K + 1, K + 1))
+        for k in range(K + 1):
+            for j in range(k + 1):
+                B[k, j] = math.comb(k, j) * zm ** (k - j) * zr**j
+        Ct = np.einsum("tkp,kj->tjp", self._matrix().reshape(2, K + 1, P), B)
+        flat = np.abs(Ct).ravel()
+        order = np.argsort(flat, kind="stable")
+        drop = order[np.cumsum(flat[order]) <= slack]
+        Ct.reshape(-1)[drop] = 0.0
+        used = np.abs(Ct).sum(axis=0) > 0  # (K + 1, P)
+        mono = [
+            (i, j, k)
+            for q, (i, j) in enumerate(self._pairs)
+            for k in range(K + 1)
+            if used[k, q] and (i, j, k) != (0, 0, 0)
+        ]
+        pos = {p: q for q, p in enumerate(self._pairs)}
+        Cm = np.zeros((2, len(mono) + 1))
+        for m, (i, j, k) in enumerate(mono):
+            Cm[:, m] = Ct[:, k, pos[(i, j)]]
+        if (0, 0) in pos:
+            Cm[:, -1] = Ct[:, 0, pos[(0, 0)]]
+        if lin_b is not None:
+            if (0, 1, 0) not in mono:
+                mono.append((0, 1, 0))
+                Cm = np.concatenate([Cm[:, :-1], np.zeros((2, 1)), Cm[:, -1:]], axis=1)
+            Cm[1, mono.index((0, 1, 0))] += lin_b[1]
+            Cm[1, -1] += lin_b[0]
+        Kt = max([k for _, _, k in mono] + [0])
+        # the monomials evaluate_into forms on the way (powers, pairs): the rows it needs
+        seen = set(mono)
+        stack = list(mono)
+        while stack:
+            i, j, k = stack.pop()
+            if k and (i or j):
+                deps = [(i, j, 0), (0, 0, k)]
+            elif k > 1:
+                deps = [(0, 0, k - 1), (0, 0, 1)]
+            elif i and j:
+                deps = [(i, 0, 0), (0, j, 0)]
+            elif j > 1:
+                deps = [(0, j - 1, 0), (0, 1, 0)]
+            elif i > 1:
+                deps = [(i - 1, 0, 0), (1, 0, 0)]
+            else:
+                deps = []
+            for dep in deps:
+                if dep not in seen:
+                    seen.add(dep)
+                    stack.append(dep)
+        plan = (Kt, mono, Cm, 3 + len(seen) + 2, _schedule(mono))
+        if len(self._plans) > 64:
+            self._plans.clear()
+        self._plans[key] = plan
+        return plan
+
+    def evaluate_into(
+        self, rows, cols, h, out_a, out_b, work, *, slack=None, h_range=None, lin_b=None
+    ):
+        """``(da, db)`` of 1-D points of the box into ``out_a``, ``out_b`` (the same
+        reduction of the height polynomials as :meth:`__call__`), in the scratch
+        ``work(k, m)`` (a callable giving ``k`` rows of ``m`` values); ``h``
+        an array like ``rows`` or a scalar, ``h_range`` its (min, max) if known.
+        ``slack`` (rad, default :attr:`slack_rad`): what the dropped coefficients may
+        sum to (a larger one gives a cheaper, coarser evaluation: error up to
+        ``error_rad + slack``).  The monomials ``x^i y^j t^k`` in use are formed once
+        each and summed in one pass (one einsum).  ``lin_b = (b0, b1)``: ``b0 + b1
+        cols`` added to ``out_b`` (as a term of the polynomial, never dropped)."""
+        hh = np.asarray(h, dtype=float)
+        if h_range is None:
+            h_range = (float(hh.min()), float(hh.max())) if hh.size else (0.0, 0.0)
+        zl = (h_range[0] - self._mid[2]) * self._inv[2]
+        zh = (h_range[1] - self._mid[2]) * self._inv[2]
+        if h_range[0] == h_range[1]:
+            zm, zr = zl, 0.0
+        else:
+            zm, zr = 0.5 * (zl + zh), 0.5 * (zh - zl)
+        if lin_b is not None:  # b0 + b1 col = b0 + b1 mid + (b1 / inv) y
+            lin_b = (
+                float(lin_b[0] + lin_b[1] * self._mid[1]),
+                float(lin_b[1] / self._inv[1]),
+            )
+        K, mono, Cm, need, ops = self._plan(zm, zr, slack, lin_b)
+        n = rows.shape[0]
+        block = _FIELD_BLOCK
+        if n > block:  # blocks whose monomials stay in the cache
+            W = work(need, block)
+            for lo in range(0, n, block):
+                sl = slice(lo, min(n, lo + block))
+                self._evaluate_block(
+                    rows[sl],
+                    cols[sl],
+                    hh if hh.ndim == 0 else hh[sl],
+                    out_a[sl],
+                    out_b[sl],
+                    W[:, : sl.stop - sl.start],
+                    zm,
+                    zr,
+                    mono,
+                    Cm,
+                    ops,
+                )
+            return out_a, out_b
+        self._evaluate_block(rows, cols, hh, out_a, out_b, work(need, n), zm, zr, mono, Cm, ops)
+        return out_a, out_b
+
+    def _evaluate_block(self, rows, cols, hh, out_a, out_b, W, zm, zr, mono, Cm, ops):
+        nm = len(mono)
+        M = W[3 : 3 + nm]
+        for op, dst, s1, s2 in ops:  # the monomials (_schedule)
+            o = W[dst]
+            if op == 0:
+                np.multiply(W[s1], W[s2], out=o)
+            elif op == 1:
+                np.subtract(rows, self._mid[0], out=o)
+                o *= self._inv[0]
+            elif op == 2:
+                np.subtract(cols, self._mid[1], out=o)
+                o *= self._inv[1]
+            else:
+                np.subtract(hh, self._mid[2] + zm / self._inv[2], out=o)
+                o *= self._inv[2] / zr
+        if nm:
+            Q = W[3 + len(ops) : 5 + len(ops)]  # after every monomial formed
+            np.einsum("qp,pn->qn", Cm[:, :nm], M, out=Q)  # no BLAS: one pass over M
+            np.add(Q[0], Cm[0, nm], out=out_a)
+            np.add(Q[1], Cm[1, nm], out=out_b)
+        else:
+            out_a[...] = Cm[0, nm]
+            out_b[...] = Cm[1, nm]
+
     def __call__(self, rows, cols, h, *, reduce=True):
         """``(da, db)`` at points of the box (rad, arrays like ``rows``).
 
         The height polynomials are re-expanded in the local variable ``t`` of the
-        heights at hand (``z = zm + zr t``, ``|t| <= 1``) and their highest powers
-        dropped while the sum of the dropped coefficients stays below
-        :attr:`slack_rad` (a bound: ``|t^k x^i y^j| <= 1``): a set of points of one
-        height, or of a few hundred metres, needs one to three powers instead of the
-        box's five to seven (``reduce=False``: every power).
+        heights at hand (``z = zm + zr t``, ``|t| <= 1``) and the smallest coefficients
+        dropped while their sum stays below :attr:`slack_rad` (a bound: ``|t^k x^i
+        y^j| <= 1``): a set of points of one height, or of a few hundred metres, needs
+        one to three powers instead of the box's five to seven, and fewer monomials
+        (:meth:`evaluate_into`; ``reduce=False``: every term, Horner in z).
         """
         rows = np.asarray(rows, dtype=float)
         n = rows.shape
+        if reduce:
+            r = rows.ravel()
+            c = np.broadcast_to(np.asarray(cols, dtype=float), n).ravel()
+            hh = np.asarray(h, dtype=float)
+            if hh.size > 1:
+                hh = np.broadcast_to(hh, n).ravel()
+            oa, ob = np.empty(r.size), np.empty(r.size)
+            self.evaluate_into(r, c, hh, oa, ob, lambda k, m: np.empty((k, m)))
+            return oa.reshape(n), ob.reshape(n)
         x = (rows - self._mid[0]).ravel()
         x *= self._inv[0]
         y = np.broadcast_to(np.asarray(cols, dtype=float), n).ravel() - self._mid[1]

@@ -40,6 +40,22 @@ quadratic (the offsets change by < 1e-4 px per pixel: the second pass lands with
 :meth:`ProductModel.with_exact_corrections` uses them everywhere.  Models without
 corrections are not affected.
 
+The chunk kernels (65536 points, every chunk on the thread pool once the cached tables
+are built) work in per-thread scratch rows (:class:`_Buffers`) and, for the usual case —
+rows in the table, points in the field's box, a detector-array or other constant
+along-ratio camera on WGS84 — take a fast path: ``localize`` gathers the table columns
+one at a time (``np.take(..., mode="wrap")`` on checked cells), with the camera's
+constant ratios folded into the tabulated boresight and the field's ``da e_along`` on a
+linear ``e_along`` (its quadratic term is < 1e-9: 1e-15 rad), then the WGS84
+intersection and the near-reference longitude/latitude series
+(:meth:`~pbsensor.geodesy.wgs84.WGS84Earth.surface_lonlat_deg_near`); ``project``
+solves the first guess's cell in closed form (a second cell in place for the points
+whose root lies next door), evaluates the field's first pass with a coarser term budget
+(``_COARSE_FIELD_PX`` = 1e-3 px: the second pass, at the point it gives, moves it by
+that times the field's slope, < 1e-8 px) and takes the Newton step of the second pass
+on the same quadratic.  Points the fast path cannot finish go to the general code
+below, which gives the same results to ~1e-9 px.
+
 Rows outside the span of the ephemeris and attitude give NaN and
 ``Status.OUT_OF_RANGE``; rays missing the Earth ``MISSED_EARTH``; projections that do
 not converge ``NOT_CONVERGED``; ground points behind the camera ``BEHIND_SENSOR`` or on
@@ -70,7 +86,7 @@ from .corrections import (
     ground_factor,
     ray_corrections_from_dict,
 )
-from .line_of_sight import line_of_sight_from_dict
+from .line_of_sight import DetectorArrayCamera, line_of_sight_from_dict
 from .line_timing import line_timing_from_dict
 from .model import _quadratic_cells
 from .terrain import localize_dem_option
@@ -86,7 +102,9 @@ _QX, _QY, _QZ = 12, 13, 14
 _V = (15, 16, 17)
 _HK, _RL, _P2 = 18, 19, 20
 _TA, _TB = 21, 22  # the corrections' ratio offsets at the reference column and height
-_EZT = (23, 24, 25)  # e_z + T_a e_along + T_b e_across: the corrected boresight
+# e_z + (T_a + a0) e_along + (T_b + b0) e_across: the corrected boresight (a0, b0: the
+# ratios of a detector-array camera at column 0, 0 for the others; _ratio_offsets)
+_EZT = (23, 24, 25)
 _NCOL = 26
 _LOC = tuple(range(12))  # S, axes
 _PRJ = tuple(range(15))  # S, axes, e.S
@@ -98,7 +116,8 @@ _PRJ_F = _PRJ + _T  # and a project
 _LOC_COR = _LOC + _COR  # what a corrected localize needs
 _COR_IN_ALL = [0, 1, 2, 15, 16, 17, 18, 19, 20]  # S, V, H, R_loc, p2
 
-_CHUNK = 1 << 14
+_CHUNK = 1 << 16
+_GENERAL_CHUNK = 1 << 14
 _POS_TOL_M = 1e-6
 _DIR_TOL = 1e-12
 _MIN_STEP = 0.5  # rows: cells never shorter (unless between two breakpoints)
@@ -108,6 +127,7 @@ _FIELD_H_M = (-1000.0, 10000.0)
 _FIELD_MARGIN = 0.05
 _FIELD_TOL_PX = 1e-5
 _FIELD_DEGREES = ((2, 2, 4), (3, 3, 6), (4, 4, 8))
+_COARSE_FIELD_PX = 1e-3  # the term budget of project's first pass with the field
 
 
 class _Table:
@@ -254,20 +274,42 @@ def _time_range(component):
     return float(tr[0]), float(tr[1])
 
 
-def _run_warm(kernel, n, workers):
-    """``kernel`` over the chunks of ``range(n)``: the first chunk alone (it builds the
-    model's lazily cached tables: row table, correction field, first guess), then the
-    others on the thread pool (:func:`pbsensor._parallel.run_chunks`)."""
-    first = min(n, _CHUNK)
-    if first:
-        kernel(slice(0, first), None)
-    rest = n - first
-    if rest > 0:
+_PAD = 8  # values of padding per scratch row (see _Buffers.floats)
 
-        def shifted(sl, buffers):
-            kernel(slice(sl.start + first, sl.stop + first), buffers)
 
-        run_chunks(shifted, rest, _CHUNK, workers=workers)
+class _Buffers:
+    """Scratch of one thread for the chunk kernels: a 2-D float array and an index
+    array, grown on demand and reused from chunk to chunk (a fresh temporary of a
+    chunk's size costs its page faults, more than the arithmetic)."""
+
+    def __init__(self) -> None:
+        self._f = np.empty((0, 0))
+        self._i = np.empty(0, dtype=np.intp)
+        self._named: dict = {}
+
+    def floats(self, k: int, n: int) -> np.ndarray:
+        """``(k, n)`` scratch rows (each one contiguous; the rows 64 bytes more than a
+        power of two apart, so that the same offset of several rows does not fall in
+        one cache set)."""
+        F = self._f
+        if F.shape[0] < k or F.shape[1] < n + _PAD:
+            F = np.empty((max(k, F.shape[0]), max(n + _PAD, F.shape[1])))
+            self._f = F
+        return F[:k, :n]
+
+    def named(self, name: str, k: int, n: int) -> np.ndarray:
+        """``(k, n)`` scratch rows of their own (apart from :meth:`floats`')."""
+        F = self._named.get(name)
+        if F is None or F.shape[0] < k or F.shape[1] < n + _PAD:
+            r0, c0 = (0, 0) if F is None else F.shape
+            F = np.empty((max(k, r0), max(n + _PAD, c0)))
+            self._named[name] = F
+        return F[:k, :n]
+
+    def ints(self, n: int) -> np.ndarray:
+        if self._i.size < n:
+            self._i = np.empty(n, dtype=np.intp)
+        return self._i[:n]
 
 
 @dataclass(frozen=True)
@@ -382,12 +424,21 @@ class ProductModel:
         out[_RL] = np.sqrt((out[0:3] ** 2).sum(axis=0)) - H
         out[_P2] = np.power(0.8540, out[_HK] - 11.0)
         out[_TA] = out[_TB] = 0.0
-        out[23:26] = out[9:12]
         if self.corrections.any:
             cref = np.full(rows.size, 0.5 * (self.n_cols - 1))
             out[_TA], out[_TB] = self._offsets_of(out, cref, np.zeros(rows.size))
-            out[23:26] += out[_TA] * out[3:6] + out[_TB] * out[6:9]
+        a0, b0 = self._ratio_offsets()
+        out[23:26] = out[9:12] + (out[_TA] + a0) * out[3:6] + (out[_TB] + b0) * out[6:9]
         return out
+
+    def _ratio_offsets(self):
+        """``(a0, b0)`` folded into the row table's corrected boresight (``_EZT``): a
+        detector-array camera's ratios are ``a0`` and ``b0 + b1 col`` (so localize adds
+        ``b1 col e_across`` only); 0, 0 for the other cameras."""
+        cam = self.camera
+        if isinstance(cam, DetectorArrayCamera):
+            return float(cam._ab[0]), float(cam._ab[1])
+        return 0.0, 0.0
 
     # -- validity and the row table ------------------------------------------
     @property
@@ -624,10 +675,12 @@ class ProductModel:
         lat = np.empty(n)
         status = np.zeros(n, dtype=np.int8)
 
-        def kernel(sl, _buffers):
-            self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl])
+        def kernel(sl, buffers):
+            self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl], buffers)
 
-        _run_warm(kernel, n, workers)
+        if n:
+            self._prepare()
+        run_chunks(kernel, n, self._chunk(False), scratch=_Buffers, workers=workers)
         return finish((lon, lat), status, shape, scalar, return_status, errcheck, "localize")
 
     @staticmethod
@@ -644,11 +697,17 @@ class ProductModel:
                 o[good] = v
             st_out[good] = st
 
-    def _localize_chunk(self, r, c, h, lon_out, lat_out, st_out):
+    def _localize_chunk(self, r, c, h, lon_out, lat_out, st_out, buffers=None):
+        field_ = self.correction_field if self.corrections.any else None
+        if (field_ is not None or not self.corrections.any) and buffers is not None and r.size:
+            # the extremes: the finiteness check and every range test of the fast path
+            ext = (r.min(), r.max(), c.min(), c.max(), h.min(), h.max())
+            if all(abs(float(v)) < 1e300 for v in ext):  # (False for NaN, inf)
+                if self._localize_fast(r, c, h, lon_out, lat_out, st_out, field_, buffers, ext):
+                    return
         if not np.isfinite(r.sum() + c.sum() + h.sum()):
             self._finite_subset(self._localize_chunk, (r, c, h), (lon_out, lat_out), st_out)
             return
-        field_ = self.correction_field if self.corrections.any else None
         if self.corrections.any and field_ is None:
             vals = self._interp(r, _LOC_COR)
             d = self._directions(vals, c, h, cor=12)
@@ -662,9 +721,10 @@ class ProductModel:
                 else:
                     out = ~field_.inside(r, c, h)
                     da, db = field_(*field_.clip(r, c, h))
-                # (T_a, T_b)(row) are in the boresight column
-                a = a + da
-                b = b + db
+                # (T_a, T_b)(row) and the camera's (a0, b0) are in the boresight column
+                a0, b0 = self._ratio_offsets()
+                a = a + da - a0
+                b = b + db - b0
             d = a * vals[3:6]
             d += vals[9:12]
             d += b * vals[6:9]
@@ -685,6 +745,245 @@ class ProductModel:
                 lon_out[st != 0] = np.nan
                 lat_out[st != 0] = np.nan
         st_out[:] = st
+
+    def _prepare(self, project: bool = False) -> None:
+        """Build the lazily cached tables the chunk kernels read (row table, correction
+        field and its bounds, near reference, first guess) before the threads share
+        them."""
+        _ = self.table
+        _ = self.valid_rows
+        field_ = self.correction_field if self.corrections.any else None
+        if field_ is not None:
+            _ = field_.lipschitz_max
+            _ = self.pixel_angle_rad
+            self._t_slope()
+        self._near_reference()
+        if project:
+            _ = self.initial_projection
+            self._valid_cells()
+            self._s_move()
+
+    def _chunk(self, project: bool) -> int:
+        """Points per chunk: ``_CHUNK`` for the fast paths (fewer Python calls per
+        point), ``_GENERAL_CHUNK`` for the general code (its temporaries stay small)."""
+        fast = self.correction_field is not None or not self.corrections.any
+        if project:
+            fast = fast and self.camera.along_is_constant and isinstance(self.earth, WGS84Earth)
+        return _CHUNK if fast else _GENERAL_CHUNK
+
+    def _locate_into(self, rows, buffers, n):
+        """``(f, ii)``: fractions (scratch row 0) and cells of ``rows`` in the row
+        table, or None when some row lies outside it."""
+        tab = self.table
+        if tab.uniform:
+            F = buffers.floats(2, n)
+            u, fi = F[0], F[1]
+            np.subtract(rows, tab.lo, out=u)
+            u *= tab.inv_step
+            np.floor(u, out=fi)
+            if not (fi.min() >= 0 and fi.max() < tab.n_cells):
+                return None
+            ii = buffers.ints(n)
+            np.copyto(ii, fi, casting="unsafe")
+            u -= fi
+            return u, ii
+        i, f = tab.locate(rows)
+        if not (i.min() >= 0 and i.max() < tab.n_cells):
+            return None
+        F = buffers.floats(1, n)
+        np.copyto(F[0], f)
+        return F[0], i
+
+    def _gather_into(self, ii, f, cols, outs, tmp):
+        """Row-table columns ``cols`` at the cells ``ii`` (all inside the table) and
+        fractions ``f``, into ``outs`` (the same arithmetic as :meth:`_interp`)."""
+        T = self.table.T
+        # the cells are checked: mode="wrap" changes nothing, numpy's cheapest bounds
+        for c, o in zip(cols, outs):
+            np.take(T[2 * _NCOL + c], ii, out=o, mode="wrap")
+            o *= f
+            np.take(T[_NCOL + c], ii, out=tmp, mode="wrap")
+            o += tmp
+            o *= f
+            np.take(T[c], ii, out=tmp, mode="wrap")
+            o += tmp
+
+    def _ratios_into(self, c, a_out, b_out):
+        """The camera's ratios of the columns ``c`` into ``a_out``, ``b_out``."""
+        cam = self.camera
+        if isinstance(cam, DetectorArrayCamera):
+            a0, b0, b1 = cam._ab
+            a_out[...] = a0
+            np.multiply(c, b1, out=b_out)
+            b_out += b0
+        else:
+            a, b = cam.ratios(c)
+            np.copyto(a_out, a)
+            np.copyto(b_out, b)
+
+    def _near_reference(self):
+        """(lon_deg, lat_deg) of the image centre at h = 0, the reference of the Earth
+        model's near-reference paths (``surface_lonlat_deg_near``,
+        ``to_cartesian_near``), or None (no such paths, or the centre does not
+        localize).  Computed once (the first chunk of a call runs alone)."""
+        if "near" in self._cache:
+            return self._cache["near"]
+        self._cache["near"] = None  # the centre itself is localized the direct way
+        if not (
+            hasattr(self.earth, "surface_lonlat_deg_near")
+            and hasattr(self.earth, "to_cartesian_near")
+        ):
+            return None
+        lon, lat = self.localize(0.5 * (self.n_rows - 1), 0.5 * (self.n_cols - 1), 0.0, workers=1)
+        if np.isfinite(lon) and np.isfinite(lat):
+            self._cache["near"] = (float(lon), float(lat))
+        return self._cache["near"]
+
+    def _localize_fast(self, r, c, h, lon_out, lat_out, st_out, field_, buffers, ext):
+        """:meth:`_localize_chunk` in scratch buffers for the usual case: every row in
+        the row table and (with the tabulated corrections) every point in the field's
+        box; False (nothing written) otherwise.  ``ext``: the extremes of ``r``, ``c``,
+        ``h`` (finite)."""
+        n = r.size
+        rmin, rmax, cmin, cmax, hmin, hmax = (float(v) for v in ext)
+        if field_ is not None:
+            (r0, r1), (c0, c1), (h0, h1) = field_.box
+            if not (r0 <= rmin and rmax <= r1 and c0 <= cmin and cmax <= c1):
+                return False
+            if not (h0 <= hmin and hmax <= h1):
+                return False
+        near = self._near_reference()
+        tab = self.table
+        if tab.uniform:
+            # (r - lo) / step is monotone in r: the extremes' cells bound every cell
+            if not (
+                np.floor((rmin - tab.lo) * tab.inv_step) >= 0
+                and np.floor((rmax - tab.lo) * tab.inv_step) < tab.n_cells
+            ):
+                return False
+            F = buffers.floats(2, n)
+            f = F[0]
+            np.subtract(r, tab.lo, out=f)
+            f *= tab.inv_step
+            np.floor(f, out=F[1])
+            ii = buffers.ints(n)
+            np.copyto(ii, F[1], casting="unsafe")
+            f -= F[1]
+        else:
+            loc = self._locate_into(r, buffers, n)
+            if loc is None:
+                return False
+            f, ii = loc
+        hk = hmin if hmin == hmax else h  # one height: a scalar for the kernels below
+        F = buffers.floats(21, n)
+        tmp = F[1]
+        S, EX, EY, D = F[2:5], F[5:8], F[8:11], F[11:14]
+        A, B = F[14], F[15]
+        if isinstance(self.camera, DetectorArrayCamera):
+            # d = e_z + (T_a + a0 + da) e_along + (T_b + b0 + b1 col + db) e_across, the
+            # constant ratios in the table's boresight (_EZT): d = EZT + da e_along +
+            # (b1 col + db) e_across, e_along only for da (~1e-6): linear in the cell
+            # (its quadratic term is < 1e-9: 1e-15 rad)
+            self._gather_into(ii, f, _S + _EY + _EZT, list(S) + list(EY) + list(D), tmp)
+            b1 = self.camera._ab[2]
+            if field_ is not None:
+                # db + b1 col, the camera's term as one of the field's
+                field_.evaluate_into(
+                    r,
+                    c,
+                    hk,
+                    A,
+                    B,
+                    lambda k, m: buffers.named("field", k, m),
+                    h_range=(hmin, hmax),
+                    lin_b=(0.0, b1),
+                )
+                Tm = self.table.T
+                for k in range(3):
+                    np.take(Tm[_NCOL + _EX[k]], ii, out=EX[k], mode="wrap")
+                    EX[k] *= f
+                    np.take(Tm[_EX[k]], ii, out=tmp, mode="wrap")
+                    EX[k] += tmp
+                    EX[k] *= A
+                    D[k] += EX[k]
+            else:
+                np.multiply(c, b1, out=B)
+            for k in range(3):
+                np.multiply(B, EY[k], out=tmp)
+                D[k] += tmp
+            return self._localize_finish(r, hk, near, S, D, lon_out, lat_out, st_out, F, ext)
+        self._gather_into(
+            ii, f, _S + _EX + _EY + (_EZ if field_ is None else _EZT), list(F[2:14]), tmp
+        )
+        if field_ is not None:
+            field_.evaluate_into(
+                r, c, hk, A, B, lambda k, m: buffers.named("field", k, m), h_range=(hmin, hmax)
+            )
+            # (T_a, T_b)(row) are in the boresight column
+            cam = self.camera
+            if isinstance(cam, DetectorArrayCamera):
+                a0, b0, b1 = cam._ab
+                A += a0
+                np.multiply(c, b1, out=tmp)
+                tmp += b0
+                B += tmp
+            else:
+                a, b = F[0], F[1]  # the fractions are no longer needed
+                self._ratios_into(c, a, b)
+                A += a
+                B += b
+        else:
+            self._ratios_into(c, A, B)
+        for k in range(3):  # d = e_z + a e_along + b e_across
+            np.multiply(A, EX[k], out=tmp)
+            D[k] += tmp
+            np.multiply(B, EY[k], out=tmp)
+            D[k] += tmp
+        return self._localize_finish(r, hk, near, S, D, lon_out, lat_out, st_out, F, ext)
+
+    def _localize_finish(self, r, hk, near, S, D, lon_out, lat_out, st_out, F, ext):
+        """The rays ``S + u D`` onto the surface at the heights ``hk``: lon, lat and
+        the status (scratch rows 5-8 of ``F``); True."""
+        rmin, rmax, _, _, hmin, hmax = (float(v) for v in ext)
+        if isinstance(self.earth, WGS84Earth):
+            # scratch: the rows free by now (the fractions, the axes, the ratios)
+            work = [F[0], F[1]] + list(F[5:11]) + list(F[14:20])
+            X, st, filled = self.earth.intersect(
+                S, D, hk, out=S, h_range=(hmin, hmax), work=work, sin2_out=F[20]
+            )
+            sin2 = F[20] if filled else None
+        else:
+            X, st = self.earth.intersect(S, D, hk, out=S)
+        if near is not None and isinstance(self.earth, WGS84Earth):
+            self.earth.surface_lonlat_deg_near(
+                X,
+                hk,
+                near[0],
+                near[1],
+                out=(lon_out, lat_out),
+                work=list(F[5:9]),
+                h_absmax=max(abs(hmin), abs(hmax)),
+                sin2=sin2,
+            )
+        elif near is not None:
+            self.earth.surface_lonlat_deg_near(
+                X, hk, near[0], near[1], out=(lon_out, lat_out), work=list(F[5:9])
+            )
+        else:
+            self.earth.surface_lonlat_deg(X, hk, out=(lon_out, lat_out))
+        if st.any() or not np.isfinite(lon_out.sum()):
+            st[~np.isfinite(lon_out) & (st == 0)] = Status.MISSED_EARTH
+            self._flag_out_of_range(r, st)
+            lon_out[st != 0] = np.nan
+            lat_out[st != 0] = np.nan
+        else:
+            v0, v1 = self.valid_rows
+            if rmin < v0 or rmax > v1:
+                self._flag_out_of_range(r, st)
+                lon_out[st != 0] = np.nan
+                lat_out[st != 0] = np.nan
+        st_out[:] = st
+        return True
 
     # -- project -------------------------------------------------------------
     @property
@@ -715,12 +1014,14 @@ class ProductModel:
         col = np.empty(n)
         status = np.zeros(n, dtype=np.int8)
 
-        def kernel(sl, _buffers):
+        def kernel(sl, buffers):
             self._project_chunk(
-                lo_[sl], la_[sl], hh[sl], row[sl], col[sl], status[sl], tol_px, max_iter
+                lo_[sl], la_[sl], hh[sl], row[sl], col[sl], status[sl], tol_px, max_iter, buffers
             )
 
-        _run_warm(kernel, n, workers)
+        if n:
+            self._prepare(project=True)
+        run_chunks(kernel, n, self._chunk(True), scratch=_Buffers, workers=workers)
         return finish((row, col), status, shape, scalar, return_status, errcheck, "project")
 
     def _valid_cells(self):
@@ -841,12 +1142,38 @@ class ProductModel:
             Xa = X[:, act]
         return i, f_out, gy_out, gz_out, code
 
-    def _project_chunk(self, lon, lat, h, row_out, col_out, st_out, tol_px, max_iter):
+    def _project_chunk(self, lon, lat, h, row_out, col_out, st_out, tol_px, max_iter, buffers=None):
         if not np.isfinite(lon.sum() + lat.sum() + h.sum()):
             self._finite_subset(
                 self._project_chunk, (lon, lat, h), (row_out, col_out), st_out, tol_px, max_iter
             )
             return
+        if buffers is not None:
+            field_ = self.correction_field if self.corrections.any else None
+            if field_ is not None or not self.corrections.any:
+                rest = self._project_fast(
+                    lon, lat, h, row_out, col_out, st_out, field_, buffers, tol_px
+                )
+                if rest is None:
+                    return
+                if rest is not False:
+                    # the points the fast path left: again from the row of their root
+                    # (most lie in the next cell), then the general path
+                    k, rg, cg = rest
+                    ro, co, so = np.empty(k.size), np.empty(k.size), np.empty(k.size, np.int8)
+                    part = (lon[k], lat[k], h[k])
+                    again = self._project_fast(
+                        *part, ro, co, so, field_, _Buffers(), tol_px, guess=(rg, cg)
+                    )
+                    if again is not None:
+                        j = again[0]
+                        r2, c2, s2 = np.empty(j.size), np.empty(j.size), np.empty(j.size, np.int8)
+                        self._project_chunk(
+                            part[0][j], part[1][j], part[2][j], r2, c2, s2, tol_px, max_iter
+                        )
+                        ro[j], co[j], so[j] = r2, c2, s2
+                    row_out[k], col_out[k], st_out[k] = ro, co, so
+                    return
         tab = self.table
         cam = self.camera
         corr = self.corrections
@@ -901,6 +1228,285 @@ class ProductModel:
         row_out[:] = row
         col_out[:] = col
         st_out[:] = st
+
+    def _project_fast(
+        self, lon, lat, h, row_out, col_out, st_out, field_, buffers, tol_px, guess=None
+    ):
+        """:meth:`_project_chunk` in scratch buffers for a camera of constant
+        along-ratio on WGS84, with the tabulated corrections or none: the root of the
+        first guess's cell (:meth:`_solve_cells`' closed form), then with the field the
+        offsets at that point and one Newton step on the same quadratic (the second pass
+        of :meth:`_project_field`).  Returns None when every point is done, else the
+        indices of the points to hand to the general path (whose root lies in another
+        cell, which leave the field's box or need more passes) with better first
+        guesses of their rows and columns, or False (nothing written) when the fast
+        path does not apply.  ``guess``: the first guesses (rows, columns) to start
+        from instead of :attr:`initial_projection`'s."""
+        cam = self.camera
+        if not (cam.along_is_constant and isinstance(self.earth, WGS84Earth)):
+            return False
+        earth = self.earth
+        tab = self.table
+        n = lon.size
+        near = self._near_reference()
+        p0 = self.initial_projection
+        c_lo, c_hi = self._valid_cells()
+        lo_cell, hi_cell = max(c_lo, 0), min(c_hi, tab.n_cells - 1)
+        if hi_cell < lo_cell:
+            return False
+        F = buffers.floats(44, n)
+        X, UP = F[0:3], F[3:6]
+        if near is not None:
+            earth.to_cartesian_near(
+                lon, lat, h, near[0], near[1], out=X, work=list(F[6:13]), normal_out=UP
+            )
+        else:
+            earth.to_cartesian(lon, lat, h, out=X, normal_out=UP)
+        r0, c0 = F[6], F[7]
+        if guess is None:
+            p0.row_col_into(lon, lat, h, r0, c0, list(F[8:13]))
+        else:
+            np.copyto(r0, guess[0])
+            np.copyto(c0, guess[1])
+        # the first guess's cell (clipped to the valid cells) and fraction
+        f0 = F[8]
+        ii = buffers.ints(n)
+        if tab.uniform:
+            fi = F[9]
+            np.subtract(r0, tab.lo, out=f0)
+            f0 *= tab.inv_step
+            np.floor(f0, out=fi)
+            np.clip(fi, lo_cell, hi_cell, out=fi)
+            np.copyto(ii, fi, casting="unsafe")
+            f0 -= fi
+        else:
+            i_, _ = tab.locate(r0)
+            np.clip(i_, lo_cell, hi_cell, out=ii)
+            np.copyto(f0, (r0 - tab.start(ii)) * tab.inv_size_of(ii))
+        Tm = tab.T
+        tmp, tmp2 = F[10], F[11]
+        # G[axis][k]: coefficient k of e_axis . X - q_axis in the cell (as _solve_cells)
+        G = [[F[12 + 3 * ax + k] for k in range(3)] for ax in range(3)]
+        for ax, (ecols, qcol) in enumerate(((_EX, _QX), (_EY, _QY), (_EZ, _QZ))):
+            for k in range(3):
+                g = G[ax][k]
+                base = k * _NCOL
+                # ii is clipped into the table: mode="wrap" changes nothing
+                np.take(Tm[base + qcol], ii, out=g, mode="wrap")
+                np.negative(g, out=g)
+                for cc in range(3):
+                    np.take(Tm[base + ecols[cc]], ii, out=tmp, mode="wrap")
+                    tmp *= X[cc]
+                    g += tmp
+        Gx, Gy, Gz = G
+        a0 = float(cam.ratios(np.array([0.5 * (cam.n_cols - 1)]))[0][0])
+        H0, H1, H2, f1 = F[21], F[22], F[23], F[24]
+        da, db = F[25], F[26]
+        gy, gz = F[27], F[28]
+        rows, cols = F[29], F[30]
+        TA, TB = F[31:34], F[34:37]
+        fc, hc = F[37], F[38]
+        na, nb = F[39], F[40]
+
+        def fw(k, m):
+            return buffers.named("field", k, m)
+
+        def target_quadratic(offset):
+            """H_k = Gx_k - (a0 + offset) Gz_k (offset None: a0)."""
+            for Hk, gx, gzk in zip((H0, H1, H2), Gx, Gz):
+                np.multiply(gzk, -a0, out=Hk)
+                if offset is not None:
+                    np.multiply(gzk, offset, out=tmp)
+                    Hk -= tmp
+                Hk += gx
+
+        def at(Q, f, out):
+            np.multiply(Q[2], f, out=out)
+            out += Q[1]
+            out *= f
+            out += Q[0]
+            return out
+
+        def row_of(f, out):
+            if tab.uniform:
+                np.add(ii, f, out=out)
+                out *= tab.step
+                out += tab.lo
+            else:
+                np.copyto(out, tab.start(ii) + f * tab.size_of(ii))
+            return out
+
+        def col_of(db_, out):
+            np.divide(gy, gz, out=out)
+            if db_ is not None:
+                out -= db_
+            if isinstance(cam, DetectorArrayCamera):
+                _, b0, b1 = cam._ab
+                out -= b0
+                out *= 1.0 / b1
+            else:
+                np.copyto(out, cam.col_of_across(out))
+            return out
+
+        def offsets(f, rows_, cols_, oa, ob, slack=None):
+            """The ratio offsets at (rows_, cols_, h): the field (clipped to its box)
+            plus (T_a, T_b) at the fraction f of the cell."""
+            hh = h
+            if not field_.all_inside(rows_, cols_, h):
+                (r0_, r1_), (c0_, c1_), (h0_, h1_) = field_.box
+                np.clip(rows_, r0_, r1_, out=rows_)
+                np.clip(cols_, c0_, c1_, out=cols_)
+                hh = np.clip(h, h0_, h1_, out=hc)
+            field_.evaluate_into(rows_, cols_, hh, oa, ob, fw, slack=slack)
+            oa += at(TA, f, tmp)
+            ob += at(TB, f, tmp)
+
+        if field_ is not None:
+            for k in range(3):
+                np.take(Tm[k * _NCOL + _TA], ii, out=TA[k], mode="wrap")
+                np.take(Tm[k * _NCOL + _TB], ii, out=TB[k], mode="wrap")
+            np.clip(f0, 0.0, 1.0, out=fc)
+            np.copyto(cols, c0)
+            # the first pass only needs to land within ~1e-4 px (the second one, at
+            # the point it gives, moves it by the change of the offsets times their
+            # slope, < 1e-6 px per px): the field with a coarser term budget
+            coarse = _COARSE_FIELD_PX * self.pixel_angle_rad
+            offsets(fc, row_of(fc, rows), cols, da, db, slack=coarse)
+            target_quadratic(da)
+        else:
+            target_quadratic(None)
+        # the root of the cell's quadratic nearest -H0 / H1 (_quad_root)
+        disc, q = tmp, tmp2
+        np.multiply(H0, H2, out=disc)
+        disc *= -4.0
+        np.multiply(H1, H1, out=q)
+        disc += q
+        no_root = ~(disc >= 0)
+        np.maximum(disc, 0.0, out=disc)
+        np.sqrt(disc, out=disc)
+        np.copysign(disc, H1, out=disc)
+        np.add(H1, disc, out=q)
+        q *= -0.5
+        with np.errstate(invalid="ignore", divide="ignore"):
+            np.divide(H0, q, out=f1)
+            if no_root.any():
+                f1[no_root] = -H0[no_root] / H1[no_root]
+        eps = (1e-3 * tol_px) * tab.inv_size_of(ii)
+        bad = ~((f1 >= -eps) & (f1 <= 1.0 + eps))  # another cell (or NaN): general path
+        miss = np.flatnonzero(bad & np.isfinite(f1))
+        if miss.size:
+            # the root lies in another cell (the first guess was off by more than the
+            # cell): once more in the cell of that root, for those points only (the
+            # offsets of the first pass stay: they change by ~1e-6 px per pixel)
+            step = np.clip(np.floor(f1[miss]), -1e7, 1e7).astype(np.intp)
+            ni = np.clip(ii[miss] + step, lo_cell, hi_cell)
+            ii[miss] = ni
+            Xm = X[:, miss]
+            for ax, (ecols, qcol) in enumerate(((_EX, _QX), (_EY, _QY), (_EZ, _QZ))):
+                for k in range(3):
+                    base = k * _NCOL
+                    g = -Tm[base + qcol].take(ni)
+                    for cc in range(3):
+                        g += Tm[base + ecols[cc]].take(ni) * Xm[cc]
+                    G[ax][k][miss] = g
+            if field_ is not None:
+                for k in range(3):
+                    TA[k][miss] = Tm[k * _NCOL + _TA].take(ni)
+                    TB[k][miss] = Tm[k * _NCOL + _TB].take(ni)
+                am = a0 + da[miss]
+            else:
+                am = a0
+            Hm = [Gx[k][miss] - am * Gz[k][miss] for k in range(3)]
+            H0[miss], H1[miss], H2[miss] = Hm
+            fm = _quad_root(*Hm)
+            f1[miss] = fm
+            em = (1e-3 * tol_px) * tab.inv_size_of(ni)
+            bad[miss] = ~((fm >= -em) & (fm <= 1.0 + em))
+        miss = np.flatnonzero(bad)
+        if miss.size:  # the row of the root there: the next guess
+            with np.errstate(invalid="ignore"):
+                rg = tab.row(ii[miss], f1[miss])
+            rg = np.where(np.isfinite(rg), rg, r0[miss])
+        np.clip(f1, 0.0, 1.0, out=f1)
+        at(Gy, f1, gy)
+        at(Gz, f1, gz)
+        f = f1
+        dbf = None
+        if field_ is not None:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                col_of(db, cols)
+            offsets(f1, row_of(f1, rows), cols, na, nb)
+            # the second pass: the point moves by the change of the offsets (px)
+            unit = 1.0 / self.pixel_angle_rad
+            dd = F[41]
+            np.subtract(na, da, out=dd)
+            np.abs(dd, out=tmp)
+            np.subtract(nb, db, out=tmp2)
+            np.abs(tmp2, out=tmp2)
+            np.maximum(tmp, tmp2, out=tmp)
+            tmp *= (unit * field_.lipschitz_max + unit * self._t_slope()) * unit
+            bad |= ~(tmp < 0.1 * tol_px)  # not done after this pass
+            # one Newton step on the cell's quadratic for the new target a0 + na:
+            # H_new(f) = H(f) - (na - da) Gz(f), and its slope is H's to ~1e-9
+            # (relative; the step is < 1e-3 px: 1e-12 px)
+            at((H0, H1, H2), f1, tmp)  # H(f1)
+            dd *= gz
+            tmp -= dd
+            np.multiply(H2, f1, out=tmp2)
+            tmp2 *= 2.0
+            tmp2 += H1  # H'(f1)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                tmp /= tmp2
+            f = fc
+            np.subtract(f1, tmp, out=f)
+            bad |= ~((f >= 0.0) & (f <= 1.0))
+            at(Gy, f, gy)
+            at(Gz, f, gz)
+            dbf = nb
+        row_of(f, row_out)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            col_of(dbf, col_out)
+        if field_ is not None:
+            bad |= ~field_.inside(row_out, col_out, h)  # outside the box: exact corrections
+        st = np.zeros(n, dtype=np.int8)
+        # the ray must reach X from the camera's side: boresight component > 0, and
+        # enter the surface at X (not leave it on the far side)
+        # (X - S) . up with S at the cell's start: off by less than the cell's move
+        # of S; the points within that margin of 0 take S at their row
+        facing = F[24]
+        for k in range(3):
+            np.take(Tm[_S[k]], ii, out=tmp, mode="wrap")
+            np.subtract(X[k], tmp, out=tmp)
+            tmp *= UP[k]
+            if k == 0:
+                np.copyto(facing, tmp)
+            else:
+                facing += tmp
+        np.abs(facing, out=tmp)
+        near0 = np.flatnonzero(tmp <= self._s_move())
+        if near0.size:
+            Sx = self._interp(tab.row(ii[near0], f[near0]), _S)
+            facing[near0] = ((X[:, near0] - Sx) * UP[:, near0]).sum(axis=0)
+        st[~(gz > 0)] = Status.BEHIND_SENSOR
+        st[(st == 0) & (facing > 0)] = Status.OCCLUDED
+        v0, v1 = self.valid_rows
+        if not (row_out.min() >= v0 and row_out.max() <= v1):
+            ok = st == 0
+            sub = np.zeros(int(ok.sum()), dtype=np.int8)
+            self._flag_out_of_range(row_out[ok], sub)
+            st[ok] = sub
+        if st.any():
+            row_out[st != 0] = np.nan
+            col_out[st != 0] = np.nan
+        st_out[:] = st
+        if bad.any():
+            kk = np.flatnonzero(bad)
+            rows_k = row_out[kk].copy()
+            if miss.size:
+                rows_k[np.searchsorted(kk, miss)] = rg
+            rows_k = np.where(np.isfinite(rows_k), rows_k, r0[kk])
+            return kk, rows_k, c0[kk].copy()
+        return None
 
     def _project_field(self, X, h, i, f, C, a0, tol_px, max_iter, field_, c0):
         """The corrected projection with the tabulated corrections: solve for the
@@ -1033,6 +1639,17 @@ class ProductModel:
             i[k], f[k], gy[k], gz[k], code[k] = ik, fk, yk, zk, ck
             db[k] = 0.0
         return i, f, gy, gz, code, db
+
+    def _s_move(self) -> float:
+        """An upper bound (m) on how far the camera centre moves within a row-table
+        cell (``|C1| + |C2|`` per axis), with a 1 m margin."""
+        v = self._cache.get("s_move")
+        if v is None:
+            T = self.table.T.reshape(3, _NCOL, -1)
+            m = (np.abs(T[1][list(_S)]) + np.abs(T[2][list(_S)])).max(axis=1)
+            v = float(np.sqrt((m * m).sum())) + 1.0 if self.table.n_cells else np.inf
+            self._cache["s_move"] = v
+        return v
 
     def _t_slope(self) -> float:
         """Largest ``|d(T_a, T_b)/d row|`` of the row table (rad per row)."""
@@ -1236,6 +1853,55 @@ class _InitialProjection:
         r2 = A @ self.coefs[1]
         w = (np.asarray(h, dtype=float) - self.h1) / (self.h2 - self.h1)
         return r1 + (r2 - r1) * w, self._col(A, w)
+
+    def row_col_into(self, lon, lat, h, row_out, col_out, work):
+        """:meth:`row_col` into ``row_out``, ``col_out`` (``work``: five scratch arrays
+        like ``lon``), without the design matrix: each quadratic by Horner's scheme."""
+        if self.coefs[0] is None or self.coefs[1] is None:
+            row_out[...] = self.row_c
+            col_out[...] = self.col_c
+            return
+        x, y, w, t, u = work
+        np.subtract(lon, self.lon_c, out=x)  # wrapped to [-180, 180] (rint: no fmod)
+        np.multiply(x, 1.0 / 360.0, out=t)
+        np.rint(t, out=t)
+        t *= 360.0
+        x -= t
+        np.subtract(lat, self.lat_c, out=y)
+        np.subtract(h, self.h1, out=w)
+        w *= 1.0 / (self.h2 - self.h1)
+
+        def quad(c, out):  # c0 + x (c1 + c3 x + c5 y) + y (c2 + c4 y)
+            np.multiply(x, c[3], out=out)
+            out += c[1]
+            np.multiply(y, c[5], out=u)
+            out += u
+            out *= x
+            np.multiply(y, c[4], out=u)
+            np.add(u, c[2], out=u)
+            np.multiply(u, y, out=u)
+            out += u
+            out += c[0]
+            return out
+
+        def lin(c, out):  # c0 + c1 x + c2 y
+            np.multiply(x, c[1], out=out)
+            np.multiply(y, c[2], out=u)
+            out += u
+            out += c[0]
+            return out
+
+        # the row: the quadratics (it must land in the right cell of the row table);
+        # the column only feeds the first evaluation of the corrections, which change
+        # by ~1e-6 px per pixel: their linear part is enough
+        for coefs, out, ev in ((self.coefs, row_out, quad), (self.col_coefs, col_out, lin)):
+            if coefs[0] is None or coefs[1] is None:
+                out[...] = self.col_c
+                continue
+            ev(coefs[0], out)
+            ev(np.asarray(coefs[1]) - np.asarray(coefs[0]), t)
+            t *= w
+            out += t
 
     def _col(self, A, w):
         if self.col_coefs[0] is None or self.col_coefs[1] is None:
