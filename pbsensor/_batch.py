@@ -9,7 +9,15 @@ import numpy as np
 from .enums import Status
 from .errors import ProjectionError
 
-__all__ = ["flatten", "finish"]
+__all__ = ["flatten", "finish", "all_finite"]
+
+
+def all_finite(total, *arrays) -> bool:
+    """Whether every value of ``arrays`` is finite, given ``total``, their element-wise
+    sum (or any sum of them): one check when the sum is finite; else each array is
+    checked (finite values whose sum overflows, 1e308 + 1e308, are finite inputs all
+    the same: a chunk kernel must not take them for NaN and recurse)."""
+    return bool(np.isfinite(total).all()) or all(bool(np.isfinite(a).all()) for a in arrays)
 
 
 def flatten(*values):

@@ -531,3 +531,25 @@ def test_non_finite_inputs_are_invalid_on_every_path():
         la = np.array([lat[0], lat[4], lat[4]])
         _, _, sp = mm.project(lo, la, np.array([0.0, 40.0, 40.0]), return_status=True)
         assert sp.tolist() == [0, Status.INVALID_INPUT, 0]
+
+
+def test_huge_finite_inputs_get_a_status_and_return():
+    """Finite values whose sum overflows (1e308) and first guesses that come out NaN:
+    a status per point, no recursion and no endless index wrap (both happened), the
+    good point of the chunk still exact."""
+    from _shared import SHARED
+
+    m = pbsensor.read_product(SHARED / "data/real_metadata/worldview/wv_test1.xml").model
+    with np.errstate(all="ignore"):
+        lon, lat, st = m.localize(
+            [1e308, 5.0, np.nan], [1e308, 5.0, 0.0], [1e308, 0.0, 0.0], return_status=True
+        )
+        assert st[0] != 0 and st[1] == 0 and st[2] == Status.INVALID_INPUT
+        row, col, sp = m.project(
+            [1e308, lon[1], np.nan, 1e300],
+            [1e308, lat[1], 0.0, lat[1]],
+            [1e308, 0, 0, 0],
+            return_status=True,
+        )
+    assert sp[0] != 0 and sp[1] == 0 and sp[2] == Status.INVALID_INPUT and sp[3] != 0
+    assert np.hypot(row[1] - 5.0, col[1] - 5.0) < 1e-6

@@ -21,7 +21,7 @@ from typing import Any, Optional, cast
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._batch import finish, flatten
+from .._batch import all_finite, finish, flatten
 from .._parallel import run_chunks
 from ..enums import Status
 from ..geodesy.lon import wrap_lon_deg
@@ -79,13 +79,6 @@ def _quadratic_cells(v0, vm, v1):
     c1 = 4.0 * vm - 3.0 * v0 - v1
     c2 = 2.0 * (v0 + v1) - 4.0 * vm
     return np.ascontiguousarray(v0), np.ascontiguousarray(c1), np.ascontiguousarray(c2)
-
-
-def _all_finite(total, *arrays):
-    """Whether every value of ``arrays`` is finite, given ``total``, their element-wise
-    sum: one pass when the sum is finite; else each array is checked (finite values
-    whose sum overflows, 1e308 + 1e308, are finite inputs all the same)."""
-    return bool(np.isfinite(total).all()) or all(bool(np.isfinite(a).all()) for a in arrays)
 
 
 class _Work:
@@ -479,7 +472,7 @@ class PushbroomModel:
         chk = work.f(13, n)
         np.add(r, c, out=chk)
         chk += h
-        if not _all_finite(chk, r, c, h):
+        if not all_finite(chk, r, c, h):
             self._on_finite_subset(self._localize_chunk, (r, c, h), (lon_out, lat_out), st_out, 14)
             return
         V = work.fs(2, 9, n)
@@ -606,7 +599,7 @@ class PushbroomModel:
         chk = work.f(19, n)
         np.add(lon, lat, out=chk)
         chk += h
-        if not _all_finite(chk, lon, lat, h):
+        if not all_finite(chk, lon, lat, h):
             self._on_finite_subset(
                 self._project_chunk, (lon, lat, h), (row_out, col_out), st_out, 20, tol_px, max_iter
             )

@@ -71,7 +71,7 @@ from typing import Any, Optional
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._batch import finish, flatten
+from .._batch import all_finite, finish, flatten
 from .._parallel import run_chunks
 from ..attitude.orbital_ypr import OrbitalYawPitchRoll, orbital_ypr_from_dict
 from ..attitude.polynomial import PolynomialAttitude
@@ -667,7 +667,15 @@ class ProductModel:
         """
         if dem is not None:
             return localize_dem_option(
-                self, row, col, h, dem, geoid=geoid, return_status=return_status, errcheck=errcheck
+                self,
+                row,
+                col,
+                h,
+                dem,
+                geoid=geoid,
+                return_status=return_status,
+                errcheck=errcheck,
+                workers=workers,
             )
         (r, c, hh), shape, scalar = flatten(row, col, h)
         n = r.size
@@ -705,7 +713,7 @@ class ProductModel:
             if all(abs(float(v)) < 1e300 for v in ext):  # (False for NaN, inf)
                 if self._localize_fast(r, c, h, lon_out, lat_out, st_out, field_, buffers, ext):
                     return
-        if not np.isfinite(r.sum() + c.sum() + h.sum()):
+        if not all_finite(r.sum() + c.sum() + h.sum(), r, c, h):
             self._finite_subset(self._localize_chunk, (r, c, h), (lon_out, lat_out), st_out)
             return
         if self.corrections.any and field_ is None:
@@ -1143,7 +1151,7 @@ class ProductModel:
         return i, f_out, gy_out, gz_out, code
 
     def _project_chunk(self, lon, lat, h, row_out, col_out, st_out, tol_px, max_iter, buffers=None):
-        if not np.isfinite(lon.sum() + lat.sum() + h.sum()):
+        if not all_finite(lon.sum() + lat.sum() + h.sum(), lon, lat, h):
             self._finite_subset(
                 self._project_chunk, (lon, lat, h), (row_out, col_out), st_out, tol_px, max_iter
             )
@@ -1277,6 +1285,8 @@ class ProductModel:
             f0 *= tab.inv_step
             np.floor(f0, out=fi)
             np.clip(fi, lo_cell, hi_cell, out=fi)
+            if not fi.min() >= lo_cell:  # a NaN first guess (clip keeps NaN): the
+                return False  # general path, since "wrap" would loop on its index
             np.copyto(ii, fi, casting="unsafe")
             f0 -= fi
         else:
