@@ -4,6 +4,8 @@ with optional per-point status and ``errcheck``."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .enums import Status
@@ -12,7 +14,7 @@ from .errors import ProjectionError
 __all__ = ["flatten", "finish", "all_finite"]
 
 
-def all_finite(total, *arrays) -> bool:
+def all_finite(total: Any, *arrays: Any) -> bool:
     """Whether every value of ``arrays`` is finite, given ``total``, their element-wise
     sum (or any sum of them): one check when the sum is finite; else each array is
     checked (finite values whose sum overflows, 1e308 + 1e308, are finite inputs all

@@ -11,6 +11,7 @@ offsets and fall back to the direct functions beyond (or for NaN input).
 from __future__ import annotations
 
 import math
+from typing import Optional
 
 import numpy as np
 
@@ -86,7 +87,7 @@ def sincos_small(x, sin_out, cos_out, u, bound=None):
     return sin_out, cos_out
 
 
-def small_bound(a: np.ndarray, limit: float = MAX_OFFSET_RAD):
+def small_bound(a: np.ndarray, limit: float = MAX_OFFSET_RAD) -> Optional[float]:
     """``max |a|`` when every value of ``a`` is finite and within ``±limit`` (0.0 for
     an empty array), else None."""
     if a.size == 0:

@@ -851,7 +851,12 @@ def localize_on_dem(
         ri, ci = r[idx], c[idx]
         grid, lo_h, hi_h = _dem_for(model, ri, ci, dem, geoid, h_range, step_deg)
         m = idx.size
-        res = (np.empty(m), np.empty(m), np.empty(m), np.empty(m, dtype=np.int8))
+        res: Tuple[np.ndarray, ...] = (
+            np.empty(m),
+            np.empty(m),
+            np.empty(m),
+            np.empty(m, dtype=np.int8),
+        )
 
         def kernel(sl, _buffers):
             out = _intersect(model, ri[sl], ci[sl], grid, lo_h, hi_h, tol_m, step_px)
