@@ -15,7 +15,14 @@ from typing import Optional
 
 import numpy as np
 
-__all__ = ["MAX_OFFSET_RAD", "atan_small", "sincos_small", "small_bound"]
+__all__ = [
+    "MAX_OFFSET_RAD",
+    "atan_small",
+    "sincos_small",
+    "small_bound",
+    "turn_to_meridian",
+    "near_angles",
+]
 
 #: Largest offset (rad, about 2.9 degrees) the series are used for.
 MAX_OFFSET_RAD = 0.05
@@ -101,3 +108,63 @@ def small_bound(a: np.ndarray, limit: float = MAX_OFFSET_RAD) -> Optional[float]
 def small(a: np.ndarray, limit: float = MAX_OFFSET_RAD) -> bool:
     """True when every value of ``a`` is finite and within ``±limit``."""
     return small_bound(a, limit) is not None
+
+
+def turn_to_meridian(
+    x: np.ndarray,
+    y: np.ndarray,
+    lon0_deg: float,
+    along: np.ndarray,
+    across: np.ndarray,
+    rho: np.ndarray,
+    u: np.ndarray,
+) -> bool:
+    """Earth-fixed ``x, y`` turned by ``-lon0_deg`` about the polar axis, into
+    ``along`` (towards the reference meridian) and ``across`` (east of it), and
+    ``rho = hypot(x, y)``; ``u``: a scratch array.  True when every point lies on the
+    reference's side of the axis (``along > 0``), where ``across / along`` is the
+    tangent of the longitude offset."""
+    l0 = math.radians(lon0_deg)
+    c0, s0 = math.cos(l0), math.sin(l0)
+    np.multiply(x, c0, out=along)
+    np.multiply(y, s0, out=u)
+    along += u
+    np.multiply(y, c0, out=across)
+    np.multiply(x, s0, out=u)
+    across -= u
+    np.multiply(x, x, out=rho)
+    np.multiply(y, y, out=u)
+    rho += u
+    np.sqrt(rho, out=rho)
+    return bool(along.size == 0 or along.min() > 0)
+
+
+def near_angles(
+    lon_deg: np.ndarray, lat_deg: np.ndarray, lon0_deg: float, lat0_deg: float, work: list
+) -> Optional[tuple]:
+    """For points near (``lon0_deg``, ``lat0_deg``): ``(sin dlon, cos dlon, cos lat,
+    sin lat)``, ``dlon`` the longitude offset, by the series of the offsets turned by
+    the reference's scalar sine and cosine; None when an offset is beyond
+    :data:`MAX_OFFSET_RAD` or NaN (the caller then takes the direct formula).
+    ``work``: seven arrays like ``lon_deg`` (the results are four of them; the last,
+    ``work[6]``, is free scratch after)."""
+    dx, sx, cx, dy, sy, cy, u = work
+    np.subtract(lon_deg, lon0_deg, out=dx)
+    dx *= math.pi / 180.0
+    np.subtract(lat_deg, lat0_deg, out=dy)
+    dy *= math.pi / 180.0
+    bx, by = small_bound(dx), small_bound(dy)
+    if bx is None or by is None:
+        return None
+    sincos_small(dx, sx, cx, u, bx)
+    sincos_small(dy, sy, cy, u, by)
+    p0 = math.radians(lat0_deg)
+    c1, s1 = math.cos(p0), math.sin(p0)
+    cos_lat, sin_lat = dy, dx  # the offsets are no longer needed
+    np.multiply(cy, c1, out=cos_lat)
+    np.multiply(sy, s1, out=u)
+    cos_lat -= u  # cos(lat) = cos dy cos lat0 - sin dy sin lat0
+    np.multiply(sy, c1, out=sin_lat)
+    np.multiply(cy, s1, out=u)
+    sin_lat += u  # sin(lat) = sin dy cos lat0 + cos dy sin lat0
+    return sx, cx, cos_lat, sin_lat

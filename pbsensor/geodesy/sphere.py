@@ -17,7 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..enums import Status
-from ._near import MAX_OFFSET_RAD, atan_small, sincos_small, small_bound
+from ._near import (
+    MAX_OFFSET_RAD,
+    atan_small,
+    near_angles,
+    small_bound,
+    turn_to_meridian,
+)
 
 __all__ = ["SphericalEarth", "enu_basis"]
 
@@ -174,19 +180,8 @@ class SphericalEarth:
         if not abs(lon0_deg) < 180.0 - 2.0 * math.degrees(MAX_OFFSET_RAD):
             return self.surface_lonlat_deg(X, h, out=out, work=rho)
         x, y, z = X
-        l0 = math.radians(lon0_deg)
-        c0, s0 = math.cos(l0), math.sin(l0)
-        np.multiply(x, c0, out=a)  # x, y turned by -lon0: the point is near the +x axis
-        np.multiply(y, s0, out=u)
-        a += u
-        np.multiply(y, c0, out=b)
-        np.multiply(x, s0, out=u)
-        b -= u
-        np.multiply(x, x, out=rho)
-        np.multiply(y, y, out=u)
-        rho += u
-        np.sqrt(rho, out=rho)
-        if not (a.size == 0 or a.min() > 0):
+        # x, y turned by -lon0: the point is near the +x axis
+        if not turn_to_meridian(x, y, lon0_deg, a, b, rho, u):
             return self.surface_lonlat_deg(X, h, out=out, work=rho)
         b /= a
         bound = small_bound(b)
@@ -221,25 +216,13 @@ class SphericalEarth:
         and cosines of the offsets from the reference by short series, turned by the
         reference (the same values to ~1e-9 m); the direct formula when a point is more
         than ~2.9 deg away (or NaN).  ``work``: seven arrays like ``lon_deg``."""
-        dx, sx, cx, dy, sy, cy, u = work
-        np.subtract(lon_deg, lon0_deg, out=dx)
-        dx *= math.pi / 180.0
-        np.subtract(lat_deg, lat0_deg, out=dy)
-        dy *= math.pi / 180.0
-        bx, by = small_bound(dx), small_bound(dy)
-        if bx is None or by is None:
+        angles = near_angles(lon_deg, lat_deg, lon0_deg, lat0_deg, work)
+        if angles is None:
             return self.to_cartesian(lon_deg, lat_deg, h, out=out, work=work[:3])
-        sincos_small(dx, sx, cx, u, bx)
-        sincos_small(dy, sy, cy, u, by)
-        l0, p0 = math.radians(lon0_deg), math.radians(lat0_deg)
-        c0, s0, c1, s1 = math.cos(l0), math.sin(l0), math.cos(p0), math.sin(p0)
-        cos_lat, sin_lat = dy, dx  # the offsets are no longer needed
-        np.multiply(cy, c1, out=cos_lat)
-        np.multiply(sy, s1, out=u)
-        cos_lat -= u  # cos(lat) = cos dy cos lat0 - sin dy sin lat0
-        np.multiply(sy, c1, out=sin_lat)
-        np.multiply(cy, s1, out=u)
-        sin_lat += u  # sin(lat) = sin dy cos lat0 + cos dy sin lat0
+        sx, cx, cos_lat, sin_lat = angles
+        u = work[6]
+        l0 = math.radians(lon0_deg)
+        c0, s0 = math.cos(l0), math.sin(l0)
         np.add(h, self.radius_m, out=u)
         cos_lat *= u  # (R + h) cos(lat)
         np.multiply(sin_lat, u, out=out[2])  # Z

@@ -40,7 +40,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..enums import Status
-from ._near import MAX_OFFSET_RAD, atan_small, sincos_small, small_bound
+from ._near import (
+    MAX_OFFSET_RAD,
+    atan_small,
+    near_angles,
+    small_bound,
+    turn_to_meridian,
+)
 from .sphere import enu_basis
 
 __all__ = ["WGS84Earth", "geodetic_from_cartesian", "popescu_latitude_deg"]
@@ -644,19 +650,8 @@ class WGS84Earth:
         ):
             return self.surface_lonlat_deg(X, h, out=out)
         x, y, z = X
-        l0 = math.radians(lon0_deg)
-        c0, s0 = math.cos(l0), math.sin(l0)
-        np.multiply(x, c0, out=a)  # x, y turned by -lon0: the point is near the +x axis
-        np.multiply(y, s0, out=u)
-        a += u
-        np.multiply(y, c0, out=b)
-        np.multiply(x, s0, out=u)
-        b -= u
-        np.multiply(x, x, out=rho)
-        np.multiply(y, y, out=u)
-        rho += u
-        np.sqrt(rho, out=rho)
-        if not (a.size == 0 or a.min() > 0):
+        # x, y turned by -lon0: the point is near the +x axis
+        if not turn_to_meridian(x, y, lon0_deg, a, b, rho, u):
             return self.surface_lonlat_deg(X, h, out=out)
         b /= a
         tmax = small_bound(b)
@@ -728,25 +723,14 @@ class WGS84Earth:
         ~1e-9 m, and the direct formula when a point is more than ~2.9 degrees away (or
         NaN).  ``work``: seven arrays like ``lon_deg``; ``normal_out`` as in
         :meth:`to_cartesian`."""
-        dx, sx, cx, dy, sy, cy, u = work
-        np.subtract(lon_deg, lon0_deg, out=dx)
-        dx *= _RAD
-        np.subtract(lat_deg, lat0_deg, out=dy)
-        dy *= _RAD
-        xmax, ymax = small_bound(dx), small_bound(dy)
-        if xmax is None or ymax is None:
+        angles = near_angles(lon_deg, lat_deg, lon0_deg, lat0_deg, work)
+        if angles is None:
             return self.to_cartesian(lon_deg, lat_deg, h, out=out, normal_out=normal_out)
-        sincos_small(dx, sx, cx, u, xmax)
-        sincos_small(dy, sy, cy, u, ymax)
-        l0, p0 = math.radians(lon0_deg), math.radians(lat0_deg)
-        c0, s0, c1, s1 = math.cos(l0), math.sin(l0), math.cos(p0), math.sin(p0)
-        cos_lat, sin_lat, cos_lon, sin_lon = dy, dx, cy, sy
-        np.multiply(cy, c1, out=cos_lat)
-        np.multiply(sy, s1, out=u)
-        cos_lat -= u  # cos(lat) = cos dy cos lat0 - sin dy sin lat0
-        np.multiply(sy, c1, out=sin_lat)
-        np.multiply(cy, s1, out=u)
-        sin_lat += u  # sin(lat) = sin dy cos lat0 + cos dy sin lat0
+        sx, cx, cos_lat, sin_lat = angles
+        u = work[6]
+        cos_lon, sin_lon = work[5], work[4]  # cy, sy: free after the angles
+        l0 = math.radians(lon0_deg)
+        c0, s0 = math.cos(l0), math.sin(l0)
         np.multiply(cx, c0, out=cos_lon)
         np.multiply(sx, s0, out=u)
         cos_lon -= u  # cos(lon) = cos dx cos lon0 - sin dx sin lon0

@@ -81,6 +81,26 @@ def _quadratic_cells(v0, vm, v1):
     return np.ascontiguousarray(v0), np.ascontiguousarray(c1), np.ascontiguousarray(c2)
 
 
+def near_reference(model: Any, row: float, col: float) -> Optional[tuple]:
+    """(lon_deg, lat_deg) of the image point (row, col) at h = 0, the reference of the
+    Earth model's near-reference fast paths (``surface_lonlat_deg_near``,
+    ``to_cartesian_near``: series from the scene centre instead of arctan2/sin/cos per
+    point, the same values to ~1e-14 deg), or None when the Earth model has none or the
+    point cannot be localized.  Computed once per model (its ``_cache``), before the
+    threads."""
+    cache = model._cache
+    if "near" in cache:
+        return cache["near"]
+    cache["near"] = None  # the centre itself is localized the direct way
+    earth = model.earth
+    if not (hasattr(earth, "surface_lonlat_deg_near") and hasattr(earth, "to_cartesian_near")):
+        return None
+    lon, lat = model.localize(row, col, 0.0, workers=1)
+    if np.isfinite(lon) and np.isfinite(lat):
+        cache["near"] = (float(lon), float(lat))
+    return cache["near"]
+
+
 class _Work:
     """Preallocated scratch buffers for one call (avoids a page-faulting allocation per
     temporary, which costs more than the arithmetic at these sizes)."""
@@ -559,28 +579,10 @@ class PushbroomModel:
         return finish((row, col), status, shape, scalar, return_status, errcheck, "project")
 
     def _near_reference(self):
-        """(lon_deg, lat_deg) of the image centre at h = 0, the reference of the Earth
-        model's near-reference fast paths (``surface_lonlat_deg_near``,
-        ``to_cartesian_near``: series from the centre instead of arctan2/sin/cos per
-        point, the same values to ~1e-14 deg), or None when the Earth model has none
-        or the centre cannot be localized.  Computed once, before the threads."""
-        if "near" in self._cache:
-            return self._cache["near"]
-        self._cache["near"] = None  # the centre itself is localized the direct way
-        if not (
-            hasattr(self.earth, "surface_lonlat_deg_near")
-            and hasattr(self.earth, "to_cartesian_near")
-        ):
-            return None
-        lon, lat = self.localize(
-            0.5 * (self.extent_rows - 1),
-            cast(float, self.instrument.principal_point_col),
-            0.0,
-            workers=1,
+        """(lon_deg, lat_deg) of the image centre at h = 0 (:func:`near_reference`)."""
+        return near_reference(
+            self, 0.5 * (self.extent_rows - 1), cast(float, self.instrument.principal_point_col)
         )
-        if np.isfinite(lon) and np.isfinite(lat):
-            self._cache["near"] = (float(lon), float(lat))
-        return self._cache["near"]
 
     # -- the first guess of project (generalises P0, eq. 16-19) -------------
     @property

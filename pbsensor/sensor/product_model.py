@@ -88,7 +88,7 @@ from .corrections import (
 )
 from .line_of_sight import DetectorArrayCamera, line_of_sight_from_dict
 from .line_timing import line_timing_from_dict
-from .model import _quadratic_cells
+from .model import _quadratic_cells, near_reference
 from .terrain import localize_dem_option
 
 __all__ = ["ProductModel", "product_model_from_dict", "product_attitude_from_dict"]
@@ -830,22 +830,9 @@ class ProductModel:
             np.copyto(b_out, b)
 
     def _near_reference(self):
-        """(lon_deg, lat_deg) of the image centre at h = 0, the reference of the Earth
-        model's near-reference paths (``surface_lonlat_deg_near``,
-        ``to_cartesian_near``), or None (no such paths, or the centre does not
-        localize).  Computed once (the first chunk of a call runs alone)."""
-        if "near" in self._cache:
-            return self._cache["near"]
-        self._cache["near"] = None  # the centre itself is localized the direct way
-        if not (
-            hasattr(self.earth, "surface_lonlat_deg_near")
-            and hasattr(self.earth, "to_cartesian_near")
-        ):
-            return None
-        lon, lat = self.localize(0.5 * (self.n_rows - 1), 0.5 * (self.n_cols - 1), 0.0, workers=1)
-        if np.isfinite(lon) and np.isfinite(lat):
-            self._cache["near"] = (float(lon), float(lat))
-        return self._cache["near"]
+        """(lon_deg, lat_deg) of the image centre at h = 0
+        (:func:`~pbsensor.sensor.model.near_reference`)."""
+        return near_reference(self, 0.5 * (self.n_rows - 1), 0.5 * (self.n_cols - 1))
 
     def _localize_fast(self, r, c, h, lon_out, lat_out, st_out, field_, buffers, ext):
         """:meth:`_localize_chunk` in scratch buffers for the usual case: every row in
