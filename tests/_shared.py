@@ -16,3 +16,30 @@ def _find():
 
 SHARED = _find()
 VENDOR_DIR = str(SHARED / "data" / "vendor_rpc")
+
+
+def write_dem(path, Z, gt, crs="EPSG:4326", nodata=None):
+    """Write heights ``Z`` (rows north to south) as a one-band float32 GeoTIFF with the
+    GDAL geotransform ``gt``; with ``nodata``, non-finite cells are written as it and
+    the band declares it.  Returns the path as a string."""
+    import numpy as np
+    import rasterio
+    from rasterio.transform import Affine
+
+    ny, nx = Z.shape
+    extra = {} if nodata is None else {"nodata": nodata}
+    values = Z if nodata is None else np.where(np.isfinite(Z), Z, nodata)
+    with rasterio.open(
+        path,
+        "w",
+        driver="GTiff",
+        width=nx,
+        height=ny,
+        count=1,
+        dtype="float32",
+        crs=crs,
+        transform=Affine.from_gdal(*gt),
+        **extra,
+    ) as ds:
+        ds.write(values.astype("float32"), 1)
+    return str(path)

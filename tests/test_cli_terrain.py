@@ -7,6 +7,7 @@ import io
 
 import numpy as np
 import pytest
+from _shared import write_dem
 from click.testing import CliRunner
 
 import pbsensor
@@ -36,8 +37,6 @@ def _rows(text):
 
 
 def hills_dem(path, scene, res=1 / 3600):
-    from rasterio.transform import from_origin
-
     m = scene.model
     R = np.array([0, 0, scene.n_rows - 1, scene.n_rows - 1])
     C = np.array([0, scene.n_cols - 1, 0, scene.n_cols - 1])
@@ -46,19 +45,7 @@ def hills_dem(path, scene, res=1 / 3600):
     nx, ny = int((lon.max() + 0.03 - x0) / res), int((y1 - lat.min() + 0.03) / res)
     X, Y = np.meshgrid(x0 + (np.arange(nx) + 0.5) * res, y1 - (np.arange(ny) + 0.5) * res)
     Z = 800 + 600 * np.sin(X * 200) * np.cos(Y * 170)
-    with rasterio.open(
-        path,
-        "w",
-        driver="GTiff",
-        width=nx,
-        height=ny,
-        count=1,
-        dtype="float32",
-        crs="EPSG:4326",
-        transform=from_origin(x0, y1, res, res),
-    ) as ds:
-        ds.write(Z.astype("float32"), 1)
-    return str(path)
+    return write_dem(path, Z, (x0, res, 0.0, y1, 0.0, -res))
 
 
 def test_locate_and_project_take_an_rpc(tmp_path, scene, demo_rpc):

@@ -4,6 +4,7 @@ those ground points in the orthoimage."""
 
 import numpy as np
 import pytest
+from _shared import write_dem
 
 import pbsensor
 from pbsensor.io.scene import scene_from_dict, scene_to_dict
@@ -26,8 +27,6 @@ def small_scene(n=1200, roll_deg=15.0):
 
 
 def relief_dem(path, scene, res=1 / 7200):
-    from rasterio.transform import from_origin
-
     m = scene.model
     R = np.array([0, 0, scene.n_rows - 1, scene.n_rows - 1])
     C = np.array([0, scene.n_cols - 1, 0, scene.n_cols - 1])
@@ -37,19 +36,7 @@ def relief_dem(path, scene, res=1 / 7200):
     X, Y = np.meshgrid(x0 + (np.arange(nx) + 0.5) * res, y1 - (np.arange(ny) + 0.5) * res)
     lc, pc = lon.mean(), lat.mean()
     Z = 400 + 150 * np.sin((X - lc) * 900) * np.cos((Y - pc) * 700)  # hills of 400 +- 150 m
-    with rasterio.open(
-        path,
-        "w",
-        driver="GTiff",
-        width=nx,
-        height=ny,
-        count=1,
-        dtype="float32",
-        crs="EPSG:4326",
-        transform=from_origin(x0, y1, res, res),
-    ) as ds:
-        ds.write(Z.astype("float32"), 1)
-    return str(path)
+    return write_dem(path, Z, (x0, res, 0.0, y1, 0.0, -res))
 
 
 def marker_image(path, scene, rows, cols, sigma=1.5):

@@ -6,6 +6,7 @@ import os
 
 import numpy as np
 import pytest
+from _shared import write_dem
 
 import pbsensor
 from pbsensor.enums import Status
@@ -44,24 +45,7 @@ def _points(scene, n, seed=0):
 
 
 def _write_dem(path, Z, gt, crs="EPSG:4326"):
-    import rasterio
-    from rasterio.transform import Affine
-
-    ny, nx = Z.shape
-    with rasterio.open(
-        path,
-        "w",
-        driver="GTiff",
-        width=nx,
-        height=ny,
-        count=1,
-        dtype="float32",
-        crs=crs,
-        transform=Affine.from_gdal(*gt),
-        nodata=-32768,
-    ) as ds:
-        ds.write(np.where(np.isfinite(Z), Z, -32768).astype("float32"), 1)
-    return str(path)
+    return write_dem(path, Z, gt, crs, nodata=-32768)
 
 
 def _hills(X, Y):
