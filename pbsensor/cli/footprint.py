@@ -14,23 +14,8 @@ from ..io.rpc_files import read_rpc
 from ..io.scene import load_scene
 from .options import FiniteFloat, emit, output_option
 from .safety import files
+from .sources import size_option
 from .words import in_cli_words
-
-
-def _parse_size(ctx, param, text):
-    """A click callback: ``"35714x30000"`` -> ``(35714, 30000)``."""
-    if text is None:
-        return None
-    parts = text.lower().replace(",", "x").split("x")
-    try:
-        rows, cols = (int(p) for p in parts)
-    except ValueError:
-        rows = cols = 0
-    if len(parts) != 2 or rows < 1 or cols < 1:
-        raise click.BadParameter(
-            f"expected ROWSxCOLS (two positive integers, e.g. 35714x30000), got {text!r}"
-        )
-    return rows, cols
 
 
 @click.command(short_help="Scene footprint as GeoJSON (RFC 7946).")
@@ -79,16 +64,7 @@ def _parse_size(ctx, param, text):
     show_default=True,
     help="Largest distance (px) between the polygon and the true border.",
 )
-@click.option(
-    "--size",
-    "size",
-    default=None,
-    callback=_parse_size,
-    metavar="ROWSxCOLS",
-    help="Image size for --rpc when the RPC does not carry it (a bare _RPC.TXT "
-    "or .RPB); otherwise it is guessed as 2*LINE_OFF+1 x 2*SAMP_OFF+1, "
-    "with a warning.",
-)
+@size_option
 @output_option
 @files(
     inputs={"--scene": "scene_path", "--rpc": "rpc_path", "--dem": "dem"}, outputs={"-o": "output"}

@@ -12,7 +12,6 @@ from ..io.points_csv import format_points_csv, read_points_csv, read_text
 from ..io.rpc_files import read_rpc
 from ..io.scene import load_scene
 from ..sensor.terrain import localize_on_dem
-from .footprint import _parse_size
 from .options import emit, report_failures
 
 
@@ -88,6 +87,22 @@ def map_points(
     )
     report_failures(status, "points")
     emit(format_points_csv(header, records, list(outputs), [a, b], [fmt, fmt]), output)
+
+
+def _parse_size(ctx, param, text):
+    """A click callback: ``"35714x30000"`` -> ``(35714, 30000)``."""
+    if text is None:
+        return None
+    parts = text.lower().replace(",", "x").split("x")
+    try:
+        rows, cols = (int(p) for p in parts)
+    except ValueError:
+        rows = cols = 0
+    if len(parts) != 2 or rows < 1 or cols < 1:
+        raise click.BadParameter(
+            f"expected ROWSxCOLS (two positive integers, e.g. 35714x30000), got {text!r}"
+        )
+    return rows, cols
 
 
 def size_option(f):
