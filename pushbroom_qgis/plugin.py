@@ -458,28 +458,11 @@ class PushbroomPlugin:
     def _background(self, what, compute, finish):
         """Run ``compute()`` in a QgsTask (message bar: progress and Cancel), then
         ``finish(result)`` in the main thread; returns the task."""
-        from qgis.PyQt.QtWidgets import QProgressBar
-
         from .tasks import FunctionTask
 
         task = FunctionTask(f"Pushbroom Sensor: {what}", compute)
         bar = self.iface.messageBar()
-        item = bar.createMessage(TITLE, f"{what}…")
-        progress = QProgressBar(item)
-        progress.setRange(0, 100)
-        cancel = QPushButton("Cancel", item)
-        cancel.clicked.connect(task.cancel)
-        item.layout().addWidget(progress)
-        item.layout().addWidget(cancel)
-
-        def show_progress(v):
-            try:
-                progress.setValue(int(v))
-            except RuntimeError:  # the message was closed
-                pass
-
-        task.progressChanged.connect(show_progress)
-        bar.pushWidget(item, Qgis.Info)
+        item = self._progress_item(task, f"{what}…")
 
         def done(t):
             try:
@@ -615,13 +598,18 @@ class PushbroomPlugin:
         return task
 
     def _progress_message(self, task):
-        from qgis.PyQt.QtWidgets import QProgressBar
-
-        bar = self.iface.messageBar()
         what = (
             "Bundle adjustment…" if task.options["method"] == "bundle" else "Refining the attitude…"
         )
-        item = bar.createMessage(TITLE, what)
+        task.progress_item = self._progress_item(task, what)
+
+    def _progress_item(self, task, text):
+        """A message-bar item saying ``text`` with the task's progress and a Cancel
+        button, pushed to the bar; returns it (for ``popWidget``)."""
+        from qgis.PyQt.QtWidgets import QProgressBar
+
+        bar = self.iface.messageBar()
+        item = bar.createMessage(TITLE, text)
         progress = QProgressBar(item)
         progress.setRange(0, 100)
         cancel = QPushButton("Cancel", item)
@@ -637,7 +625,7 @@ class PushbroomPlugin:
 
         task.progressChanged.connect(show_progress)
         bar.pushWidget(item, Qgis.Info)
-        task.progress_item = item
+        return item
 
     def _refine_done(self, task):
         item = getattr(task, "progress_item", None)
