@@ -1536,6 +1536,17 @@ class ProductModel:
         i, f, gy, gz, code = self._solve_cells(
             X, i, C, a0 + da, tol_px, max_iter, _PRJ_F, da, db, keep_g=kept
         )
+
+        def solve_subset(k):
+            """:meth:`_solve_cells` again for the points ``k``, written back in place
+            (their cells' coefficients in ``C`` too)."""
+            Ck = C[:, :, k]
+            res = self._solve_cells(
+                X[:, k], i[k], Ck, a0 + da[k], tol_px, max_iter, _PRJ_F, da[k], db[k]
+            )
+            C[:, :, k] = Ck
+            i[k], f[k], gy[k], gz[k], code[k] = res
+
         act = None  # None: every point
         newton = True
         for _ in range(max_iter):
@@ -1590,13 +1601,7 @@ class ProductModel:
                 k = act[stay]
                 f[k], gy[k], gz[k] = f2[stay], gy2[stay], gz2[stay]
                 if not stay.all():
-                    k = act[~stay & (code[act] == 0)]
-                    Ca = C[:, :, k]
-                    ii, ff, yy, zz, cc = self._solve_cells(
-                        X[:, k], i[k], Ca, a0 + da[k], tol_px, max_iter, _PRJ_F, da[k], db[k]
-                    )
-                    C[:, :, k] = Ca
-                    i[k], f[k], gy[k], gz[k], code[k] = ii, ff, yy, zz, cc
+                    solve_subset(act[~stay & (code[act] == 0)])
                 if last.all():
                     break
                 if act.size == m:
@@ -1610,12 +1615,7 @@ class ProductModel:
                 if last.all():
                     break
                 continue
-            Ca = C[:, :, act]
-            ii, ff, yy, zz, cc = self._solve_cells(
-                X[:, act], i[act], Ca, a0 + da[act], tol_px, max_iter, _PRJ_F, da[act], db[act]
-            )
-            C[:, :, act] = Ca
-            i[act], f[act], gy[act], gz[act], code[act] = ii, ff, yy, zz, cc
+            solve_subset(act)
             if last.all():
                 break
         # outside the box (or h outside its heights): the exact corrections
