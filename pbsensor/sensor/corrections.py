@@ -62,6 +62,7 @@ LIGHT_SPEED_M_S = 299792458.0
 EARTH_ROTATION_RAD_S = 2.0 * np.pi / 86164.0905
 _P2_BASE = 0.8540
 _FIELD_BLOCK = 1 << 14  # points per block of CorrectionField.evaluate_into
+_F32_EPS = 2.0**-24  # float32 unit roundoff (CorrectionField.evaluate_into)
 
 
 def ground_factor(h_km):
@@ -249,6 +250,12 @@ class CorrectionField:
     edges and random points (:attr:`error_rad`, the largest difference seen).  Points
     outside the box are the caller's to evaluate exactly (:meth:`inside`).
 
+    :meth:`evaluate_into` sums the monomials in float32 (half the memory traffic, twice
+    the SIMD width): the offsets are tens of µrad and the monomials lie in [-1, 1], so
+    the rounding stays below :attr:`rounding_rad` (~1e-13 rad, a worst case ~50x the
+    errors seen), part of :attr:`bound_rad`; the constant term and the ``lin_b`` term
+    (the camera's own ratio, 1e-2 rad) are added in float64.
+
     Parameters
     ----------
     box : ((r0, r1), (c0, c1), (h0, h1))
@@ -271,6 +278,28 @@ class CorrectionField:
         self._cm: Optional[np.ndarray] = None
         self._lip: Optional[float] = None
         self._plans: dict = {}
+        self.rounding_rad = self._rounding_bound()
+
+    def _rounding_bound(self) -> float:
+        """A bound on the float32 rounding of :meth:`evaluate_into` (rad).
+
+        The scaled variables are rounded to float32 (3 roundings each: |error| <= 3 eps,
+        they lie in [-1, 1]), a monomial of degree D is then off by <= (4 D - 1) eps
+        (relative), its coefficient and the product by 2 eps more, and a sum of P terms
+        adds (P - 1) eps of the sum of their sizes: ``eps sum |c| (4 D + P)`` over the
+        non-constant terms (the constant is added in float64).  Re-expanding the height
+        polynomials on a sub-range (``z = zm + zr t``, ``|zm| + |zr| <= 1``) raises no
+        degree and no sum of the coefficients' sizes; its monomials are those
+        ``x^i y^j t^q`` with ``q <= k`` of a term ``x^i y^j z^k``: P counts them."""
+        kmax: dict = {}
+        for i, j, k, _ in self.terms_a + self.terms_b:
+            kmax[(i, j)] = max(kmax.get((i, j), 0), k)
+        P = sum(k + 1 for k in kmax.values()) - (1 if (0, 0) in kmax else 0)
+        out = 0.0
+        for terms in (self.terms_a, self.terms_b):
+            s = sum(abs(c) * (4 * (i + j + k) + P) for i, j, k, c in terms if i or j or k)
+            out = max(out, s)
+        return out * _F32_EPS
 
     def lipschitz(self):
         """Bounds on ``|d(da, db)/d row|`` and ``|d(da, db)/d col|`` over the box
@@ -369,22 +398,21 @@ class CorrectionField:
 
     @property
     def bound_rad(self) -> float:
-        """The stated bound: :attr:`error_rad` plus what an evaluation may drop."""
-        return self.error_rad + self.slack_rad
+        """The stated bound: :attr:`error_rad` plus what an evaluation may drop and its
+        float32 rounding (:attr:`rounding_rad`)."""
+        return self.error_rad + self.slack_rad + self.rounding_rad
 
-    def _plan(
-        self, zm: float, zr: float, slack: Optional[float] = None, lin_b: Optional[tuple] = None
-    ) -> tuple:
+    def _plan(self, zm: float, zr: float, slack: Optional[float] = None) -> tuple:
         """The polynomial for heights ``z = zm + zr t`` (``|t| <= 1``): ``(K, mono,
-        Cm)``, the monomials ``x^i y^j t^k`` (``mono``, without the constant) and their
-        coefficients ``Cm`` (2, len(mono) + 1; the constant last), every coefficient
-        whose share of the bound is not needed dropped: the smallest ones first while
-        their sum stays below :attr:`slack_rad` (``|t^k x^i y^j| <= 1`` in the box, so
-        that is a bound).  ``slack`` (rad): another budget for the dropped coefficients
-        (a coarser polynomial, bound ``error_rad + slack``).  ``lin_b = (c0, c1)``:
-        ``c0 + c1 y`` added to the second offset (exactly: not pruned)."""
+        C32, c0, need, ops)``, the monomials ``x^i y^j t^k`` (``mono``, without the
+        constant), their coefficients ``C32`` (float32, 2 x len(mono)) and the constants
+        ``c0`` (float64, 2), every coefficient whose share of the bound is not needed
+        dropped: the smallest ones first while their sum stays below :attr:`slack_rad`
+        (``|t^k x^i y^j| <= 1`` in the box, so that is a bound).  ``slack`` (rad):
+        another budget for the dropped coefficients (a coarser polynomial, bound
+        ``error_rad + slack + rounding_rad``)."""
         slack = self.slack_rad if slack is None else float(slack)
-        key = (zm, zr, slack, lin_b)
+        key = (zm, zr, slack)
         plan = self._plans.get(key)
         if plan is not None:
             return plan
@@ -412,12 +440,6 @@ class CorrectionField:
             Cm[:, m] = Ct[:, k, pos[(i, j)]]
         if (0, 0) in pos:
             Cm[:, -1] = Ct[:, 0, pos[(0, 0)]]
-        if lin_b is not None:
-            if (0, 1, 0) not in mono:
-                mono.append((0, 1, 0))
-                Cm = np.concatenate([Cm[:, :-1], np.zeros((2, 1)), Cm[:, -1:]], axis=1)
-            Cm[1, mono.index((0, 1, 0))] += lin_b[1]
-            Cm[1, -1] += lin_b[0]
         Kt = max([k for _, _, k in mono] + [0])
         # the monomials evaluate_into forms on the way (powers, pairs): the rows it needs
         seen = set(mono)
@@ -440,7 +462,11 @@ class CorrectionField:
                 if dep not in seen:
                     seen.add(dep)
                     stack.append(dep)
-        plan = (Kt, mono, Cm, 3 + len(seen) + 2, _schedule(mono))
+        C32 = np.ascontiguousarray(Cm[:, :-1], dtype=np.float32)
+        c0 = (float(Cm[0, -1]), float(Cm[1, -1]))
+        # rows: 3 + the monomials and their helpers + 2 sums (float64 rows, each used
+        # as a float32 row of the same length: the first half of its bytes)
+        plan = (Kt, mono, C32, c0, 3 + len(seen) + 2, _schedule(mono))
         if len(self._plans) > 64:
             self._plans.clear()
         self._plans[key] = plan
@@ -451,13 +477,14 @@ class CorrectionField:
     ):
         """``(da, db)`` of 1-D points of the box into ``out_a``, ``out_b`` (the same
         reduction of the height polynomials as :meth:`__call__`), in the scratch
-        ``work(k, m)`` (a callable giving ``k`` rows of ``m`` values); ``h``
-        an array like ``rows`` or a scalar, ``h_range`` its (min, max) if known.
-        ``slack`` (rad, default :attr:`slack_rad`): what the dropped coefficients may
-        sum to (a larger one gives a cheaper, coarser evaluation: error up to
-        ``error_rad + slack``).  The monomials ``x^i y^j t^k`` in use are formed once
-        each and summed in one pass (one einsum).  ``lin_b = (b0, b1)``: ``b0 + b1
-        cols`` added to ``out_b`` (as a term of the polynomial, never dropped)."""
+        ``work(k, m)`` (a callable giving ``k`` float64 rows of ``m`` values, used as
+        float32 rows); ``h`` an array like ``rows`` or a scalar, ``h_range`` its (min,
+        max) if known.  ``slack`` (rad, default :attr:`slack_rad`): what the dropped
+        coefficients may sum to (a larger one gives a cheaper, coarser evaluation:
+        error up to ``error_rad + slack + rounding_rad``).  The monomials ``x^i y^j
+        t^k`` in use are formed once each in float32 and summed in one pass (one
+        einsum).  ``lin_b = (b0, b1)``: ``b0 + b1 cols`` added to ``out_b`` in float64
+        (never dropped)."""
         hh = np.asarray(h, dtype=float)
         if h_range is None:
             h_range = (float(hh.min()), float(hh.max())) if hh.size else (0.0, 0.0)
@@ -467,12 +494,9 @@ class CorrectionField:
             zm, zr = zl, 0.0
         else:
             zm, zr = 0.5 * (zl + zh), 0.5 * (zh - zl)
-        if lin_b is not None:  # b0 + b1 col = b0 + b1 mid + (b1 / inv) y
-            lin_b = (
-                float(lin_b[0] + lin_b[1] * self._mid[1]),
-                float(lin_b[1] / self._inv[1]),
-            )
-        K, mono, Cm, need, ops = self._plan(zm, zr, slack, lin_b)
+        plan = self._plan(zm, zr, slack)
+        need = plan[4]
+        lb = None if lin_b is None else (float(lin_b[0]), float(lin_b[1]))
         n = rows.shape[0]
         block = _FIELD_BLOCK
         if n > block:  # blocks whose monomials stay in the cache
@@ -488,38 +512,51 @@ class CorrectionField:
                     W[:, : sl.stop - sl.start],
                     zm,
                     zr,
-                    mono,
-                    Cm,
-                    ops,
+                    plan,
+                    lb,
                 )
             return out_a, out_b
-        self._evaluate_block(rows, cols, hh, out_a, out_b, work(need, n), zm, zr, mono, Cm, ops)
+        self._evaluate_block(rows, cols, hh, out_a, out_b, work(need, n), zm, zr, plan, lb)
         return out_a, out_b
 
-    def _evaluate_block(self, rows, cols, hh, out_a, out_b, W, zm, zr, mono, Cm, ops):
+    def _evaluate_block(self, rows, cols, hh, out_a, out_b, W, zm, zr, plan, lin_b):
+        _, mono, C32, c0, _, ops = plan
+        n = rows.shape[0]
+        W = W.view(np.float32)  # each row: 2 n float32 values, the first n used
         nm = len(mono)
-        M = W[3 : 3 + nm]
+        # Python floats: float32 arithmetic on the float32 rows (NumPy 1.x and 2.x alike)
+        mid_r, inv_r = float(self._mid[0]), float(self._inv[0])
+        mid_c, inv_c = float(self._mid[1]), float(self._inv[1])
         for op, dst, s1, s2 in ops:  # the monomials (_schedule)
-            o = W[dst]
+            o = W[dst, :n]
             if op == 0:
-                np.multiply(W[s1], W[s2], out=o)
+                np.multiply(W[s1, :n], W[s2, :n], out=o)
             elif op == 1:
-                np.subtract(rows, self._mid[0], out=o)
-                o *= self._inv[0]
+                np.subtract(rows, mid_r, out=o)
+                o *= inv_r
             elif op == 2:
-                np.subtract(cols, self._mid[1], out=o)
-                o *= self._inv[1]
+                np.subtract(cols, mid_c, out=o)
+                o *= inv_c
             else:
-                np.subtract(hh, self._mid[2] + zm / self._inv[2], out=o)
-                o *= self._inv[2] / zr
+                np.subtract(hh, float(self._mid[2] + zm / self._inv[2]), out=o)
+                o *= float(self._inv[2] / zr)
         if nm:
-            Q = W[3 + len(ops) : 5 + len(ops)]  # after every monomial formed
-            np.einsum("qp,pn->qn", Cm[:, :nm], M, out=Q)  # no BLAS: one pass over M
-            np.add(Q[0], Cm[0, nm], out=out_a)
-            np.add(Q[1], Cm[1, nm], out=out_b)
+            Q = W[3 + len(ops) : 5 + len(ops), :n]  # after every monomial formed
+            np.einsum("qp,pn->qn", C32, W[3 : 3 + nm, :n], out=Q)  # no BLAS: one pass
+            np.add(Q[0], c0[0], out=out_a, dtype=np.float64)
+            if lin_b is not None:
+                np.multiply(cols, lin_b[1], out=out_b)
+                out_b += Q[1]
+                out_b += c0[1] + lin_b[0]
+            else:
+                np.add(Q[1], c0[1], out=out_b, dtype=np.float64)
         else:
-            out_a[...] = Cm[0, nm]
-            out_b[...] = Cm[1, nm]
+            out_a[...] = c0[0]
+            if lin_b is not None:
+                np.multiply(cols, lin_b[1], out=out_b)
+                out_b += c0[1] + lin_b[0]
+            else:
+                out_b[...] = c0[1]
 
     def __call__(self, rows, cols, h, *, reduce=True):
         """``(da, db)`` at points of the box (rad, arrays like ``rows``).

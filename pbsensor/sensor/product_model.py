@@ -1345,18 +1345,32 @@ class ProductModel:
                 np.copyto(out, cam.col_of_across(out))
             return out
 
+        h_ext = (float(h.min()), float(h.max())) if field_ is not None and n else (0.0, 0.0)
+
         def offsets(f, rows_, cols_, oa, ob, slack=None):
             """The ratio offsets at (rows_, cols_, h): the field (clipped to its box)
-            plus (T_a, T_b) at the fraction f of the cell."""
-            hh = h
-            if not field_.all_inside(rows_, cols_, h):
-                (r0_, r1_), (c0_, c1_), (h0_, h1_) = field_.box
+            plus (T_a, T_b) at the fraction f of the cell (None: the cell's start)."""
+            hh, hr = h, h_ext
+            (r0_, r1_), (c0_, c1_), (h0_, h1_) = field_.box
+            if not (
+                rows_.min() >= r0_
+                and rows_.max() <= r1_
+                and cols_.min() >= c0_
+                and cols_.max() <= c1_
+                and h0_ <= h_ext[0]
+                and h_ext[1] <= h1_
+            ):
                 np.clip(rows_, r0_, r1_, out=rows_)
                 np.clip(cols_, c0_, c1_, out=cols_)
                 hh = np.clip(h, h0_, h1_, out=hc)
-            field_.evaluate_into(rows_, cols_, hh, oa, ob, fw, slack=slack)
-            oa += at(TA, f, tmp)
-            ob += at(TB, f, tmp)
+                hr = (min(max(h_ext[0], h0_), h1_), min(max(h_ext[1], h0_), h1_))
+            field_.evaluate_into(rows_, cols_, hh, oa, ob, fw, slack=slack, h_range=hr)
+            if f is None:
+                oa += TA[0]
+                ob += TB[0]
+            else:
+                oa += at(TA, f, tmp)
+                ob += at(TB, f, tmp)
 
         if field_ is not None:
             for k in range(3):
@@ -1364,11 +1378,18 @@ class ProductModel:
                 np.take(Tm[k * _NCOL + _TB], ii, out=TB[k], mode="wrap")
             np.clip(f0, 0.0, 1.0, out=fc)
             np.copyto(cols, c0)
-            # the first pass only needs to land within ~1e-4 px (the second one, at
+            # the first pass only needs to land within ~1e-3 px (the second one, at
             # the point it gives, moves it by the change of the offsets times their
-            # slope, < 1e-6 px per px): the field with a coarser term budget
+            # slope, ~2e-6 px per px): the field with a coarser term budget and
+            # (T_a, T_b) at the cell's start (they change by < 1e-5 px over a cell).
+            # (A coarser pass still converges but its larger Newton steps take more
+            # points out of their cell, to the general path: evaluated there with
+            # another batch's plan, they may differ by ~1e-7 px.)
             coarse = _COARSE_FIELD_PX * self.pixel_angle_rad
-            offsets(fc, row_of(fc, rows), cols, da, db, slack=coarse)
+            if self._t_slope() * self._max_cell_rows() < 0.01 * coarse:
+                offsets(None, row_of(fc, rows), cols, da, db, slack=coarse)
+            else:
+                offsets(fc, row_of(fc, rows), cols, da, db, slack=coarse)
             target_quadratic(da)
         else:
             target_quadratic(None)
@@ -1646,6 +1667,15 @@ class ProductModel:
             m = (np.abs(T[1][list(_S)]) + np.abs(T[2][list(_S)])).max(axis=1)
             v = float(np.sqrt((m * m).sum())) + 1.0 if self.table.n_cells else np.inf
             self._cache["s_move"] = v
+        return v
+
+    def _max_cell_rows(self) -> float:
+        """The longest cell of the row table (rows)."""
+        v = self._cache.get("max_cell_rows")
+        if v is None:
+            tab = self.table
+            v = float(1.0 / tab.inv_size.min()) if tab.n_cells else 0.0
+            self._cache["max_cell_rows"] = v
         return v
 
     def _t_slope(self) -> float:
