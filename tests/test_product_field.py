@@ -95,6 +95,32 @@ def test_field_matches_exact_corrections(name):
     assert np.array_equal(lat[out], lat_e[out], equal_nan=True)
 
 
+@pytest.mark.parametrize("name", FIXTURES)
+def test_float32_evaluation_within_its_rounding_bound(name):
+    """evaluate_into sums the monomials in float32: against the float64 evaluation of
+    every term (``reduce=False``) it may differ by what the plan drops (slack_rad)
+    plus the float32 rounding (rounding_rad), at one height, over a range and with a
+    coarser budget; ``lin_b`` (the camera's 1e-2 rad ratio) is added exactly."""
+    m = _model(name)
+    f = m.correction_field
+    rng = np.random.default_rng(8)
+    (r0, r1), (c0, c1), (h0, h1) = f.box
+    n = 40_000
+    r, c = rng.uniform(r0, r1, n), rng.uniform(c0, c1, n)
+    work = lambda k, m: np.empty((k, m))  # noqa: E731
+    oa, ob = np.empty(n), np.empty(n)
+    for h, slack in [(750.0, None), (rng.uniform(h0, h1, n), None), (rng.uniform(0, 1e3, n), 1e-9)]:
+        fa, fb = f(r, c, h, reduce=False)
+        f.evaluate_into(r, c, h, oa, ob, work, slack=slack)
+        allowed = (f.slack_rad if slack is None else slack) + f.rounding_rad
+        assert max(np.abs(oa - fa).max(), np.abs(ob - fb).max()) <= allowed
+    assert 0 < f.rounding_rad and f.bound_rad <= 1e-5 * m.pixel_angle_rad
+    b0, b1 = 1e-3, 7e-6
+    f.evaluate_into(r, c, 750.0, oa, ob, work, lin_b=(b0, b1))
+    fa, fb = f(r, c, 750.0, reduce=False)
+    assert np.abs(ob - (fb + b0 + b1 * c)).max() <= f.slack_rad + f.rounding_rad + 1e-17
+
+
 def test_field_constant_height_same_as_varying():
     m = _model("wv_test1.xml")
     f = m.correction_field
