@@ -61,7 +61,7 @@ __all__ = [
 LIGHT_SPEED_M_S = 299792458.0
 EARTH_ROTATION_RAD_S = 2.0 * np.pi / 86164.0905
 _P2_BASE = 0.8540
-_FIELD_BLOCK = 1 << 14  # points per block of CorrectionField.evaluate_into
+_FIELD_BLOCK = 1 << 15  # points per block of CorrectionField.evaluate_into (float32 rows)
 _F32_EPS = 2.0**-24  # float32 unit roundoff (CorrectionField.evaluate_into)
 
 

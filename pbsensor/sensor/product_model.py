@@ -51,10 +51,12 @@ intersection and the near-reference longitude/latitude series
 (:meth:`~pbsensor.geodesy.wgs84.WGS84Earth.surface_lonlat_deg_near`); ``project``
 solves the first guess's cell in closed form (a second cell in place for the points
 whose root lies next door), evaluates the field's first pass with a coarser term budget
-(``_COARSE_FIELD_PX`` = 1e-3 px: the second pass, at the point it gives, moves it by
-that times the field's slope, < 1e-8 px) and takes the Newton step of the second pass
-on the same quadratic.  Points the fast path cannot finish go to the general code
-below, which gives the same results to ~1e-9 px.
+(a quarter of what the second pass's check allows, at most ``_COARSE_FIELD_PX`` =
+0.02 px: the second pass, at the point the first one gives, moves it by that times the
+offsets' slope, ~2e-6 px per px) and takes the Newton step of the second pass on the
+same quadratic (ending up to ``_CELL_OVERSHOOT`` of a cell past it).  Points the fast
+path cannot finish go to the general code below, which gives the same results to ~1e-9
+px.
 
 Rows outside the span of the ephemeris and attitude give NaN and
 ``Status.OUT_OF_RANGE``; rays missing the Earth ``MISSED_EARTH``; projections that do
@@ -127,7 +129,11 @@ _FIELD_H_M = (-1000.0, 10000.0)
 _FIELD_MARGIN = 0.05
 _FIELD_TOL_PX = 1e-5
 _FIELD_DEGREES = ((2, 2, 4), (3, 3, 6), (4, 4, 8))
-_COARSE_FIELD_PX = 1e-3  # the term budget of project's first pass with the field
+_COARSE_FIELD_PX = 0.02  # the largest term budget of project's first pass with the field
+# How far (fraction of a cell) past its cell project's last Newton step may end and
+# still be taken on that cell's quadratic: the error of the three-point interpolant,
+# ~|f (f - 1/2) (f - 1)|, is there ~1 % of its largest value inside the cell
+_CELL_OVERSHOOT = 1e-3
 
 
 class _Table:
@@ -1378,18 +1384,20 @@ class ProductModel:
                 np.take(Tm[k * _NCOL + _TB], ii, out=TB[k], mode="wrap")
             np.clip(f0, 0.0, 1.0, out=fc)
             np.copyto(cols, c0)
-            # the first pass only needs to land within ~1e-3 px (the second one, at
-            # the point it gives, moves it by the change of the offsets times their
-            # slope, ~2e-6 px per px): the field with a coarser term budget and
-            # (T_a, T_b) at the cell's start (they change by < 1e-5 px over a cell).
-            # (A coarser pass still converges but its larger Newton steps take more
-            # points out of their cell, to the general path: evaluated there with
-            # another batch's plan, they may differ by ~1e-7 px.)
-            coarse = _COARSE_FIELD_PX * self.pixel_angle_rad
-            if self._t_slope() * self._max_cell_rows() < 0.01 * coarse:
+            # the first pass's offsets only need to be close: the second pass, at the
+            # point it gives, moves it by their error times the offsets' slope (px per
+            # px), and its check below sends the points whose move may exceed 0.1
+            # tol_px to the general path.  The first pass gets a quarter of that
+            # allowance (at most _COARSE_FIELD_PX): the field with a coarser term
+            # budget and (T_a, T_b) at the cell's start
+            unit = 1.0 / self.pixel_angle_rad
+            slope = (field_.lipschitz_max + self._t_slope()) * unit  # px per px
+            t_start = self._t_slope() * self._max_cell_rows()  # rad, T at the start
+            coarse = min(_COARSE_FIELD_PX / unit, 0.025 * tol_px / (slope * unit) - t_start)
+            if coarse > field_.slack_rad:
                 offsets(None, row_of(fc, rows), cols, da, db, slack=coarse)
             else:
-                offsets(fc, row_of(fc, rows), cols, da, db, slack=coarse)
+                offsets(fc, row_of(fc, rows), cols, da, db)
             target_quadratic(da)
         else:
             target_quadratic(None)
@@ -1477,7 +1485,9 @@ class ProductModel:
                 tmp /= tmp2
             f = fc
             np.subtract(f1, tmp, out=f)
-            bad |= ~((f >= 0.0) & (f <= 1.0))
+            # the Newton step may end just past the cell: its quadratic is taken
+            # there (_CELL_OVERSHOOT), beyond that the general path
+            bad |= ~((f >= -_CELL_OVERSHOOT) & (f <= 1.0 + _CELL_OVERSHOOT))
             at(Gy, f, gy)
             at(Gz, f, gz)
             dbf = nb
