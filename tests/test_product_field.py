@@ -121,6 +121,30 @@ def test_float32_evaluation_within_its_rounding_bound(name):
     assert np.abs(ob - (fb + b0 + b1 * c)).max() <= f.slack_rad + f.rounding_rad + 1e-17
 
 
+@pytest.mark.parametrize("name", FIXTURES)
+def test_height_offset_against_the_exact_intersection(name):
+    """The field's third polynomial, the raised ellipsoid's height offset dh (m),
+    against the exact one: the exact corrected ray's point at geodetic height h (the
+    intersection's height step or Newton), whose raised height is found by Newton on
+    the quadric's equation; within bound_h_m (<= 1e-7 m), in float32 and in float64."""
+    m = _model(name)
+    f = m.correction_field
+    assert f.has_height and f.bound_h_m <= 1e-7
+    rng = np.random.default_rng(12)
+    (r0, r1), (c0, c1), (h0, h1) = f.box
+    n = 3000
+    r, c, h = rng.uniform(r0, r1, n), rng.uniform(c0, c1, n), rng.uniform(h0, h1, n)
+    da, db, dh = m._field_targets(r, c, h)
+    assert 1e-3 < np.abs(dh).max() < 0.05  # mm per km of height
+    _, _, fh = f(r, c, h, with_h=True)
+    assert np.abs(fh - dh).max() <= f.bound_h_m
+    _, _, fh64 = f(r, c, h, reduce=False, with_h=True)
+    assert np.abs(fh64 - dh).max() <= f.error_h_m * 1.5 + 1e-12
+    assert f.n_terms == len(f.terms_a) + len(f.terms_b) + len(f.terms_h)
+    with pytest.raises(ValueError, match="no height offset"):
+        CorrectionField(f.box, f.terms_a, f.terms_b)(r, c, h, with_h=True)
+
+
 def test_field_constant_height_same_as_varying():
     m = _model("wv_test1.xml")
     f = m.correction_field

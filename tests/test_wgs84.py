@@ -9,6 +9,7 @@ from pyproj import Transformer as ProjTransformer
 import pbsensor
 from pbsensor.enums import Status
 from pbsensor.geodesy.wgs84 import WGS84Earth, geodetic_from_cartesian, popescu_latitude_deg
+from pbsensor.sensor.product_model import _raised_height
 
 E = WGS84Earth()
 
@@ -457,3 +458,32 @@ def test_intersect_sin2_feeds_the_near_latitude(h):
     E.surface_lonlat_deg_near(X, hh, lon0, lat0, out=o2, work=work, sin2=sin2 if filled else None)
     assert np.abs(o2[1] - o1[1]).max() < 1e-13 and np.array_equal(o1[0], o2[0])
     assert np.abs(o2[1] - lat).max() < 1e-9 and np.abs(o2[0] - lon).max() < 1e-9
+
+
+def test_raised_intersection_is_the_quadric_alone_and_its_sin2():
+    # raised=True: the ray meets the ellipsoid (a + h, b + h) itself (no height step),
+    # and sin2_out is sin^2 of that quadric's normal at the point
+    rng = np.random.default_rng(11)
+    n = 400
+    lon, lat = rng.uniform(-180, 180, n), rng.uniform(-80, 80, n)
+    h = rng.uniform(-500.0, 9000.0, n)
+    target = E.to_cartesian(lon, lat, h)
+    S = target + 7.0e5 * E.up(target)
+    d = _rays_to(target, S)
+    s2 = np.empty(n)
+    X, st, filled = E.intersect(S, d, h, sin2_out=s2, raised=True)
+    assert (st == Status.OK).all() and filled
+    a, b = E.semi_major_axis_m, E.semi_minor_axis_m
+    q = (X[0] ** 2 + X[1] ** 2) / (a + h) ** 2 + X[2] ** 2 / (b + h) ** 2
+    assert np.abs(q - 1).max() < 1e-14
+    # the quadric's normal: the gradient (x / A^2, y / A^2, z / B^2)
+    g = np.stack([X[0] / (a + h) ** 2, X[1] / (a + h) ** 2, X[2] / (b + h) ** 2])
+    assert np.abs(s2 - g[2] ** 2 / (g * g).sum(axis=0)).max() < 1e-13
+    # it is not the geodetic height-h surface (a few mm off per km of height) ...
+    off = E.to_geodetic(X)[2] - h
+    assert np.abs(off).max() > 1e-3
+    # ... which the raised ellipsoid of h + dh, dh the raised height of the target, is
+    dh = _raised_height(E, target, h) - h
+    assert np.abs(dh).max() < 0.02
+    X2, st2 = E.intersect(S, d, h + dh, raised=True)
+    assert np.linalg.norm(X2 - target, axis=0).max() < 1e-6

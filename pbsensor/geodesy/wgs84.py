@@ -287,7 +287,7 @@ class WGS84Earth:
             u = (-qb - np.sqrt(disc)) / qa
         return u, disc
 
-    def intersect(self, S, d, h, *, out=None, work=None, h_range=None, sin2_out=None):
+    def intersect(self, S, d, h, *, out=None, work=None, h_range=None, sin2_out=None, raised=False):
         """First intersection of the rays ``S + u d`` (u > 0) with the surface at height h.
 
         Closed form near the surface (``|h| <= 12.5 km``): the ray meets the raised
@@ -328,6 +328,10 @@ class WGS84Earth:
             intersections (the one :meth:`surface_lonlat_deg` starts from, to ~1e-9
             relative: taken 2 cm or less away) when the closed-form step ran for every
             point; the result is then ``(X, status, filled)``.
+        raised : bool
+            Intersect the raised ellipsoid ``(a + h, b + h)`` itself (the quadratic
+            alone, no height step): for a caller whose ``h`` is already the raised
+            height of the point it wants (the correction field's height offset added).
 
         Returns
         -------
@@ -402,7 +406,26 @@ class WGS84Earth:
         u -= qb
         with np.errstate(divide="ignore", invalid="ignore"):
             np.divide(qc, u, out=u)  # the near root, (-qb - sqrt(disc)) / qa
-        if h_max > 0.0:
+        if raised:  # the raised ellipsoid itself: sin^2 of its normal if asked
+            if sin2_out is not None:
+                wz, g2, c2 = w[0], w[1], w[3]
+                np.multiply(qz, u, out=wz)
+                wz += pz  # the scaled point's z (a unit vector)
+                np.multiply(wz, wz, out=sin2_out)
+                if np.ndim(ia) == 0:
+                    np.multiply(sin2_out, ib * ib - ia * ia, out=g2)
+                    g2 += ia * ia
+                    sin2_out *= ib * ib
+                else:
+                    np.multiply(ib, ib, out=t)
+                    np.multiply(ia, ia, out=g2)
+                    np.subtract(t, g2, out=c2)
+                    c2 *= sin2_out
+                    g2 += c2  # |g|^2
+                    sin2_out *= t  # g_z^2
+                sin2_out /= g2
+                filled = True
+        elif h_max > 0.0:
             if h_max <= _ONE_STEP_H_M:
                 far = self._height_step_near(
                     u,

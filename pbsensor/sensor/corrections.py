@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any, Optional, cast
 
 import numpy as np
 
@@ -256,32 +256,71 @@ class CorrectionField:
     errors seen), part of :attr:`bound_rad`; the constant term and the ``lin_b`` term
     (the camera's own ratio, 1e-2 rad) are added in float64.
 
+    A third polynomial, optional, in metres (:attr:`terms_h`): the height offset ``dh``
+    such that the corrected ray meets the *raised ellipsoid* of semi-axes ``(a + h +
+    dh, b + h + dh)`` at the point of geodetic height ``h`` (a few mm per km of ``h``):
+    ``localize`` then intersects that quadric alone, without the height step of
+    :meth:`~pbsensor.geodesy.wgs84.WGS84Earth.intersect`.  It shares the monomials;
+    its bound is :attr:`bound_h_m`.
+
     Parameters
     ----------
     box : ((r0, r1), (c0, c1), (h0, h1))
     terms_a, terms_b : sequences of ``(i, j, k, coefficient)``
     error_rad : float
         Largest difference from the exact offsets found at the check points.
+    terms_h : sequence of ``(i, j, k, coefficient)``, optional
+        The height offset (m); ``error_h_m``, ``slack_h_m`` as for the offsets.
     """
 
-    def __init__(self, box, terms_a, terms_b, error_rad=np.nan, slack_rad=0.0):
+    def __init__(
+        self,
+        box,
+        terms_a,
+        terms_b,
+        error_rad=np.nan,
+        slack_rad=0.0,
+        terms_h=None,
+        error_h_m=np.nan,
+        slack_h_m=0.0,
+    ):
         self.box = tuple((float(lo), float(hi)) for lo, hi in box)
         self._mid = np.array([0.5 * (lo + hi) for lo, hi in self.box])
         self._inv = np.array([2.0 / (hi - lo) for lo, hi in self.box])
         self.terms_a = tuple((int(i), int(j), int(k), float(c)) for i, j, k, c in terms_a)
         self.terms_b = tuple((int(i), int(j), int(k), float(c)) for i, j, k, c in terms_b)
+        self.terms_h: Optional[tuple] = None
+        if terms_h is not None:
+            self.terms_h = tuple((int(i), int(j), int(k), float(c)) for i, j, k, c in terms_h)
         self.error_rad = float(error_rad)
         self.slack_rad = float(slack_rad)
-        pairs = sorted({(i, j) for i, j, _, _ in self.terms_a + self.terms_b})
+        self.error_h_m = float(error_h_m)
+        self.slack_h_m = float(slack_h_m)
+        every = self.terms_a + self.terms_b + (self.terms_h or ())
+        pairs = sorted({(i, j) for i, j, _, _ in every})
         self._pairs = pairs
-        self._kmax = max([k for _, _, k, _ in self.terms_a + self.terms_b] + [0])
+        self._kmax = max([k for _, _, k, _ in every] + [0])
         self._cm: Optional[np.ndarray] = None
         self._lip: Optional[float] = None
         self._plans: dict = {}
-        self.rounding_rad = self._rounding_bound()
+        self.rounding_rad = max(self._rounding_bound(t) for t in (self.terms_a, self.terms_b))
+        self.rounding_h_m = self._rounding_bound(self.terms_h) if self.terms_h else 0.0
+        #: a bound on |dh| over the box (m): the sum of the coefficients' sizes
+        self.h_offset_max_m = sum(abs(c) for *_, c in self.terms_h) if self.terms_h else 0.0
 
-    def _rounding_bound(self) -> float:
-        """A bound on the float32 rounding of :meth:`evaluate_into` (rad).
+    @property
+    def has_height(self) -> bool:
+        """Whether the field holds the height offset (:attr:`terms_h`)."""
+        return self.terms_h is not None
+
+    @property
+    def bound_h_m(self) -> float:
+        """The height offset's stated bound (m), as :attr:`bound_rad`."""
+        return self.error_h_m + self.slack_h_m + self.rounding_h_m
+
+    def _rounding_bound(self, terms: tuple) -> float:
+        """A bound on the float32 rounding of :meth:`evaluate_into` for the output of
+        ``terms`` (its unit).
 
         The scaled variables are rounded to float32 (3 roundings each: |error| <= 3 eps,
         they lie in [-1, 1]), a monomial of degree D is then off by <= (4 D - 1) eps
@@ -290,16 +329,14 @@ class CorrectionField:
         non-constant terms (the constant is added in float64).  Re-expanding the height
         polynomials on a sub-range (``z = zm + zr t``, ``|zm| + |zr| <= 1``) raises no
         degree and no sum of the coefficients' sizes; its monomials are those
-        ``x^i y^j t^q`` with ``q <= k`` of a term ``x^i y^j z^k``: P counts them."""
+        ``x^i y^j t^q`` with ``q <= k`` of a term ``x^i y^j z^k``: P counts them (the
+        other outputs' monomials have a zero coefficient here: exact)."""
         kmax: dict = {}
-        for i, j, k, _ in self.terms_a + self.terms_b:
+        for i, j, k, _ in terms:
             kmax[(i, j)] = max(kmax.get((i, j), 0), k)
         P = sum(k + 1 for k in kmax.values()) - (1 if (0, 0) in kmax else 0)
-        out = 0.0
-        for terms in (self.terms_a, self.terms_b):
-            s = sum(abs(c) * (4 * (i + j + k) + P) for i, j, k, c in terms if i or j or k)
-            out = max(out, s)
-        return out * _F32_EPS
+        s = sum(abs(c) * (4 * (i + j + k) + P) for i, j, k, c in terms if i or j or k)
+        return s * _F32_EPS
 
     def lipschitz(self):
         """Bounds on ``|d(da, db)/d row|`` and ``|d(da, db)/d col|`` over the box
@@ -323,42 +360,57 @@ class CorrectionField:
 
     @property
     def n_terms(self) -> int:
-        return len(self.terms_a) + len(self.terms_b)
+        return len(self.terms_a) + len(self.terms_b) + len(self.terms_h or ())
 
     @classmethod
-    def fit(cls, exact, box, degrees, prune, n_check=4000, seed=0):
-        """Fit ``exact(rows, cols, h) -> (da, db)`` over ``box`` with ``degrees`` =
-        ``(row, col, h)`` polynomial degrees; see the class notes."""
+    def fit(cls, exact, box, degrees, prune, n_check=4000, seed=0, prune_h=0.0, degrees_h=None):
+        """Fit ``exact(rows, cols, h) -> (da, db)`` or ``(da, db, dh)`` (the height
+        offset, m, of degrees ``degrees_h`` <= ``degrees``, pruned with ``prune_h``)
+        over ``box`` with ``degrees`` = ``(row, col, h)`` polynomial degrees; see the
+        class notes."""
         nodes = [np.cos(np.pi * (np.arange(d + 3) + 0.5) / (d + 3))[::-1] for d in degrees]
         grid = [g.ravel() for g in np.meshgrid(*nodes, indexing="ij")]
         pts = [0.5 * ((hi - lo) * g + lo + hi) for g, (lo, hi) in zip(grid, box)]
-        da, db = exact(*pts)
-        # the least squares of a tensor grid: the Kronecker product of the 1-D ones
-        P = [np.linalg.pinv(np.vander(x, d + 1, increasing=True)) for x, d in zip(nodes, degrees)]
+        values = exact(*pts)
         shape = tuple(x.size for x in nodes)
-        ijk = [
-            (i, j, k)
-            for i in range(degrees[0] + 1)
-            for j in range(degrees[1] + 1)
-            for k in range(degrees[2] + 1)
-        ]
+        dh_deg = tuple(
+            min(d, e) for d, e in zip(degrees, degrees if degrees_h is None else degrees_h)
+        )
         terms = []
-        for v in (da, db):
+        for v, budget, deg in zip(values, (prune, prune, prune_h), (degrees, degrees, dh_deg)):
+            # the least squares of a tensor grid: the Kronecker product of the 1-D ones
+            P = [np.linalg.pinv(np.vander(x, d + 1, increasing=True)) for x, d in zip(nodes, deg)]
+            ijk = [
+                (i, j, k)
+                for i in range(deg[0] + 1)
+                for j in range(deg[1] + 1)
+                for k in range(deg[2] + 1)
+            ]
             coef = np.einsum("ia,jb,kc,abc->ijk", *P, v.reshape(shape)).ravel()
             order = np.argsort(np.abs(coef))
             dropped = np.cumsum(np.abs(coef[order]))
-            keep = np.sort(order[dropped > prune])
+            keep = np.sort(order[dropped > budget])
             terms.append([ijk[t] + (coef[t],) for t in keep])
-        field = cls(box, terms[0], terms[1], slack_rad=prune)
+        with_h = len(values) > 2
+        field = cls(
+            box,
+            terms[0],
+            terms[1],
+            slack_rad=prune,
+            terms_h=terms[2] if with_h else None,
+            slack_h_m=prune_h if with_h else 0.0,
+        )
         # check: the corners, the midpoints of edges and faces, and random points
         q = np.array([0.0, 0.5, 1.0])
         corners = [g.ravel() for g in np.meshgrid(q, q, q, indexing="ij")]
         rng = np.random.default_rng(seed)
         unit = [np.concatenate([cq, rng.random(n_check)]) for cq in corners]
         cp = [lo + (hi - lo) * u for u, (lo, hi) in zip(unit, box)]
-        ea, eb = exact(*cp)
-        fa, fb = field(*cp, reduce=False)
-        field.error_rad = float(max(np.abs(fa - ea).max(), np.abs(fb - eb).max()))
+        ex = exact(*cp)
+        got = field(*cp, reduce=False, with_h=with_h)
+        field.error_rad = float(max(np.abs(got[0] - ex[0]).max(), np.abs(got[1] - ex[1]).max()))
+        if with_h:
+            field.error_h_m = float(np.abs(got[2] - ex[2]).max())
         return field
 
     def inside(self, rows, cols, h):
@@ -382,15 +434,21 @@ class CorrectionField:
             and h.max() <= h1
         )
 
+    def _outputs(self) -> tuple:
+        """The terms of every output: (a, b) or (a, b, h)."""
+        return (self.terms_a, self.terms_b) + ((self.terms_h,) if self.terms_h else ())
+
     def _matrix(self):
-        """``(2 (K + 1), P)`` coefficients: row ``t (K + 1) + k`` holds those of
-        ``z^k`` of offset ``t`` (a, b) for the monomial pairs ``self._pairs``."""
+        """``(n (K + 1), P)`` coefficients (n = 2 or 3 outputs): row ``t (K + 1) + k``
+        holds those of ``z^k`` of output ``t`` (a, b, h) for the monomial pairs
+        ``self._pairs``."""
         Cm = self._cm
         if Cm is None:
             K = self._kmax
             pos = {p: q for q, p in enumerate(self._pairs)}
-            Cm = np.zeros((2 * (K + 1), len(self._pairs)))
-            for t, terms in enumerate((self.terms_a, self.terms_b)):
+            outs = self._outputs()
+            Cm = np.zeros((len(outs) * (K + 1), len(self._pairs)))
+            for t, terms in enumerate(outs):
                 for i, j, k, c in terms:
                     Cm[t * (K + 1) + k, pos[(i, j)]] += c
             self._cm = Cm
@@ -402,31 +460,41 @@ class CorrectionField:
         float32 rounding (:attr:`rounding_rad`)."""
         return self.error_rad + self.slack_rad + self.rounding_rad
 
-    def _plan(self, zm: float, zr: float, slack: Optional[float] = None) -> tuple:
+    def _plan(
+        self, zm: float, zr: float, slack: Optional[float] = None, with_h: bool = False
+    ) -> tuple:
         """The polynomial for heights ``z = zm + zr t`` (``|t| <= 1``): ``(K, mono,
         C32, c0, need, ops)``, the monomials ``x^i y^j t^k`` (``mono``, without the
-        constant), their coefficients ``C32`` (float32, 2 x len(mono)) and the constants
-        ``c0`` (float64, 2), every coefficient whose share of the bound is not needed
-        dropped: the smallest ones first while their sum stays below :attr:`slack_rad`
-        (``|t^k x^i y^j| <= 1`` in the box, so that is a bound).  ``slack`` (rad):
-        another budget for the dropped coefficients (a coarser polynomial, bound
+        constant), their coefficients ``C32`` (float32, n x len(mono), n = 2, or 3
+        ``with_h``) and the constants ``c0`` (float64, n), every coefficient whose share
+        of the bound is not needed dropped: the smallest ones first while their sum
+        stays below :attr:`slack_rad` (``|t^k x^i y^j| <= 1`` in the box, so that is a
+        bound; the height offset's below :attr:`slack_h_m`).  ``slack`` (rad): another
+        budget for the offsets' dropped coefficients (a coarser polynomial, bound
         ``error_rad + slack + rounding_rad``)."""
         slack = self.slack_rad if slack is None else float(slack)
-        key = (zm, zr, slack)
+        with_h = bool(with_h and self.terms_h is not None)
+        key = (zm, zr, slack, with_h)
         plan = self._plans.get(key)
         if plan is not None:
             return plan
         K = self._kmax
         P = len(self._pairs)
+        nt = 3 if with_h else 2
         B = np.zeros((K + 1, K + 1))
         for k in range(K + 1):
             for j in range(k + 1):
                 B[k, j] = math.comb(k, j) * zm ** (k - j) * zr**j
-        Ct = np.einsum("tkp,kj->tjp", self._matrix().reshape(2, K + 1, P), B)
-        flat = np.abs(Ct).ravel()
-        order = np.argsort(flat, kind="stable")
-        drop = order[np.cumsum(flat[order]) <= slack]
-        Ct.reshape(-1)[drop] = 0.0
+        Cfull = self._matrix().reshape(-1, K + 1, P)[:nt]
+        Ct = np.einsum("tkp,kj->tjp", Cfull, B)
+        for rows_t, budget in ((slice(0, 2), slack), (slice(2, 3), self.slack_h_m)):
+            part = Ct[rows_t]  # a view: pruned in place
+            if part.size == 0:
+                continue
+            flat = np.abs(part).ravel()
+            order = np.argsort(flat, kind="stable")
+            drop = order[np.cumsum(flat[order]) <= budget]
+            part.reshape(-1)[drop] = 0.0
         used = np.abs(Ct).sum(axis=0) > 0  # (K + 1, P)
         mono = [
             (i, j, k)
@@ -435,7 +503,7 @@ class CorrectionField:
             if used[k, q] and (i, j, k) != (0, 0, 0)
         ]
         pos = {p: q for q, p in enumerate(self._pairs)}
-        Cm = np.zeros((2, len(mono) + 1))
+        Cm = np.zeros((nt, len(mono) + 1))
         for m, (i, j, k) in enumerate(mono):
             Cm[:, m] = Ct[:, k, pos[(i, j)]]
         if (0, 0) in pos:
@@ -463,17 +531,28 @@ class CorrectionField:
                     seen.add(dep)
                     stack.append(dep)
         C32 = np.ascontiguousarray(Cm[:, :-1], dtype=np.float32)
-        c0 = (float(Cm[0, -1]), float(Cm[1, -1]))
-        # rows: 3 + the monomials and their helpers + 2 sums (float64 rows, each used
+        c0 = tuple(float(v) for v in Cm[:, -1])
+        # rows: 3 + the monomials and their helpers + the sums (float64 rows, each used
         # as a float32 row of the same length: the first half of its bytes)
-        plan = (Kt, mono, C32, c0, 3 + len(seen) + 2, _schedule(mono))
+        plan = (Kt, mono, C32, c0, 3 + len(seen) + nt, _schedule(mono))
         if len(self._plans) > 64:
             self._plans.clear()
         self._plans[key] = plan
         return plan
 
     def evaluate_into(
-        self, rows, cols, h, out_a, out_b, work, *, slack=None, h_range=None, lin_b=None
+        self,
+        rows,
+        cols,
+        h,
+        out_a,
+        out_b,
+        work,
+        *,
+        slack=None,
+        h_range=None,
+        lin_b=None,
+        out_h=None,
     ):
         """``(da, db)`` of 1-D points of the box into ``out_a``, ``out_b`` (the same
         reduction of the height polynomials as :meth:`__call__`), in the scratch
@@ -484,7 +563,8 @@ class CorrectionField:
         error up to ``error_rad + slack + rounding_rad``).  The monomials ``x^i y^j
         t^k`` in use are formed once each in float32 and summed in one pass (one
         einsum).  ``lin_b = (b0, b1)``: ``b0 + b1 cols`` added to ``out_b`` in float64
-        (never dropped)."""
+        (never dropped).  ``out_h``: receives the height offset (m; the field must
+        have it, :attr:`has_height`)."""
         hh = np.asarray(h, dtype=float)
         if h_range is None:
             h_range = (float(hh.min()), float(hh.max())) if hh.size else (0.0, 0.0)
@@ -494,7 +574,9 @@ class CorrectionField:
             zm, zr = zl, 0.0
         else:
             zm, zr = 0.5 * (zl + zh), 0.5 * (zh - zl)
-        plan = self._plan(zm, zr, slack)
+        if out_h is not None and self.terms_h is None:
+            raise ValueError("this CorrectionField holds no height offset")
+        plan = self._plan(zm, zr, slack, with_h=out_h is not None)
         need = plan[4]
         lb = None if lin_b is None else (float(lin_b[0]), float(lin_b[1]))
         n = rows.shape[0]
@@ -514,12 +596,13 @@ class CorrectionField:
                     zr,
                     plan,
                     lb,
+                    None if out_h is None else out_h[sl],
                 )
             return out_a, out_b
-        self._evaluate_block(rows, cols, hh, out_a, out_b, work(need, n), zm, zr, plan, lb)
+        self._evaluate_block(rows, cols, hh, out_a, out_b, work(need, n), zm, zr, plan, lb, out_h)
         return out_a, out_b
 
-    def _evaluate_block(self, rows, cols, hh, out_a, out_b, W, zm, zr, plan, lin_b):
+    def _evaluate_block(self, rows, cols, hh, out_a, out_b, W, zm, zr, plan, lin_b, out_h):
         _, mono, C32, c0, _, ops = plan
         n = rows.shape[0]
         W = W.view(np.float32)  # each row: 2 n float32 values, the first n used
@@ -541,7 +624,7 @@ class CorrectionField:
                 np.subtract(hh, float(self._mid[2] + zm / self._inv[2]), out=o)
                 o *= float(self._inv[2] / zr)
         if nm:
-            Q = W[3 + len(ops) : 5 + len(ops), :n]  # after every monomial formed
+            Q = W[3 + len(ops) : 3 + len(ops) + len(c0), :n]  # after every monomial
             np.einsum("qp,pn->qn", C32, W[3 : 3 + nm, :n], out=Q)  # no BLAS: one pass
             np.add(Q[0], c0[0], out=out_a, dtype=np.float64)
             if lin_b is not None:
@@ -550,6 +633,8 @@ class CorrectionField:
                 out_b += c0[1] + lin_b[0]
             else:
                 np.add(Q[1], c0[1], out=out_b, dtype=np.float64)
+            if out_h is not None:
+                np.add(Q[2], c0[2], out=out_h, dtype=np.float64)
         else:
             out_a[...] = c0[0]
             if lin_b is not None:
@@ -557,9 +642,12 @@ class CorrectionField:
                 out_b += c0[1] + lin_b[0]
             else:
                 out_b[...] = c0[1]
+            if out_h is not None:
+                out_h[...] = c0[2]
 
-    def __call__(self, rows, cols, h, *, reduce=True):
-        """``(da, db)`` at points of the box (rad, arrays like ``rows``).
+    def __call__(self, rows, cols, h, *, reduce=True, with_h=False):
+        """``(da, db)`` at points of the box (rad, arrays like ``rows``); ``with_h``:
+        ``(da, db, dh)``, the height offset (m) too.
 
         The height polynomials are re-expanded in the local variable ``t`` of the
         heights at hand (``z = zm + zr t``, ``|t| <= 1``) and the smallest coefficients
@@ -577,8 +665,13 @@ class CorrectionField:
             if hh.size > 1:
                 hh = np.broadcast_to(hh, n).ravel()
             oa, ob = np.empty(r.size), np.empty(r.size)
-            self.evaluate_into(r, c, hh, oa, ob, lambda k, m: np.empty((k, m)))
+            oh = np.empty(r.size) if with_h else None
+            self.evaluate_into(r, c, hh, oa, ob, lambda k, m: np.empty((k, m)), out_h=oh)
+            if with_h:
+                return oa.reshape(n), ob.reshape(n), cast(np.ndarray, oh).reshape(n)
             return oa.reshape(n), ob.reshape(n)
+        if with_h and self.terms_h is None:
+            raise ValueError("this CorrectionField holds no height offset")
         x = (rows - self._mid[0]).ravel()
         x *= self._inv[0]
         y = np.broadcast_to(np.asarray(cols, dtype=float), n).ravel() - self._mid[1]
@@ -600,9 +693,10 @@ class CorrectionField:
                 M[q] = xp[i] if i else yp[j]
             else:
                 M[q] = 1.0
-        Cm = self._matrix()
         K = self._kmax
         P = len(self._pairs)
+        nt = 3 if with_h else 2
+        Cm = self._matrix()[: nt * (K + 1)]
         if const_h:
             zm = (float(h.flat[0]) - self._mid[2]) * self._inv[2]
             zr = 0.0
@@ -617,22 +711,22 @@ class CorrectionField:
             for k in range(K + 1):
                 for j in range(k + 1):
                     B[k, j] = math.comb(k, j) * zm ** (k - j) * zr**j
-            Ct = np.einsum("tkp,kj->tjp", Cm.reshape(2, K + 1, P), B)
+            Ct = np.einsum("tkp,kj->tjp", Cm.reshape(nt, K + 1, P), B)
             tail = np.cumsum(np.abs(Ct).sum(axis=2)[:, ::-1], axis=1)[:, ::-1].max(axis=0)
             Kt = K
-            while Kt > 0 and tail[Kt] <= (self.slack_rad if reduce else 0.0):
+            while Kt > 0 and tail[Kt] <= 0.0:
                 Kt -= 1
-            Cm = Ct[:, : Kt + 1].reshape(2 * (Kt + 1), P)
+            Cm = Ct[:, : Kt + 1].reshape(nt * (Kt + 1), P)
             K = Kt
             if K > 0:
                 z -= zm
                 z *= 1.0 / zr
         Q = np.einsum("qp,pn->qn", Cm, M)  # no BLAS: one pass over M
         out = []
-        for t in range(2):
+        for t in range(nt):
             acc = Q[t * (K + 1) + K]
             for k in range(K - 1, -1, -1):  # Horner in z (or t)
                 acc *= z
                 acc += Q[t * (K + 1) + k]
             out.append(acc.reshape(n))
-        return out[0], out[1]
+        return tuple(out)

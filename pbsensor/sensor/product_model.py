@@ -32,13 +32,17 @@ the attitude's jitter — in the row table (folded into a corrected boresight co
 ``localize``), plus a :class:`~pbsensor.sensor.corrections.CorrectionField` polynomial in
 (row, col, h) for the rest, over the image + 5 % and heights -1 to 10 km, checked at
 build time against the exact formulas to ``_FIELD_TOL_PX`` = 1e-5 pixel (its
-``bound_rad``).  Then ``localize`` is the uncorrected one with ``a + da``, ``b + db``,
-and ``project`` solves for the target ratio ``a + da`` with the offsets taken at a first
-guess of (row, col), then once more at the solution by one Newton step on the cell's
-quadratic (the offsets change by < 1e-4 px per pixel: the second pass lands within
-1e-9 px).  Points outside the field's box take the exact formulas;
-:meth:`ProductModel.with_exact_corrections` uses them everywhere.  Models without
-corrections are not affected.
+``bound_rad``, float32 rounding included).  On WGS 84 the same monomials carry a third
+polynomial, the height offset ``dh`` (m, bound ``_FIELD_TOL_H_M`` = 1e-7 m): the
+corrected ray meets the surface at geodetic height h where it meets the raised
+ellipsoid ``(a + h + dh, b + h + dh)``, so the fast ``localize`` intersects that quadric
+alone, without the intersection's height step.  Then ``localize`` is the uncorrected one
+with ``a + da``, ``b + db``, and ``project`` solves for the target ratio ``a + da``
+with the offsets taken at a first guess of (row, col), then once more at the solution
+by one Newton step on the cell's quadratic (the offsets change by < 1e-4 px per pixel:
+the second pass lands within 1e-9 px).  Points outside the field's box take the exact
+formulas; :meth:`ProductModel.with_exact_corrections` uses them everywhere.  Models
+without corrections are not affected.
 
 The chunk kernels (65536 points, every chunk on the thread pool once the cached tables
 are built) work in per-thread scratch rows (:class:`_Buffers`) and, for the usual case —
@@ -68,7 +72,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any, Optional, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -129,11 +133,29 @@ _FIELD_H_M = (-1000.0, 10000.0)
 _FIELD_MARGIN = 0.05
 _FIELD_TOL_PX = 1e-5
 _FIELD_DEGREES = ((2, 2, 4), (3, 3, 6), (4, 4, 8))
+_FIELD_TOL_H_M = 1e-7  # the bound of the field's height offset (m)
+_FIELD_DEGREES_H = (2, 2, 4)  # its (row, col, h) degrees: ~ h times a smooth g(latitude)
 _COARSE_FIELD_PX = 0.02  # the largest term budget of project's first pass with the field
 # How far (fraction of a cell) past its cell project's last Newton step may end and
 # still be taken on that cell's quadratic: the error of the three-point interpolant,
 # ~|f (f - 1/2) (f - 1)|, is there ~1 % of its largest value inside the cell
 _CELL_OVERSHOOT = 1e-3
+
+
+def _raised_height(earth, X, h0):
+    """The height ``h`` of the raised ellipsoid ``(a + h, b + h)`` through the points
+    ``X`` (Newton from ``h0``, within a few cm of it: quadratic convergence, five steps
+    reach the rounding)."""
+    a, b = earth.semi_major_axis_m, earth.semi_minor_axis_m
+    rho2 = X[0] * X[0] + X[1] * X[1]
+    z2 = X[2] * X[2]
+    hh = np.array(h0, dtype=float, copy=True)
+    for _ in range(5):
+        ia, ib = 1.0 / (a + hh), 1.0 / (b + hh)
+        F = rho2 * ia * ia + z2 * ib * ib - 1.0
+        dF = -2.0 * (rho2 * ia**3 + z2 * ib**3)
+        hh = hh - F / dF
+    return hh
 
 
 class _Table:
@@ -540,6 +562,20 @@ class ProductModel:
         t = self._interp(np.asarray(rows, dtype=float), _T)
         return da - t[0], db - t[1]
 
+    def _field_targets(self, rows, cols, h):
+        """:meth:`_field_target` and the height offset ``dh`` (m) the field holds on
+        WGS 84: the exact corrected ray's point at geodetic height h lies on the raised
+        ellipsoid ``(a + h + dh, b + h + dh)``."""
+        rows = np.asarray(rows, dtype=float)
+        cols = np.asarray(cols, dtype=float)
+        h = np.broadcast_to(np.asarray(h, dtype=float), rows.shape)
+        vals = self._interp(rows, _ALL)
+        g = self._directions(vals, cols, h)
+        X, _ = self.earth.intersect(vals[0:3], g, h)  # exact: height step or Newton
+        da, db = self._offsets_of(vals, cols, h)
+        t = self._interp(rows, _T)
+        return da - t[0], db - t[1], _raised_height(self.earth, X, h) - h
+
     def _offsets_of(self, vals, cols, h):
         """:meth:`_exact_offsets` from the per-row quantities ``vals``."""
         g = self._directions(vals, cols, h)
@@ -588,12 +624,30 @@ class ProductModel:
                 _FIELD_H_M,
             )
             tol = _FIELD_TOL_PX * self.pixel_angle_rad
+            wgs84 = isinstance(self.earth, WGS84Earth)
+            target = self._field_targets if wgs84 else self._field_target
             if box[0][1] > box[0][0] and np.isfinite(tol) and tol > 0:
                 for deg in _FIELD_DEGREES:
-                    f = CorrectionField.fit(self._field_target, box, deg, 0.1 * tol)
+                    f = CorrectionField.fit(
+                        target,
+                        box,
+                        deg,
+                        0.1 * tol,
+                        prune_h=0.1 * _FIELD_TOL_H_M,
+                        degrees_h=_FIELD_DEGREES_H,
+                    )
                     if f.bound_rad <= tol:
                         field_ = f
                         break
+            if field_ is not None and field_.has_height and not field_.bound_h_m <= _FIELD_TOL_H_M:
+                # the height offset misses its bound: the height step of the intersection
+                field_ = CorrectionField(
+                    field_.box,
+                    field_.terms_a,
+                    field_.terms_b,
+                    error_rad=field_.error_rad,
+                    slack_rad=field_.slack_rad,
+                )
         self._cache["field"] = field_
         return field_
 
@@ -722,19 +776,22 @@ class ProductModel:
         if not all_finite(r.sum() + c.sum() + h.sum(), r, c, h):
             self._finite_subset(self._localize_chunk, (r, c, h), (lon_out, lat_out), st_out)
             return
+        out = None  # the points outside the field's box
+        dh = None  # the field's height offsets
         if self.corrections.any and field_ is None:
             vals = self._interp(r, _LOC_COR)
             d = self._directions(vals, c, h, cor=12)
         else:
             vals = self._interp(r, _LOC if field_ is None else _LOC_F)
             a, b = self.camera.ratios(c)
-            out = None
             if field_ is not None:
+                wh = field_.has_height and isinstance(self.earth, WGS84Earth)
                 if field_.all_inside(r, c, h):
-                    da, db = field_(r, c, h)
+                    da, db, *dhs = field_(r, c, h, with_h=wh)
                 else:
                     out = ~field_.inside(r, c, h)
-                    da, db = field_(*field_.clip(r, c, h))
+                    da, db, *dhs = field_(*field_.clip(r, c, h), with_h=wh)
+                dh = dhs[0] if dhs else None
                 # (T_a, T_b)(row) and the camera's (a0, b0) are in the boresight column
                 a0, b0 = self._ratio_offsets()
                 a = a + da - a0
@@ -745,7 +802,17 @@ class ProductModel:
             if out is not None and out.any():  # outside the field's box: exact
                 vo = self._interp(r[out], _LOC_COR)
                 d[:, out] = self._directions(vo, c[out], h[out], cor=12)
-        X, st = self.earth.intersect(vals[0:3], d, h)
+        if dh is not None:  # in the box: the raised ellipsoid of h + dh alone
+            inb = np.ones(r.shape, dtype=bool) if out is None else ~out
+            X = np.empty_like(d)
+            st = np.zeros(r.shape, dtype=np.int8)
+            X[:, inb], st[inb] = self.earth.intersect(
+                vals[0:3, inb], d[:, inb], (h + dh)[inb], raised=True
+            )
+            if not inb.all():
+                X[:, ~inb], st[~inb] = self.earth.intersect(vals[0:3, ~inb], d[:, ~inb], h[~inb])
+        else:
+            X, st = self.earth.intersect(vals[0:3], d, h)
         self.earth.surface_lonlat_deg(X, h, out=(lon_out, lat_out))
         if st.any() or not np.isfinite(lon_out).all():
             st[~np.isfinite(lon_out) & (st == 0)] = Status.MISSED_EARTH
@@ -876,6 +943,11 @@ class ProductModel:
                 return False
             f, ii = loc
         hk = hmin if hmin == hmax else h  # one height: a scalar for the kernels below
+        # the raised ellipsoid's heights (the field's height offset added): no height
+        # step in the intersection (:class:`CorrectionField`)
+        hr = None
+        if field_ is not None and field_.has_height and isinstance(self.earth, WGS84Earth):
+            hr = buffers.named("raised", 1, n)[0]
         F = buffers.floats(21, n)
         tmp = F[1]
         S, EX, EY, D = F[2:5], F[5:8], F[8:11], F[11:14]
@@ -898,6 +970,7 @@ class ProductModel:
                     lambda k, m: buffers.named("field", k, m),
                     h_range=(hmin, hmax),
                     lin_b=(0.0, b1),
+                    out_h=hr,
                 )
                 Tm = self.table.T
                 for k in range(3):
@@ -912,13 +985,22 @@ class ProductModel:
             for k in range(3):
                 np.multiply(B, EY[k], out=tmp)
                 D[k] += tmp
-            return self._localize_finish(r, hk, near, S, D, lon_out, lat_out, st_out, F, ext)
+            return self._localize_finish(
+                r, hk, near, S, D, lon_out, lat_out, st_out, F, ext, hr, field_
+            )
         self._gather_into(
             ii, f, _S + _EX + _EY + (_EZ if field_ is None else _EZT), list(F[2:14]), tmp
         )
         if field_ is not None:
             field_.evaluate_into(
-                r, c, hk, A, B, lambda k, m: buffers.named("field", k, m), h_range=(hmin, hmax)
+                r,
+                c,
+                hk,
+                A,
+                B,
+                lambda k, m: buffers.named("field", k, m),
+                h_range=(hmin, hmax),
+                out_h=hr,
             )
             # (T_a, T_b)(row) are in the boresight column
             cam = self.camera
@@ -940,18 +1022,38 @@ class ProductModel:
             D[k] += tmp
             np.multiply(B, EY[k], out=tmp)
             D[k] += tmp
-        return self._localize_finish(r, hk, near, S, D, lon_out, lat_out, st_out, F, ext)
+        return self._localize_finish(
+            r, hk, near, S, D, lon_out, lat_out, st_out, F, ext, hr, field_
+        )
 
-    def _localize_finish(self, r, hk, near, S, D, lon_out, lat_out, st_out, F, ext):
+    def _localize_finish(
+        self, r, hk, near, S, D, lon_out, lat_out, st_out, F, ext, hr=None, field_=None
+    ):
         """The rays ``S + u D`` onto the surface at the heights ``hk``: lon, lat and
-        the status (scratch rows 5-8 of ``F``); True."""
+        the status (scratch rows 5-8 of ``F``); True.  ``hr``: the field's height
+        offsets (``field_``'s), to which ``hk`` is added here: the rays then meet the
+        raised ellipsoid of those heights alone."""
         rmin, rmax, _, _, hmin, hmax = (float(v) for v in ext)
         if isinstance(self.earth, WGS84Earth):
             # scratch: the rows free by now (the fractions, the axes, the ratios)
             work = [F[0], F[1]] + list(F[5:11]) + list(F[14:20])
-            X, st, filled = self.earth.intersect(
-                S, D, hk, out=S, h_range=(hmin, hmax), work=work, sin2_out=F[20]
-            )
+            if hr is not None:
+                hr += hk
+                dm = cast(CorrectionField, field_).h_offset_max_m
+                X, st, filled = self.earth.intersect(
+                    S,
+                    D,
+                    hr,
+                    out=S,
+                    h_range=(hmin - dm, hmax + dm),
+                    work=work,
+                    sin2_out=F[20],
+                    raised=True,
+                )
+            else:
+                X, st, filled = self.earth.intersect(
+                    S, D, hk, out=S, h_range=(hmin, hmax), work=work, sin2_out=F[20]
+                )
             sin2 = F[20] if filled else None
         else:
             X, st = self.earth.intersect(S, D, hk, out=S)
