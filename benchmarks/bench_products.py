@@ -267,6 +267,23 @@ def bench_real_products():
             f"project {prj:9.3e} pt/s ({d[1] / prj:4.2f}x demo)   round trip {err:.1e} px"
         )
     print("  (time per point relative to the demo scene, same run, interleaved; target <= 2x)")
+    # every fixture with its default model (WorldView: corrections on; DIMAP: off)
+    real = shared / "data" / "real_metadata"
+    files = [
+        real / "worldview" / n
+        for n in ("wv_test1.xml", "wv_test2.xml", "wv_mvp_1.xml", "wv_mvp_2.xml")
+    ] + [real / "dimap_v2" / "SPOT6.XML", real / "dimap_v1" / "spot_example1.xml"]
+    files = [f for f in files if f.exists()]
+    models = [pbsensor.read_product(f).model for f in files]
+    res = _interleaved([demo] + models, repeat=int(os.environ.get("PBSENSOR_BENCH_REPEAT", "7")))
+    d = res[0]
+    print("  every fixture, its default model (same run, interleaved):")
+    for f, m, (loc, prj, err) in zip(files, models, res[1:]):
+        corr = "corrections on" if m.corrections.any else "no corrections"
+        print(
+            f"  {f.name:22s} {corr:15s} localize {d[0] / loc:4.2f}x demo   "
+            f"project {d[1] / prj:4.2f}x demo   round trip {err:.1e} px"
+        )
 
 
 if __name__ == "__main__":

@@ -183,6 +183,36 @@ def test_cameras_invert_and_directions():
     assert np.abs(det.directions(c)[:, 0] - dbody / np.linalg.norm(dbody)).max() < 1e-15
 
 
+@pytest.mark.parametrize("spacing", ["even", "uneven"])
+def test_tabulated_look_angles_against_np_interp(spacing):
+    """Per-detector look angles, every detector listed (evenly spaced: segment by
+    floor, SPOT 1-5) or not (binary search): np.interp inside the nodes, the end
+    segments' lines outside, and the inverse of psi_across back to the column."""
+    rng = np.random.default_rng(5)
+    n = 300
+    if spacing == "even":
+        cols_k = np.arange(n, dtype=float)
+    else:
+        cols_k = np.concatenate([[0.0], np.sort(rng.uniform(1, n - 2, 40)), [n - 1.0]])
+    pa = 0.01 + 1e-4 * np.sin(cols_k / 37.0)  # a curved detector line
+    pc = -0.06 + 4e-4 * cols_k + 1e-9 * cols_k**2
+    cam = TabulatedLookAngles(n, cols_k, pa, pc)
+    assert (cam._arr[6] is not None) == (spacing == "even")
+    x = np.concatenate([rng.uniform(0, n - 1, 5000), cols_k])
+    ga, gc = cam.angles(x)
+    assert np.abs(ga - np.interp(x, cols_k, pa)).max() < 1e-16
+    assert np.abs(gc - np.interp(x, cols_k, pc)).max() < 1e-16
+    out = np.array([-40.0, -0.5, n - 0.5, n + 30.0])  # the end segments, extended
+    oa, oc = cam.angles(out)
+    lo = pc[0] + (out[:2] - cols_k[0]) * (pc[1] - pc[0]) / (cols_k[1] - cols_k[0])
+    hi = pc[-1] + (out[2:] - cols_k[-1]) * (pc[-1] - pc[-2]) / (cols_k[-1] - cols_k[-2])
+    assert np.abs(oc - np.concatenate([lo, hi])).max() < 1e-16
+    allx = np.concatenate([x, out])
+    back = cam.col_of_across(np.tan(cam.angles(allx)[1]))
+    assert np.abs(back - allx).max() < 1e-8
+    assert abs(float(cam.col_of_across(np.tan(gc[7]))) - x[7]) < 1e-8  # a scalar
+
+
 # ---------------------------------------------------------------------- corrections
 def test_aberration_magnitude_is_v_over_c():
     c = RayCorrections(aberration=True)

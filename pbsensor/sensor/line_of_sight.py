@@ -177,6 +177,17 @@ def _pwl(x, xk, yk, slope):
     return yk[i] + (x - xk[i]) * slope[i]
 
 
+def _segments(x, xk, uniform):
+    """The segment of every ``x`` in the increasing nodes ``xk`` (clipped to the end
+    segments, which extend): ``floor((x - x0) / step)`` on evenly spaced nodes
+    (``uniform = (x0, 1 / step)``; a DIMAP detector list: every detector), else a
+    binary search."""
+    if uniform is not None:
+        t = np.floor((np.asarray(x, dtype=float) - uniform[0]) * uniform[1])
+        return np.clip(t, 0, xk.size - 2).astype(np.intp)
+    return np.clip(np.searchsorted(xk, x, side="right") - 1, 0, xk.size - 2)
+
+
 @dataclass(frozen=True)
 class TabulatedLookAngles(_Camera):
     """Per-detector look angles (rad), linearly interpolated (and extrapolated).
@@ -221,7 +232,9 @@ class TabulatedLookAngles(_Camera):
         s_ac = dpc / dc
         rev = dpc[0] < 0
         inv = (pc[::-1], c[::-1], (1.0 / s_ac)[::-1]) if rev else (pc, c, 1.0 / s_ac)
-        object.__setattr__(self, "_arr", (c, pa, pc, s_al, s_ac, inv))
+        step = float(dc.mean())
+        uniform = (float(c[0]), 1.0 / step) if np.abs(dc - step).max() <= 1e-9 * step else None
+        object.__setattr__(self, "_arr", (c, pa, pc, s_al, s_ac, inv, uniform))
         object.__setattr__(self, "chart", _axes(self.axes, "TabulatedLookAngles"))
 
     @property
@@ -230,17 +243,38 @@ class TabulatedLookAngles(_Camera):
 
     def angles(self, col):
         """(psi_along, psi_across) at ``col`` (rad)."""
-        c, pa, pc, s_al, s_ac, _ = self._arr
+        c, pa, pc, s_al, s_ac, _, uniform = self._arr
         x = np.asarray(col, dtype=float)
-        return _pwl(x, c, pa, s_al), _pwl(x, c, pc, s_ac)
+        i = _segments(x, c, uniform)  # one search for both angles
+        dx = x - c[i]
+        return pa[i] + dx * s_al[i], pc[i] + dx * s_ac[i]
 
     def ratios(self, col):
         pa, pc = self.angles(col)
         return np.tan(pa), np.tan(pc)
 
     def col_of_across(self, b):
-        pk, ck, sk = self._arr[5]
-        return _pwl(np.arctan(np.asarray(b, dtype=float)), pk, ck, sk)
+        """The column whose ``tan psi_across`` is ``b`` (the inverse of the
+        piecewise-linear ``psi_across``, extended by its end segments)."""
+        c, _, pc, _, s_ac, (pk, ck, sk), uniform = self._arr
+        psi = np.arctan(np.asarray(b, dtype=float))
+        if uniform is None:
+            return _pwl(psi, pk, ck, sk)
+        # evenly spaced detectors: the segment of the column, by a fixed point from the
+        # end-to-end line (the angles are near-linear in the column: one or two passes)
+        x = c[0] + (psi - pc[0]) * ((c[-1] - c[0]) / (pc[-1] - pc[0]))
+        i = _segments(x, c, uniform)
+        for _ in range(4):
+            x = c[i] + (psi - pc[i]) / s_ac[i]
+            j = _segments(x, c, uniform)
+            moved = j != i
+            if not moved.any():
+                return x
+            i = j
+        bad = np.flatnonzero(moved)  # (not expected) the binary search for those
+        x = np.array(x, dtype=float)
+        x.flat[bad] = _pwl(psi.flat[bad], pk, ck, sk)
+        return x
 
     def to_dict(self) -> dict:
         return {
