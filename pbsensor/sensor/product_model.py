@@ -462,11 +462,20 @@ class ProductModel:
     def _ratio_offsets(self):
         """``(a0, b0)`` folded into the row table's corrected boresight (``_EZT``): a
         detector-array camera's ratios are ``a0`` and ``b0 + b1 col`` (so localize adds
-        ``b1 col e_across`` only); 0, 0 for the other cameras."""
-        cam = self.camera
-        if isinstance(cam, DetectorArrayCamera):
-            return float(cam._ab[0]), float(cam._ab[1])
-        return 0.0, 0.0
+        ``b1 col e_across`` only); another camera of constant along-ratio ``a0`` gives
+        ``(a0, 0)`` (localize adds ``b(col) e_across`` only, without a field); 0, 0
+        for the others."""
+        v = self._cache.get("ratio_offsets")
+        if v is None:
+            cam = self.camera
+            if isinstance(cam, DetectorArrayCamera):
+                v = (float(cam._ab[0]), float(cam._ab[1]))
+            elif cam.along_is_constant:
+                v = (float(cam.ratios(np.array([0.5 * (cam.n_cols - 1)]))[0][0]), 0.0)
+            else:
+                v = (0.0, 0.0)
+            self._cache["ratio_offsets"] = v
+        return v
 
     # -- validity and the row table ------------------------------------------
     @property
@@ -988,6 +997,18 @@ class ProductModel:
             return self._localize_finish(
                 r, hk, near, S, D, lon_out, lat_out, st_out, F, ext, hr, field_
             )
+        cam = self.camera
+        if field_ is None and cam.along_is_constant:
+            # the constant along-ratio in the table's boresight (_EZT, as for the
+            # detector array): d = EZT + b e_across, no e_along
+            self._gather_into(ii, f, _S + _EY + _EZT, list(S) + list(EY) + list(D), tmp)
+            self._ratios_into(c, F[0], B)  # (the fractions are no longer needed)
+            for k in range(3):
+                np.multiply(B, EY[k], out=tmp)
+                D[k] += tmp
+            return self._localize_finish(
+                r, hk, near, S, D, lon_out, lat_out, st_out, F, ext, hr, field_
+            )
         self._gather_into(
             ii, f, _S + _EX + _EY + (_EZ if field_ is None else _EZT), list(F[2:14]), tmp
         )
@@ -1002,19 +1023,12 @@ class ProductModel:
                 h_range=(hmin, hmax),
                 out_h=hr,
             )
-            # (T_a, T_b)(row) are in the boresight column
-            cam = self.camera
-            if isinstance(cam, DetectorArrayCamera):
-                a0, b0, b1 = cam._ab
-                A += a0
-                np.multiply(c, b1, out=tmp)
-                tmp += b0
-                B += tmp
-            else:
-                a, b = F[0], F[1]  # the fractions are no longer needed
-                self._ratios_into(c, a, b)
-                A += a
-                B += b
+            # (T_a, T_b)(row) and the camera's constant a0 are in the boresight column
+            a, b = F[0], F[1]  # the fractions are no longer needed
+            self._ratios_into(c, a, b)
+            a -= self._ratio_offsets()[0]
+            A += a
+            B += b
         else:
             self._ratios_into(c, A, B)
         for k in range(3):  # d = e_z + a e_along + b e_across
