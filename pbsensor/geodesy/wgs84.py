@@ -197,6 +197,27 @@ def _pyproj_transformers(a, inv_f):
     return fwd, inv
 
 
+def _raised_normal_sin2(wz, ia, ib, s2, g2, t, c2):
+    """``sin^2`` of the latitude of the raised ellipsoid's normal (into ``s2``) and the
+    normal's squared norm ``|g|^2`` (into ``g2``) at the points whose scaled position
+    (a unit vector, the ellipsoid ``(1 / ia, 1 / ib)`` made a sphere) has the z
+    component ``wz``: ``|g|^2 = ia^2 + wz^2 (ib^2 - ia^2)``, ``g_z^2 = wz^2 ib^2``.
+    ``ia``, ``ib`` arrays or scalars; ``t``, ``c2`` scratch."""
+    np.multiply(wz, wz, out=s2)
+    if np.ndim(ia) == 0:
+        np.multiply(s2, ib * ib - ia * ia, out=g2)
+        g2 += ia * ia
+        s2 *= ib * ib
+    else:
+        np.multiply(ib, ib, out=t)
+        np.multiply(ia, ia, out=g2)
+        np.subtract(t, g2, out=c2)
+        c2 *= s2
+        g2 += c2  # |g|^2
+        s2 *= t  # g_z^2
+    s2 /= g2
+
+
 @dataclass(frozen=True)
 class WGS84Earth:
     """The WGS84 reference ellipsoid, rotating uniformly.
@@ -408,22 +429,10 @@ class WGS84Earth:
             np.divide(qc, u, out=u)  # the near root, (-qb - sqrt(disc)) / qa
         if raised:  # the raised ellipsoid itself: sin^2 of its normal if asked
             if sin2_out is not None:
-                wz, g2, c2 = w[0], w[1], w[3]
+                wz = w[0]
                 np.multiply(qz, u, out=wz)
                 wz += pz  # the scaled point's z (a unit vector)
-                np.multiply(wz, wz, out=sin2_out)
-                if np.ndim(ia) == 0:
-                    np.multiply(sin2_out, ib * ib - ia * ia, out=g2)
-                    g2 += ia * ia
-                    sin2_out *= ib * ib
-                else:
-                    np.multiply(ib, ib, out=t)
-                    np.multiply(ia, ia, out=g2)
-                    np.subtract(t, g2, out=c2)
-                    c2 *= sin2_out
-                    g2 += c2  # |g|^2
-                    sin2_out *= t  # g_z^2
-                sin2_out /= g2
+                _raised_normal_sin2(wz, ia, ib, sin2_out, w[1], t, w[3])
                 filled = True
         elif h_max > 0.0:
             if h_max <= _ONE_STEP_H_M:
@@ -481,19 +490,7 @@ class WGS84Earth:
         wz += pz
         np.multiply(qa, u, out=gd)
         gd += qb  # g . d
-        np.multiply(wz, wz, out=s2)
-        if np.ndim(ia) == 0:
-            np.multiply(s2, ib * ib - ia * ia, out=g2)
-            g2 += ia * ia
-            s2 *= ib * ib
-        else:
-            np.multiply(ib, ib, out=t)
-            np.multiply(ia, ia, out=g2)
-            np.subtract(t, g2, out=c2)
-            c2 *= s2
-            g2 += c2  # |g|^2
-            s2 *= t  # g_z^2
-        s2 /= g2  # sin^2(phi)
+        _raised_normal_sin2(wz, ia, ib, s2, g2, t, c2)  # sin^2(phi), |g|^2
         if sin2_out is not None:
             np.copyto(sin2_out, s2)
         np.subtract(1.0, s2, out=c2)  # cos^2(phi)
