@@ -1543,22 +1543,37 @@ class ProductModel:
             step = np.clip(np.floor(f1[miss]), -1e7, 1e7).astype(np.intp)
             ni = np.clip(ii[miss] + step, lo_cell, hi_cell)
             ii[miss] = ni
-            Xm = X[:, miss]
+            # in scratch rows of their own: X, the new cell's Gx and Gz (for H), one
+            # coefficient at a time, a temporary and the target
+            nm = miss.size
+            MB = buffers.named("miss", 12, nm)
+            Xm, GXm, GZm, g, t, am = MB[0:3], MB[3:6], MB[6:9], MB[9], MB[10], MB[11]
+            for cc in range(3):
+                np.take(X[cc], miss, out=Xm[cc])
             for ax, (ecols, qcol) in enumerate(((_EX, _QX), (_EY, _QY), (_EZ, _QZ))):
                 for k in range(3):
                     base = k * _NCOL
-                    g = -Tm[base + qcol].take(ni)
+                    gk = GXm[k] if ax == 0 else GZm[k] if ax == 2 else g
+                    np.take(Tm[base + qcol], ni, out=gk)
+                    np.negative(gk, out=gk)
                     for cc in range(3):
-                        g += Tm[base + ecols[cc]].take(ni) * Xm[cc]
-                    G[ax][k][miss] = g
+                        np.take(Tm[base + ecols[cc]], ni, out=t)
+                        t *= Xm[cc]
+                        gk += t
+                    G[ax][k][miss] = gk
             if field_ is not None:
                 for k in range(3):
                     TA[k][miss] = Tm[k * _NCOL + _TA].take(ni)
                     TB[k][miss] = Tm[k * _NCOL + _TB].take(ni)
-                am = a0 + da[miss]
+                np.take(da, miss, out=am)
+                am += a0
             else:
-                am = a0
-            Hm = [Gx[k][miss] - am * Gz[k][miss] for k in range(3)]
+                am[...] = a0
+            Hm = []
+            for k in range(3):  # H = Gx - a Gz, over the new cell's Gx (in place)
+                np.multiply(GZm[k], am, out=t)
+                GXm[k] -= t
+                Hm.append(GXm[k])
             H0[miss], H1[miss], H2[miss] = Hm
             fm = _quad_root(*Hm)
             f1[miss] = fm
