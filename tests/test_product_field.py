@@ -93,6 +93,12 @@ def test_field_matches_exact_corrections(name):
     assert out.sum() >= 5
     assert np.array_equal(lon[out], lon_e[out], equal_nan=True)
     assert np.array_equal(lat[out], lat_e[out], equal_nan=True)
+    # ... also when a call has no point inside it (heights above the box)
+    hi = np.full(4, field.box[2][1] + 2000.0)
+    got = m.localize(row[:4], col[:4], hi, return_status=True)
+    want = exact.localize(row[:4], col[:4], hi, return_status=True)
+    for a, b in zip(got, want):
+        assert np.array_equal(a, b, equal_nan=True)
 
 
 @pytest.mark.parametrize("name", FIXTURES)

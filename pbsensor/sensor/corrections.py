@@ -252,7 +252,7 @@ class CorrectionField:
 
     :meth:`evaluate_into` sums the monomials in float32 (half the memory traffic, twice
     the SIMD width): the offsets are tens of µrad and the monomials lie in [-1, 1], so
-    the rounding stays below :attr:`rounding_rad` (~1e-13 rad, a worst case ~50x the
+    the rounding stays below :attr:`rounding_rad` (~1e-12 rad, a worst case ~50x the
     errors seen), part of :attr:`bound_rad`; the constant term and the ``lin_b`` term
     (the camera's own ratio, 1e-2 rad) are added in float64.
 
