@@ -504,6 +504,7 @@ def test_threads_give_the_same_results_on_a_product():
         ("worldview/wv_test1.xml", (False, False)),
         ("dimap_v2/SPOT6.XML", (True, True)),  # polynomial look angles, uneven cells
         ("dimap_v2/SPOT6.XML", None),
+        ("dimap_v1/spot_example1.xml", None),  # a curved detector line, breakpoints
     ],
 )
 def test_fast_chunk_paths_match_the_general_code(path, corr):
@@ -534,6 +535,23 @@ def test_fast_chunk_paths_match_the_general_code(path, corr):
     assert np.array_equal(sp, sp2) and (sp == 0).all()
     assert max(np.abs(row - row2).max(), np.abs(col - col2).max()) < 1e-7
     assert np.hypot(row - r[ok], col - c[ok]).max() < 1e-6
+
+
+def test_newton_step_past_a_cell_stops_at_breakpoints():
+    """project's last Newton step may end up to 1e-3 of a cell past its cell, on that
+    cell's quadratic, except past an edge that is a breakpoint of the per-row quantities
+    (attitude or ephemeris samples: a kink there), where the general path takes over."""
+    from _shared import SHARED
+
+    m = pbsensor.read_product(SHARED / "data/real_metadata/dimap_v2/SPOT6.XML").model
+    tab = m.table
+    assert tab.kink is not None and tab.kink.sum() >= 2
+    k = int(np.flatnonzero(tab.kink)[1])  # an inner edge that is a breakpoint
+    s = int(np.flatnonzero(~tab.kink[1:-1])[5]) + 1  # one that is not
+    ii = np.array([k - 1, k, s - 1, s, s, s, s], dtype=np.intp)
+    f = np.array([1.0005, -0.0005, 1.0005, -0.0005, 0.5, 1.002, np.nan])
+    far = m._past_cell(f, ii)
+    assert far.tolist() == [True, True, False, False, False, True, True]
 
 
 def test_non_finite_inputs_are_invalid_on_every_path():

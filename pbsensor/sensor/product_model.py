@@ -138,7 +138,8 @@ _FIELD_DEGREES_H = (2, 2, 4)  # its (row, col, h) degrees: ~ h times a smooth g(
 _COARSE_FIELD_PX = 0.02  # the largest term budget of project's first pass with the field
 # How far (fraction of a cell) past its cell project's last Newton step may end and
 # still be taken on that cell's quadratic: the error of the three-point interpolant,
-# ~|f (f - 1/2) (f - 1)|, is there ~1 % of its largest value inside the cell
+# ~|f (f - 1/2) (f - 1)|, is there ~1 % of its largest value inside the cell (never
+# past an edge that is a breakpoint: the per-row quantities may have a kink there)
 _CELL_OVERSHOOT = 1e-3
 
 
@@ -159,11 +160,17 @@ def _raised_height(earth, X, h0):
 
 
 class _Table:
-    """Piecewise quadratics of the row over cells with edges ``edges``."""
+    """Piecewise quadratics of the row over cells with edges ``edges``; ``knots``: the
+    edges that are breakpoints of the model (its per-row quantities may have a kink
+    there: no cell's quadratic holds past one)."""
 
-    def __init__(self, model, edges):
+    def __init__(self, model, edges, knots=()):
         e = np.asarray(edges, dtype=float)
         self.edges = e
+        #: per edge: a breakpoint inside the table (None: there is none)
+        kink = np.isin(e, np.asarray(knots, dtype=float))
+        kink[[0, -1]] = False
+        self.kink: Optional[np.ndarray] = kink if kink.any() else None
         self.n_cells = e.size - 1
         self.size = np.diff(e)
         self.inv_size = 1.0 / self.size
@@ -539,7 +546,7 @@ class ProductModel:
         step = 64.0
         best, best_err, stalls = None, np.inf, 0
         for _ in range(12):
-            tab = _Table(self, self._edges(lo, hi, bps, step))
+            tab = _Table(self, self._edges(lo, hi, bps, step), bps)
             pos_err, dir_err = tab.interpolation_error(self)
             if not (pos_err > _POS_TOL_M or dir_err > _DIR_TOL):
                 best = tab
@@ -1372,7 +1379,7 @@ class ProductModel:
         lo_cell, hi_cell = max(c_lo, 0), min(c_hi, tab.n_cells - 1)
         if hi_cell < lo_cell:
             return False
-        F = buffers.floats(44, n)
+        F = buffers.floats(45, n)
         X, UP = F[0:3], F[3:6]
         if near is not None:
             earth.to_cartesian_near(
@@ -1617,9 +1624,7 @@ class ProductModel:
                 tmp /= tmp2
             f = fc
             np.subtract(f1, tmp, out=f)
-            # the Newton step may end just past the cell: its quadratic is taken
-            # there (_CELL_OVERSHOOT), beyond that the general path
-            bad |= ~((f >= -_CELL_OVERSHOOT) & (f <= 1.0 + _CELL_OVERSHOOT))
+            bad |= self._past_cell(f, ii)
             at(Gy, f, gy)
             at(Gz, f, gz)
             dbf = nb
@@ -1633,7 +1638,7 @@ class ProductModel:
         # enter the surface at X (not leave it on the far side)
         # (X - S) . up with S at the cell's start: off by less than the cell's move
         # of S; the points within that margin of 0 take S at their row
-        facing = F[24]
+        facing = F[44]  # (not F[24]: the fraction f1, still f without the field)
         for k in range(3):
             np.take(Tm[_S[k]], ii, out=tmp, mode="wrap")
             np.subtract(X[k], tmp, out=tmp)
@@ -1810,6 +1815,19 @@ class ProductModel:
             v = float(np.sqrt((m * m).sum())) + 1.0 if self.table.n_cells else np.inf
             self._cache["s_move"] = v
         return v
+
+    def _past_cell(self, f, ii):
+        """Where a Newton step left the cell ``ii`` at the fraction ``f`` too far to
+        take its quadratic: beyond ``_CELL_OVERSHOOT`` of a cell, or past an edge that
+        is a breakpoint (a kink of the per-row quantities), or NaN."""
+        far = ~((f >= -_CELL_OVERSHOOT) & (f <= 1.0 + _CELL_OVERSHOOT))
+        kink = self.table.kink
+        if kink is not None:
+            k = np.flatnonzero(~far & ((f < 0.0) | (f > 1.0)))
+            if k.size:
+                edge = ii[k] + (f[k] > 1.0)
+                far[k[kink[edge]]] = True
+        return far
 
     def _max_cell_rows(self) -> float:
         """The longest cell of the row table (rows)."""
