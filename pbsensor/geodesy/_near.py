@@ -19,6 +19,7 @@ __all__ = [
     "MAX_OFFSET_RAD",
     "atan_small",
     "sincos_small",
+    "add_angle",
     "small_bound",
     "turn_to_meridian",
     "near_angles",
@@ -158,13 +159,19 @@ def near_angles(
         return None
     sincos_small(dx, sx, cx, u, bx)
     sincos_small(dy, sy, cy, u, by)
-    p0 = math.radians(lat0_deg)
-    c1, s1 = math.cos(p0), math.sin(p0)
     cos_lat, sin_lat = dy, dx  # the offsets are no longer needed
-    np.multiply(cy, c1, out=cos_lat)
-    np.multiply(sy, s1, out=u)
-    cos_lat -= u  # cos(lat) = cos dy cos lat0 - sin dy sin lat0
-    np.multiply(sy, c1, out=sin_lat)
-    np.multiply(cy, s1, out=u)
-    sin_lat += u  # sin(lat) = sin dy cos lat0 + cos dy sin lat0
+    add_angle(cy, sy, math.radians(lat0_deg), cos_lat, sin_lat, u)
     return sx, cx, cos_lat, sin_lat
+
+
+def add_angle(c, s, angle0_rad, cos_out, sin_out, tmp):
+    """``cos`` and ``sin`` of ``angle0 + d`` from ``c = cos d``, ``s = sin d`` (arrays)
+    and the scalar ``angle0_rad``, into ``cos_out``, ``sin_out`` (``tmp``: scratch like
+    them): ``cos d cos a0 - sin d sin a0`` and ``sin d cos a0 + cos d sin a0``."""
+    c0, s0 = math.cos(angle0_rad), math.sin(angle0_rad)
+    np.multiply(c, c0, out=cos_out)
+    np.multiply(s, s0, out=tmp)
+    cos_out -= tmp
+    np.multiply(s, c0, out=sin_out)
+    np.multiply(c, s0, out=tmp)
+    sin_out += tmp

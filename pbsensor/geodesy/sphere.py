@@ -19,6 +19,7 @@ import numpy as np
 from ..enums import Status
 from ._near import (
     MAX_OFFSET_RAD,
+    add_angle,
     atan_small,
     near_angles,
     small_bound,
@@ -221,18 +222,11 @@ class SphericalEarth:
             return self.to_cartesian(lon_deg, lat_deg, h, out=out, work=work[:3])
         sx, cx, cos_lat, sin_lat = angles
         u = work[6]
-        l0 = math.radians(lon0_deg)
-        c0, s0 = math.cos(l0), math.sin(l0)
         np.add(h, self.radius_m, out=u)
         cos_lat *= u  # (R + h) cos(lat)
         np.multiply(sin_lat, u, out=out[2])  # Z
-        np.multiply(cx, c0, out=out[0])
-        np.multiply(sx, s0, out=u)
-        out[0] -= u  # cos(lon) = cos dx cos lon0 - sin dx sin lon0
+        add_angle(cx, sx, math.radians(lon0_deg), out[0], out[1], u)  # cos, sin(lon)
         out[0] *= cos_lat
-        np.multiply(sx, c0, out=out[1])
-        np.multiply(cx, s0, out=u)
-        out[1] += u  # sin(lon) = sin dx cos lon0 + cos dx sin lon0
         out[1] *= cos_lat
         return out
 

@@ -42,6 +42,7 @@ from numpy.typing import ArrayLike
 from ..enums import Status
 from ._near import (
     MAX_OFFSET_RAD,
+    add_angle,
     atan_small,
     near_angles,
     small_bound,
@@ -749,14 +750,7 @@ class WGS84Earth:
         sx, cx, cos_lat, sin_lat = angles
         u = work[6]
         cos_lon, sin_lon = work[5], work[4]  # cy, sy: free after the angles
-        l0 = math.radians(lon0_deg)
-        c0, s0 = math.cos(l0), math.sin(l0)
-        np.multiply(cx, c0, out=cos_lon)
-        np.multiply(sx, s0, out=u)
-        cos_lon -= u  # cos(lon) = cos dx cos lon0 - sin dx sin lon0
-        np.multiply(sx, c0, out=sin_lon)
-        np.multiply(cx, s0, out=u)
-        sin_lon += u  # sin(lon) = sin dx cos lon0 + cos dx sin lon0
+        add_angle(cx, sx, math.radians(lon0_deg), cos_lon, sin_lon, u)
         a, e2 = self.semi_major_axis_m, self.e2
         N = u
         np.multiply(sin_lat, sin_lat, out=N)
