@@ -96,3 +96,19 @@ def test_model_uses_the_scene_centre_and_stays_exact(demo):
     l2, b2 = m.localize([0.0, 1234.5], [0.0, 20000.0])
     np.testing.assert_allclose(l2, lo, rtol=0, atol=1e-12)
     np.testing.assert_allclose(b2, la, rtol=0, atol=1e-12)
+
+
+def test_lon_offset_deg_into_is_the_wrapped_difference():
+    from pbsensor.geodesy.lon import lon_offset_deg_into, wrap_lon_deg
+
+    rng = np.random.default_rng(4)
+    lon = np.concatenate([rng.uniform(-720.0, 720.0, 5000), [179.999, -179.999, 0.0]])
+    center = 170.0
+    out, tmp = np.empty_like(lon), np.empty_like(lon)
+    got = lon_offset_deg_into(lon, center, out, tmp)
+    assert got is out
+    want = wrap_lon_deg(lon - center)
+    # the same angle; only an exact half turn may differ in sign
+    d = np.abs(got - want)
+    assert np.all((d < 1e-9) | (np.abs(d - 360.0) < 1e-9))
+    assert np.all(np.abs(got) <= 180.0)

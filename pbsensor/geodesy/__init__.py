@@ -4,7 +4,8 @@
   :class:`pbsensor.sensor.protocols.EarthModel` protocol: ray intersection at a height,
   Cartesian <-> geographic, local East-North-Up bases, ``mu`` and the rotation rate;
 * elementary rotations and the paper's R(φ, ψ, ω) (``rotations``);
-* :func:`wrap_lon_deg` (``lon``), the one longitude-wrapping rule of the package.
+* :func:`wrap_lon_deg` (``lon``), the one longitude-wrapping rule of the package, and
+  ``lon.lon_offset_deg_into``, its in-place form for offsets from a centre.
 
 Layer: imports the base modules (:mod:`pbsensor.errors`, :mod:`pbsensor.enums`) only.
 """

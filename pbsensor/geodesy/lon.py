@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["wrap_lon_deg"]
+__all__ = ["wrap_lon_deg", "lon_offset_deg_into"]
 
 
 def wrap_lon_deg(lon_deg, center_deg=0.0):
@@ -25,3 +25,15 @@ def wrap_lon_deg(lon_deg, center_deg=0.0):
     c = np.asarray(center_deg, dtype=float)
     with np.errstate(invalid="ignore"):
         return (np.asarray(lon_deg, dtype=float) - c + 180.0) % 360.0 - 180.0 + c
+
+
+def lon_offset_deg_into(lon_deg, center_deg, out, tmp):
+    """``lon_deg - center_deg`` wrapped to [-180, 180] into ``out`` (``tmp``: scratch
+    like it), in place for the hot paths: the nearest multiple of 360 subtracted (by
+    ``rint``, no ``fmod``); a half-turn offset may come out as +180 or -180."""
+    np.subtract(lon_deg, center_deg, out=out)
+    np.multiply(out, 1.0 / 360.0, out=tmp)
+    np.rint(tmp, out=tmp)
+    tmp *= 360.0
+    out -= tmp
+    return out

@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike
 from .._batch import all_finite, finish, flatten
 from .._parallel import run_chunks
 from ..enums import Status
-from ..geodesy.lon import wrap_lon_deg
+from ..geodesy.lon import lon_offset_deg_into, wrap_lon_deg
 from ..geodesy.sphere import SphericalEarth
 from .instrument import Instrument
 from .protocols import AttitudeModel, EarthModel, Platform
@@ -851,11 +851,7 @@ class _InitialProjection:
         if work is None:
             work = [np.empty(out.shape) for _ in range(5)]
         x, y, z, t, r = work
-        np.subtract(lon, self.lon_c, out=x)  # wrapped to [-180, 180] (rint: no fmod)
-        np.multiply(x, 1.0 / 360.0, out=t)
-        np.rint(t, out=t)
-        t *= 360.0
-        x -= t
+        lon_offset_deg_into(lon, self.lon_c, x, t)
         x *= 1.0 / self.sx
         np.subtract(lat, self.lat_c, out=y)
         y *= 1.0 / self.sy

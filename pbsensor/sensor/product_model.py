@@ -83,7 +83,7 @@ from ..attitude.orbital_ypr import OrbitalYawPitchRoll, orbital_ypr_from_dict
 from ..attitude.polynomial import PolynomialAttitude
 from ..attitude.quaternion import quaternion_attitude_from_dict
 from ..enums import Status
-from ..geodesy.lon import wrap_lon_deg
+from ..geodesy.lon import lon_offset_deg_into, wrap_lon_deg
 from ..geodesy.wgs84 import WGS84Earth
 from ..platforms.ephemeris import StateVectorEphemeris
 from .corrections import (
@@ -2049,11 +2049,7 @@ class _InitialProjection:
             col_out[...] = self.col_c
             return
         x, y, w, t, u = work
-        np.subtract(lon, self.lon_c, out=x)  # wrapped to [-180, 180] (rint: no fmod)
-        np.multiply(x, 1.0 / 360.0, out=t)
-        np.rint(t, out=t)
-        t *= 360.0
-        x -= t
+        lon_offset_deg_into(lon, self.lon_c, x, t)
         np.subtract(lat, self.lat_c, out=y)
         np.subtract(h, self.h1, out=w)
         w *= 1.0 / (self.h2 - self.h1)
