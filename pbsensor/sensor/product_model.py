@@ -831,14 +831,21 @@ class ProductModel:
         else:
             X, st = self.earth.intersect(vals[0:3], d, h)
         self.earth.surface_lonlat_deg(X, h, out=(lon_out, lat_out))
-        if st.any() or not np.isfinite(lon_out).all():
+        self._localize_status(r, float(r.min()), float(r.max()), st, lon_out, lat_out, st_out)
+
+    def _localize_status(self, r, rmin, rmax, st, lon_out, lat_out, st_out):
+        """The status of localized points into ``st_out``: ``st`` (the intersection's),
+        ``MISSED_EARTH`` where the longitude came out NaN, ``OUT_OF_RANGE`` for rows
+        outside the data span (``rmin``, ``rmax``: the extremes of ``r``); NaN lon, lat
+        wherever it is not 0."""
+        if st.any() or not np.isfinite(lon_out.sum()):
             st[~np.isfinite(lon_out) & (st == 0)] = Status.MISSED_EARTH
             self._flag_out_of_range(r, st)
             lon_out[st != 0] = np.nan
             lat_out[st != 0] = np.nan
         else:
             v0, v1 = self.valid_rows
-            if r.min() < v0 or r.max() > v1:
+            if rmin < v0 or rmax > v1:
                 self._flag_out_of_range(r, st)
                 lon_out[st != 0] = np.nan
                 lat_out[st != 0] = np.nan
@@ -1096,18 +1103,7 @@ class ProductModel:
             )
         else:
             self.earth.surface_lonlat_deg(X, hk, out=(lon_out, lat_out))
-        if st.any() or not np.isfinite(lon_out.sum()):
-            st[~np.isfinite(lon_out) & (st == 0)] = Status.MISSED_EARTH
-            self._flag_out_of_range(r, st)
-            lon_out[st != 0] = np.nan
-            lat_out[st != 0] = np.nan
-        else:
-            v0, v1 = self.valid_rows
-            if rmin < v0 or rmax > v1:
-                self._flag_out_of_range(r, st)
-                lon_out[st != 0] = np.nan
-                lat_out[st != 0] = np.nan
-        st_out[:] = st
+        self._localize_status(r, rmin, rmax, st, lon_out, lat_out, st_out)
         return True
 
     # -- project -------------------------------------------------------------
