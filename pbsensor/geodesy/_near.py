@@ -125,14 +125,7 @@ def turn_to_meridian(
     ``rho = hypot(x, y)``; ``u``: a scratch array.  True when every point lies on the
     reference's side of the axis (``along > 0``), where ``across / along`` is the
     tangent of the longitude offset."""
-    l0 = math.radians(lon0_deg)
-    c0, s0 = math.cos(l0), math.sin(l0)
-    np.multiply(x, c0, out=along)
-    np.multiply(y, s0, out=u)
-    along += u
-    np.multiply(y, c0, out=across)
-    np.multiply(x, s0, out=u)
-    across -= u
+    add_angle(x, y, -math.radians(lon0_deg), along, across, u)  # (x, y) turned by -lon0
     np.multiply(x, x, out=rho)
     np.multiply(y, y, out=u)
     rho += u
