@@ -588,13 +588,15 @@ class ProductModel:
         vals = self._interp(rows, _ALL)
         g = self._directions(vals, cols, h)
         X, _ = self.earth.intersect(vals[0:3], g, h)  # exact: height step or Newton
-        da, db = self._offsets_of(vals, cols, h)
+        da, db = self._offsets_of(vals, cols, h, g)
         t = self._interp(rows, _T)
         return da - t[0], db - t[1], _raised_height(self.earth, X, h) - h
 
-    def _offsets_of(self, vals, cols, h):
-        """:meth:`_exact_offsets` from the per-row quantities ``vals``."""
-        g = self._directions(vals, cols, h)
+    def _offsets_of(self, vals, cols, h, g=None):
+        """:meth:`_exact_offsets` from the per-row quantities ``vals`` (``g``: their
+        geometric directions, :meth:`_directions`, if already at hand)."""
+        if g is None:
+            g = self._directions(vals, cols, h)
         E = np.stack([vals[3:6], vals[6:9], vals[9:12]], axis=-1).transpose(1, 0, 2)
         k = np.linalg.solve(E, g.T[:, :, None])[:, :, 0]  # g = k0 e_al + k1 e_ac + k2 e_z
         a, b = self.camera.ratios(cols)
