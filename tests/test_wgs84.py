@@ -487,3 +487,14 @@ def test_raised_intersection_is_the_quadric_alone_and_its_sin2():
     assert np.abs(dh).max() < 0.02
     X2, st2 = E.intersect(S, d, h + dh, raised=True)
     assert np.linalg.norm(X2 - target, axis=0).max() < 1e-6
+
+
+@pytest.mark.parametrize("earth", [E, pbsensor.SphericalEarth()], ids=["wgs84", "sphere"])
+def test_intersect_of_no_ray(earth):
+    # an empty selection of rays (a chunk with no point in some subset) gives empty
+    # results, on every path
+    none = np.empty((3, 0))
+    for kw in ({}, {"raised": True}) if earth is E else ({},):
+        for h in (np.empty(0), 500.0):
+            X, st = earth.intersect(none, none, h, **kw)
+            assert X.shape == (3, 0) and st.shape == (0,)

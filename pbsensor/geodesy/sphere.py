@@ -132,7 +132,7 @@ class SphericalEarth:
         c *= a
         disc -= c
         status = np.zeros(n, dtype=np.int8)
-        if not disc.min() >= 0:
+        if disc.size and not disc.min() >= 0:
             miss = ~(disc >= 0)
             status[miss] = Status.MISSED_EARTH
             disc[miss] = np.nan
@@ -141,7 +141,7 @@ class SphericalEarth:
         r += b
         r /= a
         np.negative(r, out=r)  # r = (-b - sqrt(b^2 - a c)) / a
-        if not r.min() > 0:
+        if r.size and not r.min() > 0:
             behind = (status == 0) & ~(r > 0)
             status[behind] = Status.BEHIND_SENSOR
             r[behind] = np.nan

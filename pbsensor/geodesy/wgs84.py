@@ -420,7 +420,7 @@ class WGS84Earth:
         disc = np.multiply(qb, qb, out=w[10])
         disc -= np.multiply(qa, qc, out=t)
         status = np.zeros(shape, dtype=np.int8)
-        if not disc.min() >= 0:
+        if disc.size and not disc.min() >= 0:
             miss = ~(disc >= 0)
             status[miss] = Status.MISSED_EARTH
             disc[miss] = np.nan
@@ -460,7 +460,7 @@ class WGS84Earth:
                 self._newton(Sx, Sy, Sz, dx, dy, dz, hv, u, far, status)
             else:
                 filled = sin2_out is not None and h_max <= _ONE_STEP_H_M
-        if not u.min() > 0:
+        if u.size and not u.min() > 0:
             status[(status == 0) & ~(u > 0)] = Status.BEHIND_SENSOR
             u[status != 0] = np.nan
         if out is None:

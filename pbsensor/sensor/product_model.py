@@ -824,12 +824,10 @@ class ProductModel:
             inb = np.ones(r.shape, dtype=bool) if out is None else ~out
             X = np.empty_like(d)
             st = np.zeros(r.shape, dtype=np.int8)
-            if inb.any():
-                X[:, inb], st[inb] = self.earth.intersect(
-                    vals[0:3, inb], d[:, inb], (h + dh)[inb], raised=True
-                )
-            if not inb.all():
-                X[:, ~inb], st[~inb] = self.earth.intersect(vals[0:3, ~inb], d[:, ~inb], h[~inb])
+            X[:, inb], st[inb] = self.earth.intersect(
+                vals[0:3, inb], d[:, inb], (h + dh)[inb], raised=True
+            )
+            X[:, ~inb], st[~inb] = self.earth.intersect(vals[0:3, ~inb], d[:, ~inb], h[~inb])
         else:
             X, st = self.earth.intersect(vals[0:3], d, h)
         self.earth.surface_lonlat_deg(X, h, out=(lon_out, lat_out))
