@@ -17,7 +17,10 @@ and pool (no model code): the machine's own ceiling for streaming numpy code, wh
 on a shared 2-core VM moves with the other tenants (1.6x .. 1.9x); and next to that
 of a compute-bound operation (arctan2) on the same pool, which tells the pool's
 overhead (both low) from arithmetic units or memory shared by the cores (arctan2
-near N, streaming arithmetic lower).
+near N, streaming arithmetic lower).  And next to the hard ceiling: the same 1-thread
+``localize`` / ``project`` call run by N forked processes at once (no GIL, no shared
+buffers), whose aggregate speed-up is the most that any threading of that code can
+give on this machine at that moment.
   memory     streaming 1e8 points: < 200 MB above the inputs and outputs
 Exit status 1 when a target is missed, 0 otherwise (yardsticks not installed: skipped).
 
@@ -149,6 +152,58 @@ def numpy_arctan2(x, y, out, workers, chunk=1 << 16):
     run_chunks(kernel, x.size, chunk, workers=workers)
 
 
+def process_ceiling(fn, workers, rounds, reps=2):
+    """The machine's ceiling for running ``fn`` (a 1-thread call) ``workers`` times at
+    once: in each round ``fn`` runs ``reps`` times alone, then ``workers`` forked
+    processes (no GIL, no shared buffers: copies of this process) each run it ``reps``
+    times, released together.  Returns the aggregate speed-up ``workers * alone /
+    wall`` (best alone time and best wall time over the rounds), None without
+    ``os.fork``: what independent copies of the same code get from the cores, the most
+    any threading of it can give on this machine now."""
+    if not hasattr(os, "fork") or workers < 2:
+        return None
+    best_alone = best_wall = np.inf
+    for _ in range(rounds):
+        t = time.perf_counter()
+        for _ in range(reps):
+            fn()
+        best_alone = min(best_alone, time.perf_counter() - t)
+        go_r, go_w = os.pipe()
+        done = []
+        for _ in range(workers):
+            rd, wr = os.pipe()
+            pid = os.fork()
+            if pid == 0:  # the child: warm up, wait for the start, work, report, leave
+                status = 1
+                try:
+                    os.close(rd)
+                    fn()  # first-touch page faults of a fresh process
+                    os.write(wr, b"r")
+                    os.read(go_r, 1)
+                    for _ in range(reps):
+                        fn()
+                    os.write(wr, b"k")
+                    status = 0
+                finally:
+                    os._exit(status)
+            os.close(wr)
+            done.append((pid, rd))
+        ready = all(os.read(rd, 1) == b"r" for _, rd in done)
+        t = time.perf_counter()
+        os.write(go_w, b"x" * workers)
+        ok = ready and all(os.read(rd, 1) == b"k" for _, rd in done)
+        wall = time.perf_counter() - t
+        for pid, rd in done:
+            os.waitpid(pid, 0)
+            os.close(rd)
+        os.close(go_r)
+        os.close(go_w)
+        if not ok:
+            raise RuntimeError("a benchmark child process failed")
+        best_wall = min(best_wall, wall)
+    return workers * best_alone / best_wall
+
+
 def best_times(fns, rounds):
     """{name: (best, median)} over ``rounds`` interleaved rounds of every function."""
     times = {k: [] for k in fns}
@@ -239,6 +294,9 @@ def main(argv=None):
             fns[("localize", name)] = fl
             fns[("project", name)] = fp
     bt = best_times(fns, args.rounds)
+    ceiling = {
+        op: process_ceiling(fns[(op, 1)], nw, max(3, args.rounds)) for op in ("localize", "project")
+    }
     r2, c2, st = m.project(lon, lat, h, return_status=True)
     err = float(np.hypot(r2 - row, c2 - col).max())
 
@@ -279,6 +337,14 @@ def main(argv=None):
             print(f"  {op:9s} {check(f'{op} scaling', s, scal_target)}")
         else:
             print(f"  {op:9s} one core available: no scaling measured")
+    for op in ("localize", "project"):
+        agg = ceiling[op]
+        if agg is not None:
+            print(
+                f"  {op:9s} {nw} independent processes at once, 1 thread each (no GIL, "
+                f"nothing shared: the most threads can give here now): {agg:.2f}x "
+                f"aggregate; threads reach {scal[op] / agg:.0%} of it"
+            )
     for op in ("RPC project",):
         if (op, nw) in bt and nw > 1:
             print(f"  {op:9s} {bt[(op, 1)][0] / bt[(op, nw)][0]:6.2f}x  (for information)")
