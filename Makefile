@@ -121,7 +121,7 @@ $(VENV)/.setup-done: pyproject.toml Makefile | system-packages
 	$(PY) -c 'import sys; assert sys.version_info >= (3, 11), sys.version'
 	$(PIP) install $(PIP_QUIET) --upgrade pip setuptools wheel
 	$(PIP) install $(PIP_QUIET) numpy
-	$(PIP) install $(PIP_QUIET) -e '.[test,qp,dev,catalog,bench]'
+	$(PIP) install $(PIP_QUIET) -e '.[test,qp,dev,catalog,bench,fast]'
 	@gv="$$(gdal-config --version)"; \
 	if $(PY) -c "import sys; from osgeo import gdal, gdal_array; sys.exit(gdal.__version__ != '$$gv')" 2>/dev/null; then \
 	  echo ">> GDAL $$gv Python bindings already built"; \
@@ -154,7 +154,7 @@ envs:
 	@$(PY) -c 'import importlib.metadata as m, sys; \
 	from osgeo import gdal, gdal_array; import numpy, scipy, pyproj, shapely, rasterio, qpsolvers, osqp, pbsensor; \
 	print("   python", sys.version.split()[0], *(f"{p} {m.version(p)}" for p in \
-	  ("numpy", "scipy", "pyproj", "shapely", "rasterio", "qpsolvers", "osqp", "pytest", \
+	  ("numpy", "scipy", "pyproj", "shapely", "rasterio", "qpsolvers", "osqp", "numba", "pytest", \
 	   "ruff", "mypy", "codespell", "pre-commit")), \
 	  f"gdal {gdal.__version__}", sep=" | ")'
 	@echo ">> $(QVENV):"

@@ -63,6 +63,7 @@ OPTIONAL_STACKS = {
     "distributed",
     "pystac",
     "zarr",
+    "numba",
 }
 
 

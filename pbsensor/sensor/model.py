@@ -26,6 +26,7 @@ from .._parallel import run_chunks
 from ..enums import Status
 from ..geodesy.lon import lon_offset_deg_into, wrap_lon_deg
 from ..geodesy.sphere import SphericalEarth
+from ._compiled import FALLBACK, kernels
 from .instrument import Instrument
 from .protocols import AttitudeModel, EarthModel, Platform
 from .terrain import localize_dem_option
@@ -62,6 +63,16 @@ class _RowTable:
         nodes = self.lo + 0.5 * self.step * np.arange(2 * self.n_cells + 1)
         v = model._exact_columns(nodes)
         self.C0, self.C1, self.C2 = _quadratic_cells(v[:, 0:-1:2], v[:, 1::2], v[:, 2::2])
+        self._packed: Optional[np.ndarray] = None
+
+    @property
+    def packed(self) -> np.ndarray:
+        """The coefficients cell by cell, ``(n_cells, 45)``: ``C0``, ``C1``, ``C2`` of
+        the 15 columns (a cell's 45 values on 6 cache lines, for the compiled kernels'
+        point-by-point gathers)."""
+        if self._packed is None:
+            self._packed = np.ascontiguousarray(np.concatenate([self.C0, self.C1, self.C2]).T)
+        return self._packed
 
     def interpolation_error(self, model):
         """Largest position (m) and axis (rad) error at quarter points (sampled cells)."""
@@ -462,13 +473,56 @@ class PushbroomModel:
         status = np.zeros(n, dtype=np.int8)
         _ = self.table  # built once, before the threads share it
         self._near_reference()
+        jit = self._kernels()
 
         def kernel(sl, work):
-            self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl], work)
+            if jit is not None:
+                self._localize_compiled(jit, r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl])
+            else:
+                self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl], work)
 
         chunk = min(n, _CHUNK)
-        run_chunks(kernel, n, _CHUNK, scratch=lambda: _Work(chunk, 14), workers=workers)
+        scratch = (lambda: None) if jit is not None else (lambda: _Work(chunk, 14))
+        run_chunks(kernel, n, _CHUNK, scratch=scratch, workers=workers)
         return finish((lon, lat), status, shape, scalar, return_status, errcheck, "localize")
+
+    def _kernels(self):
+        """The compiled kernels (:mod:`pbsensor.sensor._compiled`) when they apply to
+        this model (numba installed and not turned off, a spherical Earth), else None."""
+        if type(self.earth) is not SphericalEarth:
+            return None
+        return kernels()
+
+    def _localize_compiled(self, jit, r, c, h, lon_out, lat_out, st_out):
+        """:meth:`_localize_chunk` by the compiled kernel; the rows outside the row
+        table (flagged ``FALLBACK``) by the numpy path."""
+        tab = self.table
+        ins = self.instrument
+        n_fb = jit.localize_sphere(
+            r,
+            c,
+            h,
+            tab.packed,
+            tab.lo,
+            tab.inv_step,
+            tab.n_cells,
+            cast(float, ins.principal_point_col),
+            ins.tan_per_pixel,
+            cast(SphericalEarth, self.earth).radius_m,
+            self._compiled_reference(),
+            lon_out,
+            lat_out,
+            st_out,
+        )
+        if n_fb:
+            k = np.flatnonzero(st_out == FALLBACK)
+            m = k.size
+            sub = [np.empty(m), np.empty(m)]
+            st = np.zeros(m, dtype=np.int8)
+            self._localize_chunk(r[k], c[k], h[k], sub[0], sub[1], st, _Work(m, 14))
+            lon_out[k], lat_out[k], st_out[k] = sub[0], sub[1], st
+        if st_out.any():
+            self._flag_out_of_range(r, st_out)
 
     @staticmethod
     def _on_finite_subset(chunk_fn, inputs, outputs, st_out, n_float, *extra):
@@ -568,15 +622,93 @@ class PushbroomModel:
         _ = self.table  # built once, before the threads share them
         _ = self.initial_projection
         self._near_reference()
+        jit = self._kernels()
 
         def kernel(sl, work):
-            self._project_chunk(
-                lo_[sl], la_[sl], hh[sl], row[sl], col[sl], status[sl], work, tol_px, max_iter
-            )
+            args = (lo_[sl], la_[sl], hh[sl], row[sl], col[sl], status[sl])
+            if jit is not None:
+                self._project_compiled(jit, *args, tol_px, max_iter)
+            else:
+                self._project_chunk(*args, work, tol_px, max_iter)
 
         chunk = min(n, _CHUNK)
-        run_chunks(kernel, n, _CHUNK, scratch=lambda: _Work(chunk, 20), workers=workers)
+        scratch = (lambda: None) if jit is not None else (lambda: _Work(chunk, 20))
+        run_chunks(kernel, n, _CHUNK, scratch=scratch, workers=workers)
         return finish((row, col), status, shape, scalar, return_status, errcheck, "project")
+
+    def _project_compiled(self, jit, lon, lat, h, row_out, col_out, st_out, tol_px, max_iter):
+        """:meth:`_project_chunk` by the compiled kernel, then the numpy path's tail on
+        its points (rows outside the platform's range, failures blanked); the points
+        whose solution leaves the row table (flagged ``FALLBACK``) by the numpy path."""
+        tab = self.table
+        ins = self.instrument
+        K, p0 = self.initial_projection.compiled_params()
+        n_fb = jit.project_sphere(
+            lon,
+            lat,
+            h,
+            tab.packed,
+            tab.lo,
+            tab.inv_step,
+            tab.n_cells,
+            tab.step,
+            cast(SphericalEarth, self.earth).radius_m,
+            K,
+            p0,
+            self._compiled_reference(),
+            cast(float, ins.principal_point_col),
+            ins.tan_per_pixel,
+            float(tol_px),
+            int(max_iter),
+            row_out,
+            col_out,
+            st_out,
+        )
+        if not st_out.any():
+            return
+        fb = np.flatnonzero(st_out == FALLBACK) if n_fb else None
+        if fb is None:
+            self._project_tail(row_out, col_out, st_out)
+        else:
+            mine = np.flatnonzero(st_out != FALLBACK)
+            r_, c_, s_ = row_out[mine], col_out[mine], st_out[mine]
+            self._project_tail(r_, c_, s_)
+            row_out[mine], col_out[mine], st_out[mine] = r_, c_, s_
+            m = fb.size
+            sub = [np.empty(m), np.empty(m)]
+            st = np.zeros(m, dtype=np.int8)
+            self._project_chunk(
+                lon[fb], lat[fb], h[fb], sub[0], sub[1], st, _Work(m, 20), tol_px, max_iter
+            )
+            row_out[fb], col_out[fb], st_out[fb] = sub[0], sub[1], st
+
+    def _compiled_reference(self):
+        """The near reference for the compiled kernels: ``(lon0_deg, lat0_deg, cos
+        lon0, sin lon0, cos lat0, sin lat0, 1)``, zeros when there is none (also while
+        :func:`near_reference` localizes the centre itself).  Cached with it."""
+        near = self._cache.get("near")
+        got = self._cache.get("compiled_ref")
+        if got is None or got[0] != near:
+            ref = np.zeros(7)
+            if near is not None:
+                lo0, la0 = np.radians(near[0]), np.radians(near[1])
+                ref[:] = (near[0], near[1], np.cos(lo0), np.sin(lo0), np.cos(la0), np.sin(la0), 1)
+            got = (near, ref)
+            self._cache["compiled_ref"] = got
+        return got[1]
+
+    def _project_tail(self, row, col, st):
+        """The end of :meth:`_project_chunk` for the compiled kernel's points: rows
+        outside the platform's range flagged (every unconverged point among them, as
+        there), the failures blanked."""
+        if not st.any():
+            return
+        if self.valid_rows is not None:
+            notconv = st == Status.NOT_CONVERGED
+            self._flag_out_of_range(np.where(notconv, np.nan, row), st)
+        bad = st != 0
+        row[bad] = np.nan
+        col[bad] = np.nan
 
     def _near_reference(self):
         """(lon_deg, lat_deg) of the image centre at h = 0 (:func:`near_reference`)."""
@@ -839,6 +971,38 @@ class _InitialProjection:
                 self.coef, self.degree, self.max_error_rows = coef, degree, float(err)
             if err <= limit:
                 break
+
+    def compiled_params(self):
+        """``(K, p)`` for the compiled kernel: the coefficients zero-padded to a
+        ``(D + 1)^3`` array ``K[i, j, k]`` of ``x^i y^j z^k`` (the same nested Horner
+        evaluation), and ``p = (row_c, lon_c, lat_c, 1/sx, 1/sy, hc, 1/sh, D)``, ``D =
+        -1`` for the constant ``row_c``.  Cached."""
+        got = getattr(self, "_compiled", None)
+        if got is None:
+            if self.coef is None:
+                K = np.zeros((1, 1, 1))
+                p = np.array([self.row_c, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, -1.0])
+            else:
+                D = len(self.coef) - 1
+                K = np.zeros((D + 1, D + 1, D + 1))
+                for i, ci in enumerate(self.coef):
+                    for j, cz in enumerate(ci):
+                        K[i, j, : len(cz)] = cz
+                p = np.array(
+                    [
+                        self.row_c,
+                        self.lon_c,
+                        self.lat_c,
+                        1.0 / self.sx,
+                        1.0 / self.sy,
+                        self.hc,
+                        1.0 / self.sh,
+                        float(D),
+                    ]
+                )
+            got = (K, p)
+            self._compiled = got
+        return got
 
     def __call__(self, lon, lat, h, *, out=None, work=None):
         """Initial row estimate at (lon_deg, lat_deg, h), written into ``out``;

@@ -1,0 +1,82 @@
+"""Compiled chunk kernels for :class:`~pbsensor.sensor.model.PushbroomModel` on the
+sphere (optional: numba; the ``fast`` extra).
+
+Why: the numpy chunk kernels run ~100 array operations per chunk, and numpy releases
+the GIL only inside each of them.  On two threads, every operation ends with a GIL
+handoff, and the arrays of a chunk (65536 points, a few MB) stream through the caches
+the cores share: one thread gets 1.1-1.6x from a second core where two independent
+processes get 1.6-1.9x (``benchmarks/bench_model.py`` measures both).  A compiled
+kernel does the whole chunk point by point, every intermediate in registers, without
+the GIL: the pool's threads then scale like independent processes, and one thread is
+faster too (no temporaries).
+
+The kernels evaluate the same formulas as the numpy path, in the same order: the row
+table's quadratic cells, the sphere intersection, the closed-form root of the view-plane
+quadratic per cell, the first guess polynomial.  They differ only where the numpy path
+uses a series instead of a transcendental function (the near-reference longitude and
+latitude, ~1e-15 deg) — results agree to ~1e-12 deg and ~1e-9 px
+(``tests/test_compiled.py``).  Points the kernels do not handle — rows outside the
+row table (exact evaluation) — come back flagged :data:`FALLBACK` and the caller runs
+the numpy path on them.
+
+``PBSENSOR_JIT=0`` (or ``off``, ``false``, ``no``) turns the kernels off; without numba
+they are off.  They are compiled once (about two seconds) and cached on disk by numba.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import threading
+import warnings
+from typing import Any, Optional
+
+__all__ = ["ENV_VAR", "FALLBACK", "kernels"]
+
+#: The environment variable that turns the compiled kernels off (``0``).
+ENV_VAR = "PBSENSOR_JIT"
+#: Status code of a point the kernel left to the numpy path (never returned to users).
+FALLBACK = 127
+
+_OFF = ("0", "off", "false", "no")
+_lock = threading.Lock()
+_built: dict = {}
+
+
+def enabled() -> bool:
+    """Whether the environment allows the compiled kernels (``PBSENSOR_JIT``)."""
+    return os.environ.get(ENV_VAR, "").strip().lower() not in _OFF
+
+
+def kernels() -> Optional[Any]:
+    """The compiled kernels (a namespace with ``localize_sphere``, ``project_sphere``),
+    or None: turned off by ``PBSENSOR_JIT=0``, or numba not installed (or failing to
+    compile, which is reported once as a warning)."""
+    if not enabled():
+        return None
+    if "k" not in _built:
+        with _lock:
+            if "k" not in _built:
+                _built["k"] = _build()
+    return _built["k"]
+
+
+def _build() -> Optional[Any]:
+    try:
+        # optional accelerator (the `fast` extra); the numpy path needs nothing
+        import numba  # noqa: F401
+    except ImportError:
+        return None
+    try:
+        # by name, not by an import statement: the module imports numba at its top, and
+        # only this call (never `import pbsensor`) may load it; it compiles the kernels
+        # or loads them from numba's cache
+        return importlib.import_module(f"{__package__}._kernels_numba")
+    except Exception as exc:  # a numba that cannot compile here: numpy path, said once
+        warnings.warn(
+            f"pbsensor: the compiled kernels are not available ({exc}); using the numpy "
+            f"path (set {ENV_VAR}=0 to silence)",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return None

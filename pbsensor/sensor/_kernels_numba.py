@@ -1,0 +1,393 @@
+"""The numba kernels of :mod:`pbsensor.sensor._compiled` (imported only when numba is
+installed; see there).  Module-level functions, so that numba caches their machine
+code on disk (``cache=True``): a new process loads it instead of compiling."""
+
+import math
+
+import numba
+import numpy as np
+
+from ..enums import Status
+
+OK = int(Status.OK)
+MISSED = int(Status.MISSED_EARTH)
+BEHIND = int(Status.BEHIND_SENSOR)
+OCCLUDED = int(Status.OCCLUDED)
+NOT_CONVERGED = int(Status.NOT_CONVERGED)
+INVALID = int(Status.INVALID_INPUT)
+FB = 127  # _compiled.FALLBACK
+# row-table rows (see model.py): S, e_x, e_y, e_z, q_x, q_y, q_z
+S0, EX0, EY0, EZ0, QX, QY, QZ = 0, 3, 6, 9, 12, 13, 14
+DEG = 180.0 / math.pi
+RAD = math.pi / 180.0
+
+#: largest offset (rad) from the near reference for the series below
+NEAR = 0.05
+
+jit = numba.njit(nogil=True, cache=True, error_model="numpy", boundscheck=False)
+
+# The kernels' signatures, compiled when this module is imported (or loaded from
+# numba's cache): read-only inputs (a writeable array is accepted as read-only;
+# pbsensor's flattened inputs are read-only views), C-contiguous throughout.
+_t = numba.types
+_IN1 = _t.Array(_t.float64, 1, "C", readonly=True)
+_IN2 = _t.Array(_t.float64, 2, "C", readonly=True)
+_IN3 = _t.Array(_t.float64, 3, "C", readonly=True)
+_OUT = _t.Array(_t.float64, 1, "C")
+_ST = _t.Array(_t.int8, 1, "C")
+_F, _I = _t.float64, _t.int64
+_LOCALIZE = _I(_IN1, _IN1, _IN1, _IN2, _F, _F, _I, _F, _F, _F, _IN1, _OUT, _OUT, _ST)
+_PROJECT = _I(
+    _IN1, _IN1, _IN1, _IN2, _F, _F, _I, _F, _F, _IN3, _IN1, _IN1, _F, _F, _F, _I, _OUT, _OUT, _ST
+)
+
+
+@jit
+def _atan_small(t):
+    """atan(t) for |t| <= NEAR by its series (error < 3e-21)."""
+    t2 = t * t
+    p = 1.0 / 13.0
+    p = p * t2 - 1.0 / 11.0
+    p = p * t2 + 1.0 / 9.0
+    p = p * t2 - 1.0 / 7.0
+    p = p * t2 + 1.0 / 5.0
+    p = p * t2 - 1.0 / 3.0
+    return t + t * t2 * p
+
+
+@jit
+def _sin_cos_small(d):
+    """(sin d, cos d) for |d| <= NEAR by their series (errors < 1e-19)."""
+    d2 = d * d
+    s = 1.0 / 362880.0
+    s = s * d2 - 1.0 / 5040.0
+    s = s * d2 + 1.0 / 120.0
+    s = s * d2 - 1.0 / 6.0
+    c = 1.0 / 40320.0
+    c = c * d2 - 1.0 / 720.0
+    c = c * d2 + 1.0 / 24.0
+    c = c * d2 - 0.5
+    return d + d * d2 * s, 1.0 + d2 * c
+
+
+@jit
+def _angle(y, x, a0_deg, c0, s0, near):
+    """atan2(y, x) in degrees: from the reference angle ``a0_deg`` (cosine ``c0``,
+    sine ``s0``) by the series when the point is within NEAR of it, else directly."""
+    if near:
+        u = x * c0 + y * s0
+        v = y * c0 - x * s0
+        if u > 0.0 and abs(v) <= NEAR * u:
+            return a0_deg + _atan_small(v / u) * DEG
+    return math.atan2(y, x) * DEG
+
+
+@jit
+def _sin_cos_deg(a_deg, a0_deg, c0, s0, near):
+    """(sin, cos) of ``a_deg``: by angle addition from the reference and the series
+    when within NEAR of it, else directly."""
+    if near:
+        d = (a_deg - a0_deg) * RAD
+        if abs(d) <= NEAR:
+            sd, cd = _sin_cos_small(d)
+            return s0 * cd + c0 * sd, c0 * cd - s0 * sd
+    a = a_deg * RAD
+    return math.sin(a), math.cos(a)
+
+
+@jit
+def _cell(row, lo, inv_step, n_cells):
+    """(cell, fraction), cell -1 outside the table (or NaN)."""
+    u = (row - lo) * inv_step
+    fi = math.floor(u)
+    if not (fi >= 0.0 and fi < n_cells):
+        return -1, 0.0
+    return int(fi), u - fi
+
+
+@jit
+def _at(T, c, i, f):
+    o = T[i, 30 + c] * f
+    o += T[i, 15 + c]
+    o *= f
+    return o + T[i, c]
+
+
+#: points per block of the phased kernels (their scratch rows stay in L1)
+BLOCK = 256
+
+
+@numba.njit(_LOCALIZE, nogil=True, cache=True, error_model="numpy", boundscheck=False)
+def localize_sphere(r, c, h, T, lo, inv_step, n_cells, pp_col, tan_pp, radius, ref, lon, lat, st):
+    """Rows, columns, heights -> lon_deg, lat_deg, status; returns the number of
+    FALLBACK points.  ``ref``: the near reference (lon0_deg, lat0_deg, cos lon0,
+    sin lon0, cos lat0, sin lat0, flag: 1 when there is one).
+
+    Blocks of BLOCK points in three passes: the row-table gathers (point by point),
+    the intersection and the angles by the near series without a branch (so the
+    compiler vectorizes it), then the statuses and the rare points the series does
+    not cover (direct atan2)."""
+    n_fb = 0
+    near = ref[6] > 0.0
+    c0, s0, c1, s1 = ref[2], ref[3], ref[4], ref[5]
+    w = np.empty((7, BLOCK))
+    n = r.size
+    for b0 in range(0, n, BLOCK):
+        m = min(BLOCK, n - b0)
+        for q in range(m):  # the ray S + t d of every point
+            k = b0 + q
+            rk, ck = r[k], c[k]
+            code = OK
+            if not (math.isfinite(rk) and math.isfinite(ck) and math.isfinite(h[k])):
+                code = INVALID
+                i, f = 0, 0.0
+            else:
+                i, f = _cell(rk, lo, inv_step, n_cells)
+                if i < 0:
+                    code = FB
+                    i = 0
+            st[k] = code
+            sc = (ck - pp_col) * tan_pp
+            w[0, q] = _at(T, S0, i, f)
+            w[1, q] = _at(T, S0 + 1, i, f)
+            w[2, q] = _at(T, S0 + 2, i, f)
+            w[3, q] = _at(T, EY0, i, f) * sc + _at(T, EZ0, i, f)
+            w[4, q] = _at(T, EY0 + 1, i, f) * sc + _at(T, EZ0 + 1, i, f)
+            w[5, q] = _at(T, EY0 + 2, i, f) * sc + _at(T, EZ0 + 2, i, f)
+        for q in range(m):  # no branch: vectorized
+            k = b0 + q
+            Sx, Sy, Sz = w[0, q], w[1, q], w[2, q]
+            dx, dy, dz = w[3, q], w[4, q], w[5, q]
+            b = Sx * dx + Sy * dy + Sz * dz
+            a = dx * dx + dy * dy + dz * dz
+            rh = h[k] + radius
+            cc = (Sx * Sx + Sy * Sy + Sz * Sz - rh * rh) * a
+            disc = b * b - cc
+            t = -((math.sqrt(disc) + b) / a)
+            X = Sx + dx * t
+            Y = Sy + dy * t
+            Z = Sz + dz * t
+            rho = math.sqrt(X * X + Y * Y)
+            u1 = X * c0 + Y * s0
+            v1 = Y * c0 - X * s0
+            u2 = rho * c1 + Z * s1
+            v2 = Z * c1 - rho * s1
+            lon[k] = ref[0] + _atan_small(v1 / u1) * DEG
+            lat[k] = ref[1] + _atan_small(v2 / u2) * DEG
+            inside = (u1 > 0.0) & (abs(v1) <= NEAR * u1) & (u2 > 0.0) & (abs(v2) <= NEAR * u2)
+            w[0, q], w[1, q], w[2, q] = X, Y, Z
+            w[3, q] = disc
+            w[4, q] = t
+            w[5, q] = 1.0 if inside else 0.0
+        for q in range(m):  # statuses, NaN for the failures, atan2 off the series
+            k = b0 + q
+            code = st[k]
+            if code == OK:
+                if not w[3, q] >= 0.0:
+                    code = MISSED
+                elif not w[4, q] > 0.0:
+                    code = BEHIND
+                st[k] = code
+            if code == FB:
+                n_fb += 1
+            elif code != OK:
+                lon[k] = np.nan
+                lat[k] = np.nan
+            elif not (near and w[5, q] > 0.0):
+                X, Y, Z = w[0, q], w[1, q], w[2, q]
+                lat[k] = math.atan2(Z, math.sqrt(X * X + Y * Y)) * DEG
+                lon[k] = math.atan2(Y, X) * DEG
+    return n_fb
+
+
+@jit
+def _horner(K, x, y, z, D):
+    """``sum K[i, j, m] x^i y^j z^m`` by nested Horner (zero-padded ``K``); the
+    loop bounds are literals for the usual degrees, so the compiler unrolls them."""
+    out = 0.0
+    if D == 2:
+        for i in range(2, -1, -1):
+            acc = 0.0
+            for j in range(2, -1, -1):
+                rz = 0.0
+                for m in range(2, -1, -1):
+                    rz = rz * z + K[i, j, m]
+                acc = acc * y + rz
+            out = out * x + acc
+    elif D == 3:
+        for i in range(3, -1, -1):
+            acc = 0.0
+            for j in range(3, -1, -1):
+                rz = 0.0
+                for m in range(3, -1, -1):
+                    rz = rz * z + K[i, j, m]
+                acc = acc * y + rz
+            out = out * x + acc
+    else:
+        for i in range(D, -1, -1):
+            acc = 0.0
+            for j in range(D, -1, -1):
+                rz = 0.0
+                for m in range(D, -1, -1):
+                    rz = rz * z + K[i, j, m]
+                acc = acc * y + rz
+            out = out * x + acc
+    return out
+
+
+@jit
+def _first_row(lon_k, lat_k, h_k, K, p0, D):
+    """The initial-projection polynomial of degree ``D``
+    (:meth:`_InitialProjection.compiled_params`)."""
+    # p0: row_c, lon_c, lat_c, 1/sx, 1/sy, hc, 1/sh, degree (-1: constant row_c)
+    if D < 0:
+        return p0[0]
+    x = lon_k - p0[1]
+    x -= np.rint(x * (1.0 / 360.0)) * 360.0
+    x *= p0[3]
+    y = (lat_k - p0[2]) * p0[4]
+    z = (h_k - p0[5]) * p0[6]
+    return _horner(K, x, y, z, D)
+
+
+@jit
+def _ground_block(lon, lat, h, b0, m, radius, ref, w):
+    """Cartesian X, Y, Z of the block's points by the near series, and whether the
+    series covers them (rows 0-2 and 4 of ``w``); no branch: vectorized."""
+    for q in range(m):
+        k = b0 + q
+        rh = radius + h[k]
+        dp = (lat[k] - ref[1]) * RAD
+        dl = (lon[k] - ref[0]) * RAD
+        sd, cd = _sin_cos_small(dp)
+        sp = ref[5] * cd + ref[4] * sd
+        cp = ref[4] * cd - ref[5] * sd
+        sd, cd = _sin_cos_small(dl)
+        sl = ref[3] * cd + ref[2] * sd
+        cl = ref[2] * cd - ref[3] * sd
+        cp *= rh
+        w[0, q] = cp * cl
+        w[1, q] = cp * sl
+        w[2, q] = sp * rh
+        w[4, q] = 1.0 if (abs(dp) <= NEAR) & (abs(dl) <= NEAR) else 0.0
+
+
+@numba.njit(_PROJECT, nogil=True, cache=True, error_model="numpy", boundscheck=False)
+def project_sphere(
+    lon,
+    lat,
+    h,
+    T,
+    lo,
+    inv_step,
+    n_cells,
+    step,
+    radius,
+    K,
+    p0,
+    ref,
+    pp_col,
+    tan_pp,
+    tol_px,
+    max_iter,
+    row_out,
+    col_out,
+    st,
+):
+    """lon_deg, lat_deg, h -> raw row, column, status (NaN row for the points that
+    did not converge; the caller flags rows outside the platform's range and
+    blanks the failures); returns the number of FALLBACK points."""
+    n_fb = 0
+    eps = tol_px / step
+    near = ref[6] > 0.0
+    D = int(p0[7])
+    w = np.empty((5, BLOCK))
+    n = lon.size
+    for b0 in range(0, n, BLOCK):
+        m = min(BLOCK, n - b0)
+        _ground_block(lon, lat, h, b0, m, radius, ref, w)
+        if D == 2:  # a literal degree: the compiler unrolls and vectorizes
+            for q in range(m):
+                w[3, q] = _first_row(lon[b0 + q], lat[b0 + q], h[b0 + q], K, p0, 2)
+        elif D == 3:
+            for q in range(m):
+                w[3, q] = _first_row(lon[b0 + q], lat[b0 + q], h[b0 + q], K, p0, 3)
+        else:
+            for q in range(m):
+                w[3, q] = _first_row(lon[b0 + q], lat[b0 + q], h[b0 + q], K, p0, D)
+        for q in range(m):
+            k = b0 + q
+            X, Y, Z, row = w[0, q], w[1, q], w[2, q], w[3, q]
+            near_k = near and w[4, q] > 0.0
+            lk, bk, hk = lon[k], lat[k], h[k]
+            if not (math.isfinite(lk) and math.isfinite(bk) and math.isfinite(hk)):
+                row_out[k] = np.nan
+                col_out[k] = np.nan
+                st[k] = INVALID
+                continue
+            if not near_k:  # off the series: directly
+                rh = radius + hk
+                pl = bk * RAD
+                lr = lk * RAD
+                cp = math.cos(pl) * rh
+                X = cp * math.cos(lr)
+                Y = cp * math.sin(lr)
+                Z = math.sin(pl) * rh
+            conv = False
+            fell = False
+            for _ in range(max_iter):
+                i, f = _cell(row, lo, inv_step, n_cells)
+                if i < 0:
+                    fell = True
+                    break
+                G0 = -T[i, QX] + T[i, EX0] * X + T[i, EX0 + 1] * Y + T[i, EX0 + 2] * Z
+                G1 = -T[i, 15 + QX] + T[i, 18] * X + T[i, 19] * Y + T[i, 20] * Z
+                G2 = -T[i, 30 + QX] + T[i, 33] * X + T[i, 34] * Y + T[i, 35] * Z
+                disc = G0 * G2 * -4.0 + G1 * G1
+                no_root = disc < 0.0
+                sq = math.copysign(math.sqrt(max(disc, 0.0)), G1)
+                qq = (G1 + sq) * -0.5
+                if no_root:  # Newton from f
+                    root = f - (G0 + f * (G1 + f * G2)) / (G1 + 2.0 * f * G2)
+                else:
+                    root = G0 / qq
+                inside = root >= -eps and root <= 1.0 + eps and not no_root
+                row += (root - f) * step
+                if not (math.isfinite(row) and abs(row) < 1e12):
+                    break
+                if inside:
+                    conv = True
+                    break
+            if fell:
+                st[k] = FB
+                n_fb += 1
+                continue
+            if not conv:
+                row_out[k] = np.nan if not math.isfinite(row) else row
+                col_out[k] = np.nan
+                st[k] = NOT_CONVERGED
+                continue
+            i, f = _cell(row, lo, inv_step, n_cells)
+            if i < 0:
+                st[k] = FB
+                n_fb += 1
+                continue
+            eyx = _at(T, EY0, i, f)
+            eyy = _at(T, EY0 + 1, i, f)
+            eyz = _at(T, EY0 + 2, i, f)
+            ezx = _at(T, EZ0, i, f)
+            ezy = _at(T, EZ0 + 1, i, f)
+            ezz = _at(T, EZ0 + 2, i, f)
+            vy = -_at(T, QY, i, f) + eyx * X + eyy * Y + eyz * Z
+            vz = -_at(T, QZ, i, f) + ezx * X + ezy * Y + ezz * Z
+            # the ray must enter the sphere at X: (X - S) . X < 0 (see model.py)
+            facing = (eyx * X + eyy * Y + eyz * Z) * vy + (ezx * X + ezy * Y + ezz * Z) * vz
+            code = OK
+            if facing > 0.0:
+                code = OCCLUDED
+            if not vz > 0.0:
+                code = BEHIND
+            row_out[k] = row
+            col_out[k] = vy / vz / tan_pp + pp_col
+            st[k] = code
+    return n_fb

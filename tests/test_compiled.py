@@ -1,0 +1,157 @@
+"""The compiled kernels (numba, optional) against the numpy path they replace.
+
+Every case runs the same call twice, with the kernels and with ``PBSENSOR_JIT=0``
+(the numpy path), and asks for the same statuses, the same NaN pattern and the same
+coordinates to ~1e-12 deg / 1e-8 px (the kernels take transcendental functions where
+numpy takes short series, and vice versa); and for results that do not depend on the
+number of threads.  Skipped without numba (the QGIS environment), where the numpy path
+is the only one and the rest of the suite tests it.
+"""
+
+import numpy as np
+import pytest
+
+import pbsensor
+from pbsensor.enums import Status
+from pbsensor.sensor import _compiled
+
+numba = pytest.importorskip("numba")
+
+DEMO = pbsensor.load_scene("demo")
+
+
+def both(monkeypatch, fn):
+    """``fn()`` with the compiled kernels, then with the numpy path."""
+    monkeypatch.delenv(_compiled.ENV_VAR, raising=False)
+    assert _compiled.kernels() is not None
+    a = fn()
+    monkeypatch.setenv(_compiled.ENV_VAR, "0")
+    assert _compiled.kernels() is None
+    b = fn()
+    monkeypatch.delenv(_compiled.ENV_VAR)
+    return a, b
+
+
+def _same(a, b, tol):
+    *va, sa = a
+    *vb, sb = b
+    np.testing.assert_array_equal(sa, sb)
+    for x, y in zip(va, vb):
+        np.testing.assert_array_equal(np.isnan(x), np.isnan(y))
+        ok = ~np.isnan(x)
+        assert np.abs(x[ok] - y[ok]).max(initial=0.0) <= tol
+
+
+def _hostile_points(n=200_000, seed=3):
+    """Random image points over the scene and around it (rows out of the row table,
+    columns looking past the horizon), with NaN and infinite entries."""
+    rng = np.random.default_rng(seed)
+    r = rng.uniform(-3 * DEMO.n_rows, 4 * DEMO.n_rows, n)
+    c = rng.uniform(-0.5 * DEMO.n_cols, 1.5 * DEMO.n_cols, n)
+    h = rng.uniform(-500.0, 9000.0, n)
+    r[:4] = [np.nan, np.inf, 10.0, 20.0]
+    c[2] = -np.inf
+    h[3] = np.nan
+    c[4:200] = rng.uniform(1e6, 3e6, 196)  # far off the swath: misses the Earth
+    return r, c, h
+
+
+def test_localize_matches_the_numpy_path(monkeypatch):
+    m = DEMO.model
+    r, c, h = _hostile_points()
+    a, b = both(monkeypatch, lambda: m.localize(r, c, h, return_status=True))
+    _same(a, b, 1e-12)  # deg: ~0.1 um
+    st = a[2]
+    codes = set(np.unique(st).tolist())
+    assert {Status.OK, Status.MISSED_EARTH, Status.INVALID_INPUT} <= codes
+    finite = np.isfinite(r) & np.isfinite(c) & np.isfinite(h)
+    out = finite & ((r < m.table.lo) | (r >= m.table.hi))  # the numpy path's points
+    assert out.sum() > 10_000 and (st[out] == Status.OK).mean() > 0.5
+    assert (st[~finite] == Status.INVALID_INPUT).all()
+
+
+def test_project_matches_the_numpy_path(monkeypatch):
+    m = DEMO.model
+    rng = np.random.default_rng(5)
+    n = 200_000
+    row = rng.uniform(-0.2 * DEMO.n_rows, 1.2 * DEMO.n_rows, n)
+    col = rng.uniform(-0.2 * DEMO.n_cols, 1.2 * DEMO.n_cols, n)
+    h = rng.uniform(-500.0, 9000.0, n)
+    lon, lat = m.localize(row, col, h)
+    lon[:3] = [np.nan, -lon[3], lon[4] + 180.0]  # invalid; the far side of the globe
+    lat[1], lat[2] = -lat[1], -lat[2]
+    lon[5:400] += rng.uniform(-40.0, 40.0, 395)  # far from the scene: other cells/none
+    a, b = both(monkeypatch, lambda: m.project(lon, lat, h, return_status=True))
+    _same(a, b, 1e-7)  # px
+    ok = a[2] == 0
+    assert ok.sum() > 0.99 * n
+    far = np.zeros(n, dtype=bool)
+    far[:400] = True
+    good = ok & ~far
+    assert np.hypot(a[0][good] - row[good], a[1][good] - col[good]).max() < 1e-6
+    assert (a[2][1:3] == Status.OCCLUDED).all()  # the far side of the globe
+    assert a[2][0] == Status.INVALID_INPUT
+
+
+def test_round_trip_and_thread_independence():
+    m = DEMO.model
+    rng = np.random.default_rng(11)
+    n = 300_000  # several chunks
+    row = rng.uniform(0, DEMO.n_rows - 1, n)
+    col = rng.uniform(0, DEMO.n_cols - 1, n)
+    h = rng.uniform(-500.0, 9000.0, n)
+    l1 = m.localize(row, col, h, workers=1)
+    l2 = m.localize(row, col, h, workers=2)
+    np.testing.assert_array_equal(l1[0], l2[0])
+    np.testing.assert_array_equal(l1[1], l2[1])
+    p1 = m.project(*l1, h, workers=1)
+    p2 = m.project(*l1, h, workers=2)
+    np.testing.assert_array_equal(p1[0], p2[0])
+    np.testing.assert_array_equal(p1[1], p2[1])
+    assert np.hypot(p1[0] - row, p1[1] - col).max() < 1e-6
+
+
+def test_scalar_inputs_and_broadcasting(monkeypatch):
+    m = DEMO.model
+    rows = np.linspace(0, DEMO.n_rows - 1, 7)
+    a, b = both(monkeypatch, lambda: m.localize(rows[:, None], 15000.0, 250.0, return_status=True))
+    assert a[0].shape == (7, 1)
+    _same(tuple(x.ravel() for x in a), tuple(x.ravel() for x in b), 1e-12)
+    lon, lat = m.localize(100.0, 200.0, 50.0)
+    assert isinstance(lon, float)
+    assert np.hypot(*(np.subtract(m.project(lon, lat, 50.0), (100.0, 200.0)))) < 1e-6
+
+
+def test_bounded_platform_flags_out_of_range_the_same(monkeypatch):
+    """A state-vector platform on the sphere: rows past its samples are OUT_OF_RANGE
+    (the row table stops there; those points take the numpy path)."""
+    from test_platforms import MODELS
+
+    m = MODELS["state_vectors-sphere"]
+    lo, hi = m.valid_rows
+    rng = np.random.default_rng(2)
+    n = 50_000
+    r = rng.uniform(lo - 0.3 * (hi - lo), hi + 0.3 * (hi - lo), n)
+    c = rng.uniform(0, m.instrument.n_cols - 1, n)
+    h = rng.uniform(0.0, 3000.0, n)
+    a, b = both(monkeypatch, lambda: m.localize(r, c, h, return_status=True))
+    _same(a, b, 1e-12)
+    assert (a[2] == Status.OUT_OF_RANGE).sum() > 0.2 * n
+    inside = a[2] == 0
+    lon, lat = a[0].copy(), a[1].copy()
+    lon[~inside], lat[~inside] = 10.0, 10.0  # far from the image: not converged / range
+    pa, pb = both(monkeypatch, lambda: m.project(lon, lat, h, return_status=True))
+    _same(pa, pb, 1e-7)
+    back = inside & (pa[2] == 0)  # (a few points near the ends leave the data span)
+    assert back.sum() > 0.95 * inside.sum()
+    assert np.hypot(pa[0][back] - r[back], pa[1][back] - c[back]).max() < 1e-6
+    assert (pa[2][~inside] != 0).all()
+
+
+def test_turned_off_and_not_for_other_earths(monkeypatch):
+    monkeypatch.setenv(_compiled.ENV_VAR, "off")
+    assert _compiled.kernels() is None and not _compiled.enabled()
+    monkeypatch.delenv(_compiled.ENV_VAR)
+    assert DEMO.model._kernels() is not None
+    wgs = DEMO.model.replace(earth=pbsensor.WGS84Earth())
+    assert wgs._kernels() is None  # the numpy path: its intersection is not compiled
