@@ -40,6 +40,8 @@ import numpy as np
 
 import pbsensor
 from pbsensor._parallel import resolve_workers, run_chunks
+from pbsensor.sensor._compiled import ENV_VAR as JIT_VAR
+from pbsensor.sensor._compiled import kernels
 
 HERE = Path(__file__).resolve().parent
 _SHARED = (
@@ -267,6 +269,9 @@ def main(argv=None):
     col = rng.uniform(0, scene.n_cols - 1, n)
     h = rng.uniform(-500, 9000, n)
     t0 = time.perf_counter()
+    jit = kernels()  # numba's compiled kernels (loaded from its cache), if installed
+    t_jit = time.perf_counter() - t0
+    t0 = time.perf_counter()
     m.localize(row[:1], col[:1], h[:1])  # the row table
     m.project(0.0, 0.0, 0.0)  # the initial-projection polynomial
     setup = time.perf_counter() - t0
@@ -318,6 +323,13 @@ def main(argv=None):
         f"[-500, 9000] m; best of {args.rounds} interleaved rounds (median in brackets); "
         f"model set-up {setup * 1e3:.0f} ms (P0 degree {m.initial_projection.degree})"
     )
+    if jit is not None:
+        import numba
+
+        how = f"numba {numba.__version__} compiled kernels, loaded in {t_jit:.1f} s"
+    else:
+        how = f"numpy path (no numba, or {JIT_VAR}=0)"
+    print(f"  localize / project: {how}")
     print(f"  round trip project(localize(.)): max {err:.1e} px, {int(st.any())} failed")
     missed = []
 
