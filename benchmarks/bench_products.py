@@ -27,6 +27,8 @@ import numpy as np
 import pbsensor
 from pbsensor.gis.footprint import footprint_feature
 from pbsensor.gis.geoloc import geolocation_grid
+from pbsensor.sensor._compiled import ENV_VAR as JIT_VAR
+from pbsensor.sensor._compiled import kernels
 
 
 def best_of(fn, n=5):
@@ -208,17 +210,32 @@ def _interleaved(models, n=300_000, repeat=7):
 
 
 class _Sized:
-    """The demo scene's model with the n_cols attribute of a product model."""
+    """The demo scene's model with the n_cols attribute of a product model;
+    ``numpy=True``: its numpy path (``PBSENSOR_JIT=0`` during the calls)."""
 
-    def __init__(self, scene):
+    def __init__(self, scene, numpy=False):
         self.model = scene.model
         self.n_rows, self.n_cols = scene.n_rows, scene.n_cols
+        self.numpy = numpy
+
+    def _call(self, fn, a, k):
+        if not self.numpy:
+            return fn(*a, **k)
+        old = os.environ.get(JIT_VAR)
+        os.environ[JIT_VAR] = "0"
+        try:
+            return fn(*a, **k)
+        finally:
+            if old is None:
+                del os.environ[JIT_VAR]
+            else:
+                os.environ[JIT_VAR] = old
 
     def localize(self, *a, **k):
-        return self.model.localize(*a, **k)
+        return self._call(self.model.localize, a, k)
 
     def project(self, *a, **k):
-        return self.model.project(*a, **k)
+        return self._call(self.model.project, a, k)
 
 
 def bench_real_products():
@@ -251,22 +268,33 @@ def bench_real_products():
             f"{field.bound_rad / wv.pixel_angle_rad:.1e} px, built in {t_field * 1e3:.0f} ms"
         )
     labels = [
-        "demo scene (sphere)",
         "WorldView, aberration + refraction",
         "WorldView, corrections exact per point",
         "WorldView, no corrections",
     ]
+    jit = kernels() is not None
+    demos = [demo] + ([_Sized(pbsensor.load_scene("demo"), numpy=True)] if jit else [])
     res = _interleaved(
-        [demo, wv, wv.with_exact_corrections(), wv.with_corrections(False, False)],
+        demos + [wv, wv.with_exact_corrections(), wv.with_corrections(False, False)],
         repeat=int(os.environ.get("PBSENSOR_BENCH_REPEAT", "7")),
     )
-    d = res[0]
-    for label, (loc, prj, err) in zip(labels, res):
+    d, dn = res[0], res[len(demos) - 1]
+    for label, (loc, prj) in (
+        ("demo scene (sphere), compiled kernels" if jit else "demo scene (sphere)", d[:2]),
+    ) + ((("demo scene (sphere), numpy path", dn[:2]),) if jit else ()):
+        print(f"  {label:40s} localize {loc:9.3e} pt/s   project {prj:9.3e} pt/s")
+    for label, (loc, prj, err) in zip(labels, res[len(demos) :]):
+        also = (f" [{d[0] / loc:4.2f}x]", f" [{d[1] / prj:4.2f}x]") if jit else ("", "")
         print(
-            f"  {label:40s} localize {loc:9.3e} pt/s ({d[0] / loc:4.2f}x demo)   "
-            f"project {prj:9.3e} pt/s ({d[1] / prj:4.2f}x demo)   round trip {err:.1e} px"
+            f"  {label:40s} localize {loc:9.3e} pt/s ({dn[0] / loc:4.2f}x demo{also[0]})   "
+            f"project {prj:9.3e} pt/s ({dn[1] / prj:4.2f}x demo{also[1]})   round trip {err:.1e} px"
         )
-    print("  (time per point relative to the demo scene, same run, interleaved; target <= 2x)")
+    print(
+        "  (time per point relative to the demo scene's numpy path [and to its compiled "
+        "kernels], same run, interleaved; target <= 2x)"
+        if jit
+        else "  (time per point relative to the demo scene, same run, interleaved; target <= 2x)"
+    )
     # every fixture with its default model (WorldView: corrections on; DIMAP: off)
     real = shared / "data" / "real_metadata"
     files = [
@@ -275,14 +303,19 @@ def bench_real_products():
     ] + [real / "dimap_v2" / "SPOT6.XML", real / "dimap_v1" / "spot_example1.xml"]
     files = [f for f in files if f.exists()]
     models = [pbsensor.read_product(f).model for f in files]
-    res = _interleaved([demo] + models, repeat=int(os.environ.get("PBSENSOR_BENCH_REPEAT", "7")))
-    d = res[0]
-    print("  every fixture, its default model (same run, interleaved):")
-    for f, m, (loc, prj, err) in zip(files, models, res[1:]):
+    # the demo on its numpy path too: real products have no compiled kernels (yet)
+    res = _interleaved(demos + models, repeat=int(os.environ.get("PBSENSOR_BENCH_REPEAT", "7")))
+    d, dn = res[0], res[len(demos) - 1]
+    print(
+        "  every fixture, its default model (same run, interleaved; time per point vs the "
+        + ("demo's numpy path, and [vs its compiled kernels]):" if jit else "demo):")
+    )
+    for f, m, (loc, prj, err) in zip(files, models, res[len(demos) :]):
         corr = "corrections on" if m.corrections.any else "no corrections"
+        also = (f"[{d[0] / loc:4.2f}x]", f"[{d[1] / prj:4.2f}x]") if jit else ("", "")
         print(
-            f"  {f.name:22s} {corr:15s} localize {d[0] / loc:4.2f}x demo   "
-            f"project {d[1] / prj:4.2f}x demo   round trip {err:.1e} px"
+            f"  {f.name:22s} {corr:15s} localize {dn[0] / loc:4.2f}x {also[0]:7s}  "
+            f"project {dn[1] / prj:4.2f}x {also[1]:7s}  round trip {err:.1e} px"
         )
 
 
