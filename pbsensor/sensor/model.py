@@ -474,6 +474,8 @@ class PushbroomModel:
         _ = self.table  # built once, before the threads share it
         self._near_reference()
         jit = self._kernels()
+        if jit is not None:  # their inputs too
+            _ = self.table.packed, self._compiled_reference()
 
         def kernel(sl, work):
             if jit is not None:
@@ -623,6 +625,9 @@ class PushbroomModel:
         _ = self.initial_projection
         self._near_reference()
         jit = self._kernels()
+        if jit is not None:  # their inputs too
+            _ = self.table.packed, self._compiled_reference()
+            _ = self.initial_projection.compiled_params()
 
         def kernel(sl, work):
             args = (lo_[sl], la_[sl], hh[sl], row[sl], col[sl], status[sl])
