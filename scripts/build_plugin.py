@@ -9,9 +9,10 @@ everything without pip.
 
 What goes in: only files that git tracks (``git ls-files``) under ``pushbroom_qgis/`` and
 ``pbsensor/``, never untracked or ignored files (a stray ``credentials.json``, build
-leftovers, caches), minus :data:`EXCLUDE_SUFFIXES` and the core's command line
-(:data:`CORE_EXCLUDE`: ``pbsensor/cli`` needs click, which QGIS's Python lacks, and the
-plugin never uses it).  The archive is reproducible (sorted entries, fixed timestamps)
+leftovers, caches), minus :data:`EXCLUDE_SUFFIXES` and :data:`CORE_EXCLUDE`: the core's
+command line (``pbsensor/cli`` needs click, which QGIS's Python lacks, and the plugin
+never uses it) and its numba kernels (QGIS's Python has no numba: the core takes its
+numpy path).  The archive is reproducible (sorted entries, fixed timestamps)
 and passes the rules of plugins.qgis.org's validator (tests/qgis/test_validator.py).
 
 Metadata: ``metadata.txt`` as committed, with ``--set KEY=VALUE`` overriding fields
@@ -69,8 +70,10 @@ REQUIRED = (
 )
 EXCLUDE_SUFFIXES = (".pyc", ".pyo", ".orig", ".rej", ".swp", "~")
 #: Paths of the core (relative to ``pbsensor/``) left out of the zip: the command line
-#: (click) and its ``python -m pbsensor`` entry point.
-CORE_EXCLUDE = ("cli", "__main__.py")
+#: (click), its ``python -m pbsensor`` entry point, and the numba kernels (QGIS's Python
+#: has no numba; without the module the core takes its numpy path, as it does without
+#: numba).
+CORE_EXCLUDE = ("cli", "__main__.py", "sensor/_kernels_numba.py")
 #: metadata values that are not a real, published contact/location: ``--release``
 #: refuses them (a substring match, case-insensitive)
 PLACEHOLDERS = {
@@ -243,7 +246,7 @@ def entries(root: Path = ROOT, overrides: dict | None = None) -> list:
             if sub.split("/")[0] == VENDOR and sub.count("/") > 1:
                 continue  # the core goes there from pbsensor/ below, never a stale copy
             out[rel] = (root / rel).read_bytes()
-        elif top == CORE and sub.split("/")[0] not in CORE_EXCLUDE:
+        elif top == CORE and not any(sub == e or sub.startswith(e + "/") for e in CORE_EXCLUDE):
             out[f"{PLUGIN}/{VENDOR}/{CORE}/{sub}"] = (root / rel).read_bytes()
     out[f"{PLUGIN}/metadata.txt"] = text.encode("utf-8")
     lic = root / "LICENSE"

@@ -27,7 +27,7 @@ ENTRIES = [
 def test_vendored_core_is_the_checkouts_core(plugin_zip):
     # the pbsensor core vendored under pushbroom_qgis/_vendor/: every tracked file of
     # every subpackage (git's list, not a hand list), py.typed included, except the
-    # command line (click)
+    # command line (click) and the numba kernels (QGIS has no numba)
     names = zipfile.ZipFile(plugin_zip).namelist()
     prefix = f"{PLUGIN}/_vendor/"
     vendored = {n[len(prefix) :] for n in names if n.startswith(prefix) and not n.endswith("/")}
@@ -36,6 +36,7 @@ def test_vendored_core_is_the_checkouts_core(plugin_zip):
     ).stdout.split()
     core = {p for p in tracked if (ROOT / p).is_file()}
     cli = {p for p in core if p.startswith("pbsensor/cli/") or p == "pbsensor/__main__.py"}
+    cli.add("pbsensor/sensor/_kernels_numba.py")
     assert "pbsensor/cli/main.py" in cli and "pbsensor/py.typed" in core
     assert vendored == (core - cli) | {"__init__.py"}
     assert not any(n.startswith(f"{PLUGIN}/ext/") for n in names)
