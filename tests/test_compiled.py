@@ -155,3 +155,58 @@ def test_turned_off_and_not_for_other_earths(monkeypatch):
     assert DEMO.model._kernels() is not None
     wgs = DEMO.model.replace(earth=pbsensor.WGS84Earth())
     assert wgs._kernels() is None  # the numpy path: its intersection is not compiled
+
+
+# -- real products (ProductModel on WGS 84): localize ---------------------------------
+
+PRODUCTS = [
+    "worldview/wv_test1.xml",
+    "worldview/wv_mvp_2.xml",
+    "dimap_v2/SPOT6.XML",
+    "dimap_v1/spot_example1.xml",
+]
+
+
+def _product(path):
+    from _shared import SHARED
+
+    f = SHARED / "data/real_metadata" / path
+    if not f.exists():
+        pytest.skip(f"fixture {f} not found")
+    return pbsensor.read_product(f).model
+
+
+@pytest.mark.parametrize("path", PRODUCTS)
+def test_product_localize_matches_the_numpy_path(monkeypatch, path):
+    """Over the image (and the field's box: the fast path) and beyond it (the general
+    code), with invalid inputs, a height the closed-form step does not cover (20 km:
+    the general code) and every chunk on two threads."""
+    m = _product(path)
+    rng = np.random.default_rng(7)
+    n = 150_000
+    r = rng.uniform(-0.04 * m.n_rows, 1.04 * m.n_rows, n)
+    c = rng.uniform(-0.04 * m.n_cols, 1.04 * m.n_cols, n)
+    h = rng.uniform(-500.0, 3000.0, n)
+    r[:2] = [np.nan, 1e9]
+    h[2:5] = [20000.0, 0.0, np.inf]
+    a, b = both(monkeypatch, lambda: m.localize(r, c, h, return_status=True, workers=2))
+    _same(a, b, 1e-12)  # deg
+    st = a[2]
+    assert (st == 0).mean() > 0.9 and st[2] == 0 and st[3] == 0
+    assert st[0] == st[4] == Status.INVALID_INPUT and st[1] == Status.OUT_OF_RANGE
+    inside = (r >= 0) & (r <= m.n_rows - 1) & (c >= 0) & (c <= m.n_cols - 1)
+    r2, c2 = m.project(a[0][inside], a[1][inside], h[inside])
+    assert np.nanmax(np.hypot(r2 - r[inside], c2 - c[inside])) < 1e-6
+
+
+def test_product_localize_one_height_and_threads():
+    m = _product("worldview/wv_test1.xml")
+    assert m._kernels() is not None
+    rng = np.random.default_rng(8)
+    n = 200_000
+    r = rng.uniform(0, m.n_rows - 1, n)
+    c = rng.uniform(0, m.n_cols - 1, n)
+    one = m.localize(r, c, 150.0, workers=1)
+    two = m.localize(r, c, np.full(n, 150.0), workers=2)
+    np.testing.assert_array_equal(one[0], two[0])
+    np.testing.assert_array_equal(one[1], two[1])

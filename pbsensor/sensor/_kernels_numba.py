@@ -37,6 +37,32 @@ _OUT = _t.Array(_t.float64, 1, "C")
 _ST = _t.Array(_t.int8, 1, "C")
 _F, _I = _t.float64, _t.int64
 _LOCALIZE = _I(_IN1, _IN1, _IN1, _IN2, _F, _F, _I, _F, _F, _F, _IN1, _OUT, _OUT, _ST)
+_IN1I = _t.Array(_t.intp, 1, "C", readonly=True)
+_LOCALIZE_WGS84 = _I(
+    _IN1,
+    _IN1,
+    _IN1,
+    _IN1,
+    _IN1,
+    _IN2,
+    _t.boolean,
+    _F,
+    _F,
+    _I,
+    _IN1I,
+    _F,
+    _IN1,
+    _IN1,
+    _t.boolean,
+    _t.boolean,
+    _F,
+    _F,
+    _F,
+    _IN1,
+    _OUT,
+    _OUT,
+    _ST,
+)
 _PROJECT = _I(
     _IN1, _IN1, _IN1, _IN2, _F, _F, _I, _F, _F, _IN3, _IN1, _IN1, _F, _F, _F, _I, _OUT, _OUT, _ST
 )
@@ -390,4 +416,195 @@ def project_sphere(
             row_out[k] = row
             col_out[k] = vy / vz / tan_pp + pp_col
             st[k] = code
+    return n_fb
+
+
+# -- ProductModel on WGS 84 (pbsensor/sensor/product_model.py) ----------------------
+S_P, E0_P, EY_P, EX_P = 0, 3, 6, 9  # the columns of the selection (see _atp)
+ONE_STEP_H_M = 12.5e3  # WGS84Earth.intersect's closed-form height step (wgs84.py)
+SECOND_ORDER_MAX_M = 1e-7  # and the largest second-order term it trusts
+ONE_FIXED_POINT_H_M = 1.2e5  # surface_lonlat_deg's one step
+
+
+@jit
+def _atp(T, c, i, f):
+    """Column ``c`` of a cell-major selection of the product row table: per cell the
+    C0 of its 12 columns (S, the boresight E0, e_across, e_along), then C1, C2."""
+    o = T[i, 24 + c] * f
+    o += T[i, 12 + c]
+    o *= f
+    return o + T[i, c]
+
+
+@numba.njit(_LOCALIZE_WGS84, nogil=True, cache=True, error_model="numpy", boundscheck=False)
+def localize_wgs84(
+    r,
+    h,
+    hr,
+    A,
+    B,
+    T,
+    uniform,
+    lo,
+    inv_step,
+    n_cells,
+    lut,
+    ustep,
+    edges,
+    inv_size,
+    use_a,
+    raised,
+    a_m,
+    b_m,
+    e2,
+    ref,
+    lon,
+    lat,
+    st,
+):
+    """:meth:`ProductModel._localize_fast` after the camera: rows, the per-point chart
+    ratios ``A`` (along; only if ``use_a``) and ``B`` (across), heights ``h`` ->
+    lon_deg, lat_deg, status; returns the number of FALLBACK points.
+
+    The ray ``S + u d``, ``d = E0 + A e_along + B e_across`` (``T``: the row table's
+    S, E0 — the boresight or the boresight with the camera's constant ratios — e_across
+    and e_along, cell by cell),
+    meets the ellipsoid raised by ``hr`` (``raised``: the correction field's height
+    offset added, that quadric alone) or by ``h`` and then takes WGS84Earth.intersect's
+    closed-form height step with its second-order term; rays it does not trust
+    (grazing, |h| > 12.5 km) and rows outside the table are FALLBACK.  Longitude and
+    latitude by surface_lonlat_deg's relation ``tan(lat) = Z (N + h) / (U (N (1 - e^2)
+    + h))``, the angles by the near series (``ref`` as for :func:`localize_sphere`)."""
+    n_fb = 0
+    near = ref[6] > 0.0
+    c0, s0, c1, s1 = ref[2], ref[3], ref[4], ref[5]
+    nlut = lut.size
+    k2 = -2.0 * (a_m - b_m) ** 2
+    step_on = 0.0 if raised else 1.0
+    lon0, lat0 = ref[0], ref[1]
+    w = np.empty((13, BLOCK))
+    n = r.size
+    for b0 in range(0, n, BLOCK):
+        m = min(BLOCK, n - b0)
+        for q in range(m):  # the cell and the ray S + t d, point by point
+            k = b0 + q
+            rk = r[k]
+            code = OK
+            i, f = 0, 0.0
+            if uniform:
+                u = (rk - lo) * inv_step
+                fi = math.floor(u)
+                if fi >= 0.0 and fi < n_cells:
+                    i = int(fi)
+                    f = u - fi
+                else:
+                    code = FB
+            else:
+                fj = math.floor((rk - lo) / ustep)
+                if fj >= 0.0 and fj < nlut:
+                    i = lut[int(fj)]
+                    if i + 1 < edges.size and rk >= edges[i + 1]:
+                        i += 1
+                    if i < n_cells:
+                        f = (rk - edges[i]) * inv_size[i]
+                    else:
+                        i = 0
+                        code = FB
+                else:
+                    code = FB
+            if not raised and not abs(h[k]) <= ONE_STEP_H_M:
+                code = FB
+            st[k] = code
+            bk = B[k]
+            dx = _atp(T, E0_P, i, f)
+            dy = _atp(T, E0_P + 1, i, f)
+            dz = _atp(T, E0_P + 2, i, f)
+            if use_a:
+                ak = A[k]
+                dx += ak * _atp(T, EX_P, i, f)
+                dy += ak * _atp(T, EX_P + 1, i, f)
+                dz += ak * _atp(T, EX_P + 2, i, f)
+            w[0, q] = _atp(T, S_P, i, f)
+            w[1, q] = _atp(T, S_P + 1, i, f)
+            w[2, q] = _atp(T, S_P + 2, i, f)
+            w[3, q] = dx + bk * _atp(T, EY_P, i, f)
+            w[4, q] = dy + bk * _atp(T, EY_P + 1, i, f)
+            w[5, q] = dz + bk * _atp(T, EY_P + 2, i, f)
+            w[11, q] = h[k]
+            w[12, q] = hr[k]  # (h itself when not raised)
+        for q in range(m):  # the geometry, no branch, in w alone: vectorized
+            hk = w[11, q]
+            hq = w[12, q]
+            Sx, Sy, Sz = w[0, q], w[1, q], w[2, q]
+            dx, dy, dz = w[3, q], w[4, q], w[5, q]
+            # the ellipsoid (a + hq, b + hq) made the unit sphere
+            ia = 1.0 / (a_m + hq)
+            ib = 1.0 / (b_m + hq)
+            px, py, pz = Sx * ia, Sy * ia, Sz * ib
+            qx, qy, qz = dx * ia, dy * ia, dz * ib
+            qa = qx * qx + qy * qy + qz * qz
+            qb = px * qx + py * qy + pz * qz
+            qc = px * px + py * py + pz * pz - 1.0
+            disc = qb * qb - qa * qc
+            t = qc / (math.sqrt(disc) - qb)  # the near root
+            # onto the surface at geodetic height h (not raised; 0 at h = 0): one
+            # Newton step -delta / (n.d) with its second-order term
+            # (WGS84Earth._height_step_near)
+            hs = hk * step_on
+            wz = qz * t + pz
+            g2 = ia * ia + wz * wz * (ib * ib - ia * ia)
+            s2 = wz * wz * ib * ib / g2
+            nd = (qb + t * qa) / math.sqrt(g2)
+            P = a_m * math.sqrt(1.0 - e2 * s2)
+            Q = a_m + (b_m - a_m) * s2
+            den = (Q + P) * (P + hs * Q / P + hs + P)
+            step = -((1.0 - s2) * s2 * (k2 * hs) / den) / nd
+            d2 = dx * dx + dy * dy + dz * dz
+            curv = (d2 - nd * nd) / (P + hs) / nd * step * step * 0.5
+            t += step - curv
+            X = Sx + dx * t
+            Y = Sy + dy * t
+            Z = Sz + dz * t
+            U = math.sqrt(X * X + Y * Y)
+            rr = (hk + a_m) / (hk + b_m)
+            t0 = Z * rr * rr  # tan(phi0) U
+            t0 *= t0
+            N = a_m / math.sqrt(1.0 - e2 * (t0 / (U * U + t0)))
+            num = Z * (N + hk)
+            dn = U * (N * (1.0 - e2) + hk)
+            u1 = X * c0 + Y * s0
+            v1 = Y * c0 - X * s0
+            u2 = dn * c1 + num * s1
+            v2 = num * c1 - dn * s1
+            w[5, q] = lon0 + _atan_small(v1 / u1) * DEG
+            w[10, q] = lat0 + _atan_small(v2 / u2) * DEG
+            inside = (u1 > 0.0) & (abs(v1) <= NEAR * u1) & (u2 > 0.0) & (abs(v2) <= NEAR * u2)
+            w[0, q], w[1, q], w[2, q] = X, Y, Z
+            w[6, q] = disc
+            w[7, q] = t
+            w[8, q] = abs(curv) * math.sqrt(d2)
+            w[9, q] = 1.0 if inside else 0.0
+            w[3, q], w[4, q] = num, dn
+        for q in range(m):  # statuses, NaN for the failures, atan2 off the series
+            k = b0 + q
+            code = st[k]
+            if code == OK:
+                if not w[6, q] >= 0.0:
+                    code = MISSED
+                elif not w[8, q] <= SECOND_ORDER_MAX_M:
+                    code = FB  # grazing (or NaN): the iterative refinement
+                elif not w[7, q] > 0.0:
+                    code = BEHIND
+                st[k] = code
+            if code == FB:
+                n_fb += 1
+            elif code != OK:
+                lon[k] = np.nan
+                lat[k] = np.nan
+            elif near and w[9, q] > 0.0:
+                lon[k] = w[5, q]
+                lat[k] = w[10, q]
+            else:
+                lon[k] = math.atan2(w[1, q], w[0, q]) * DEG
+                lat[k] = math.atan2(w[3, q], w[4, q]) * DEG
     return n_fb

@@ -86,6 +86,7 @@ from ..enums import Status
 from ..geodesy.lon import lon_offset_deg_into, wrap_lon_deg
 from ..geodesy.wgs84 import WGS84Earth
 from ..platforms.ephemeris import StateVectorEphemeris
+from ._compiled import FALLBACK, kernels
 from .corrections import (
     CorrectionField,
     RayCorrections,
@@ -863,6 +864,11 @@ class ProductModel:
             _ = self.pixel_angle_rad
             self._t_slope()
         self._near_reference()
+        if self._kernels() is not None:  # the compiled kernels' inputs
+            cam = self.camera
+            general = not (isinstance(cam, DetectorArrayCamera) or cam.along_is_constant)
+            self._packed_table(_EZ[0] if general and field_ is None else _EZT[0])
+            self._compiled_reference()
         if project:
             _ = self.initial_projection
             self._valid_cells()
@@ -945,6 +951,11 @@ class ProductModel:
             if not (h0 <= hmin and hmax <= h1):
                 return False
         near = self._near_reference()
+        jit = self._kernels()
+        if jit is not None and near is not None:
+            return self._localize_compiled(
+                jit, r, c, h, lon_out, lat_out, st_out, field_, buffers, ext
+            )
         tab = self.table
         if tab.uniform:
             # (r - lo) / step is monotone in r: the extremes' cells bound every cell
@@ -1054,6 +1065,142 @@ class ProductModel:
         return self._localize_finish(
             r, hk, near, S, D, lon_out, lat_out, st_out, F, ext, hr, field_
         )
+
+    def _kernels(self):
+        """The compiled kernels (:mod:`pbsensor.sensor._compiled`) when they apply (numba
+        installed and not turned off, WGS 84), else None."""
+        if type(self.earth) is not WGS84Earth:
+            return None
+        return kernels()
+
+    def _packed_table(self, e0):
+        """The row table's S, ``e0`` (the boresight column, ``_EZ`` or ``_EZT``),
+        e_across and e_along cell by cell, ``(n_cells, 36)`` (C0 of the 12 columns,
+        then C1, C2: a cell's values on 5 cache lines, for the compiled kernels'
+        point-by-point gathers), and the table's locator arrays.  Cached."""
+        key = ("packed", e0)
+        got = self._cache.get(key)
+        if got is None:
+            tab = self.table
+            cols = _S + (e0, e0 + 1, e0 + 2) + _EY + _EX
+            T = np.ascontiguousarray(tab.T[[k * _NCOL + c for k in range(3) for c in cols]].T)
+            if tab.uniform:
+                loc = (True, tab.lo, tab.inv_step, np.zeros(1, dtype=np.intp), 1.0)
+                edges, inv_size = np.zeros(1), np.zeros(1)
+            else:
+                lut = np.ascontiguousarray(tab.lut, dtype=np.intp)
+                loc = (False, tab.lo, 1.0, lut, tab.ustep)
+                edges, inv_size = np.ascontiguousarray(tab.edges), tab.inv_size
+            got = (T, loc, edges, np.ascontiguousarray(inv_size))
+            self._cache[key] = got
+        return got
+
+    def _compiled_reference(self):
+        """The near reference for the compiled kernels (as
+        :meth:`PushbroomModel._compiled_reference`).  Cached with it."""
+        near = self._cache.get("near")
+        got = self._cache.get("compiled_ref")
+        if got is None or got[0] != near:
+            ref = np.zeros(7)
+            if near is not None:
+                lo0, la0 = np.radians(near[0]), np.radians(near[1])
+                ref[:] = (near[0], near[1], np.cos(lo0), np.sin(lo0), np.cos(la0), np.sin(la0), 1)
+            got = (near, ref)
+            self._cache["compiled_ref"] = got
+        return got[1]
+
+    def _localize_compiled(self, jit, r, c, h, lon_out, lat_out, st_out, field_, buffers, ext):
+        """:meth:`_localize_fast` with the gathers, the intersection and the angles in
+        the compiled kernel (:func:`~pbsensor.sensor._kernels_numba.localize_wgs84`):
+        here only the camera's ratios and the field's offsets, the same as there; the
+        points the kernel leaves (rows outside the table, rays it does not trust) take
+        the general code.  True."""
+        n = r.size
+        rmin, rmax, _, _, hmin, hmax = (float(v) for v in ext)
+        hk = hmin if hmin == hmax else h  # one height: a scalar for the field
+        F = buffers.floats(3, n)
+        A, B, tmp = F[0], F[1], F[2]
+        hr = None
+        if field_ is not None and field_.has_height:
+            hr = buffers.named("raised", 1, n)[0]
+        cam = self.camera
+        use_a, e0 = False, _EZT[0]
+        if isinstance(cam, DetectorArrayCamera):
+            b1 = cam._ab[2]
+            if field_ is not None:
+                field_.evaluate_into(
+                    r,
+                    c,
+                    hk,
+                    A,
+                    B,
+                    lambda k, m: buffers.named("field", k, m),
+                    h_range=(hmin, hmax),
+                    lin_b=(0.0, b1),
+                    out_h=hr,
+                )
+                use_a = True
+            else:
+                np.multiply(c, b1, out=B)
+        elif field_ is None and cam.along_is_constant:
+            self._ratios_into(c, tmp, B)
+        elif field_ is not None:
+            field_.evaluate_into(
+                r,
+                c,
+                hk,
+                A,
+                B,
+                lambda k, m: buffers.named("field", k, m),
+                h_range=(hmin, hmax),
+                out_h=hr,
+            )
+            a, b = tmp, buffers.named("ratio_b", 1, n)[0]
+            self._ratios_into(c, a, b)
+            a -= self._ratio_offsets()[0]
+            A += a
+            B += b
+            use_a = True
+        else:
+            self._ratios_into(c, A, B)
+            use_a, e0 = True, _EZ[0]
+        if hr is not None:
+            hr += hk
+        T, (uniform, lo, inv_step, lut, ustep), edges, inv_size = self._packed_table(e0)
+        earth = cast(WGS84Earth, self.earth)
+        st = np.zeros(n, dtype=np.int8)
+        n_fb = jit.localize_wgs84(
+            r,
+            h,
+            h if hr is None else hr,
+            A,
+            B,
+            T,
+            uniform,
+            lo,
+            inv_step,
+            self.table.n_cells,
+            lut,
+            ustep,
+            edges,
+            inv_size,
+            use_a,
+            hr is not None,
+            earth.semi_major_axis_m,
+            earth.semi_minor_axis_m,
+            earth.e2,
+            self._compiled_reference(),
+            lon_out,
+            lat_out,
+            st,
+        )
+        if n_fb:  # the general code for those
+            k = np.flatnonzero(st == FALLBACK)
+            lo_k, la_k, st_k = np.empty(k.size), np.empty(k.size), np.zeros(k.size, np.int8)
+            self._localize_chunk(r[k], c[k], h[k], lo_k, la_k, st_k)
+            lon_out[k], lat_out[k], st[k] = lo_k, la_k, st_k
+        self._localize_status(r, rmin, rmax, st, lon_out, lat_out, st_out)
+        return True
 
     def _localize_finish(
         self, r, hk, near, S, D, lon_out, lat_out, st_out, F, ext, hr=None, field_=None
