@@ -10,7 +10,6 @@ import pytest
 
 import pbsensor
 
-
 #: modules that exist only with an optional dependency (none has examples)
 _NEEDS = {"pbsensor.sensor._kernels_numba": "numba"}
 
