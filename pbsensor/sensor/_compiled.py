@@ -31,7 +31,9 @@ import threading
 import warnings
 from typing import Any, Optional
 
-__all__ = ["ENV_VAR", "FALLBACK", "kernels"]
+import numpy as np
+
+__all__ = ["ENV_VAR", "FALLBACK", "kernels", "reference_array"]
 
 #: The environment variable that turns the compiled kernels off (``0``).
 ENV_VAR = "PBSENSOR_JIT"
@@ -59,6 +61,24 @@ def kernels() -> Optional[Any]:
             if "k" not in _built:
                 _built["k"] = _build()
     return _built["k"]
+
+
+def reference_array(cache: dict) -> Any:
+    """The near reference of a model (``cache["near"]``: (lon0_deg, lat0_deg) or None,
+    :func:`pbsensor.sensor.model.near_reference`) as the kernels take it:
+    ``(lon0_deg, lat0_deg, cos lon0, sin lon0, cos lat0, sin lat0, 1)``, zeros when
+    there is none (also while ``near_reference`` localizes the centre itself).  Cached
+    in ``cache`` with the reference it was made from."""
+    near = cache.get("near")
+    got = cache.get("compiled_ref")
+    if got is None or got[0] != near:
+        ref = np.zeros(7)
+        if near is not None:
+            lo0, la0 = np.radians(near[0]), np.radians(near[1])
+            ref[:] = (near[0], near[1], np.cos(lo0), np.sin(lo0), np.cos(la0), np.sin(la0), 1)
+        got = (near, ref)
+        cache["compiled_ref"] = got
+    return got[1]
 
 
 def _build() -> Optional[Any]:

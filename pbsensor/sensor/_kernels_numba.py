@@ -97,31 +97,6 @@ def _sin_cos_small(d):
 
 
 @jit
-def _angle(y, x, a0_deg, c0, s0, near):
-    """atan2(y, x) in degrees: from the reference angle ``a0_deg`` (cosine ``c0``,
-    sine ``s0``) by the series when the point is within NEAR of it, else directly."""
-    if near:
-        u = x * c0 + y * s0
-        v = y * c0 - x * s0
-        if u > 0.0 and abs(v) <= NEAR * u:
-            return a0_deg + _atan_small(v / u) * DEG
-    return math.atan2(y, x) * DEG
-
-
-@jit
-def _sin_cos_deg(a_deg, a0_deg, c0, s0, near):
-    """(sin, cos) of ``a_deg``: by angle addition from the reference and the series
-    when within NEAR of it, else directly."""
-    if near:
-        d = (a_deg - a0_deg) * RAD
-        if abs(d) <= NEAR:
-            sd, cd = _sin_cos_small(d)
-            return s0 * cd + c0 * sd, c0 * cd - s0 * sd
-    a = a_deg * RAD
-    return math.sin(a), math.cos(a)
-
-
-@jit
 def _cell(row, lo, inv_step, n_cells):
     """(cell, fraction), cell -1 outside the table (or NaN)."""
     u = (row - lo) * inv_step
@@ -228,36 +203,17 @@ def localize_sphere(r, c, h, T, lo, inv_step, n_cells, pp_col, tan_pp, radius, r
 
 @jit
 def _horner(K, x, y, z, D):
-    """``sum K[i, j, m] x^i y^j z^m`` by nested Horner (zero-padded ``K``); the
-    loop bounds are literals for the usual degrees, so the compiler unrolls them."""
+    """``sum K[i, j, m] x^i y^j z^m`` by nested Horner (zero-padded ``K``); called
+    with a literal ``D`` (see :func:`project_sphere`), so the compiler unrolls it."""
     out = 0.0
-    if D == 2:
-        for i in range(2, -1, -1):
-            acc = 0.0
-            for j in range(2, -1, -1):
-                rz = 0.0
-                for m in range(2, -1, -1):
-                    rz = rz * z + K[i, j, m]
-                acc = acc * y + rz
-            out = out * x + acc
-    elif D == 3:
-        for i in range(3, -1, -1):
-            acc = 0.0
-            for j in range(3, -1, -1):
-                rz = 0.0
-                for m in range(3, -1, -1):
-                    rz = rz * z + K[i, j, m]
-                acc = acc * y + rz
-            out = out * x + acc
-    else:
-        for i in range(D, -1, -1):
-            acc = 0.0
-            for j in range(D, -1, -1):
-                rz = 0.0
-                for m in range(D, -1, -1):
-                    rz = rz * z + K[i, j, m]
-                acc = acc * y + rz
-            out = out * x + acc
+    for i in range(D, -1, -1):
+        acc = 0.0
+        for j in range(D, -1, -1):
+            rz = 0.0
+            for m in range(D, -1, -1):
+                rz = rz * z + K[i, j, m]
+            acc = acc * y + rz
+        out = out * x + acc
     return out
 
 
@@ -423,7 +379,6 @@ def project_sphere(
 S_P, E0_P, EY_P, EX_P = 0, 3, 6, 9  # the columns of the selection (see _atp)
 ONE_STEP_H_M = 12.5e3  # WGS84Earth.intersect's closed-form height step (wgs84.py)
 SECOND_ORDER_MAX_M = 1e-7  # and the largest second-order term it trusts
-ONE_FIXED_POINT_H_M = 1.2e5  # surface_lonlat_deg's one step
 
 
 @jit
@@ -468,13 +423,15 @@ def localize_wgs84(
 
     The ray ``S + u d``, ``d = E0 + A e_along + B e_across`` (``T``: the row table's
     S, E0 — the boresight or the boresight with the camera's constant ratios — e_across
-    and e_along, cell by cell),
-    meets the ellipsoid raised by ``hr`` (``raised``: the correction field's height
-    offset added, that quadric alone) or by ``h`` and then takes WGS84Earth.intersect's
-    closed-form height step with its second-order term; rays it does not trust
-    (grazing, |h| > 12.5 km) and rows outside the table are FALLBACK.  Longitude and
-    latitude by surface_lonlat_deg's relation ``tan(lat) = Z (N + h) / (U (N (1 - e^2)
-    + h))``, the angles by the near series (``ref`` as for :func:`localize_sphere`)."""
+    and e_along, cell by cell) meets the ellipsoid raised by ``hr`` (``raised``: the
+    correction field's height offset added, that quadric alone; the caller's points
+    lie in the field's box, -1 to 10 km) or by ``h`` and then takes
+    WGS84Earth.intersect's closed-form height step with its second-order term; rays it
+    does not trust (grazing, |h| > 12.5 km) and rows outside the table are FALLBACK.
+    Longitude and latitude by surface_lonlat_deg's relation ``tan(lat) = Z (N + h) /
+    (U (N (1 - e^2) + h))`` (exact to < 1e-14 rad up to 120 km), the angles by the near
+    series (``ref`` as for :func:`localize_sphere`).  Blocks of BLOCK points in three
+    passes as there: gathers, the geometry without a branch (vectorized), statuses."""
     n_fb = 0
     near = ref[6] > 0.0
     c0, s0, c1, s1 = ref[2], ref[3], ref[4], ref[5]

@@ -26,7 +26,7 @@ from .._parallel import run_chunks
 from ..enums import Status
 from ..geodesy.lon import lon_offset_deg_into, wrap_lon_deg
 from ..geodesy.sphere import SphericalEarth
-from ._compiled import FALLBACK, kernels
+from ._compiled import FALLBACK, kernels, reference_array
 from .instrument import Instrument
 from .protocols import AttitudeModel, EarthModel, Platform
 from .terrain import localize_dem_option
@@ -688,19 +688,9 @@ class PushbroomModel:
             row_out[fb], col_out[fb], st_out[fb] = sub[0], sub[1], st
 
     def _compiled_reference(self):
-        """The near reference for the compiled kernels: ``(lon0_deg, lat0_deg, cos
-        lon0, sin lon0, cos lat0, sin lat0, 1)``, zeros when there is none (also while
-        :func:`near_reference` localizes the centre itself).  Cached with it."""
-        near = self._cache.get("near")
-        got = self._cache.get("compiled_ref")
-        if got is None or got[0] != near:
-            ref = np.zeros(7)
-            if near is not None:
-                lo0, la0 = np.radians(near[0]), np.radians(near[1])
-                ref[:] = (near[0], near[1], np.cos(lo0), np.sin(lo0), np.cos(la0), np.sin(la0), 1)
-            got = (near, ref)
-            self._cache["compiled_ref"] = got
-        return got[1]
+        """The near reference for the compiled kernels
+        (:func:`~pbsensor.sensor._compiled.reference_array`)."""
+        return reference_array(self._cache)
 
     def _project_tail(self, row, col, st):
         """The end of :meth:`_project_chunk` for the compiled kernel's points: rows

@@ -86,7 +86,7 @@ from ..enums import Status
 from ..geodesy.lon import lon_offset_deg_into, wrap_lon_deg
 from ..geodesy.wgs84 import WGS84Earth
 from ..platforms.ephemeris import StateVectorEphemeris
-from ._compiled import FALLBACK, kernels
+from ._compiled import FALLBACK, kernels, reference_array
 from .corrections import (
     CorrectionField,
     RayCorrections,
@@ -996,17 +996,7 @@ class ProductModel:
             b1 = self.camera._ab[2]
             if field_ is not None:
                 # db + b1 col, the camera's term as one of the field's
-                field_.evaluate_into(
-                    r,
-                    c,
-                    hk,
-                    A,
-                    B,
-                    lambda k, m: buffers.named("field", k, m),
-                    h_range=(hmin, hmax),
-                    lin_b=(0.0, b1),
-                    out_h=hr,
-                )
+                self._field_into(field_, r, c, hk, A, B, buffers, (hmin, hmax), hr, lin_b=(0.0, b1))
                 Tm = self.table.T
                 for k in range(3):
                     np.take(Tm[_NCOL + _EX[k]], ii, out=EX[k], mode="wrap")
@@ -1039,16 +1029,7 @@ class ProductModel:
             ii, f, _S + _EX + _EY + (_EZ if field_ is None else _EZT), list(F[2:14]), tmp
         )
         if field_ is not None:
-            field_.evaluate_into(
-                r,
-                c,
-                hk,
-                A,
-                B,
-                lambda k, m: buffers.named("field", k, m),
-                h_range=(hmin, hmax),
-                out_h=hr,
-            )
+            self._field_into(field_, r, c, hk, A, B, buffers, (hmin, hmax), hr)
             # (T_a, T_b)(row) and the camera's constant a0 are in the boresight column
             a, b = F[0], F[1]  # the fractions are no longer needed
             self._ratios_into(c, a, b)
@@ -1096,18 +1077,9 @@ class ProductModel:
         return got
 
     def _compiled_reference(self):
-        """The near reference for the compiled kernels (as
-        :meth:`PushbroomModel._compiled_reference`).  Cached with it."""
-        near = self._cache.get("near")
-        got = self._cache.get("compiled_ref")
-        if got is None or got[0] != near:
-            ref = np.zeros(7)
-            if near is not None:
-                lo0, la0 = np.radians(near[0]), np.radians(near[1])
-                ref[:] = (near[0], near[1], np.cos(lo0), np.sin(lo0), np.cos(la0), np.sin(la0), 1)
-            got = (near, ref)
-            self._cache["compiled_ref"] = got
-        return got[1]
+        """The near reference for the compiled kernels
+        (:func:`~pbsensor.sensor._compiled.reference_array`)."""
+        return reference_array(self._cache)
 
     def _localize_compiled(self, jit, r, c, h, lon_out, lat_out, st_out, field_, buffers, ext):
         """:meth:`_localize_fast` with the gathers, the intersection and the angles in
@@ -1128,33 +1100,14 @@ class ProductModel:
         if isinstance(cam, DetectorArrayCamera):
             b1 = cam._ab[2]
             if field_ is not None:
-                field_.evaluate_into(
-                    r,
-                    c,
-                    hk,
-                    A,
-                    B,
-                    lambda k, m: buffers.named("field", k, m),
-                    h_range=(hmin, hmax),
-                    lin_b=(0.0, b1),
-                    out_h=hr,
-                )
+                self._field_into(field_, r, c, hk, A, B, buffers, (hmin, hmax), hr, lin_b=(0.0, b1))
                 use_a = True
             else:
                 np.multiply(c, b1, out=B)
         elif field_ is None and cam.along_is_constant:
             self._ratios_into(c, tmp, B)
         elif field_ is not None:
-            field_.evaluate_into(
-                r,
-                c,
-                hk,
-                A,
-                B,
-                lambda k, m: buffers.named("field", k, m),
-                h_range=(hmin, hmax),
-                out_h=hr,
-            )
+            self._field_into(field_, r, c, hk, A, B, buffers, (hmin, hmax), hr)
             a, b = tmp, buffers.named("ratio_b", 1, n)[0]
             self._ratios_into(c, a, b)
             a -= self._ratio_offsets()[0]
@@ -1201,6 +1154,22 @@ class ProductModel:
             lon_out[k], lat_out[k], st[k] = lo_k, la_k, st_k
         self._localize_status(r, rmin, rmax, st, lon_out, lat_out, st_out)
         return True
+
+    @staticmethod
+    def _field_into(field_, r, c, hk, A, B, buffers, h_range, hr, lin_b=None):
+        """The field's ratio offsets at (r, c, hk) into ``A``, ``B`` (and its height
+        offset into ``hr``, if not None), in the thread's named scratch rows."""
+        field_.evaluate_into(
+            r,
+            c,
+            hk,
+            A,
+            B,
+            lambda k, m: buffers.named("field", k, m),
+            h_range=h_range,
+            lin_b=lin_b,
+            out_h=hr,
+        )
 
     def _localize_finish(
         self, r, hk, near, S, D, lon_out, lat_out, st_out, F, ext, hr=None, field_=None
