@@ -210,3 +210,21 @@ def test_product_localize_one_height_and_threads():
     two = m.localize(r, c, np.full(n, 150.0), workers=2)
     np.testing.assert_array_equal(one[0], two[0])
     np.testing.assert_array_equal(one[1], two[1])
+
+
+def test_without_a_near_reference_the_direct_functions(monkeypatch):
+    """No near reference (an Earth model without one, or a scene on the
+    antimeridian): the kernels take atan2, sin and cos, still as the numpy path."""
+    m = DEMO.model.replace()  # a fresh cache
+    m._near_reference()
+    m._cache["near"] = None  # what both paths then see
+    r, c, h = _hostile_points(50_000, seed=9)
+    a, b = both(monkeypatch, lambda: m.localize(r, c, h, return_status=True))
+    _same(a, b, 1e-12)
+    ok = a[2] == 0
+    p, q = both(monkeypatch, lambda: m.project(a[0][ok], a[1][ok], h[ok], return_status=True))
+    _same(p, q, 1e-7)
+    assert np.nanmax(np.hypot(p[0] - r[ok], p[1] - c[ok])) < 1e-6
+    assert m._compiled_reference()[6] == 0.0
+    for lon0, flag in ((174.0, 1.0), (175.0, 0.0), (-179.9, 0.0), (10.0, 1.0)):
+        assert _compiled.reference_array({"near": (lon0, 45.0)})[6] == flag

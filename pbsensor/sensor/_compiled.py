@@ -67,13 +67,17 @@ def reference_array(cache: dict) -> Any:
     """The near reference of a model (``cache["near"]``: (lon0_deg, lat0_deg) or None,
     :func:`pbsensor.sensor.model.near_reference`) as the kernels take it:
     ``(lon0_deg, lat0_deg, cos lon0, sin lon0, cos lat0, sin lat0, 1)``, zeros when
-    there is none (also while ``near_reference`` localizes the centre itself).  Cached
+    there is none (also while ``near_reference`` localizes the centre itself, and for
+    a scene on the antimeridian: the kernels then take atan2, sin and cos).  Cached
     in ``cache`` with the reference it was made from."""
     near = cache.get("near")
     got = cache.get("compiled_ref")
     if got is None or got[0] != near:
         ref = np.zeros(7)
-        if near is not None:
+        # the kernels' series reach NEAR = 0.05 rad from the reference: none within
+        # twice that of the antimeridian, so that the longitudes stay in [-180, 180]
+        # (as the numpy path's near series, pbsensor.geodesy._near)
+        if near is not None and abs(near[0]) < 180.0 - 2.0 * np.degrees(0.05):
             lo0, la0 = np.radians(near[0]), np.radians(near[1])
             ref[:] = (near[0], near[1], np.cos(lo0), np.sin(lo0), np.cos(la0), np.sin(la0), 1)
         got = (near, ref)
