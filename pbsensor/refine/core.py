@@ -418,17 +418,25 @@ def exact_project(
         M = P @ R
         return np.einsum("ni,ni->n", M[:, :, 0], X - S)
 
+    # the secant method, one evaluation of g per step (the previous point is the other
+    # end); it stops at tol_px, or where the steps stop shrinking (g's rounding, ~1e-9
+    # px: a tolerance below it would run every iteration for nothing)
     r = np.asarray(row0, dtype=float).copy()
-    step = 0.5
+    r_prev = r + 0.5
+    g_prev = g(r_prev)
+    g0 = g(r)
+    worst = np.inf
     for _ in range(max_iter):
-        g0 = g(r)
-        g1 = g(r + step)
         with np.errstate(divide="ignore", invalid="ignore"):
-            dr = -g0 * step / (g1 - g0)
-        r = r + np.where(np.isfinite(dr), dr, 0.0)
-        if np.all(~np.isfinite(dr) | (np.abs(dr) < tol_px)):
+            dr = -g0 * (r - r_prev) / (g0 - g_prev)
+        dr = np.where(np.isfinite(dr), dr, 0.0)
+        r_prev, g_prev = r, g0
+        r = r + dr
+        big = float(np.abs(dr).max()) if dr.size else 0.0
+        if big < tol_px or (big < 1e-6 and big > 0.5 * worst):
             break
-        step = np.clip(np.abs(dr), 1e-3, 0.5)
+        worst = big
+        g0 = g(r)
     S, P, R = model.frames(r * dt)
     Xc = np.einsum("nji,nj->ni", P @ R, X - S)
     with np.errstate(divide="ignore", invalid="ignore"):
