@@ -1,26 +1,28 @@
-"""Compiled chunk kernels for :class:`~pbsensor.sensor.model.PushbroomModel` on the
-sphere (optional: numba; the ``fast`` extra).
+"""Compiled chunk kernels (optional: numba, the ``fast`` extra) for
+:class:`~pbsensor.sensor.model.PushbroomModel` on the sphere (``localize``,
+``project``) and :class:`~pbsensor.sensor.product_model.ProductModel` on WGS 84
+(``localize``); the kernels themselves are in :mod:`pbsensor.sensor._kernels_numba`.
 
 Why: the numpy chunk kernels run ~100 array operations per chunk, and numpy releases
 the GIL only inside each of them.  On two threads, every operation ends with a GIL
 handoff, and the arrays of a chunk (65536 points, a few MB) stream through the caches
-the cores share: one thread gets 1.1-1.6x from a second core where two independent
-processes get 1.6-1.9x (``benchmarks/bench_model.py`` measures both).  A compiled
-kernel does the whole chunk point by point, every intermediate in registers, without
-the GIL: the pool's threads then scale like independent processes, and one thread is
-faster too (no temporaries).
+the cores share: the numpy threads get 75-85 % of what two independent processes get
+(``benchmarks/bench_model.py`` measures both in the same run).  A compiled kernel does
+a whole chunk without the GIL, in blocks of points whose intermediates stay in L1, its
+branch-free passes vectorized by the compiler: the threads then scale like independent
+processes, and one thread is faster too.
 
-The kernels evaluate the same formulas as the numpy path, in the same order: the row
-table's quadratic cells, the sphere intersection, the closed-form root of the view-plane
-quadratic per cell, the first guess polynomial.  They differ only where the numpy path
-uses a series instead of a transcendental function (the near-reference longitude and
-latitude, ~1e-15 deg) — results agree to ~1e-12 deg and ~1e-9 px
-(``tests/test_compiled.py``).  Points the kernels do not handle — rows outside the
-row table (exact evaluation) — come back flagged :data:`FALLBACK` and the caller runs
-the numpy path on them.
+The kernels evaluate the numpy path's formulas: the row table's quadratic cells, the
+intersection (sphere; WGS 84 raised ellipsoid and closed-form height step), the
+closed-form root of the view-plane quadratic per cell, the first-guess polynomial, the
+near-reference series for the angles.  Results agree with the numpy path to ~1e-12 deg
+and ~1e-8 px with the same statuses (``tests/test_compiled.py``).  Points a kernel does
+not handle (rows outside the row table; on WGS 84 grazing rays and heights above 12.5
+km) come back flagged :data:`FALLBACK` and the caller runs the numpy path on them.
 
 ``PBSENSOR_JIT=0`` (or ``off``, ``false``, ``no``) turns the kernels off; without numba
-they are off.  They are compiled once (about two seconds) and cached on disk by numba.
+they are off.  They are compiled once (about 10 s) and cached on disk by numba; a new
+process loads them in about a second, on its first call that needs them.
 """
 
 from __future__ import annotations
@@ -51,8 +53,8 @@ def enabled() -> bool:
 
 
 def kernels() -> Optional[Any]:
-    """The compiled kernels (a namespace with ``localize_sphere``, ``project_sphere``),
-    or None: turned off by ``PBSENSOR_JIT=0``, or numba not installed (or failing to
+    """The compiled kernels (the module :mod:`pbsensor.sensor._kernels_numba`:
+    ``localize_sphere``, ``project_sphere``, ``localize_wgs84``), or None: turned off by ``PBSENSOR_JIT=0``, or numba not installed (or failing to
     compile, which is reported once as a warning)."""
     if not enabled():
         return None
