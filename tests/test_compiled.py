@@ -190,7 +190,12 @@ def test_product_localize_matches_the_numpy_path(monkeypatch, path):
     r[:2] = [np.nan, 1e9]
     h[2:5] = [20000.0, 0.0, np.inf]
     a, b = both(monkeypatch, lambda: m.localize(r, c, h, return_status=True, workers=2))
-    _same(a, b, 1e-12)  # deg
+    tol = 1e-12  # deg
+    field_ = m.correction_field if m.corrections.any else None
+    if field_ is not None:  # the kernel sums the field in float64, numpy in float32:
+        # both within its bound, so the rays within 2 bounds (rad), at < 1000 km
+        tol = max(tol, 2.0 * field_.bound_rad * 1e6 / 111e3)
+    _same(a, b, tol)
     st = a[2]
     assert (st == 0).mean() > 0.9 and st[2] == 0 and st[3] == 0
     assert st[0] == st[4] == Status.INVALID_INPUT and st[1] == Status.OUT_OF_RANGE
@@ -228,3 +233,35 @@ def test_without_a_near_reference_the_direct_functions(monkeypatch):
     assert m._compiled_reference()[6] == 0.0
     for lon0, flag in ((174.0, 1.0), (175.0, 0.0), (-179.9, 0.0), (10.0, 1.0)):
         assert _compiled.reference_array({"near": (lon0, 45.0)})[6] == flag
+
+
+@pytest.mark.parametrize("path", ["worldview/wv_test1.xml", "worldview/wv_test2.xml"])
+def test_compiled_field_within_the_float32_rounding(path):
+    """The field in float64 (the kernel) against numpy's float32 sum: within the
+    rounding bound that ``bound_rad`` carries, height offset within ``bound_h_m``;
+    a range of heights and one height, with and without the camera's linear term."""
+    m = _product(path)
+    f = m.correction_field
+    jit = _compiled.kernels()
+    rng = np.random.default_rng(4)
+    n = 70_000
+    (r0, r1), (c0, c1), (h0, h1) = f.box
+    r = rng.uniform(r0, r1, n)
+    c = rng.uniform(c0, c1, n)
+    for h in (rng.uniform(0.0, 3000.0, n), np.full(n, 420.0)):
+        hr = (float(h.min()), float(h.max()))
+        for lin in (None, (0.0, 1.3e-5)):
+            want = [np.empty(n) for _ in range(3)]
+            got = [np.empty(n) for _ in range(3)]
+            scratch = {}
+
+            def work(k, m_, scratch=scratch):
+                return scratch.setdefault((k, m_), np.empty((k, m_)))
+
+            f.evaluate_into(r, c, h, *want[:2], work, h_range=hr, lin_b=lin, out_h=want[2])
+            M, C, k0, prm = f.compiled_plan(hr, with_h=True)
+            lb = np.zeros(3) if lin is None else np.array([lin[0], lin[1], 1.0])
+            jit.field_eval(r, c, h, M, C, k0, prm, lb, *got)
+            assert np.abs(got[0] - want[0]).max() <= f.rounding_rad
+            assert np.abs(got[1] - want[1]).max() <= f.rounding_rad
+            assert np.abs(got[2] - want[2]).max() <= f.bound_h_m

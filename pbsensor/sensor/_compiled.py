@@ -54,7 +54,8 @@ def enabled() -> bool:
 
 def kernels() -> Optional[Any]:
     """The compiled kernels (the module :mod:`pbsensor.sensor._kernels_numba`:
-    ``localize_sphere``, ``project_sphere``, ``localize_wgs84``), or None: turned off by ``PBSENSOR_JIT=0``, or numba not installed (or failing to
+    ``localize_sphere``, ``project_sphere``, ``localize_wgs84``, ``field_eval``), or
+    None: turned off by ``PBSENSOR_JIT=0``, or numba not installed (or failing to
     compile, which is reported once as a warning)."""
     if not enabled():
         return None

@@ -565,3 +565,66 @@ def localize_wgs84(
                 lon[k] = math.atan2(w[1, q], w[0, q]) * DEG
                 lat[k] = math.atan2(w[3, q], w[4, q]) * DEG
     return n_fb
+
+
+_IN2I = _t.Array(_t.int64, 2, "C", readonly=True)
+_FIELD = _t.void(_IN1, _IN1, _IN1, _IN2I, _IN2, _IN1, _IN1, _IN1, _OUT, _OUT, _OUT)
+
+
+@numba.njit(_FIELD, nogil=True, cache=True, error_model="numpy", boundscheck=False)
+def field_eval(r, c, h, mono, C, c0, prm, lin, out_a, out_b, out_h):
+    """A correction field's offsets (:meth:`CorrectionField.evaluate_into`) in float64:
+    ``out_a``, ``out_b`` (and ``out_h`` when ``C`` has its third row) ``= c0 + sum_m
+    C[:, m] x^i y^j t^k`` over the plan's monomials ``mono[m] = (i, j, k)``, with ``x =
+    (r - prm[0]) prm[1]``, ``y = (c - prm[2]) prm[3]``, ``t = (h - prm[4]) prm[5]``;
+    ``lin = (b0, b1, flag)``: ``b0 + b1 c`` added to ``out_b`` when ``flag``.  Blocks of
+    BLOCK points; the powers, then the sums, vectorized over the block."""
+    nm = mono.shape[0]
+    nt = C.shape[0]
+    dx = dy = dt = 0
+    for m in range(nm):
+        dx = max(dx, mono[m, 0])
+        dy = max(dy, mono[m, 1])
+        dt = max(dt, mono[m, 2])
+    PX = np.empty((dx + 1, BLOCK))
+    PY = np.empty((dy + 1, BLOCK))
+    PT = np.empty((dt + 1, BLOCK))
+    acc = np.empty((3, BLOCK))
+    n = r.size
+    for b0 in range(0, n, BLOCK):
+        m_ = min(BLOCK, n - b0)
+        for q in range(m_):
+            k = b0 + q
+            PX[0, q] = 1.0
+            PY[0, q] = 1.0
+            PT[0, q] = 1.0
+            x = (r[k] - prm[0]) * prm[1]
+            y = (c[k] - prm[2]) * prm[3]
+            t = (h[k] - prm[4]) * prm[5]
+            for e in range(1, dx + 1):
+                PX[e, q] = PX[e - 1, q] * x
+            for e in range(1, dy + 1):
+                PY[e, q] = PY[e - 1, q] * y
+            for e in range(1, dt + 1):
+                PT[e, q] = PT[e - 1, q] * t
+        for s in range(3):
+            for q in range(m_):
+                acc[s, q] = 0.0
+        for m in range(nm):
+            i, j, kk = mono[m, 0], mono[m, 1], mono[m, 2]
+            ca, cb = C[0, m], C[1, m]
+            ch = C[2, m] if nt > 2 else 0.0
+            for q in range(m_):
+                v = PX[i, q] * PY[j, q] * PT[kk, q]
+                acc[0, q] += ca * v
+                acc[1, q] += cb * v
+                acc[2, q] += ch * v
+        for q in range(m_):
+            k = b0 + q
+            out_a[k] = acc[0, q] + c0[0]
+            bq = acc[1, q] + c0[1]
+            if lin[2] > 0.0:
+                bq = (c[k] * lin[1] + acc[1, q]) + (c0[1] + lin[0])
+            out_b[k] = bq
+            if nt > 2:
+                out_h[k] = acc[2, q] + c0[2]

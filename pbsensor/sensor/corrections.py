@@ -602,6 +602,33 @@ class CorrectionField:
         self._evaluate_block(rows, cols, hh, out_a, out_b, work(need, n), zm, zr, plan, lb, out_h)
         return out_a, out_b
 
+    def compiled_plan(self, h_range, with_h=False):
+        """What the compiled kernel (``_kernels_numba.field_eval``) takes for heights in
+        ``h_range``: ``(mono, C, c0, prm)``, the monomials of :meth:`_plan` (an int64
+        ``(m, 3)`` array of ``(i, j, k)``), their coefficients (float64, ``(2 or 3, m)``,
+        the float32 values of the plan), the constants and the normalisation ``(mid_r,
+        inv_r, mid_c, inv_c, h_off, h_scale)`` of :meth:`evaluate_into`.  Cached with
+        the plan."""
+        zl = (h_range[0] - self._mid[2]) * self._inv[2]
+        zh = (h_range[1] - self._mid[2]) * self._inv[2]
+        if h_range[0] == h_range[1]:
+            zm, zr = zl, 0.0
+        else:
+            zm, zr = 0.5 * (zl + zh), 0.5 * (zh - zl)
+        with_h = bool(with_h and self.terms_h is not None)
+        key = ("compiled", zm, zr, with_h)
+        got = self._plans.get(key)
+        if got is None:
+            _, mono, C32, c0, _, _ = self._plan(zm, zr, None, with_h=with_h)
+            M = np.array(mono, dtype=np.int64).reshape(-1, 3)
+            C = np.ascontiguousarray(C32, dtype=np.float64).reshape(len(c0), -1)
+            h_off = float(self._mid[2] + zm / self._inv[2])
+            h_scale = float(self._inv[2] / zr) if zr != 0.0 else 0.0
+            prm = np.array([self._mid[0], self._inv[0], self._mid[1], self._inv[1], h_off, h_scale])
+            got = (M, C, np.array(c0, dtype=float), prm)
+            self._plans[key] = got
+        return got
+
     def _evaluate_block(self, rows, cols, hh, out_a, out_b, W, zm, zr, plan, lin_b, out_h):
         _, mono, C32, c0, _, ops = plan
         n = rows.shape[0]

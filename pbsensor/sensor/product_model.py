@@ -1100,14 +1100,16 @@ class ProductModel:
         if isinstance(cam, DetectorArrayCamera):
             b1 = cam._ab[2]
             if field_ is not None:
-                self._field_into(field_, r, c, hk, A, B, buffers, (hmin, hmax), hr, lin_b=(0.0, b1))
+                self._field_into(
+                    field_, r, c, hk, A, B, buffers, (hmin, hmax), hr, (0.0, b1), jit, h
+                )
                 use_a = True
             else:
                 np.multiply(c, b1, out=B)
         elif field_ is None and cam.along_is_constant:
             self._ratios_into(c, tmp, B)
         elif field_ is not None:
-            self._field_into(field_, r, c, hk, A, B, buffers, (hmin, hmax), hr)
+            self._field_into(field_, r, c, hk, A, B, buffers, (hmin, hmax), hr, None, jit, h)
             a, b = tmp, buffers.named("ratio_b", 1, n)[0]
             self._ratios_into(c, a, b)
             a -= self._ratio_offsets()[0]
@@ -1156,9 +1158,16 @@ class ProductModel:
         return True
 
     @staticmethod
-    def _field_into(field_, r, c, hk, A, B, buffers, h_range, hr, lin_b=None):
+    def _field_into(field_, r, c, hk, A, B, buffers, h_range, hr, lin_b=None, jit=None, h=None):
         """The field's ratio offsets at (r, c, hk) into ``A``, ``B`` (and its height
-        offset into ``hr``, if not None), in the thread's named scratch rows."""
+        offset into ``hr``, if not None), in the thread's named scratch rows; with
+        ``jit`` (and ``h``, the heights as an array) by the compiled kernel, in float64
+        (within the field's bound of the float32 sum, whose rounding it includes)."""
+        if jit is not None:
+            M, C, c0, prm = field_.compiled_plan(h_range, with_h=hr is not None)
+            lin = np.zeros(3) if lin_b is None else np.array([lin_b[0], lin_b[1], 1.0])
+            jit.field_eval(r, c, h, M, C, c0, prm, lin, A, B, A if hr is None else hr)
+            return
         field_.evaluate_into(
             r,
             c,
