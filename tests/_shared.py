@@ -1,6 +1,7 @@
 """Where the project's shared data lives: ``../shared`` beside the repository (as CI lays
 it out), else ``$PBSENSOR_SHARED``, else ``/work/shared``."""
 
+import importlib.util
 import os
 from pathlib import Path
 
@@ -43,3 +44,14 @@ def write_dem(path, Z, gt, crs="EPSG:4326", nodata=None):
     ) as ds:
         ds.write(values.astype("float32"), 1)
     return str(path)
+
+
+#: modules of the package that exist only with an optional dependency (the test walks
+#: over every module skip them where it is missing)
+OPTIONAL_MODULES = {"pbsensor.sensor._kernels_numba": "numba"}
+
+
+def importable(name):
+    """Whether the module ``name`` of the package can be imported here."""
+    need = OPTIONAL_MODULES.get(name)
+    return need is None or importlib.util.find_spec(need) is not None

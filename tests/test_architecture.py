@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from _shared import importable
 
 import pbsensor
 
@@ -236,6 +237,8 @@ def test_no_name_shadows_a_submodule(pkg_name):
     a package never binds a submodule's name to something else."""
     pkg = importlib.import_module(pkg_name)
     for info in pkgutil.iter_modules(pkg.__path__):
+        if not importable(f"{pkg_name}.{info.name}"):
+            continue
         sub = importlib.import_module(f"{pkg_name}.{info.name}")
         assert getattr(pkg, info.name) is sub, f"{pkg_name}.{info.name} is not the module"
 
@@ -285,6 +288,8 @@ def test_every_exception_class_lives_in_errors():
     import pbsensor.errors as errors
 
     for name in MODULES:
+        if not importable(name):
+            continue
         mod = importlib.import_module(name)
         for attr, obj in vars(mod).items():
             if (

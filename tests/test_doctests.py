@@ -3,22 +3,18 @@ examples is found by walking the package (no hand-kept list to forget a module i
 
 import doctest
 import importlib
-import importlib.util
 import pkgutil
 
 import pytest
+from _shared import importable
 
 import pbsensor
-
-#: modules that exist only with an optional dependency (none has examples)
-_NEEDS = {"pbsensor.sensor._kernels_numba": "numba"}
 
 
 def _modules_with_examples():
     names = []
     for info in pkgutil.walk_packages(pbsensor.__path__, prefix="pbsensor."):
-        need = _NEEDS.get(info.name)
-        if need is not None and importlib.util.find_spec(need) is None:
+        if not importable(info.name):  # (an optional dependency's module: no examples)
             continue
         mod = importlib.import_module(info.name)
         finder = doctest.DocTestFinder(exclude_empty=True)
