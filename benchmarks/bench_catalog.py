@@ -3,11 +3,11 @@
 Builds the STAC catalog of ``--n`` synthetic scenes (the scene JSON of tests/test_catalog.py:
 three instruments, varied orbits and attitudes; footprint, view angles, geolocation
 summary, and with ``--rpc`` the RPC fit) serially, and on a local Dask cluster of 1 and
-N worker processes (cluster start-up excluded: the same client runs twice and the
-second run is timed).  Checks that every run gives the same Items, and the scaling
-from 1 to N workers against 0.85 x N (exit status 1 when missed).
+N worker processes (cluster start-up excluded: the same client runs a warm-up, then
+``--rounds`` timed runs, the best kept).  Checks that every run gives the same Items,
+and the scaling from 1 to N workers against 0.85 x N (exit status 1 when missed).
 
-Run:  .venv/bin/python benchmarks/bench_catalog.py [--n 120] [--rpc]
+Run:  .venv/bin/python benchmarks/bench_catalog.py [--n 240] [--rounds 3] [--rpc]
 """
 
 from __future__ import annotations
@@ -50,8 +50,9 @@ def scene_doc(i):
 
 def main(argv=None):
     ap = argparse.ArgumentParser()
-    ap.add_argument("--n", type=int, default=120)
+    ap.add_argument("--n", type=int, default=240)
     ap.add_argument("--rpc", action="store_true", help="also fit an RPC per product")
+    ap.add_argument("--rounds", type=int, default=3, help="timed runs per cluster (best)")
     args = ap.parse_args(argv)
     from dask.distributed import Client, LocalCluster
 
@@ -74,9 +75,11 @@ def main(argv=None):
                 Client(cluster) as client,
             ):
                 build_catalog(paths[: 2 * k], None, rpc=args.rpc, client=client)  # warm up
-                t = time.perf_counter()
-                res = build_catalog(paths, None, rpc=args.rpc, client=client)
-                dt = time.perf_counter() - t
+                dt = float("inf")
+                for _ in range(args.rounds):  # the best of the rounds (a shared machine)
+                    t = time.perf_counter()
+                    res = build_catalog(paths, None, rpc=args.rpc, client=client)
+                    dt = min(dt, time.perf_counter() - t)
             if res.items != serial.items or res.failures:
                 print(f"MISSED: the {k}-worker run differs from the serial run")
                 return 1

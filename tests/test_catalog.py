@@ -319,3 +319,16 @@ def test_a_scheduler_address_is_used(products, serial_and_cluster):
     serial = serial_and_cluster[1]
     by_id = {d["id"]: d for d in serial.items}
     assert res.items == [by_id[d["id"]] for d in res.items]
+
+
+def test_groups_cover_every_product_once():
+    from pbsensor.catalog.build import _TASKS_PER_WORKER, _groups
+
+    for total, workers in ((1, 2), (7, 2), (213, 2), (240, 2), (10_000, 16), (5, 64)):
+        gs = _groups(total, workers)
+        covered = [i for g in gs for i in range(g.start, g.stop)]
+        assert covered == list(range(total))
+        assert all(g.stop > g.start for g in gs)
+        assert len(gs) <= max(total, workers * _TASKS_PER_WORKER)
+        if total >= workers * _TASKS_PER_WORKER:
+            assert len(gs) >= workers * _TASKS_PER_WORKER // 2  # the load still balances

@@ -60,6 +60,24 @@ def _task(path, item_id, out_dir, dem, rpc):
         return "error", failure_line(path, exc)
 
 
+def _tasks(paths, item_ids_, out_dir, dem, rpc):
+    """A group of products as one Dask task: :func:`_task` on each, in order."""
+    return [_task(p, i, out_dir, dem, rpc) for p, i in zip(paths, item_ids_)]
+
+
+#: tasks per worker a catalog is cut into (products of a task run one after the
+#: other): Dask's scheduling costs ~1 ms of the machine's CPU per task, which a
+#: 25-ms product (a synthetic scene on the compiled kernels) does not hide on two
+#: cores; 8 tasks per worker still balance the load and tick the progress bar
+_TASKS_PER_WORKER = 8
+
+
+def _groups(total: int, workers: int) -> list:
+    """Slices of ``range(total)``: about ``_TASKS_PER_WORKER`` per worker, none empty."""
+    size = max(1, -(-total // (workers * _TASKS_PER_WORKER)))
+    return [slice(lo, min(total, lo + size)) for lo in range(0, total, size)]
+
+
 def _client(scheduler: str, n_workers: Optional[int]):
     try:
         from dask.distributed import Client, LocalCluster  # optional: the catalog extra
@@ -114,7 +132,9 @@ def build_catalog(
     n_workers : int, optional
         Local workers (default ``PBSENSOR_NUM_THREADS`` or the cores available).
     progress : callable, optional
-        ``progress(done, total)`` after each product.
+        ``progress(done, total)`` after each product (on Dask the products run in
+        about 8 tasks per worker, so that scheduling stays cheap: their calls come
+        when each task ends).
     client : dask.distributed.Client, optional
         Use this client instead of starting one (``scheduler`` is then ignored).
 
@@ -154,22 +174,25 @@ def build_catalog(
             from dask.distributed import as_completed  # optional: the catalog extra
 
             nw = max(1, sum(client.nthreads().values()))
+            groups = _groups(total, nw)
             futures = client.map(
-                _task,
-                inputs,
-                ids,
-                [root] * total,
-                [dem] * total,
-                [rpc] * total,
+                _tasks,
+                [inputs[g] for g in groups],
+                [ids[g] for g in groups],
+                [root] * len(groups),
+                [dem] * len(groups),
+                [rpc] * len(groups),
                 pure=False,
             )
-            index = {f.key: i for i, f in enumerate(futures)}
+            index = {f.key: g for g, f in zip(groups, futures)}
             done = 0
             for fut in as_completed(futures):
-                results[index[fut.key]] = fut.result()
-                done += 1
-                if progress is not None:
-                    progress(done, total)
+                g = index[fut.key]
+                results[g] = fut.result()
+                for _ in range(g.start, g.stop):  # one tick per product, as serially
+                    done += 1
+                    if progress is not None:
+                        progress(done, total)
         finally:
             if own:
                 client.close()
