@@ -322,13 +322,13 @@ def test_a_scheduler_address_is_used(products, serial_and_cluster):
 
 
 def test_groups_cover_every_product_once():
-    from pbsensor.catalog.build import _TASKS_PER_WORKER, _groups
+    from pbsensor.catalog.build import _MAX_PER_TASK, _TASKS_PER_WORKER, _groups
 
-    for total, workers in ((1, 2), (7, 2), (213, 2), (240, 2), (10_000, 16), (5, 64)):
+    for total, workers in ((1, 2), (7, 2), (213, 2), (240, 2), (10_000, 2), (10_000, 16), (5, 64)):
         gs = _groups(total, workers)
         covered = [i for g in gs for i in range(g.start, g.stop)]
         assert covered == list(range(total))
-        assert all(g.stop > g.start for g in gs)
-        assert len(gs) <= max(total, workers * _TASKS_PER_WORKER)
+        assert all(0 < g.stop - g.start <= _MAX_PER_TASK for g in gs)
+        assert len(gs) <= max(workers * _TASKS_PER_WORKER, -(-total // _MAX_PER_TASK))
         if total >= workers * _TASKS_PER_WORKER:
             assert len(gs) >= workers * _TASKS_PER_WORKER // 2  # the load still balances

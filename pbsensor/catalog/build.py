@@ -70,11 +70,15 @@ def _tasks(paths, item_ids_, out_dir, dem, rpc):
 #: 25-ms product (a synthetic scene on the compiled kernels) does not hide on two
 #: cores; 8 tasks per worker still balance the load and tick the progress bar
 _TASKS_PER_WORKER = 8
+#: at most this many products per task (a large catalog: the progress bar moves and
+#: a lost worker loses little; 32 real products are tens of seconds of work)
+_MAX_PER_TASK = 32
 
 
 def _groups(total: int, workers: int) -> list:
-    """Slices of ``range(total)``: about ``_TASKS_PER_WORKER`` per worker, none empty."""
-    size = max(1, -(-total // (workers * _TASKS_PER_WORKER)))
+    """Slices of ``range(total)``: about ``_TASKS_PER_WORKER`` per worker, at most
+    ``_MAX_PER_TASK`` products each, none empty."""
+    size = max(1, min(_MAX_PER_TASK, -(-total // (workers * _TASKS_PER_WORKER))))
     return [slice(lo, min(total, lo + size)) for lo in range(0, total, size)]
 
 
