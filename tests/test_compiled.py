@@ -2,9 +2,10 @@
 
 Every case runs the same call twice, with the kernels and with ``PBSENSOR_JIT=0``
 (the numpy path), and asks for the same statuses, the same NaN pattern and the same
-coordinates to ~1e-12 deg / 1e-8 px (the kernels take transcendental functions where
-numpy takes short series, and vice versa); and for results that do not depend on the
-number of threads.  Skipped without numba (the QGIS environment), where the numpy path
+coordinates to 1e-12 deg / 1e-7 px (the kernels take transcendental functions where
+numpy takes short series, and vice versa; a product's correction field is summed in
+float64 there, in float32 here: within twice its bound); and for results that do not
+depend on the number of threads.  Skipped without numba (the QGIS environment), where the numpy path
 is the only one and the rest of the suite tests it.
 """
 
