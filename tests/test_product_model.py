@@ -511,7 +511,8 @@ def test_fast_chunk_paths_match_the_general_code(path, corr):
     """The scratch-buffer fast paths of localize and project (near-reference series,
     folded camera ratios, the field's passes on the first guess's cell) against the
     general code of the same model, chunk by chunk: the same statuses, 1e-13 degree
-    and 1e-7 px."""
+    (plus twice the field's float32 rounding where the compiled kernels sum the field
+    in float64) and 1e-7 px."""
     from _shared import SHARED
 
     m = pbsensor.read_product(SHARED / "data/real_metadata" / path).model
@@ -527,7 +528,10 @@ def test_fast_chunk_paths_match_the_general_code(path, corr):
     m._localize_chunk(r, c, h, lon2, lat2, st2, None)  # no buffers: the general code
     assert np.array_equal(st, st2) and (st == 0).mean() > 0.99
     ok = st == 0
-    assert max(np.abs(lon - lon2)[ok].max(), np.abs(lat - lat2)[ok].max()) < 1e-13
+    tol = 1e-13  # deg
+    if m.corrections.any and m._kernels() is not None:  # (the float64 field, < 1000 km)
+        tol += 2.0 * m.correction_field.rounding_rad * 1e6 / 111e3
+    assert max(np.abs(lon - lon2)[ok].max(), np.abs(lat - lat2)[ok].max()) < tol
     row, col, sp = m.project(lon[ok], lat[ok], h[ok], return_status=True)
     k = int(ok.sum())
     row2, col2, sp2 = np.empty(k), np.empty(k), np.zeros(k, np.int8)
