@@ -266,3 +266,22 @@ def test_compiled_field_within_the_float32_rounding(path):
             assert np.abs(got[0] - want[0]).max() <= f.rounding_rad
             assert np.abs(got[1] - want[1]).max() <= f.rounding_rad
             assert np.abs(got[2] - want[2]).max() <= f.bound_h_m
+
+
+def test_a_core_without_the_kernels_module_takes_the_numpy_path_quietly(monkeypatch):
+    """The QGIS plugin vendors the core without ``_kernels_numba.py``: with numba
+    installed there, ``kernels()`` is None, without a warning."""
+    import importlib.util
+    import warnings
+
+    real = importlib.util.find_spec
+
+    def find_spec(name, *a, **k):
+        return None if name.endswith("._kernels_numba") else real(name, *a, **k)
+
+    monkeypatch.setattr(_compiled.importlib.util, "find_spec", find_spec)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert _compiled._build() is None
+    monkeypatch.undo()
+    assert _compiled._build() is not None

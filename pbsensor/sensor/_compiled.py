@@ -28,6 +28,7 @@ process loads them in about a second, on its first call that needs them.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import os
 import threading
 import warnings
@@ -94,11 +95,14 @@ def _build() -> Optional[Any]:
         import numba  # noqa: F401
     except ImportError:
         return None
+    name = f"{__package__}._kernels_numba"
+    if importlib.util.find_spec(name) is None:  # a core without it (the QGIS plugin's)
+        return None
     try:
         # by name, not by an import statement: the module imports numba at its top, and
         # only this call (never `import pbsensor`) may load it; it compiles the kernels
         # or loads them from numba's cache
-        return importlib.import_module(f"{__package__}._kernels_numba")
+        return importlib.import_module(name)
     except Exception as exc:  # a numba that cannot compile here: numpy path, said once
         warnings.warn(
             f"pbsensor: the compiled kernels are not available ({exc}); using the numpy "
