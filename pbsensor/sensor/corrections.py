@@ -568,12 +568,7 @@ class CorrectionField:
         hh = np.asarray(h, dtype=float)
         if h_range is None:
             h_range = (float(hh.min()), float(hh.max())) if hh.size else (0.0, 0.0)
-        zl = (h_range[0] - self._mid[2]) * self._inv[2]
-        zh = (h_range[1] - self._mid[2]) * self._inv[2]
-        if h_range[0] == h_range[1]:
-            zm, zr = zl, 0.0
-        else:
-            zm, zr = 0.5 * (zl + zh), 0.5 * (zh - zl)
+        zm, zr = self._height_frame(h_range)
         if out_h is not None and self.terms_h is None:
             raise ValueError("this CorrectionField holds no height offset")
         plan = self._plan(zm, zr, slack, with_h=out_h is not None)
@@ -602,6 +597,15 @@ class CorrectionField:
         self._evaluate_block(rows, cols, hh, out_a, out_b, work(need, n), zm, zr, plan, lb, out_h)
         return out_a, out_b
 
+    def _height_frame(self, h_range):
+        """``(zm, zr)``: the normalised heights of ``h_range`` as ``zm + zr t``,
+        ``|t| <= 1`` (``zr = 0`` for one height), the frame of :meth:`_plan`."""
+        zl = (h_range[0] - self._mid[2]) * self._inv[2]
+        zh = (h_range[1] - self._mid[2]) * self._inv[2]
+        if h_range[0] == h_range[1]:
+            return zl, 0.0
+        return 0.5 * (zl + zh), 0.5 * (zh - zl)
+
     def compiled_plan(self, h_range, with_h=False):
         """What the compiled kernel (``_kernels_numba.field_eval``) takes for heights in
         ``h_range``: ``(mono, C, c0, prm)``, the monomials of :meth:`_plan` (an int64
@@ -609,12 +613,7 @@ class CorrectionField:
         the float32 values of the plan), the constants and the normalisation ``(mid_r,
         inv_r, mid_c, inv_c, h_off, h_scale)`` of :meth:`evaluate_into`.  Cached with
         the plan."""
-        zl = (h_range[0] - self._mid[2]) * self._inv[2]
-        zh = (h_range[1] - self._mid[2]) * self._inv[2]
-        if h_range[0] == h_range[1]:
-            zm, zr = zl, 0.0
-        else:
-            zm, zr = 0.5 * (zl + zh), 0.5 * (zh - zl)
+        zm, zr = self._height_frame(h_range)
         with_h = bool(with_h and self.terms_h is not None)
         key = ("compiled", zm, zr, with_h)
         got = self._plans.get(key)
