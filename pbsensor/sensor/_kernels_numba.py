@@ -24,7 +24,14 @@ RAD = math.pi / 180.0
 #: largest offset (rad) from the near reference for the series below
 NEAR = 0.05
 
-jit = numba.njit(nogil=True, cache=True, error_model="numpy", boundscheck=False)
+
+def _njit(signature=None):
+    """numba's ``njit`` with every kernel's options: no GIL, machine code cached on
+    disk, numpy's float errors (inf/NaN, no exceptions), no bounds checks."""
+    return numba.njit(signature, nogil=True, cache=True, error_model="numpy", boundscheck=False)
+
+
+jit = _njit()
 
 # The kernels' signatures, compiled when this module is imported (or loaded from
 # numba's cache): read-only inputs (a writeable array is accepted as read-only;
@@ -82,6 +89,18 @@ def _atan_small(t):
 
 
 @jit
+def _series_angle(y, x, a0_deg, c0, s0):
+    """The angle of ``(x, y)`` in degrees from the reference angle ``a0_deg`` (cosine
+    ``c0``, sine ``s0``) by :func:`_atan_small`, and 1.0 where the point is within NEAR
+    of the reference (the series holds), else 0.0 (the caller takes atan2).  No
+    branch: it vectorizes."""
+    u = x * c0 + y * s0
+    v = y * c0 - x * s0
+    ok = (u > 0.0) & (abs(v) <= NEAR * u)
+    return a0_deg + _atan_small(v / u) * DEG, 1.0 if ok else 0.0
+
+
+@jit
 def _sin_cos_small(d):
     """(sin d, cos d) for |d| <= NEAR by their series (errors < 1e-19)."""
     d2 = d * d
@@ -118,7 +137,7 @@ def _at(T, c, i, f):
 BLOCK = 256
 
 
-@numba.njit(_LOCALIZE, nogil=True, cache=True, error_model="numpy", boundscheck=False)
+@_njit(_LOCALIZE)
 def localize_sphere(r, c, h, T, lo, inv_step, n_cells, pp_col, tan_pp, radius, ref, lon, lat, st):
     """Rows, columns, heights -> lon_deg, lat_deg, status; returns the number of
     FALLBACK points.  ``ref``: the near reference (lon0_deg, lat0_deg, cos lon0,
@@ -169,17 +188,12 @@ def localize_sphere(r, c, h, T, lo, inv_step, n_cells, pp_col, tan_pp, radius, r
             Y = Sy + dy * t
             Z = Sz + dz * t
             rho = math.sqrt(X * X + Y * Y)
-            u1 = X * c0 + Y * s0
-            v1 = Y * c0 - X * s0
-            u2 = rho * c1 + Z * s1
-            v2 = Z * c1 - rho * s1
-            lon[k] = ref[0] + _atan_small(v1 / u1) * DEG
-            lat[k] = ref[1] + _atan_small(v2 / u2) * DEG
-            inside = (u1 > 0.0) & (abs(v1) <= NEAR * u1) & (u2 > 0.0) & (abs(v2) <= NEAR * u2)
+            lon[k], ok1 = _series_angle(Y, X, ref[0], c0, s0)
+            lat[k], ok2 = _series_angle(Z, rho, ref[1], c1, s1)
             w[0, q], w[1, q], w[2, q] = X, Y, Z
             w[3, q] = disc
             w[4, q] = t
-            w[5, q] = 1.0 if inside else 0.0
+            w[5, q] = ok1 * ok2
         for q in range(m):  # statuses, NaN for the failures, atan2 off the series
             k = b0 + q
             code = st[k]
@@ -254,7 +268,7 @@ def _ground_block(lon, lat, h, b0, m, radius, ref, w):
         w[4, q] = 1.0 if (abs(dp) <= NEAR) & (abs(dl) <= NEAR) else 0.0
 
 
-@numba.njit(_PROJECT, nogil=True, cache=True, error_model="numpy", boundscheck=False)
+@_njit(_PROJECT)
 def project_sphere(
     lon,
     lat,
@@ -391,7 +405,7 @@ def _atp(T, c, i, f):
     return o + T[i, c]
 
 
-@numba.njit(_LOCALIZE_WGS84, nogil=True, cache=True, error_model="numpy", boundscheck=False)
+@_njit(_LOCALIZE_WGS84)
 def localize_wgs84(
     r,
     h,
@@ -449,12 +463,9 @@ def localize_wgs84(
             code = OK
             i, f = 0, 0.0
             if uniform:
-                u = (rk - lo) * inv_step
-                fi = math.floor(u)
-                if fi >= 0.0 and fi < n_cells:
-                    i = int(fi)
-                    f = u - fi
-                else:
+                i, f = _cell(rk, lo, inv_step, n_cells)
+                if i < 0:
+                    i = 0
                     code = FB
             else:
                 fj = math.floor((rk - lo) / ustep)
@@ -529,18 +540,13 @@ def localize_wgs84(
             N = a_m / math.sqrt(1.0 - e2 * (t0 / (U * U + t0)))
             num = Z * (N + hk)
             dn = U * (N * (1.0 - e2) + hk)
-            u1 = X * c0 + Y * s0
-            v1 = Y * c0 - X * s0
-            u2 = dn * c1 + num * s1
-            v2 = num * c1 - dn * s1
-            w[5, q] = lon0 + _atan_small(v1 / u1) * DEG
-            w[10, q] = lat0 + _atan_small(v2 / u2) * DEG
-            inside = (u1 > 0.0) & (abs(v1) <= NEAR * u1) & (u2 > 0.0) & (abs(v2) <= NEAR * u2)
+            w[5, q], ok1 = _series_angle(Y, X, lon0, c0, s0)
+            w[10, q], ok2 = _series_angle(num, dn, lat0, c1, s1)
             w[0, q], w[1, q], w[2, q] = X, Y, Z
             w[6, q] = disc
             w[7, q] = t
             w[8, q] = abs(curv) * math.sqrt(d2)
-            w[9, q] = 1.0 if inside else 0.0
+            w[9, q] = ok1 * ok2
             w[3, q], w[4, q] = num, dn
         for q in range(m):  # statuses, NaN for the failures, atan2 off the series
             k = b0 + q
@@ -571,7 +577,7 @@ _IN2I = _t.Array(_t.int64, 2, "C", readonly=True)
 _FIELD = _t.void(_IN1, _IN1, _IN1, _IN2I, _IN2, _IN1, _IN1, _IN1, _OUT, _OUT, _OUT)
 
 
-@numba.njit(_FIELD, nogil=True, cache=True, error_model="numpy", boundscheck=False)
+@_njit(_FIELD)
 def field_eval(r, c, h, mono, C, c0, prm, lin, out_a, out_b, out_h):
     """A correction field's offsets (:meth:`CorrectionField.evaluate_into`) in float64:
     ``out_a``, ``out_b`` (and ``out_h`` when ``C`` has its third row) ``= c0 + sum_m
