@@ -15,6 +15,11 @@ import pytest
 import pbsensor
 from pbsensor.enums import Status
 from pbsensor.sensor import _compiled
+from pbsensor.sensor.line_of_sight import (
+    DetectorArrayCamera,
+    PolynomialLookAngles,
+    TabulatedLookAngles,
+)
 
 numba = pytest.importorskip("numba")
 
@@ -262,7 +267,7 @@ def test_compiled_field_within_the_float32_rounding(path):
             f.evaluate_into(r, c, h, *want[:2], work, h_range=hr, lin_b=lin, out_h=want[2])
             M, C, k0, prm = f.compiled_plan(hr, with_h=True)
             lb = np.zeros(3) if lin is None else np.array([lin[0], lin[1], 1.0])
-            jit.field_eval(r, c, h, M, C, k0, prm, lb, *got)
+            jit.field_eval(r, c, h, M, C, k0, prm, np.array([-np.inf, np.inf] * 3), lb, *got)
             assert np.abs(got[0] - want[0]).max() <= f.rounding_rad
             assert np.abs(got[1] - want[1]).max() <= f.rounding_rad
             assert np.abs(got[2] - want[2]).max() <= f.bound_h_m
@@ -285,3 +290,120 @@ def test_a_core_without_the_kernels_module_takes_the_numpy_path_quietly(monkeypa
         assert _compiled._build() is None
     monkeypatch.undo()
     assert _compiled._build() is not None
+
+
+@pytest.mark.parametrize(
+    "path, corr",
+    [(p, None) for p in PRODUCTS]
+    + [
+        ("worldview/wv_test1.xml", (False, False)),
+        ("dimap_v2/SPOT6.XML", (True, True)),  # the field with polynomial look angles
+        ("dimap_v1/spot_example1.xml", (True, True)),  # ... and with a curved line
+    ],
+)
+def test_product_project_matches_the_numpy_path(monkeypatch, path, corr):
+    """A product's project by the kernels against the numpy path: over the image and
+    beyond it (other cells, rows outside the platform's range), invalid inputs, the
+    far side of the globe (occluded), a height outside the field's box (its exact
+    corrections: the general code), on two threads.  The coordinates within 1e-7 px,
+    plus twice the field's bound where the kernels sum it in float64."""
+    m = _product(path)
+    if corr is not None:
+        m = m.with_corrections(*corr)
+    rng = np.random.default_rng(12)
+    n = 150_000
+    r = rng.uniform(-0.04 * m.n_rows, 1.04 * m.n_rows, n)
+    c = rng.uniform(-0.04 * m.n_cols, 1.04 * m.n_cols, n)
+    h = rng.uniform(-500.0, 3000.0, n)
+    lon, lat = m.localize(r, c, h)
+    lon[:3] = [np.nan, lon[3] + 180.0, lon[4]]
+    lat[1] = -lat[1]
+    h[2] = 20000.0  # outside the field's box
+    lat[5:50] += rng.uniform(-3.0, 3.0, 45)  # far from the image: rows out of range
+    a, b = both(monkeypatch, lambda: m.project(lon, lat, h, return_status=True, workers=2))
+    tol = 1e-7  # px
+    field_ = m.correction_field if m.corrections.any else None
+    if field_ is not None:
+        tol += 2.0 * field_.bound_rad / m.pixel_angle_rad
+    _same(a, b, tol)
+    st = a[2]
+    assert st[0] == Status.INVALID_INPUT and st[1] != 0  # (out of range or occluded)
+    assert (st[50:] == 0).mean() > 0.9  # (the rest: rows outside the platform)
+    good = np.flatnonzero(st == 0)
+    good = good[good >= 50]
+    assert np.hypot(a[0][good] - r[good], a[1][good] - c[good]).max() < 1e-6
+
+
+CAMERAS = {
+    "detector array": DetectorArrayCamera(5000, 1000.0, 2.0, -30.0, 0.01, 0.008),
+    "polynomial": PolynomialLookAngles(4000, 10.0, [-0.02, 1e-5, 2e-11, 1e-15], [0.001]),
+    "polynomial, curved": PolynomialLookAngles(
+        4000, 0.0, [0.03, -1e-5, 3e-11], [2e-3, 1e-7, -2e-11]
+    ),
+    "linear": PolynomialLookAngles(4000, 0.0, [-0.02, 1e-5], [0.001]),
+    "tabulated": TabulatedLookAngles(
+        3000,
+        np.arange(3000.0),
+        0.001 + 1e-7 * np.arange(3000.0) + 1e-12 * np.arange(3000.0) ** 2,
+        -0.04 + 2.5e-5 * np.arange(3000.0) + 1e-11 * np.arange(3000.0) ** 2,
+    ),
+    "tabulated, uneven, decreasing": TabulatedLookAngles(
+        3000,
+        np.concatenate([[0.0, 3.5, 10.0], np.arange(20.0, 3000.0, 7.0)]),
+        np.full(429, 0.002),
+        0.5 - 1e-4 * np.concatenate([[0.0, 3.5, 10.0], np.arange(20.0, 3000.0, 7.0)]),
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(CAMERAS))
+def test_camera_kernels_match_the_cameras(name):
+    """The kernels' cameras (``compiled_camera``) against the cameras' own ratios and
+    inverse, over the detector line and past its ends (extrapolated)."""
+    from pbsensor.sensor import _kernels_numba as K
+
+    cam = CAMERAS[name]
+    kind, P, Tc = cam.compiled_camera()
+    rng = np.random.default_rng(3)
+    col = np.concatenate([rng.uniform(-0.3 * cam.n_cols, 1.3 * cam.n_cols, 5000), [0.0, 7.25]])
+    a, b = np.empty(col.size), np.empty(col.size)
+    K.camera_ratios(kind, P, Tc, col, a, b)
+    wa, wb = cam.ratios(col)
+    assert np.abs(a - wa).max() <= 1e-15 and np.abs(b - wb).max() <= 1e-15
+
+    @numba.njit
+    def invert(kind, P, Tc, b, out):
+        for k in range(b.size):
+            out[k] = K._cam_col(kind, P, Tc, b[k])
+
+    got = np.empty(col.size)
+    invert(kind, P, Tc, wb, got)
+    assert np.abs(got - cam.col_of_across(wb)).max() <= 1e-9
+    assert np.abs(got - col).max() <= 1e-8
+
+
+def test_project_ground_and_first_guess():
+    """project_ground's points and normals against WGS84Earth's, its first guesses
+    against the initial projection's (the column's whole quadratic)."""
+    m = _product("worldview/wv_test1.xml")
+    jit = _compiled.kernels()
+    rng = np.random.default_rng(5)
+    n = 20_000
+    r = rng.uniform(0, m.n_rows - 1, n)
+    c = rng.uniform(0, m.n_cols - 1, n)
+    h = rng.uniform(-100.0, 3000.0, n)
+    lon, lat = m.localize(r, c, h)
+    lon[:100] += 5.0  # beyond the near series: libm
+    G, r0, c0 = np.empty((6, n)), np.empty(n), np.empty(n)
+    earth = m.earth
+    p0 = m.initial_projection
+    jit.project_ground(
+        lon, lat, h, earth.semi_major_axis_m, earth.e2, m._compiled_reference(),
+        p0.compiled_params(), *G, r0, c0,
+    )  # fmt: skip
+    up = np.empty((3, n))
+    X = earth.to_cartesian(lon, lat, h, normal_out=up)
+    assert np.abs(G[:3] - X).max() < 1e-6  # m
+    assert np.abs(G[3:] - up).max() < 1e-14
+    wr, wc = p0.row_col(lon, lat, h)
+    assert np.abs(r0 - wr).max() < 1e-8 and np.abs(c0 - wc).max() < 1e-8

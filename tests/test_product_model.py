@@ -511,8 +511,8 @@ def test_fast_chunk_paths_match_the_general_code(path, corr):
     """The scratch-buffer fast paths of localize and project (near-reference series,
     folded camera ratios, the field's passes on the first guess's cell) against the
     general code of the same model, chunk by chunk: the same statuses, 1e-13 degree
-    (plus twice the field's float32 rounding where the compiled kernels sum the field
-    in float64) and 1e-7 px."""
+    and 1e-7 px (each plus twice the field's float32 rounding where the compiled
+    kernels sum the field in float64)."""
     from _shared import SHARED
 
     m = pbsensor.read_product(SHARED / "data/real_metadata" / path).model
@@ -537,7 +537,10 @@ def test_fast_chunk_paths_match_the_general_code(path, corr):
     row2, col2, sp2 = np.empty(k), np.empty(k), np.zeros(k, np.int8)
     m._project_chunk(lon[ok], lat[ok], h[ok], row2, col2, sp2, 1e-6, 30, None)
     assert np.array_equal(sp, sp2) and (sp == 0).all()
-    assert max(np.abs(row - row2).max(), np.abs(col - col2).max()) < 1e-7
+    tol_px = 1e-7
+    if m.corrections.any and m._kernels() is not None:  # the float64 field again
+        tol_px += 2.0 * m.correction_field.rounding_rad / m.pixel_angle_rad
+    assert max(np.abs(row - row2).max(), np.abs(col - col2).max()) < tol_px
     assert np.hypot(row - r[ok], col - c[ok]).max() < 1e-6
 
 

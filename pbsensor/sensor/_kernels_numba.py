@@ -25,13 +25,19 @@ RAD = math.pi / 180.0
 NEAR = 0.05
 
 
-def _njit(signature=None):
+def _njit(signature=None, **options):
     """numba's ``njit`` with every kernel's options: no GIL, machine code cached on
     disk, numpy's float errors (inf/NaN, no exceptions), no bounds checks."""
-    return numba.njit(signature, nogil=True, cache=True, error_model="numpy", boundscheck=False)
+    return numba.njit(
+        signature, nogil=True, cache=True, error_model="numpy", boundscheck=False, **options
+    )
 
 
 jit = _njit()
+#: for the helpers that take arrays and are too large for LLVM to inline: numba
+#: inlines them in its own IR, so that a call does not count references to the arrays
+#: (atomic operations, ~40 ns a call on this machine)
+inline = _njit(inline="always")
 
 # The kernels' signatures, compiled when this module is imported (or loaded from
 # numba's cache): read-only inputs (a writeable array is accepted as read-only;
@@ -574,17 +580,19 @@ def localize_wgs84(
 
 
 _IN2I = _t.Array(_t.int64, 2, "C", readonly=True)
-_FIELD = _t.void(_IN1, _IN1, _IN1, _IN2I, _IN2, _IN1, _IN1, _IN1, _OUT, _OUT, _OUT)
+_FIELD = _t.void(_IN1, _IN1, _IN1, _IN2I, _IN2, _IN1, _IN1, _IN1, _IN1, _OUT, _OUT, _OUT)
 
 
 @_njit(_FIELD)
-def field_eval(r, c, h, mono, C, c0, prm, lin, out_a, out_b, out_h):
+def field_eval(r, c, h, mono, C, c0, prm, box, lin, out_a, out_b, out_h):
     """A correction field's offsets (:meth:`CorrectionField.evaluate_into`) in float64:
     ``out_a``, ``out_b`` (and ``out_h`` when ``C`` has its third row) ``= c0 + sum_m
     C[:, m] x^i y^j t^k`` over the plan's monomials ``mono[m] = (i, j, k)``, with ``x =
     (r - prm[0]) prm[1]``, ``y = (c - prm[2]) prm[3]``, ``t = (h - prm[4]) prm[5]``;
     ``lin = (b0, b1, flag)``: ``b0 + b1 c`` added to ``out_b`` when ``flag``.  Blocks of
-    BLOCK points; the powers, then the sums, vectorized over the block."""
+    BLOCK points; the powers, then the sums, vectorized over the block.  The points
+    are clipped to ``box`` (row, column and height ranges, ``(r0, r1, c0, c1, h0,
+    h1)``; the offsets there; the linear term at the column itself)."""
     nm = mono.shape[0]
     nt = C.shape[0]
     dx = dy = dt = 0
@@ -604,9 +612,9 @@ def field_eval(r, c, h, mono, C, c0, prm, lin, out_a, out_b, out_h):
             PX[0, q] = 1.0
             PY[0, q] = 1.0
             PT[0, q] = 1.0
-            x = (r[k] - prm[0]) * prm[1]
-            y = (c[k] - prm[2]) * prm[3]
-            t = (h[k] - prm[4]) * prm[5]
+            x = (min(max(r[k], box[0]), box[1]) - prm[0]) * prm[1]
+            y = (min(max(c[k], box[2]), box[3]) - prm[2]) * prm[3]
+            t = (min(max(h[k], box[4]), box[5]) - prm[4]) * prm[5]
             for e in range(1, dx + 1):
                 PX[e, q] = PX[e - 1, q] * x
             for e in range(1, dy + 1):
@@ -634,3 +642,787 @@ def field_eval(r, c, h, mono, C, c0, prm, lin, out_a, out_b, out_h):
             out_b[k] = bq
             if nt > 2:
                 out_h[k] = acc[2, q] + c0[2]
+
+
+# -- the cameras of pbsensor/sensor/line_of_sight.py (their compiled_camera()) -------
+CAM_LINEAR, CAM_POLY, CAM_TAB = 0, 1, 2
+
+
+@jit
+def _poly_at(P, o, n, x):
+    """``sum_k P[o + k] x^k``, k < n."""
+    v = 0.0
+    for k in range(n - 1, -1, -1):
+        v = v * x + P[o + k]
+    return v
+
+
+@inline
+def _tab_segment(P, Tc, x):
+    """The segment of column ``x`` among the detectors (clipped to the end segments,
+    which extend): ``floor((x - x0) / step)`` on evenly spaced ones, else a binary
+    search (``TabulatedLookAngles._segments``)."""
+    n = int(P[3])
+    if P[0] > 0.0:
+        t = math.floor((x - P[1]) * P[2])
+        if not t >= 0.0:  # (NaN too)
+            return 0
+        return int(min(t, n - 2.0))
+    lo, hi = 0, n - 1  # the last node <= x
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if Tc[0, mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@jit
+def _tan_from(t0, d):
+    """``tan(psi0 + d)`` from ``t0 = tan(psi0)``: the tangent addition with ``tan d``
+    by its series for ``|d| <= NEAR`` (error < 1e-16 of it), else libm."""
+    d2 = d * d
+    p = 62.0 / 2835.0
+    p = p * d2 + 17.0 / 315.0
+    p = p * d2 + 2.0 / 15.0
+    p = p * d2 + 1.0 / 3.0
+    td = d + d * d2 * p if abs(d) <= NEAR else math.tan(d)
+    return (t0 + td) / (1.0 - t0 * td)
+
+
+@jit
+def _atan_near(u):
+    """``atan(u)``: the series of :func:`_atan_small` for ``|u| <= NEAR``, else libm."""
+    return _atan_small(u) if abs(u) <= NEAR else math.atan(u)
+
+
+@inline
+def _cam_ratios(kind, P, Tc, col):
+    """The camera's ``(a, b)`` at ``col`` (``ratios``)."""
+    if kind == CAM_LINEAR:
+        return P[0], P[1] + P[2] * col
+    if kind == CAM_POLY:
+        x = col - P[0]
+        na = int(P[1])
+        return _poly_at(P, 3 + na, int(P[2]), x), _poly_at(P, 3, na, x)
+    i = _tab_segment(P, Tc, col)
+    dx = col - Tc[0, i]
+    return _tan_from(Tc[8, i], dx * Tc[3, i]), _tan_from(Tc[9, i], dx * Tc[4, i])
+
+
+@inline
+def _cam_along(kind, P, Tc, col):
+    """The camera's along ratio ``a`` at ``col``."""
+    if kind == CAM_LINEAR:
+        return P[0]
+    if kind == CAM_POLY:
+        return _poly_at(P, 3 + int(P[1]), int(P[2]), col - P[0])
+    i = _tab_segment(P, Tc, col)
+    return _tan_from(Tc[8, i], (col - Tc[0, i]) * Tc[3, i])
+
+
+@inline
+def _cam_col(kind, P, Tc, b):
+    """The column whose across-ratio is ``b`` (``col_of_across``)."""
+    if kind == CAM_LINEAR:
+        return (b - P[1]) / P[2]
+    if kind == CAM_POLY:
+        na = int(P[1])
+        x = (b - P[3]) / P[4]
+        higher = False
+        for k in range(2, na):
+            higher = higher or P[3 + k] != 0.0
+        if higher:  # Newton from the linear term
+            for _ in range(8):
+                v = P[3 + na - 1]
+                dv = 0.0
+                for k in range(na - 2, -1, -1):
+                    dv = dv * x + v
+                    v = v * x + P[3 + k]
+                step = (v - b) / dv
+                x -= step
+                if not abs(step) > 1e-10:
+                    break
+        return x + P[0]
+    n = int(P[3])
+    if P[0] > 0.0:  # evenly spaced: a fixed point from the end-to-end line (of the
+        # tangents: psi_across - psi_i = atan((b - tan psi_i) / (1 + b tan psi_i)))
+        x = Tc[0, 0] + (b - Tc[9, 0]) * ((Tc[0, n - 1] - Tc[0, 0]) / (Tc[9, n - 1] - Tc[9, 0]))
+        i = _tab_segment(P, Tc, x)
+        for _ in range(4):
+            t = Tc[9, i]
+            x = Tc[0, i] + _atan_near((b - t) / (1.0 + b * t)) / Tc[4, i]
+            j = _tab_segment(P, Tc, x)
+            if j == i:
+                return x
+            i = j
+    psi = math.atan(b)
+    lo, hi = 0, n - 1  # the inverse's segment: the last node <= psi (clipped)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if Tc[5, mid] <= psi:
+            lo = mid
+        else:
+            hi = mid
+    return Tc[6, lo] + (psi - Tc[5, lo]) * Tc[7, lo]
+
+
+_CAMERA = _t.void(_I, _IN1, _IN2, _IN1, _OUT, _OUT)
+
+
+@_njit(_CAMERA)
+def camera_ratios(kind, P, Tc, col, out_a, out_b):
+    """The camera's ratios ``(a, b)`` of the columns ``col``."""
+    for k in range(col.size):
+        out_a[k], out_b[k] = _cam_ratios(kind, P, Tc, col[k])
+
+
+# -- ProductModel.project on WGS 84 ------------------------------------------------
+#: the columns of the project selection of the row table (ProductModel._packed_project):
+#: S, e_along, e_across, e_z, q_along, q_across, q_z (q = e . S), T_a, T_b; per cell the
+#: C0 of the 17 columns, then C1, C2
+NP = 17
+SQ, XQ, YQ, ZQ, QXQ, QYQ, QZQ, TAQ, TBQ = 0, 3, 6, 9, 12, 13, 14, 15, 16
+
+
+@jit
+def _atq(T, c, i, f):
+    o = T[i, 2 * NP + c] * f
+    o += T[i, NP + c]
+    o *= f
+    return o + T[i, c]
+
+
+@jit
+def _locate(row, uniform, lo, inv_step, lut, ustep, edges, inv_size, c_lo, c_hi):
+    """The cell of ``row`` clipped to the cells ``c_lo .. c_hi`` and the fraction
+    there (outside [0, 1] beyond the clipped cell); -1 for a NaN row."""
+    if not math.isfinite(row):
+        return -1, 0.0
+    if uniform:
+        u = (row - lo) * inv_step
+        fi = min(max(math.floor(u), c_lo), c_hi)
+        return int(fi), u - fi
+    fj = min(max(math.floor((row - lo) / ustep), 0.0), lut.size - 1.0)
+    i = lut[int(fj)]
+    if i + 1 < edges.size and row >= edges[i + 1]:
+        i += 1
+    i = min(max(i, c_lo), c_hi)
+    return i, (row - edges[i]) * inv_size[i]
+
+
+@jit
+def _row_at(uniform, lo, step, edges, inv_size, i, f):
+    if uniform:
+        return lo + (i + f) * step
+    return edges[i] + f / inv_size[i]
+
+
+_GROUND = _t.void(
+    _IN1, _IN1, _IN1, _F, _F, _IN1, _IN1, _OUT, _OUT, _OUT, _OUT, _OUT, _OUT, _OUT, _OUT
+)
+
+
+@_njit(_GROUND)
+def project_ground(lon, lat, h, a_m, e2, ref, p0, X, Y, Z, U0, U1, U2, row0, col0):
+    """lon_deg, lat_deg, h -> the ECEF point ``(X, Y, Z)``, the ellipsoid's normal
+    ``(U0, U1, U2)`` and the first guesses of the row and the column
+    (``_InitialProjection.row_col``, its parameters ``p0`` from
+    ``compiled_params``).  The sines and cosines by the near series about ``ref`` (as
+    :func:`_ground_block`), the points off it by libm; no branch in the main pass:
+    vectorized."""
+    n = lon.size
+    near = ref[6] > 0.0
+    lon_c, lat_c, h1, inv_dh = p0[0], p0[1], p0[2], p0[3]
+    ok_r, ok_c = p0[4] > 0.0, p0[5] > 0.0
+    for k in range(n):
+        dp = (lat[k] - ref[1]) * RAD
+        dl = (lon[k] - ref[0]) * RAD
+        sd, cd = _sin_cos_small(dp)
+        sp = ref[5] * cd + ref[4] * sd
+        cp = ref[4] * cd - ref[5] * sd
+        sd, cd = _sin_cos_small(dl)
+        sl = ref[3] * cd + ref[2] * sd
+        cl = ref[2] * cd - ref[3] * sd
+        ok = near & (abs(dp) <= NEAR) & (abs(dl) <= NEAR)
+        sp = sp if ok else math.sin(lat[k] * RAD)
+        cp = cp if ok else math.cos(lat[k] * RAD)
+        sl = sl if ok else math.sin(lon[k] * RAD)
+        cl = cl if ok else math.cos(lon[k] * RAD)
+        N = a_m / math.sqrt(1.0 - e2 * sp * sp)
+        rc = (N + h[k]) * cp
+        X[k] = rc * cl
+        Y[k] = rc * sl
+        Z[k] = (N * (1.0 - e2) + h[k]) * sp
+        U0[k] = cp * cl
+        U1[k] = cp * sl
+        U2[k] = sp
+        x = lon[k] - lon_c
+        x -= np.rint(x * (1.0 / 360.0)) * 360.0
+        y = lat[k] - lat_c
+        w = (h[k] - h1) * inv_dh
+        # c0 + x (c1 + c3 x + c5 y) + y (c2 + c4 y) at both heights, linear in w
+        r1 = p0[8] + x * (p0[9] + p0[11] * x + p0[13] * y) + y * (p0[10] + p0[12] * y)
+        r2 = p0[14] + x * (p0[15] + p0[17] * x + p0[19] * y) + y * (p0[16] + p0[18] * y)
+        c1 = p0[20] + x * (p0[21] + p0[23] * x + p0[25] * y) + y * (p0[22] + p0[24] * y)
+        c2 = p0[26] + x * (p0[27] + p0[29] * x + p0[31] * y) + y * (p0[28] + p0[30] * y)
+        row0[k] = r1 + r2 * w if ok_r else p0[6]
+        col0[k] = c1 + c2 * w if ok_c else p0[7]
+
+
+#: points per block of project_wgs84 (its 23 scratch rows stay in L1)
+PBLOCK = 128
+_OK_F = float(OK)
+_FB_F = float(FB)
+
+_IN2A = _t.Array(_t.float64, 2, "A", readonly=True)
+_OUT2A = _t.Array(_t.float64, 2, "A")
+_PROJECT_WGS84 = _I(
+    _IN2A,  # G: X, Y, Z and the normal U0, U1, U2 (project_ground), (6, n)
+    _IN1,  # row guesses
+    _IN1,  # column guesses
+    _IN1,  # DA
+    _IN1,  # DB
+    _t.boolean,  # use the offsets (DA, DB, T_a, T_b)
+    _IN2,  # T (n_cells, 3 NP)
+    _t.boolean,  # uniform
+    _F,  # lo
+    _F,  # step (uniform)
+    _IN1I,  # lut
+    _F,  # ustep
+    _IN1,  # edges
+    _IN1,  # inv_size
+    _I,  # c_lo
+    _I,  # c_hi
+    _I,  # camera kind
+    _IN1,  # P
+    _IN2,  # Tc
+    _t.boolean,  # the along ratio varies with the column
+    _F,  # s_move
+    _F,  # tol_px
+    _I,  # max_iter
+    _OUT,  # rows
+    _OUT,  # columns
+    _ST,
+    _OUT2A,  # use_off: rows per unit of DA, across ratio b, b per unit of DA, room (4, n)
+)
+
+
+@inline
+def _project_body(
+    G,
+    rg,
+    cg,
+    DA,
+    DB,
+    use_off,
+    T,
+    uniform,
+    lo,
+    step,
+    lut,
+    ustep,
+    edges,
+    inv_size,
+    c_lo,
+    c_hi,
+    kind,
+    P,
+    Tc,
+    curved,
+    s_move,
+    tol_px,
+    max_iter,
+    row_out,
+    col_out,
+    st,
+    K,
+):
+    """The body of :func:`project_wgs84`, with ``kind`` a constant."""
+    n_fb = 0
+    inv_step = 1.0 / step if uniform else 1.0
+    tol = 1e-3 * tol_px
+    a_const = _cam_along(kind, P, Tc, 0.0)  # (a straight line's)
+    w = np.empty((23, PBLOCK))
+    idx = np.empty(PBLOCK, dtype=np.int64)
+    cells = np.empty(PBLOCK, dtype=np.int64)
+    gr = np.empty(PBLOCK)
+    gc = np.empty(PBLOCK)
+    n = rg.size
+    for b0 in range(0, n, PBLOCK):
+        todo = min(PBLOCK, n - b0)
+        for q in range(todo):
+            idx[q] = b0 + q
+            gr[q] = rg[b0 + q]
+            gc[q] = cg[b0 + q]
+        for _ in range(max_iter):
+            if todo == 0:
+                break
+            for q in range(todo):  # the cells (apart: the next loop's loads are then
+                k = idx[q]  # independent, the memory serves several at once)
+                i, f = _locate(
+                    gr[q], uniform, lo, inv_step, lut, ustep, edges, inv_size, c_lo, c_hi
+                )
+                code = _OK_F
+                if i < 0 or not (
+                    math.isfinite(G[0, k] + G[1, k] + G[2, k]) and math.isfinite(gc[q])
+                ):
+                    i, f, code = c_lo, 0.0, _FB_F
+                cells[q] = i
+                w[20, q] = code
+                w[21, q] = min(max(f, 0.0), 1.0)
+            for q in range(todo):  # the cell's coefficients, point by point
+                k = idx[q]
+                i = cells[q]
+                X, Y, Z = G[0, k], G[1, k], G[2, k]
+                fc = w[21, q]
+                for j in range(3):
+                    o = j * NP
+                    w[j, q] = (
+                        T[i, o + XQ] * X
+                        + T[i, o + XQ + 1] * Y
+                        + T[i, o + XQ + 2] * Z
+                        - T[i, o + QXQ]
+                    )
+                    w[3 + j, q] = (
+                        T[i, o + ZQ] * X
+                        + T[i, o + ZQ + 1] * Y
+                        + T[i, o + ZQ + 2] * Z
+                        - T[i, o + QZQ]
+                    )
+                    w[6 + j, q] = (
+                        T[i, o + YQ] * X
+                        + T[i, o + YQ + 1] * Y
+                        + T[i, o + YQ + 2] * Z
+                        - T[i, o + QYQ]
+                    )
+                a = _cam_along(kind, P, Tc, gc[q]) if curved else a_const
+                if use_off:
+                    for j in range(3):
+                        w[10 + j, q] = T[i, j * NP + TAQ]
+                        w[13 + j, q] = T[i, j * NP + TBQ]
+                    ta = (w[12, q] * fc + w[11, q]) * fc + w[10, q]
+                    w[9, q] = ta
+                    w[22, q] = DB[k]
+                    a += DA[k] + ta
+                w[19, q] = a
+                w[16, q] = (
+                    (X - T[i, SQ]) * G[3, k]
+                    + (Y - T[i, SQ + 1]) * G[4, k]
+                    + (Z - T[i, SQ + 2]) * G[5, k]
+                )
+                if uniform:
+                    w[17, q] = step
+                    w[18, q] = lo + i * step
+                else:
+                    w[17, q] = 1.0 / inv_size[i]
+                    w[18, q] = edges[i]
+            for q in range(todo):  # the roots: no branch, vectorized
+                Hx0, Hx1, Hx2 = w[0, q], w[1, q], w[2, q]
+                Hz0, Hz1, Hz2 = w[3, q], w[4, q], w[5, q]
+                Gy0, Gy1, Gy2 = w[6, q], w[7, q], w[8, q]
+                A = w[19, q]
+                size = w[17, q]
+                H0 = Hx0 - A * Hz0
+                H1 = Hx1 - A * Hz1
+                H2 = Hx2 - A * Hz2
+                disc = H1 * H1 - 4.0 * H0 * H2
+                qq = -0.5 * (H1 + math.copysign(math.sqrt(max(disc, 0.0)), H1))
+                f1 = H0 / qq if disc >= 0.0 else -H0 / H1
+                eps = tol / size
+                ins = 1.0 if (f1 >= -eps) & (f1 <= 1.0 + eps) else 0.0
+                fl = min(max(f1, 0.0), 1.0)
+                gz = (Hz2 * fl + Hz1) * fl + Hz0
+                gzp = 2.0 * Hz2 * fl + Hz1
+                gy = (Gy2 * fl + Gy1) * fl + Gy0
+                gyp = 2.0 * Gy2 * fl + Gy1
+                Hp = 2.0 * H2 * fl + H1
+                f2 = fl
+                kr = 0.0
+                kb = 0.0
+                if use_off:
+                    ta = (w[12, q] * fl + w[11, q]) * fl + w[10, q]
+                    tap = 2.0 * w[12, q] * fl + w[11, q]
+                    tb = (w[15, q] * fl + w[14, q]) * fl + w[13, q]
+                    tbp = 2.0 * w[15, q] * fl + w[14, q]
+                    kf = gz / (Hp - tap * gz)  # fraction per unit of DA
+                    df = (ta - w[9, q]) * kf  # T_a's change from the guess to the root
+                    f2 = fl + df
+                    gz2 = gz + gzp * df
+                    b = (gy + gyp * df) / gz2 - (w[22, q] + tb + tbp * df)
+                    kr = kf * size
+                    kb = ((gyp * gz - gy * gzp) / (gz * gz) - tbp) * kf
+                    gz = gz2
+                else:
+                    b = gy / gz
+                w[0, q] = f1
+                w[1, q] = w[18, q] + f2 * size
+                w[2, q] = b
+                w[3, q] = gz
+                w[4, q] = kr
+                w[5, q] = kb
+                w[6, q] = min(f2, 1.0 - f2) * size
+                w[7, q] = ins
+            nt = 0
+            for q in range(todo):  # statuses; the points to go round again
+                k = idx[q]
+                i = cells[q]
+                code = int(w[20, q])
+                row = w[1, q]
+                if code == OK and w[7, q] == 0.0:  # the root lies in another cell
+                    f1 = w[0, q]
+                    code = FB
+                    if math.isfinite(f1):
+                        r1 = _row_at(uniform, lo, step, edges, inv_size, i, f1)
+                        j, _f = _locate(
+                            r1, uniform, lo, inv_step, lut, ustep, edges, inv_size, c_lo, c_hi
+                        )
+                        if j != i and j >= 0:
+                            idx[nt], gr[nt], gc[nt] = k, r1, gc[q]
+                            nt += 1
+                            continue
+                elif code == OK:
+                    col = _cam_col(kind, P, Tc, w[2, q])
+                    if curved and not abs(col - gc[q]) <= tol:  # again, at this column
+                        idx[nt], gr[nt], gc[nt] = k, row, col
+                        nt += 1
+                        continue
+                    facing = w[16, q]
+                    if not abs(facing) > s_move:  # S at the row itself
+                        f = (row - w[18, q]) / w[17, q]
+                        facing = (
+                            (G[0, k] - _atq(T, SQ, i, f)) * G[3, k]
+                            + (G[1, k] - _atq(T, SQ + 1, i, f)) * G[4, k]
+                            + (G[2, k] - _atq(T, SQ + 2, i, f)) * G[5, k]
+                        )
+                    # the ray must reach X from the camera's side: boresight component
+                    # > 0, and enter the surface at X (not leave it on the far side)
+                    if not w[3, q] > 0.0:
+                        code = BEHIND
+                    elif facing > 0.0:
+                        code = OCCLUDED
+                    row_out[k] = row
+                    col_out[k] = col
+                    if use_off:
+                        K[0, k] = w[4, q]
+                        K[1, k] = w[2, q]
+                        K[2, k] = w[5, q]
+                        K[3, k] = w[6, q]
+                st[k] = code
+                if code == FB:
+                    n_fb += 1
+            todo = nt
+        for q in range(todo):
+            st[idx[q]] = FB
+            n_fb += 1
+    return n_fb
+
+
+@_njit(_PROJECT_WGS84)
+def project_wgs84_linear(
+    G,
+    rg,
+    cg,
+    DA,
+    DB,
+    use_off,
+    T,
+    uniform,
+    lo,
+    step,
+    lut,
+    ustep,
+    edges,
+    inv_size,
+    c_lo,
+    c_hi,
+    kind,
+    P,
+    Tc,
+    curved,
+    s_move,
+    tol_px,
+    max_iter,
+    row_out,
+    col_out,
+    st,
+    K,
+):
+    """:meth:`ProductModel._project_fast` compiled: the ground points and their
+    normals ``G`` (:func:`project_ground`), first guesses ``rg``, ``cg`` -> row,
+    column, status; returns the number of FALLBACK points.
+
+    In the cell of the guess, ``X`` lies in the view of the camera where ``e_along .
+    (X - S) = a (e_z . (X - S))``: a quadratic in the fraction ``f`` whose root
+    nearest ``-H0 / H1`` gives the row, the column from the across ratio ``b = e_across
+    . (X - S) / e_z . (X - S)``.  The target ``a`` is the camera's (at the column guess
+    for a curved line) plus, ``use_off``, the offsets ``DA + T_a(row)``, and ``b`` less
+    ``DB + T_b(row)``; ``T_a`` taken at the guess, then one Newton step for its change
+    to the root.  With the offsets, ``K`` receives the derivative of the row with
+    ``DA``, ``b``, its derivative with ``DA`` and the room (rows) to the cell's edges,
+    for :func:`project_update`.
+
+    Blocks of PBLOCK points in three passes: the row table's coefficients (point by
+    point), the roots without a branch (vectorized), then the statuses; the points
+    whose root lies in another cell, or (curved) whose column moved, go round again
+    from there, at most ``max_iter`` times, then FALLBACK (the general path).  The
+    facing test (the ray enters the surface at X) takes S at the cell's start unless
+    that is within ``s_move`` (m) of 0."""
+    return _project_body(
+        G,
+        rg,
+        cg,
+        DA,
+        DB,
+        use_off,
+        T,
+        uniform,
+        lo,
+        step,
+        lut,
+        ustep,
+        edges,
+        inv_size,
+        c_lo,
+        c_hi,
+        CAM_LINEAR,
+        P,
+        Tc,
+        curved,
+        s_move,
+        tol_px,
+        max_iter,
+        row_out,
+        col_out,
+        st,
+        K,
+    )
+
+
+@_njit(_PROJECT_WGS84)
+def project_wgs84_poly(
+    G,
+    rg,
+    cg,
+    DA,
+    DB,
+    use_off,
+    T,
+    uniform,
+    lo,
+    step,
+    lut,
+    ustep,
+    edges,
+    inv_size,
+    c_lo,
+    c_hi,
+    kind,
+    P,
+    Tc,
+    curved,
+    s_move,
+    tol_px,
+    max_iter,
+    row_out,
+    col_out,
+    st,
+    K,
+):
+    """:func:`project_wgs84_linear` for the polynomial look angles."""
+    return _project_body(
+        G,
+        rg,
+        cg,
+        DA,
+        DB,
+        use_off,
+        T,
+        uniform,
+        lo,
+        step,
+        lut,
+        ustep,
+        edges,
+        inv_size,
+        c_lo,
+        c_hi,
+        CAM_POLY,
+        P,
+        Tc,
+        curved,
+        s_move,
+        tol_px,
+        max_iter,
+        row_out,
+        col_out,
+        st,
+        K,
+    )
+
+
+@_njit(_PROJECT_WGS84)
+def project_wgs84_tab(
+    G,
+    rg,
+    cg,
+    DA,
+    DB,
+    use_off,
+    T,
+    uniform,
+    lo,
+    step,
+    lut,
+    ustep,
+    edges,
+    inv_size,
+    c_lo,
+    c_hi,
+    kind,
+    P,
+    Tc,
+    curved,
+    s_move,
+    tol_px,
+    max_iter,
+    row_out,
+    col_out,
+    st,
+    K,
+):
+    """:func:`project_wgs84_linear` for the tabulated look angles."""
+    return _project_body(
+        G,
+        rg,
+        cg,
+        DA,
+        DB,
+        use_off,
+        T,
+        uniform,
+        lo,
+        step,
+        lut,
+        ustep,
+        edges,
+        inv_size,
+        c_lo,
+        c_hi,
+        CAM_TAB,
+        P,
+        Tc,
+        curved,
+        s_move,
+        tol_px,
+        max_iter,
+        row_out,
+        col_out,
+        st,
+        K,
+    )
+
+
+_UPDATE = _I(
+    _OUT,
+    _OUT,
+    _ST,
+    _IN2A,
+    _IN1,
+    _IN1,
+    _IN1,
+    _IN1,
+    _I,
+    _IN1,
+    _IN2,
+    _IN1,
+    _IN1,
+    _F,
+    _F,
+    _t.boolean,
+)
+
+
+@inline
+def project_update(row, col, st, K, dA1, dB1, dA2, dB2, kind, P, Tc, box, h, slope, tol_px, curved):
+    """The second pass of the corrected projection: the offsets ``(dA2, dB2)`` taken
+    where :func:`project_wgs84_linear` put the point with ``(dA1, dB1)`` move it by their
+    change times its derivatives there (the change is ~1e-9 rad: the linearisation's
+    error is ~1e-15 px); FALLBACK where it would leave the cell, where ``slope`` (px
+    per px: the offsets' change as the point moves) times the move is ``>= 0.1
+    tol_px`` (a third pass would still move it), or outside the field's ``box``.
+    Returns the number of FALLBACK points."""
+    n_fb = 0
+    lim = 0.1 * tol_px
+    for k in range(row.size):
+        if st[k] != OK:
+            n_fb += st[k] == FB
+            continue
+        dA = dA2[k] - dA1[k]
+        dB = dB2[k] - dB1[k]
+        dr = K[0, k] * dA
+        c = _cam_col(kind, P, Tc, K[1, k] - dB + K[2, k] * dA)
+        if curved:  # the along ratio changes with the column: as much again in DA
+            a1 = _cam_along(kind, P, Tc, col[k])
+            for _ in range(3):
+                dAe = dA + (_cam_along(kind, P, Tc, c) - a1)
+                dr = K[0, k] * dAe
+                c = _cam_col(kind, P, Tc, K[1, k] - dB + K[2, k] * dAe)
+        r = row[k] + dr
+        hk = h[k]
+        if not (
+            abs(dr) <= K[3, k]
+            and slope * (abs(dr) + abs(c - col[k])) < lim
+            and r >= box[0]
+            and r <= box[1]
+            and c >= box[2]
+            and c <= box[3]
+            and hk >= box[4]
+            and hk <= box[5]
+        ):
+            st[k] = FB
+            n_fb += 1
+            continue
+        row[k] = r
+        col[k] = c
+    return n_fb
+
+
+@_njit(_UPDATE)
+def project_update_linear(
+    row, col, st, K, dA1, dB1, dA2, dB2, kind, P, Tc, box, h, slope, tol_px, curved
+):
+    """:func:`project_update` for the detector arrays (``kind`` a constant, as for
+    :func:`project_wgs84_linear`)."""
+    return project_update(
+        row, col, st, K, dA1, dB1, dA2, dB2, CAM_LINEAR, P, Tc, box, h, slope,
+        tol_px, curved,
+    )  # fmt: skip
+
+
+@_njit(_UPDATE)
+def project_update_poly(
+    row, col, st, K, dA1, dB1, dA2, dB2, kind, P, Tc, box, h, slope, tol_px, curved
+):
+    """:func:`project_update` for the polynomial look angles."""
+    return project_update(
+        row, col, st, K, dA1, dB1, dA2, dB2, CAM_POLY, P, Tc, box, h, slope,
+        tol_px, curved,
+    )  # fmt: skip
+
+
+@_njit(_UPDATE)
+def project_update_tab(
+    row, col, st, K, dA1, dB1, dA2, dB2, kind, P, Tc, box, h, slope, tol_px, curved
+):
+    """:func:`project_update` for the tabulated look angles."""
+    return project_update(
+        row, col, st, K, dA1, dB1, dA2, dB2, CAM_TAB, P, Tc, box, h, slope,
+        tol_px, curved,
+    )  # fmt: skip
+
+
+#: the kernels of each camera kind (ProductModel._project_compiled)
+PROJECT_WGS84 = (project_wgs84_linear, project_wgs84_poly, project_wgs84_tab)
+PROJECT_UPDATE = (project_update_linear, project_update_poly, project_update_tab)

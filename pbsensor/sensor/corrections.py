@@ -606,19 +606,19 @@ class CorrectionField:
             return zl, 0.0
         return 0.5 * (zl + zh), 0.5 * (zh - zl)
 
-    def compiled_plan(self, h_range, with_h=False):
+    def compiled_plan(self, h_range, with_h=False, slack=None):
         """What the compiled kernel (``_kernels_numba.field_eval``) takes for heights in
         ``h_range``: ``(mono, C, c0, prm)``, the monomials of :meth:`_plan` (an int64
         ``(m, 3)`` array of ``(i, j, k)``), their coefficients (float64, ``(2 or 3, m)``,
         the float32 values of the plan), the constants and the normalisation ``(mid_r,
         inv_r, mid_c, inv_c, h_off, h_scale)`` of :meth:`evaluate_into`.  Cached with
-        the plan."""
+        the plan; ``slack`` as there."""
         zm, zr = self._height_frame(h_range)
         with_h = bool(with_h and self.terms_h is not None)
-        key = ("compiled", zm, zr, with_h)
+        key = ("compiled", zm, zr, with_h, slack)
         got = self._plans.get(key)
         if got is None:
-            _, mono, C32, c0, _, _ = self._plan(zm, zr, None, with_h=with_h)
+            _, mono, C32, c0, _, _ = self._plan(zm, zr, slack, with_h=with_h)
             M = np.array(mono, dtype=np.int64).reshape(-1, 3)
             C = np.ascontiguousarray(C32, dtype=np.float64).reshape(len(c0), -1)
             h_off = float(self._mid[2] + zm / self._inv[2])

@@ -160,6 +160,13 @@ class PolynomialLookAngles(_Camera):
                     break
         return x + self.first_col
 
+    def compiled_camera(self) -> tuple:
+        """``(kind, P, Tc)`` for the compiled kernels (``_kernels_numba``): kind 1,
+        ``P = (first_col, n_across, n_along, coefs_across..., coefs_along...)``."""
+        P = [self.first_col, len(self.coefs_across), len(self.coefs_along)]
+        P += list(self.coefs_across) + list(self.coefs_along)
+        return 1, np.array(P, dtype=float), np.zeros((1, 1))
+
     def to_dict(self) -> dict:
         return {
             "model": "polynomial_look_angles",
@@ -184,7 +191,10 @@ def _segments(x, xk, uniform):
     binary search."""
     if uniform is not None:
         t = np.floor((np.asarray(x, dtype=float) - uniform[0]) * uniform[1])
-        return np.clip(t, 0, xk.size - 2).astype(np.intp)
+        t = np.clip(t, 0, xk.size - 2)
+        if not np.isfinite(t).all():  # NaN (from NaN): any segment, the result is NaN
+            t = np.where(np.isnan(t), 0.0, t)
+        return t.astype(np.intp)
     return np.clip(np.searchsorted(xk, x, side="right") - 1, 0, xk.size - 2)
 
 
@@ -275,6 +285,23 @@ class TabulatedLookAngles(_Camera):
         x = np.array(x, dtype=float)
         x.flat[bad] = _pwl(psi.flat[bad], pk, ck, sk)
         return x
+
+    def compiled_camera(self) -> tuple:
+        """``(kind, P, Tc)`` for the compiled kernels (``_kernels_numba``): kind 2,
+        ``P = (uniform, x0, 1 / step, n_detectors)`` and the rows of ``Tc``: detector
+        columns, psi_along, psi_across, their slopes per column (the last one
+        repeated), the inverse's nodes (psi_across increasing), columns and slopes,
+        then tan psi_along and tan psi_across."""
+        c, pa, pc, s_al, s_ac, (pk, ck, sk), uniform = self._arr
+        n = c.size
+
+        def pad(v):
+            return np.append(v, v[-1]) if v.size < n else v
+
+        rows = [c, pa, pc, pad(s_al), pad(s_ac), pk, ck, pad(sk), np.tan(pa), np.tan(pc)]
+        Tc = np.ascontiguousarray(np.stack(rows))
+        u = (1.0,) + uniform if uniform is not None else (0.0, 0.0, 0.0)
+        return 2, np.array(u + (float(n),)), Tc
 
     def to_dict(self) -> dict:
         return {
@@ -370,6 +397,11 @@ class DetectorArrayCamera(_Camera):
     def col_of_across(self, b):
         _, b0, b1 = self._ab
         return (np.asarray(b, dtype=float) - b0) / b1
+
+    def compiled_camera(self) -> tuple:
+        """``(kind, P, Tc)`` for the compiled kernels (``_kernels_numba``): kind 0,
+        ``P = (a0, b0, b1)``: ``a = a0``, ``b = b0 + b1 col``."""
+        return 0, np.array(self._ab, dtype=float), np.zeros((1, 1))
 
     def to_dict(self) -> dict:
         return {

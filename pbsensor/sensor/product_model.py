@@ -142,6 +142,7 @@ _COARSE_FIELD_PX = 0.02  # the largest term budget of project's first pass with 
 # ~|f (f - 1/2) (f - 1)|, is there ~1 % of its largest value inside the cell (never
 # past an edge that is a breakpoint: the per-row quantities may have a kink there)
 _CELL_OVERSHOOT = 1e-3
+_NO_BOX = np.array([-np.inf, np.inf] * 3)  # the compiled field's clip box: none
 
 
 def _raised_height(earth, X, h0):
@@ -873,13 +874,21 @@ class ProductModel:
             _ = self.initial_projection
             self._valid_cells()
             self._s_move()
+            if self._project_kernels() is not None:
+                self._packed_project()
+                self.initial_projection.compiled_params()
+                if field_ is not None:
+                    _ = field_.box
 
     def _chunk(self, project: bool) -> int:
         """Points per chunk: ``_CHUNK`` for the fast paths (fewer Python calls per
         point), ``_GENERAL_CHUNK`` for the general code (its temporaries stay small)."""
         fast = self.correction_field is not None or not self.corrections.any
         if project:
-            fast = fast and self.camera.along_is_constant and isinstance(self.earth, WGS84Earth)
+            fast = fast and (
+                self._project_kernels() is not None
+                or (self.camera.along_is_constant and isinstance(self.earth, WGS84Earth))
+            )
         return _CHUNK if fast else _GENERAL_CHUNK
 
     def _locate_into(self, rows, buffers, n):
@@ -1166,7 +1175,7 @@ class ProductModel:
         if jit is not None:
             M, C, c0, prm = field_.compiled_plan(h_range, with_h=hr is not None)
             lin = np.zeros(3) if lin_b is None else np.array([lin_b[0], lin_b[1], 1.0])
-            jit.field_eval(r, c, h, M, C, c0, prm, lin, A, B, A if hr is None else hr)
+            jit.field_eval(r, c, h, M, C, c0, prm, _NO_BOX, lin, A, B, A if hr is None else hr)
             return
         field_.evaluate_into(
             r,
@@ -1397,6 +1406,22 @@ class ProductModel:
         if buffers is not None:
             field_ = self.correction_field if self.corrections.any else None
             if field_ is not None or not self.corrections.any:
+                jit = self._project_kernels()
+                if jit is not None:
+                    self._project_compiled(
+                        jit,
+                        lon,
+                        lat,
+                        h,
+                        row_out,
+                        col_out,
+                        st_out,
+                        field_,
+                        buffers,
+                        tol_px,
+                        max_iter,
+                    )
+                    return
                 rest = self._project_fast(
                     lon, lat, h, row_out, col_out, st_out, field_, buffers, tol_px
                 )
@@ -1473,6 +1498,170 @@ class ProductModel:
         col[bad] = np.nan
         row_out[:] = row
         col_out[:] = col
+        st_out[:] = st
+
+    def _project_kernels(self):
+        """The compiled kernels when they apply to :meth:`project` (:meth:`_kernels`,
+        a camera they know and a valid cell), else None."""
+        jit = self._kernels()
+        if jit is None or not hasattr(self.camera, "compiled_camera"):
+            return None
+        c_lo, c_hi = self._valid_cells()
+        if min(c_hi, self.table.n_cells - 1) < max(c_lo, 0):
+            return None
+        return jit
+
+    def _packed_project(self):
+        """The row table's columns for the compiled project
+        (``_kernels_numba.project_wgs84``): S, e_along, e_across, e_z, q_along,
+        q_across, q_z, T_a, T_b cell by cell, ``(n_cells, 51)`` (C0 of the 17 columns,
+        then C1, C2); the camera's ``compiled_camera()``; the valid cells.  Cached."""
+        got = self._cache.get("packed_project")
+        if got is None:
+            tab = self.table
+            cols = _S + _EX + _EY + _EZ + (_QX, _QY, _QZ, _TA, _TB)
+            T = np.ascontiguousarray(tab.T[[k * _NCOL + c for k in range(3) for c in cols]].T)
+            if tab.uniform:
+                loc = (True, tab.lo, tab.step, np.zeros(1, dtype=np.intp), 1.0)
+                edges, inv_size = np.zeros(1), np.zeros(1)
+            else:
+                lut = np.ascontiguousarray(tab.lut, dtype=np.intp)
+                loc = (False, tab.lo, 1.0, lut, tab.ustep)
+                edges = np.ascontiguousarray(tab.edges, dtype=float)
+                inv_size = np.ascontiguousarray(tab.inv_size, dtype=float)
+            c_lo, c_hi = self._valid_cells()
+            cells = (max(c_lo, 0), min(c_hi, tab.n_cells - 1))
+            kind, P, Tc = self.camera.compiled_camera()
+            cam = (int(kind), np.ascontiguousarray(P, dtype=float), np.ascontiguousarray(Tc))
+            got = (T, loc, edges, inv_size, cells, cam)
+            self._cache["packed_project"] = got
+        return got
+
+    def _project_compiled(
+        self, jit, lon, lat, h, row_out, col_out, st_out, field_, buffers, tol_px, max_iter
+    ):
+        """:meth:`_project_fast` by the compiled kernels: the ground points and the
+        first guesses (``project_ground``), then the solve in the row table
+        (``project_wgs84``); with the correction field two passes, its offsets where
+        the first guess lies, then where the first pass's answer does (the field
+        changes by ~1e-6 px per pixel: the second pass is the last, and a point whose
+        answer it moves so far that a third one would still move it by 0.1 ``tol_px``
+        takes the general path).  The points the kernels leave take the general
+        code."""
+        n = lon.size
+        earth = cast(WGS84Earth, self.earth)
+        F = buffers.floats(8, n)
+        G = F[:6]
+        X, Y, Z, U0, U1, U2, r0, c0 = F
+        jit.project_ground(
+            lon,
+            lat,
+            h,
+            earth.semi_major_axis_m,
+            earth.e2,
+            self._compiled_reference(),
+            self.initial_projection.compiled_params(),
+            X,
+            Y,
+            Z,
+            U0,
+            U1,
+            U2,
+            r0,
+            c0,
+        )
+        T, loc, edges, inv_size, (c_lo, c_hi), (kind, P, Tc) = self._packed_project()
+        uniform, lo, step, lut, ustep = loc
+        curved = not self.camera.along_is_constant
+        st = np.zeros(n, dtype=np.int8)
+        s_move = self._s_move()
+
+        def solve(DA, DB, use_off, K):
+            return jit.PROJECT_WGS84[kind](
+                G, r0, c0, DA, DB, use_off, T, uniform, lo, step, lut,
+                ustep, edges, inv_size, c_lo, c_hi, kind, P, Tc, curved, s_move, tol_px,
+                max_iter, row_out, col_out, st, K,
+            )  # fmt: skip
+
+        if field_ is None:
+            n_fb = solve(r0, c0, False, F[:4])
+        else:
+            (br0, br1), (bc0, bc1), (bh0, bh1) = field_.box
+            box = np.array([br0, br1, bc0, bc1, bh0, bh1], dtype=float)
+            hmin, hmax = float(h.min()), float(h.max())
+            hr = (min(max(hmin, bh0), bh1), min(max(hmax, bh0), bh1))
+            unit = 1.0 / self.pixel_angle_rad  # px per rad
+            slope = field_.lipschitz_max * unit  # px of offset per px moved
+            # the first pass's offsets only need to be close: the second pass's check
+            # takes their error times the slope; a coarser term budget for them
+            coarse = min(_COARSE_FIELD_PX / unit, 0.025 * tol_px / max(slope * unit, 1e-300))
+            slack = coarse if coarse > field_.slack_rad else None
+            W = buffers.named("project_field", 8, n)
+            DA, DB, DA2, DB2 = W[0], W[1], W[2], W[3]
+            lin = np.zeros(3)
+            M, C, k0, prm = field_.compiled_plan(hr, slack=slack)
+            jit.field_eval(r0, c0, h, M, C, k0, prm, box, lin, DA, DB, DA)
+            K = W[4:8]
+            solve(DA, DB, True, K)
+            # the second pass, where the first put the point
+            M, C, k0, prm = field_.compiled_plan(hr)
+            jit.field_eval(row_out, col_out, h, M, C, k0, prm, box, lin, DA2, DB2, DA2)
+            st1 = st.copy()
+            n_fb = jit.PROJECT_UPDATE[kind](
+                row_out,
+                col_out,
+                st,
+                K,
+                DA,
+                DB,
+                DA2,
+                DB2,
+                kind,
+                P,
+                Tc,
+                box,
+                h,
+                slope,
+                tol_px,
+                curved,
+            )
+            if n_fb:
+                # those the second pass moved out of their cell (or too far): solved
+                # again from there with the offsets there, by the kernel (the general
+                # code costs ~1 ms a call), then checked as in project_update
+                k = np.flatnonzero((st == FALLBACK) & (st1 == 0))
+                if k.size:
+                    r1, c1 = row_out[k], col_out[k]
+                    rk, ck = np.empty(k.size), np.empty(k.size)
+                    sk = np.zeros(k.size, dtype=np.int8)
+                    jit.PROJECT_WGS84[kind](
+                        G[:, k], r1, c1, DA2[k], DB2[k], True, T, uniform, lo, step, lut,
+                        ustep, edges, inv_size, c_lo, c_hi, kind, P, Tc, curved, s_move,
+                        tol_px, max_iter, rk, ck, sk, np.empty((4, k.size)),
+                    )  # fmt: skip
+                    hk = h[k]
+                    with np.errstate(invalid="ignore"):
+                        fine = (slope * (np.abs(rk - r1) + np.abs(ck - c1)) < 0.1 * tol_px) & (
+                            (sk != 0) | field_.inside(rk, ck, hk)
+                        )
+                    sk[~fine] = FALLBACK
+                    row_out[k], col_out[k], st[k] = rk, ck, sk
+                    n_fb = int(np.count_nonzero(st == FALLBACK))
+        v0, v1 = self.valid_rows
+        if not (row_out.min() >= v0 and row_out.max() <= v1):
+            ok = st == 0
+            sub = np.zeros(int(ok.sum()), dtype=np.int8)
+            self._flag_out_of_range(row_out[ok], sub)
+            st[ok] = sub
+        if n_fb:  # the general code for those
+            k = np.flatnonzero(st == FALLBACK)
+            r_k, c_k, s_k = np.empty(k.size), np.empty(k.size), np.zeros(k.size, np.int8)
+            self._project_chunk(lon[k], lat[k], h[k], r_k, c_k, s_k, tol_px, max_iter)
+            row_out[k], col_out[k], st[k] = r_k, c_k, s_k
+        bad = st != 0
+        if bad.any():
+            row_out[bad] = np.nan
+            col_out[bad] = np.nan
         st_out[:] = st
 
     def _project_fast(
@@ -2136,6 +2325,28 @@ class _InitialProjection:
             self.coefs.append(coef)
             coef, *_ = np.linalg.lstsq(A, C.ravel()[ok], rcond=None)
             self.col_coefs.append(coef)
+
+    def compiled_params(self) -> np.ndarray:
+        """:meth:`row_col_into`'s parameters for the compiled kernels
+        (``_kernels_numba.project_ground``): ``(lon_c, lat_c, h1, 1 / (h2 - h1), row
+        fit?, column fit?, row_c, col_c)``, then the row's quadratic at h1 and its
+        change to h2, the column's (6 coefficients each; the column's whole quadratic,
+        for the cameras whose along ratio varies with it).  Cached."""
+        p = getattr(self, "_compiled", None)
+        if p is None:
+            p = np.zeros(32)
+            ok_r = self.coefs[0] is not None and self.coefs[1] is not None
+            ok_c = ok_r and self.col_coefs[0] is not None and self.col_coefs[1] is not None
+            p[:8] = (self.lon_c, self.lat_c, self.h1, 1.0 / (self.h2 - self.h1), ok_r, ok_c,
+                     self.row_c, self.col_c)  # fmt: skip
+            if ok_r:
+                a, b = np.asarray(self.coefs[0]), np.asarray(self.coefs[1])
+                p[8:14], p[14:20] = a, b - a
+            if ok_c:
+                a, b = np.asarray(self.col_coefs[0]), np.asarray(self.col_coefs[1])
+                p[20:26], p[26:32] = a, b - a
+            self._compiled = p
+        return p
 
     def _design(self, lon, lat):
         x = wrap_lon_deg(np.asarray(lon) - self.lon_c)
