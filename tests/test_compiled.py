@@ -407,3 +407,16 @@ def test_project_ground_and_first_guess():
     assert np.abs(G[3:] - up).max() < 1e-14
     wr, wc = p0.row_col(lon, lat, h)
     assert np.abs(r0 - wr).max() < 1e-8 and np.abs(c0 - wc).max() < 1e-8
+
+
+def test_every_kernel_compiles():
+    """The kernels compile on their first call (``_Lazy``): each of them compiles (or
+    loads from numba's cache) here, those no other test calls too."""
+    from pbsensor.sensor import _kernels_numba as K
+
+    lazy = [v for v in vars(K).values() if isinstance(v, K._Lazy)]
+    assert {"localize_wgs84", "project_wgs84_tab", "project_update_poly"} <= {
+        k.__name__ for k in lazy
+    }
+    for k in lazy:
+        assert callable(k.compiled())

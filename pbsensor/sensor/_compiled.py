@@ -1,7 +1,8 @@
 """Compiled chunk kernels (optional: numba, the ``fast`` extra) for
 :class:`~pbsensor.sensor.model.PushbroomModel` on the sphere (``localize``,
 ``project``) and :class:`~pbsensor.sensor.product_model.ProductModel` on WGS 84
-(``localize``); the kernels themselves are in :mod:`pbsensor.sensor._kernels_numba`.
+(``localize``, ``project``); the kernels themselves are in
+:mod:`pbsensor.sensor._kernels_numba`.
 
 Why: the numpy chunk kernels run ~100 array operations per chunk, and numpy releases
 the GIL only inside each of them.  On two threads, every operation ends with a GIL
@@ -21,8 +22,10 @@ not handle (rows outside the row table; on WGS 84 grazing rays and heights above
 km) come back flagged :data:`FALLBACK` and the caller runs the numpy path on them.
 
 ``PBSENSOR_JIT=0`` (or ``off``, ``false``, ``no``) turns the kernels off; without numba
-they are off.  They are compiled once (about 10 s) and cached on disk by numba; a new
-process loads them in about a second, on its first call that needs them.
+they are off.  Each kernel is compiled on its first call (1-4 s, a product projection
+~12 s) and cached on disk by numba; a new process loads the kernels it calls from the
+cache (~0.1 s each) after importing numba (~1 s).  A kernel that fails to compile
+raises on that first call (numba's error): the suite compiles every kernel.
 """
 
 from __future__ import annotations

@@ -3,6 +3,7 @@ installed; see there).  Module-level functions, so that numba caches their machi
 code on disk (``cache=True``): a new process loads it instead of compiling."""
 
 import math
+import threading
 
 import numba
 import numpy as np
@@ -25,12 +26,51 @@ RAD = math.pi / 180.0
 NEAR = 0.05
 
 
-def _njit(signature=None, **options):
+def _numba_njit(signature=None, **options):
     """numba's ``njit`` with every kernel's options: no GIL, machine code cached on
     disk, numpy's float errors (inf/NaN, no exceptions), no bounds checks."""
     return numba.njit(
         signature, nogil=True, cache=True, error_model="numpy", boundscheck=False, **options
     )
+
+
+_compile_lock = threading.Lock()
+
+
+class _Lazy:
+    """A kernel of an explicit signature compiled (or loaded from numba's cache) on its
+    first call, not when the module is imported: a process compiles only the kernels
+    it uses (the product projections take ~10 s each the first time, ~0.1 s from the
+    cache), and a one-point call loads one kernel, not all of them."""
+
+    def __init__(self, signature, fn):
+        self._signature = signature
+        self.py_func = fn
+        self._compiled = None
+        self.__name__ = fn.__name__
+        self.__qualname__ = fn.__qualname__
+        self.__doc__ = fn.__doc__
+
+    def compiled(self):
+        """The numba dispatcher, compiled or loaded on the first call."""
+        f = self._compiled
+        if f is None:
+            with _compile_lock:
+                if self._compiled is None:
+                    self._compiled = _numba_njit(self._signature)(self.py_func)
+                f = self._compiled
+        return f
+
+    def __call__(self, *args):
+        return self.compiled()(*args)
+
+
+def _njit(signature=None, **options):
+    """A kernel (a signature: :class:`_Lazy`) or a helper (none: numba's dispatcher,
+    compiled where a kernel calls it)."""
+    if signature is not None:
+        return lambda fn: _Lazy(signature, fn)
+    return _numba_njit(None, **options)
 
 
 jit = _njit()
@@ -39,8 +79,8 @@ jit = _njit()
 #: (atomic operations, ~40 ns a call on this machine)
 inline = _njit(inline="always")
 
-# The kernels' signatures, compiled when this module is imported (or loaded from
-# numba's cache): read-only inputs (a writeable array is accepted as read-only;
+# The kernels' signatures, compiled on their first call (or loaded from numba's
+# cache): read-only inputs (a writeable array is accepted as read-only;
 # pbsensor's flattened inputs are read-only views), C-contiguous throughout.
 _t = numba.types
 _IN1 = _t.Array(_t.float64, 1, "C", readonly=True)
@@ -459,12 +499,13 @@ def localize_wgs84(
     k2 = -2.0 * (a_m - b_m) ** 2
     step_on = 0.0 if raised else 1.0
     lon0, lat0 = ref[0], ref[1]
-    w = np.empty((13, BLOCK))
+    w = np.empty((14, BLOCK))
+    cells = np.empty(BLOCK, dtype=np.int64)
     n = r.size
     for b0 in range(0, n, BLOCK):
         m = min(BLOCK, n - b0)
-        for q in range(m):  # the cell and the ray S + t d, point by point
-            k = b0 + q
+        for q in range(m):  # the cells (apart from the gathers: their loads are then
+            k = b0 + q  # independent, the memory serves several at once)
             rk = r[k]
             code = OK
             i, f = 0, 0.0
@@ -489,6 +530,12 @@ def localize_wgs84(
             if not raised and not abs(h[k]) <= ONE_STEP_H_M:
                 code = FB
             st[k] = code
+            cells[q] = i
+            w[13, q] = f
+        for q in range(m):  # the ray S + t d, point by point
+            k = b0 + q
+            i = cells[q]
+            f = w[13, q]
             bk = B[k]
             dx = _atp(T, E0_P, i, f)
             dy = _atp(T, E0_P + 1, i, f)
@@ -657,7 +704,7 @@ def _poly_at(P, o, n, x):
     return v
 
 
-@inline
+@jit
 def _tab_segment(P, Tc, x):
     """The segment of column ``x`` among the detectors (clipped to the end segments,
     which extend): ``floor((x - x0) / step)`` on evenly spaced ones, else a binary
@@ -697,7 +744,7 @@ def _atan_near(u):
     return _atan_small(u) if abs(u) <= NEAR else math.atan(u)
 
 
-@inline
+@jit
 def _cam_ratios(kind, P, Tc, col):
     """The camera's ``(a, b)`` at ``col`` (``ratios``)."""
     if kind == CAM_LINEAR:
@@ -720,6 +767,35 @@ def _cam_along(kind, P, Tc, col):
         return _poly_at(P, 3 + int(P[1]), int(P[2]), col - P[0])
     i = _tab_segment(P, Tc, col)
     return _tan_from(Tc[8, i], (col - Tc[0, i]) * Tc[3, i])
+
+
+@jit
+def _dpoly_at(P, o, n, x):
+    """``d/dx sum_k P[o + k] x^k``, k < n."""
+    v = 0.0
+    for k in range(n - 1, 0, -1):
+        v = v * x + k * P[o + k]
+    return v
+
+
+@jit
+def _cam_dalong(kind, P, Tc, col, a):
+    """``da/dcol`` of the camera's along ratio at ``col``, where it is ``a``."""
+    if kind == CAM_LINEAR:
+        return 0.0
+    if kind == CAM_POLY:
+        return _dpoly_at(P, 3 + int(P[1]), int(P[2]), col - P[0])
+    return Tc[3, _tab_segment(P, Tc, col)] * (1.0 + a * a)
+
+
+@jit
+def _cam_dacross(kind, P, Tc, col, b):
+    """``db/dcol`` of the camera's across ratio at ``col``, where it is ``b``."""
+    if kind == CAM_LINEAR:
+        return P[2]
+    if kind == CAM_POLY:
+        return _dpoly_at(P, 3, int(P[1]), col - P[0])
+    return Tc[4, _tab_segment(P, Tc, col)] * (1.0 + b * b)
 
 
 @inline
@@ -748,11 +824,11 @@ def _cam_col(kind, P, Tc, b):
     n = int(P[3])
     if P[0] > 0.0:  # evenly spaced: a fixed point from the end-to-end line (of the
         # tangents: psi_across - psi_i = atan((b - tan psi_i) / (1 + b tan psi_i)))
-        x = Tc[0, 0] + (b - Tc[9, 0]) * ((Tc[0, n - 1] - Tc[0, 0]) / (Tc[9, n - 1] - Tc[9, 0]))
+        x = Tc[0, 0] + (b - Tc[9, 0]) * P[4]
         i = _tab_segment(P, Tc, x)
         for _ in range(4):
             t = Tc[9, i]
-            x = Tc[0, i] + _atan_near((b - t) / (1.0 + b * t)) / Tc[4, i]
+            x = Tc[0, i] + _atan_near((b - t) / (1.0 + b * t)) * Tc[10, i]
             j = _tab_segment(P, Tc, x)
             if j == i:
                 return x
@@ -871,7 +947,63 @@ def project_ground(lon, lat, h, a_m, e2, ref, p0, X, Y, Z, U0, U1, U2, row0, col
         col0[k] = c1 + c2 * w if ok_c else p0[7]
 
 
-#: points per block of project_wgs84 (its 23 scratch rows stay in L1)
+@inline
+def _root(
+    Hx0,
+    Hx1,
+    Hx2,
+    Hz0,
+    Hz1,
+    Hz2,
+    Gy0,
+    Gy1,
+    Gy2,
+    A,
+    eps,
+    use_off,
+    ta_g,
+    TA0,
+    TA1,
+    TA2,
+    TB0,
+    TB1,
+    TB2,
+    dbk,
+):
+    """The cell's root for the target along ratio ``A`` (with the offsets: ``T_a``
+    taken as ``ta_g``, then one Newton step for its change to the root): ``(f1, inside,
+    f, b, gz, df/da, db/da)``, ``f1`` the quadratic's raw root (``inside`` 1.0 when it
+    lies in the cell, to ``eps``), ``f`` the fraction, ``b`` the across ratio less the
+    offsets, ``gz`` the boresight component; no branch (it vectorizes)."""
+    H0 = Hx0 - A * Hz0
+    H1 = Hx1 - A * Hz1
+    H2 = Hx2 - A * Hz2
+    disc = H1 * H1 - 4.0 * H0 * H2
+    qq = -0.5 * (H1 + math.copysign(math.sqrt(max(disc, 0.0)), H1))
+    f1 = H0 / qq if disc >= 0.0 else -H0 / H1
+    ins = 1.0 if (f1 >= -eps) & (f1 <= 1.0 + eps) else 0.0
+    fl = min(max(f1, 0.0), 1.0)
+    gz = (Hz2 * fl + Hz1) * fl + Hz0
+    gzp = 2.0 * Hz2 * fl + Hz1
+    gy = (Gy2 * fl + Gy1) * fl + Gy0
+    gyp = 2.0 * Gy2 * fl + Gy1
+    Hp = 2.0 * H2 * fl + H1
+    if use_off:
+        ta = (TA2 * fl + TA1) * fl + TA0
+        tap = 2.0 * TA2 * fl + TA1
+        tb = (TB2 * fl + TB1) * fl + TB0
+        tbp = 2.0 * TB2 * fl + TB1
+        kf = gz / (Hp - tap * gz)  # fraction per unit of DA
+        df = (ta - ta_g) * kf  # T_a's change from ta_g to the root
+        gz2 = gz + gzp * df
+        b = (gy + gyp * df) / gz2 - (dbk + tb + tbp * df)
+        kb = ((gyp * gz - gy * gzp) / (gz * gz) - tbp) * kf
+        return f1, ins, fl + df, b, gz2, kf, kb
+    kf = gz / Hp
+    return f1, ins, fl, gy / gz, gz, kf, (gyp * gz - gy * gzp) / (gz * gz) * kf
+
+
+#: points per block of project_wgs84 (its 31 scratch rows stay in L1)
 PBLOCK = 128
 _OK_F = float(OK)
 _FB_F = float(FB)
@@ -944,7 +1076,7 @@ def _project_body(
     inv_step = 1.0 / step if uniform else 1.0
     tol = 1e-3 * tol_px
     a_const = _cam_along(kind, P, Tc, 0.0)  # (a straight line's)
-    w = np.empty((23, PBLOCK))
+    w = np.empty((31, PBLOCK))
     idx = np.empty(PBLOCK, dtype=np.int64)
     cells = np.empty(PBLOCK, dtype=np.int64)
     gr = np.empty(PBLOCK)
@@ -1019,59 +1151,75 @@ def _project_body(
                     w[17, q] = 1.0 / inv_size[i]
                     w[18, q] = edges[i]
             for q in range(todo):  # the roots: no branch, vectorized
-                Hx0, Hx1, Hx2 = w[0, q], w[1, q], w[2, q]
-                Hz0, Hz1, Hz2 = w[3, q], w[4, q], w[5, q]
-                Gy0, Gy1, Gy2 = w[6, q], w[7, q], w[8, q]
-                A = w[19, q]
+                f1, ins, f2, b, gz, kf, kb = _root(
+                    w[0, q], w[1, q], w[2, q], w[3, q], w[4, q], w[5, q], w[6, q], w[7, q],
+                    w[8, q], w[19, q], tol / w[17, q], use_off, w[9, q], w[10, q], w[11, q],
+                    w[12, q], w[13, q], w[14, q], w[15, q], w[22, q],
+                )  # fmt: skip
                 size = w[17, q]
-                H0 = Hx0 - A * Hz0
-                H1 = Hx1 - A * Hz1
-                H2 = Hx2 - A * Hz2
-                disc = H1 * H1 - 4.0 * H0 * H2
-                qq = -0.5 * (H1 + math.copysign(math.sqrt(max(disc, 0.0)), H1))
-                f1 = H0 / qq if disc >= 0.0 else -H0 / H1
-                eps = tol / size
-                ins = 1.0 if (f1 >= -eps) & (f1 <= 1.0 + eps) else 0.0
-                fl = min(max(f1, 0.0), 1.0)
-                gz = (Hz2 * fl + Hz1) * fl + Hz0
-                gzp = 2.0 * Hz2 * fl + Hz1
-                gy = (Gy2 * fl + Gy1) * fl + Gy0
-                gyp = 2.0 * Gy2 * fl + Gy1
-                Hp = 2.0 * H2 * fl + H1
-                f2 = fl
-                kr = 0.0
-                kb = 0.0
-                if use_off:
-                    ta = (w[12, q] * fl + w[11, q]) * fl + w[10, q]
-                    tap = 2.0 * w[12, q] * fl + w[11, q]
-                    tb = (w[15, q] * fl + w[14, q]) * fl + w[13, q]
-                    tbp = 2.0 * w[15, q] * fl + w[14, q]
-                    kf = gz / (Hp - tap * gz)  # fraction per unit of DA
-                    df = (ta - w[9, q]) * kf  # T_a's change from the guess to the root
-                    f2 = fl + df
-                    gz2 = gz + gzp * df
-                    b = (gy + gyp * df) / gz2 - (w[22, q] + tb + tbp * df)
-                    kr = kf * size
-                    kb = ((gyp * gz - gy * gzp) / (gz * gz) - tbp) * kf
-                    gz = gz2
-                else:
-                    b = gy / gz
-                w[0, q] = f1
-                w[1, q] = w[18, q] + f2 * size
-                w[2, q] = b
-                w[3, q] = gz
-                w[4, q] = kr
-                w[5, q] = kb
-                w[6, q] = min(f2, 1.0 - f2) * size
-                w[7, q] = ins
+                w[23, q] = f1
+                w[24, q] = w[18, q] + f2 * size
+                w[25, q] = b
+                w[26, q] = gz
+                w[27, q] = kf * size
+                w[28, q] = kb
+                w[29, q] = min(f2, 1.0 - f2) * size
+                w[30, q] = ins
             nt = 0
             for q in range(todo):  # statuses; the points to go round again
                 k = idx[q]
                 i = cells[q]
                 code = int(w[20, q])
-                row = w[1, q]
-                if code == OK and w[7, q] == 0.0:  # the root lies in another cell
-                    f1 = w[0, q]
+                row = w[24, q]
+                size = w[17, q]
+                f1 = w[23, q]
+                ins = w[30, q]
+                b, gz, kb = w[25, q], w[26, q], w[28, q]
+                kr, room_q = w[27, q], w[29, q]
+                col = 0.0
+                if code == OK and ins > 0.0:
+                    col = _cam_col(kind, P, Tc, b)
+                    if curved:
+                        # a curved line: the along ratio at the column, a fixed point
+                        # col = g(col) solved by Newton, g' = a'(col) db/da / b'(col), on
+                        # the cell's quadratic (no new gathers while it stays there)
+                        gcur = gc[q]
+                        ta = w[9, q]
+                        a_c = _cam_along(kind, P, Tc, gcur)
+                        done = False
+                        for _ in range(max_iter):
+                            dal = _cam_dalong(kind, P, Tc, gcur, a_c)
+                            gp = dal * kb / _cam_dacross(kind, P, Tc, col, b)
+                            # the errors of the column and of the row, from the
+                            # column's last move: g' / (1 - g') and dr/da a' / (1 - g')
+                            # times it
+                            move = abs(col - gcur) / abs(1.0 - gp)
+                            if max(abs(gp), abs(kr * dal)) * move <= tol:
+                                done = True
+                                break
+                            gcur += (col - gcur) / (1.0 - gp)
+                            a_c = _cam_along(kind, P, Tc, gcur)
+                            A = a_c
+                            if use_off:
+                                fc = min(max((row - w[18, q]) / size, 0.0), 1.0)
+                                ta = (w[12, q] * fc + w[11, q]) * fc + w[10, q]
+                                A += DA[k] + ta
+                            f1, ins, f2, b, gz, kf, kb = _root(
+                                w[0, q], w[1, q], w[2, q], w[3, q], w[4, q], w[5, q],
+                                w[6, q], w[7, q], w[8, q], A, tol / size, use_off, ta,
+                                w[10, q], w[11, q], w[12, q], w[13, q], w[14, q], w[15, q],
+                                w[22, q],
+                            )  # fmt: skip
+                            row = w[18, q] + f2 * size
+                            kr = kf * size
+                            room_q = min(f2, 1.0 - f2) * size
+                            if ins == 0.0:
+                                break
+                            col = _cam_col(kind, P, Tc, b)
+                        if ins > 0.0 and not done:
+                            code = FB
+                        gc[q] = gcur  # (the column of a point going round again)
+                if code == OK and ins == 0.0:  # the root lies in another cell
                     code = FB
                     if math.isfinite(f1):
                         r1 = _row_at(uniform, lo, step, edges, inv_size, i, f1)
@@ -1083,14 +1231,9 @@ def _project_body(
                             nt += 1
                             continue
                 elif code == OK:
-                    col = _cam_col(kind, P, Tc, w[2, q])
-                    if curved and not abs(col - gc[q]) <= tol:  # again, at this column
-                        idx[nt], gr[nt], gc[nt] = k, row, col
-                        nt += 1
-                        continue
                     facing = w[16, q]
                     if not abs(facing) > s_move:  # S at the row itself
-                        f = (row - w[18, q]) / w[17, q]
+                        f = (row - w[18, q]) / size
                         facing = (
                             (G[0, k] - _atq(T, SQ, i, f)) * G[3, k]
                             + (G[1, k] - _atq(T, SQ + 1, i, f)) * G[4, k]
@@ -1098,17 +1241,17 @@ def _project_body(
                         )
                     # the ray must reach X from the camera's side: boresight component
                     # > 0, and enter the surface at X (not leave it on the far side)
-                    if not w[3, q] > 0.0:
+                    if not gz > 0.0:
                         code = BEHIND
                     elif facing > 0.0:
                         code = OCCLUDED
                     row_out[k] = row
                     col_out[k] = col
                     if use_off:
-                        K[0, k] = w[4, q]
-                        K[1, k] = w[2, q]
-                        K[2, k] = w[5, q]
-                        K[3, k] = w[6, q]
+                        K[0, k] = kr
+                        K[1, k] = b
+                        K[2, k] = kb
+                        K[3, k] = room_q
                 st[k] = code
                 if code == FB:
                     n_fb += 1
@@ -1189,7 +1332,7 @@ def project_wgs84_linear(
         CAM_LINEAR,
         P,
         Tc,
-        curved,
+        False,
         s_move,
         tol_px,
         max_iter,
@@ -1230,7 +1373,7 @@ def project_wgs84_poly(
     st,
     K,
 ):
-    """:func:`project_wgs84_linear` for the polynomial look angles."""
+    """:func:`project_wgs84_linear` for polynomial look angles, a straight line."""
     return _project_body(
         G,
         rg,
@@ -1251,7 +1394,69 @@ def project_wgs84_poly(
         CAM_POLY,
         P,
         Tc,
-        curved,
+        False,
+        s_move,
+        tol_px,
+        max_iter,
+        row_out,
+        col_out,
+        st,
+        K,
+    )
+
+
+@_njit(_PROJECT_WGS84)
+def project_wgs84_poly_curved(
+    G,
+    rg,
+    cg,
+    DA,
+    DB,
+    use_off,
+    T,
+    uniform,
+    lo,
+    step,
+    lut,
+    ustep,
+    edges,
+    inv_size,
+    c_lo,
+    c_hi,
+    kind,
+    P,
+    Tc,
+    curved,
+    s_move,
+    tol_px,
+    max_iter,
+    row_out,
+    col_out,
+    st,
+    K,
+):
+    """:func:`project_wgs84_linear` for polynomial look angles, a curved line."""
+    return _project_body(
+        G,
+        rg,
+        cg,
+        DA,
+        DB,
+        use_off,
+        T,
+        uniform,
+        lo,
+        step,
+        lut,
+        ustep,
+        edges,
+        inv_size,
+        c_lo,
+        c_hi,
+        CAM_POLY,
+        P,
+        Tc,
+        True,
         s_move,
         tol_px,
         max_iter,
@@ -1292,7 +1497,7 @@ def project_wgs84_tab(
     st,
     K,
 ):
-    """:func:`project_wgs84_linear` for the tabulated look angles."""
+    """:func:`project_wgs84_linear` for tabulated look angles, a straight line."""
     return _project_body(
         G,
         rg,
@@ -1313,7 +1518,69 @@ def project_wgs84_tab(
         CAM_TAB,
         P,
         Tc,
-        curved,
+        False,
+        s_move,
+        tol_px,
+        max_iter,
+        row_out,
+        col_out,
+        st,
+        K,
+    )
+
+
+@_njit(_PROJECT_WGS84)
+def project_wgs84_tab_curved(
+    G,
+    rg,
+    cg,
+    DA,
+    DB,
+    use_off,
+    T,
+    uniform,
+    lo,
+    step,
+    lut,
+    ustep,
+    edges,
+    inv_size,
+    c_lo,
+    c_hi,
+    kind,
+    P,
+    Tc,
+    curved,
+    s_move,
+    tol_px,
+    max_iter,
+    row_out,
+    col_out,
+    st,
+    K,
+):
+    """:func:`project_wgs84_linear` for tabulated look angles, a curved line."""
+    return _project_body(
+        G,
+        rg,
+        cg,
+        DA,
+        DB,
+        use_off,
+        T,
+        uniform,
+        lo,
+        step,
+        lut,
+        ustep,
+        edges,
+        inv_size,
+        c_lo,
+        c_hi,
+        CAM_TAB,
+        P,
+        Tc,
+        True,
         s_move,
         tol_px,
         max_iter,
@@ -1423,6 +1690,13 @@ def project_update_tab(
     )  # fmt: skip
 
 
-#: the kernels of each camera kind (ProductModel._project_compiled)
-PROJECT_WGS84 = (project_wgs84_linear, project_wgs84_poly, project_wgs84_tab)
+#: the kernels of each camera kind (and line: curved or not; a constant in each, so the
+#: compiler drops the code the others need) for ProductModel._project_compiled
+PROJECT_WGS84 = {
+    (CAM_LINEAR, False): project_wgs84_linear,
+    (CAM_POLY, False): project_wgs84_poly,
+    (CAM_POLY, True): project_wgs84_poly_curved,
+    (CAM_TAB, False): project_wgs84_tab,
+    (CAM_TAB, True): project_wgs84_tab_curved,
+}
 PROJECT_UPDATE = (project_update_linear, project_update_poly, project_update_tab)

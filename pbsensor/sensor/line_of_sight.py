@@ -288,20 +288,23 @@ class TabulatedLookAngles(_Camera):
 
     def compiled_camera(self) -> tuple:
         """``(kind, P, Tc)`` for the compiled kernels (``_kernels_numba``): kind 2,
-        ``P = (uniform, x0, 1 / step, n_detectors)`` and the rows of ``Tc``: detector
-        columns, psi_along, psi_across, their slopes per column (the last one
-        repeated), the inverse's nodes (psi_across increasing), columns and slopes,
-        then tan psi_along and tan psi_across."""
+        ``P = (uniform, x0, 1 / step, n_detectors, columns per unit of tan
+        psi_across end to end)`` and the rows of ``Tc``: detector columns, psi_along,
+        psi_across, their slopes per column (the last one repeated), the inverse's
+        nodes (psi_across increasing), columns and slopes, tan psi_along, tan
+        psi_across and 1 / (psi_across's slope)."""
         c, pa, pc, s_al, s_ac, (pk, ck, sk), uniform = self._arr
         n = c.size
 
         def pad(v):
             return np.append(v, v[-1]) if v.size < n else v
 
-        rows = [c, pa, pc, pad(s_al), pad(s_ac), pk, ck, pad(sk), np.tan(pa), np.tan(pc)]
-        Tc = np.ascontiguousarray(np.stack(rows))
+        tp = np.tan(pc)
+        rows = [c, pa, pc, pad(s_al), pad(s_ac), pk, ck, pad(sk), np.tan(pa), tp]
+        Tc = np.ascontiguousarray(np.stack(rows + [1.0 / rows[4]]))
         u = (1.0,) + uniform if uniform is not None else (0.0, 0.0, 0.0)
-        return 2, np.array(u + (float(n),)), Tc
+        line = (c[-1] - c[0]) / (tp[-1] - tp[0])  # the end-to-end line, tangents
+        return 2, np.array(u + (float(n), line)), Tc
 
     def to_dict(self) -> dict:
         return {

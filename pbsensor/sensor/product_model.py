@@ -1173,9 +1173,10 @@ class ProductModel:
         ``jit`` (and ``h``, the heights as an array) by the compiled kernel, in float64
         (within the field's bound of the float32 sum, whose rounding it includes)."""
         if jit is not None:
-            M, C, c0, prm = field_.compiled_plan(h_range, with_h=hr is not None)
             lin = np.zeros(3) if lin_b is None else np.array([lin_b[0], lin_b[1], 1.0])
-            jit.field_eval(r, c, h, M, C, c0, prm, _NO_BOX, lin, A, B, A if hr is None else hr)
+            _compiled_field(
+                jit, field_, r, c, h, h_range, hr is not None, None, _NO_BOX, lin, A, B, hr
+            )
             return
         field_.evaluate_into(
             r,
@@ -1577,7 +1578,7 @@ class ProductModel:
         s_move = self._s_move()
 
         def solve(DA, DB, use_off, K):
-            return jit.PROJECT_WGS84[kind](
+            return jit.PROJECT_WGS84[kind, curved](
                 G, r0, c0, DA, DB, use_off, T, uniform, lo, step, lut,
                 ustep, edges, inv_size, c_lo, c_hi, kind, P, Tc, curved, s_move, tol_px,
                 max_iter, row_out, col_out, st, K,
@@ -1599,13 +1600,13 @@ class ProductModel:
             W = buffers.named("project_field", 8, n)
             DA, DB, DA2, DB2 = W[0], W[1], W[2], W[3]
             lin = np.zeros(3)
-            M, C, k0, prm = field_.compiled_plan(hr, slack=slack)
-            jit.field_eval(r0, c0, h, M, C, k0, prm, box, lin, DA, DB, DA)
+            _compiled_field(jit, field_, r0, c0, h, hr, False, slack, box, lin, DA, DB, None)
             K = W[4:8]
             solve(DA, DB, True, K)
             # the second pass, where the first put the point
-            M, C, k0, prm = field_.compiled_plan(hr)
-            jit.field_eval(row_out, col_out, h, M, C, k0, prm, box, lin, DA2, DB2, DA2)
+            _compiled_field(
+                jit, field_, row_out, col_out, h, hr, False, None, box, lin, DA2, DB2, None
+            )
             st1 = st.copy()
             n_fb = jit.PROJECT_UPDATE[kind](
                 row_out,
@@ -1634,7 +1635,7 @@ class ProductModel:
                     r1, c1 = row_out[k], col_out[k]
                     rk, ck = np.empty(k.size), np.empty(k.size)
                     sk = np.zeros(k.size, dtype=np.int8)
-                    jit.PROJECT_WGS84[kind](
+                    jit.PROJECT_WGS84[kind, curved](
                         G[:, k], r1, c1, DA2[k], DB2[k], True, T, uniform, lo, step, lut,
                         ustep, edges, inv_size, c_lo, c_hi, kind, P, Tc, curved, s_move,
                         tol_px, max_iter, rk, ck, sk, np.empty((4, k.size)),
@@ -2243,6 +2244,14 @@ class ProductModel:
         if self.attitude_correction is not None:
             d["attitude_correction"] = self.attitude_correction.to_dict()
         return d
+
+
+def _compiled_field(jit, field_, r, c, h, h_range, with_h, slack, box, lin, A, B, H):
+    """A correction field's offsets by the compiled kernel (``field_eval``) into
+    ``A``, ``B`` (and its height offset into ``H``, if not None), the points clipped
+    to ``box``; ``lin``: the camera's linear term ``(b0, b1, flag)``."""
+    M, C, c0, prm = field_.compiled_plan(h_range, with_h=with_h, slack=slack)
+    jit.field_eval(r, c, h, M, C, c0, prm, box, lin, A, B, A if H is None else H)
 
 
 def _platform_from_dict(d: dict) -> StateVectorEphemeris:
