@@ -303,7 +303,7 @@ def bench_real_products():
     ] + [real / "dimap_v2" / "SPOT6.XML", real / "dimap_v1" / "spot_example1.xml"]
     files = [f for f in files if f.exists()]
     models = [pbsensor.read_product(f).model for f in files]
-    # the demo both ways (a product's project has no compiled kernel yet)
+    # the demo both ways
     res = _interleaved(demos + models, repeat=int(os.environ.get("PBSENSOR_BENCH_REPEAT", "7")))
     d, dn = res[0], res[len(demos) - 1]
     print(

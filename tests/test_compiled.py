@@ -212,7 +212,7 @@ def test_product_localize_matches_the_numpy_path(monkeypatch, path):
 
 def test_product_localize_one_height_and_threads():
     m = _product("worldview/wv_test1.xml")
-    assert m._kernels() is not None
+    assert m._kernels(n=200_000) is not None
     rng = np.random.default_rng(8)
     n = 200_000
     r = rng.uniform(0, m.n_rows - 1, n)
@@ -420,3 +420,24 @@ def test_every_kernel_compiles():
     }
     for k in lazy:
         assert callable(k.compiled())
+
+
+def test_a_small_call_does_not_load_numba():
+    """Fewer than MIN_POINTS points: the numpy path, without importing numba (in a
+    fresh process: ~1 s saved on a one-point call); a large call loads the kernels,
+    and every call takes them then."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np, pbsensor\n"
+        "from pbsensor.sensor import _compiled\n"
+        "m = pbsensor.load_scene('demo').model\n"
+        "m.localize(100.0, 200.0, 0.0); m.project(10.0, 20.0, 0.0)\n"
+        "assert 'numba' not in sys.modules, 'a one-point call loaded numba'\n"
+        "n = _compiled.MIN_POINTS\n"
+        "m.localize(np.full(n, 100.0), np.full(n, 200.0), 0.0)\n"
+        "assert 'numba' in sys.modules and m._kernels(1) is not None\n"
+    )
+    env = {k: v for k, v in __import__("os").environ.items() if k != _compiled.ENV_VAR}
+    subprocess.run([sys.executable, "-c", code], check=True, env=env)

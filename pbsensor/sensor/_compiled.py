@@ -24,8 +24,10 @@ km) come back flagged :data:`FALLBACK` and the caller runs the numpy path on the
 ``PBSENSOR_JIT=0`` (or ``off``, ``false``, ``no``) turns the kernels off; without numba
 they are off.  Each kernel is compiled on its first call (1-4 s, a product projection
 ~12 s) and cached on disk by numba; a new process loads the kernels it calls from the
-cache (~0.1 s each) after importing numba (~1 s).  A kernel that fails to compile
-raises on that first call (numba's error): the suite compiles every kernel.
+cache (~0.1 s each) after importing numba (~1 s); a call of fewer than
+:data:`MIN_POINTS` points does not import numba while no larger call has.  A kernel
+that fails to compile raises on that first call (numba's error): the suite compiles
+every kernel.
 """
 
 from __future__ import annotations
@@ -56,14 +58,21 @@ def enabled() -> bool:
     return os.environ.get(ENV_VAR, "").strip().lower() not in _OFF
 
 
-def kernels() -> Optional[Any]:
-    """The compiled kernels (the module :mod:`pbsensor.sensor._kernels_numba`:
-    ``localize_sphere``, ``project_sphere``, ``localize_wgs84``, ``field_eval``), or
-    None: turned off by ``PBSENSOR_JIT=0``, or numba not installed (or failing to
-    compile, which is reported once as a warning)."""
+#: A call of fewer points does not load numba (~1 s to import): the numpy path answers
+#: it in < 20 ms.  Once loaded (by a larger call), every call takes the kernels.
+MIN_POINTS = 1 << 16
+
+
+def kernels(n: Optional[int] = None) -> Optional[Any]:
+    """The compiled kernels (the module :mod:`pbsensor.sensor._kernels_numba`), or
+    None: turned off by ``PBSENSOR_JIT=0``, numba not installed (or failing to
+    import, which is reported once as a warning), or not loaded yet and the call of
+    ``n`` points (None: load) smaller than :data:`MIN_POINTS`."""
     if not enabled():
         return None
     if "k" not in _built:
+        if n is not None and n < MIN_POINTS:
+            return None
         with _lock:
             if "k" not in _built:
                 _built["k"] = _build()

@@ -744,7 +744,7 @@ def _atan_near(u):
     return _atan_small(u) if abs(u) <= NEAR else math.atan(u)
 
 
-@jit
+@inline
 def _cam_ratios(kind, P, Tc, col):
     """The camera's ``(a, b)`` at ``col`` (``ratios``)."""
     if kind == CAM_LINEAR:
@@ -849,9 +849,28 @@ _CAMERA = _t.void(_I, _IN1, _IN2, _IN1, _OUT, _OUT)
 
 @_njit(_CAMERA)
 def camera_ratios(kind, P, Tc, col, out_a, out_b):
-    """The camera's ratios ``(a, b)`` of the columns ``col``."""
+    """The camera's ratios ``(a, b)`` of the columns ``col`` (any kind; the kernels
+    of one kind below are faster)."""
     for k in range(col.size):
         out_a[k], out_b[k] = _cam_ratios(kind, P, Tc, col[k])
+
+
+@_njit(_CAMERA)
+def camera_ratios_poly(kind, P, Tc, col, out_a, out_b):
+    """:func:`camera_ratios` for polynomial look angles."""
+    for k in range(col.size):
+        out_a[k], out_b[k] = _cam_ratios(CAM_POLY, P, Tc, col[k])
+
+
+@_njit(_CAMERA)
+def camera_ratios_tab(kind, P, Tc, col, out_a, out_b):
+    """:func:`camera_ratios` for tabulated look angles."""
+    for k in range(col.size):
+        out_a[k], out_b[k] = _cam_ratios(CAM_TAB, P, Tc, col[k])
+
+
+#: ProductModel._localize_compiled's camera kernels, by kind
+CAMERA_RATIOS = (camera_ratios, camera_ratios_poly, camera_ratios_tab)
 
 
 # -- ProductModel.project on WGS 84 ------------------------------------------------

@@ -473,7 +473,7 @@ class PushbroomModel:
         status = np.zeros(n, dtype=np.int8)
         _ = self.table  # built once, before the threads share it
         self._near_reference()
-        jit = self._kernels()
+        jit = self._kernels(n)
         if jit is not None:  # their inputs too
             _ = self.table.packed, self._compiled_reference()
 
@@ -488,12 +488,13 @@ class PushbroomModel:
         run_chunks(kernel, n, _CHUNK, scratch=scratch, workers=workers)
         return finish((lon, lat), status, shape, scalar, return_status, errcheck, "localize")
 
-    def _kernels(self):
+    def _kernels(self, n=None):
         """The compiled kernels (:mod:`pbsensor.sensor._compiled`) when they apply to
-        this model (numba installed and not turned off, a spherical Earth), else None."""
+        this model (numba installed and not turned off, a spherical Earth) and to a
+        call of ``n`` points (:func:`~pbsensor.sensor._compiled.kernels`), else None."""
         if type(self.earth) is not SphericalEarth:
             return None
-        return kernels()
+        return kernels(n)
 
     def _localize_compiled(self, jit, r, c, h, lon_out, lat_out, st_out):
         """:meth:`_localize_chunk` by the compiled kernel; the rows outside the row
@@ -624,7 +625,7 @@ class PushbroomModel:
         _ = self.table  # built once, before the threads share them
         _ = self.initial_projection
         self._near_reference()
-        jit = self._kernels()
+        jit = self._kernels(n)
         if jit is not None:  # their inputs too
             _ = self.table.packed, self._compiled_reference()
             _ = self.initial_projection.compiled_params()

@@ -767,7 +767,7 @@ class ProductModel:
             self._localize_chunk(r[sl], c[sl], hh[sl], lon[sl], lat[sl], status[sl], buffers)
 
         if n:
-            self._prepare()
+            self._prepare(n=n)
         run_chunks(kernel, n, self._chunk(False), scratch=_Buffers, workers=workers)
         return finish((lon, lat), status, shape, scalar, return_status, errcheck, "localize")
 
@@ -853,10 +853,10 @@ class ProductModel:
                 lat_out[st != 0] = np.nan
         st_out[:] = st
 
-    def _prepare(self, project: bool = False) -> None:
+    def _prepare(self, project: bool = False, n: int = 0) -> None:
         """Build the lazily cached tables the chunk kernels read (row table, correction
         field and its bounds, near reference, first guess) before the threads share
-        them."""
+        them; load the compiled kernels for a call of ``n`` points, if large enough."""
         _ = self.table
         _ = self.valid_rows
         field_ = self.correction_field if self.corrections.any else None
@@ -865,11 +865,13 @@ class ProductModel:
             _ = self.pixel_angle_rad
             self._t_slope()
         self._near_reference()
-        if self._kernels() is not None:  # the compiled kernels' inputs
+        if self._kernels(n) is not None:  # the compiled kernels' inputs
             cam = self.camera
             general = not (isinstance(cam, DetectorArrayCamera) or cam.along_is_constant)
             self._packed_table(_EZ[0] if general and field_ is None else _EZT[0])
             self._compiled_reference()
+            if hasattr(cam, "compiled_camera"):
+                self._compiled_camera()
         if project:
             _ = self.initial_projection
             self._valid_cells()
@@ -940,6 +942,25 @@ class ProductModel:
             a, b = cam.ratios(c)
             np.copyto(a_out, a)
             np.copyto(b_out, b)
+
+    def _ratios_compiled(self, jit, c, a_out, b_out):
+        """:meth:`_ratios_into` by the compiled camera (``compiled_camera``), but for
+        the detector array (numpy's two operations are as fast)."""
+        cam = self.camera
+        if isinstance(cam, DetectorArrayCamera) or not hasattr(cam, "compiled_camera"):
+            self._ratios_into(c, a_out, b_out)
+            return
+        kind, P, Tc = self._compiled_camera()
+        jit.CAMERA_RATIOS[kind](kind, P, Tc, c, a_out, b_out)
+
+    def _compiled_camera(self):
+        """The camera's ``compiled_camera()``, contiguous.  Cached."""
+        got = self._cache.get("compiled_camera")
+        if got is None:
+            kind, P, Tc = self.camera.compiled_camera()
+            got = (int(kind), np.ascontiguousarray(P, dtype=float), np.ascontiguousarray(Tc))
+            self._cache["compiled_camera"] = got
+        return got
 
     def _near_reference(self):
         """(lon_deg, lat_deg) of the image centre at h = 0
@@ -1056,12 +1077,14 @@ class ProductModel:
             r, hk, near, S, D, lon_out, lat_out, st_out, F, ext, hr, field_
         )
 
-    def _kernels(self):
+    def _kernels(self, n=0):
         """The compiled kernels (:mod:`pbsensor.sensor._compiled`) when they apply (numba
-        installed and not turned off, WGS 84), else None."""
+        installed and not turned off, WGS 84), else None.  ``n``: the points of the
+        call, which loads them when large enough (:meth:`_prepare`); the chunk kernels
+        (``n = 0``) take them when loaded."""
         if type(self.earth) is not WGS84Earth:
             return None
-        return kernels()
+        return kernels(n)
 
     def _packed_table(self, e0):
         """The row table's S, ``e0`` (the boresight column, ``_EZ`` or ``_EZT``),
@@ -1116,17 +1139,17 @@ class ProductModel:
             else:
                 np.multiply(c, b1, out=B)
         elif field_ is None and cam.along_is_constant:
-            self._ratios_into(c, tmp, B)
+            self._ratios_compiled(jit, c, tmp, B)
         elif field_ is not None:
             self._field_into(field_, r, c, hk, A, B, buffers, (hmin, hmax), hr, None, jit, h)
             a, b = tmp, buffers.named("ratio_b", 1, n)[0]
-            self._ratios_into(c, a, b)
+            self._ratios_compiled(jit, c, a, b)
             a -= self._ratio_offsets()[0]
             A += a
             B += b
             use_a = True
         else:
-            self._ratios_into(c, A, B)
+            self._ratios_compiled(jit, c, A, B)
             use_a, e0 = True, _EZ[0]
         if hr is not None:
             hr += hk
@@ -1276,7 +1299,7 @@ class ProductModel:
             )
 
         if n:
-            self._prepare(project=True)
+            self._prepare(project=True, n=n)
         run_chunks(kernel, n, self._chunk(True), scratch=_Buffers, workers=workers)
         return finish((row, col), status, shape, scalar, return_status, errcheck, "project")
 
@@ -1532,9 +1555,7 @@ class ProductModel:
                 inv_size = np.ascontiguousarray(tab.inv_size, dtype=float)
             c_lo, c_hi = self._valid_cells()
             cells = (max(c_lo, 0), min(c_hi, tab.n_cells - 1))
-            kind, P, Tc = self.camera.compiled_camera()
-            cam = (int(kind), np.ascontiguousarray(P, dtype=float), np.ascontiguousarray(Tc))
-            got = (T, loc, edges, inv_size, cells, cam)
+            got = (T, loc, edges, inv_size, cells, self._compiled_camera())
             self._cache["packed_project"] = got
         return got
 
