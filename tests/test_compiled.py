@@ -320,11 +320,25 @@ def test_product_project_matches_the_numpy_path(monkeypatch, path, corr):
     lat[1] = -lat[1]
     h[2] = 20000.0  # outside the field's box
     lat[5:50] += rng.uniform(-3.0, 3.0, 45)  # far from the image: rows out of range
+    from pbsensor.sensor.product_model import ProductModel
+
+    general = []  # the points the kernels leave to the general code
+    chunk = ProductModel._project_chunk
+
+    def counted(self, lon_, *args):
+        if len(args) < 8 or args[7] is None:
+            general.append(lon_.size)
+        return chunk(self, lon_, *args)
+
+    monkeypatch.setattr(ProductModel, "_project_chunk", counted)
     a, b = both(monkeypatch, lambda: m.project(lon, lat, h, return_status=True, workers=2))
     tol = 1e-7  # px
     field_ = m.correction_field if m.corrections.any else None
     if field_ is not None:
         tol += 2.0 * field_.bound_rad / m.pixel_angle_rad
+    # with the kernels, the general code only for the few they leave (the numpy run's
+    # general calls come after: the first ones are the kernels')
+    assert 0 < sum(general) and general[0] < 0.02 * n
     _same(a, b, tol)
     st = a[2]
     assert st[0] == Status.INVALID_INPUT and st[1] != 0  # (out of range or occluded)

@@ -59,7 +59,7 @@ def enabled() -> bool:
 
 
 #: A call of fewer points does not load numba (~1 s to import): the numpy path answers
-#: it in < 20 ms.  Once loaded (by a larger call), every call takes the kernels.
+#: it in ~10-20 ms.  Once loaded (by a larger call), every call takes the kernels.
 MIN_POINTS = 1 << 16
 
 

@@ -1022,7 +1022,7 @@ def _root(
     return f1, ins, fl, gy / gz, gz, kf, (gyp * gz - gy * gzp) / (gz * gz) * kf
 
 
-#: points per block of project_wgs84 (its 31 scratch rows stay in L1)
+#: points per block of the project_wgs84 kernels (their 31 scratch rows stay in L1)
 PBLOCK = 128
 _OK_F = float(OK)
 _FB_F = float(FB)
@@ -1090,7 +1090,8 @@ def _project_body(
     st,
     K,
 ):
-    """The body of :func:`project_wgs84`, with ``kind`` a constant."""
+    """The body of the project_wgs84 kernels (:func:`project_wgs84_linear`), ``kind``
+    and ``curved`` constants."""
     n_fb = 0
     inv_step = 1.0 / step if uniform else 1.0
     tol = 1e-3 * tol_px

@@ -773,6 +773,9 @@ class ProductModel:
 
     @staticmethod
     def _finite_subset(kernel, inputs, outputs, st_out, *extra):
+        """``kernel`` on the finite points of a chunk (``extra``: its other arguments,
+        the thread's scratch buffers last, so that the fast paths still take them);
+        INVALID_INPUT and NaN for the others."""
         good = np.isfinite(inputs[0]) & np.isfinite(inputs[1]) & np.isfinite(inputs[2])
         st_out[~good] = Status.INVALID_INPUT
         for o in outputs:
@@ -794,7 +797,9 @@ class ProductModel:
                 if self._localize_fast(r, c, h, lon_out, lat_out, st_out, field_, buffers, ext):
                     return
         if not all_finite(r.sum() + c.sum() + h.sum(), r, c, h):
-            self._finite_subset(self._localize_chunk, (r, c, h), (lon_out, lat_out), st_out)
+            self._finite_subset(
+                self._localize_chunk, (r, c, h), (lon_out, lat_out), st_out, buffers
+            )
             return
         out = None  # the points outside the field's box
         dh = None  # the field's height offsets
@@ -1424,7 +1429,13 @@ class ProductModel:
     def _project_chunk(self, lon, lat, h, row_out, col_out, st_out, tol_px, max_iter, buffers=None):
         if not all_finite(lon.sum() + lat.sum() + h.sum(), lon, lat, h):
             self._finite_subset(
-                self._project_chunk, (lon, lat, h), (row_out, col_out), st_out, tol_px, max_iter
+                self._project_chunk,
+                (lon, lat, h),
+                (row_out, col_out),
+                st_out,
+                tol_px,
+                max_iter,
+                buffers,
             )
             return
         if buffers is not None:
@@ -1537,7 +1548,7 @@ class ProductModel:
 
     def _packed_project(self):
         """The row table's columns for the compiled project
-        (``_kernels_numba.project_wgs84``): S, e_along, e_across, e_z, q_along,
+        (``_kernels_numba.PROJECT_WGS84``): S, e_along, e_across, e_z, q_along,
         q_across, q_z, T_a, T_b cell by cell, ``(n_cells, 51)`` (C0 of the 17 columns,
         then C1, C2); the camera's ``compiled_camera()``; the valid cells.  Cached."""
         got = self._cache.get("packed_project")
@@ -1564,7 +1575,7 @@ class ProductModel:
     ):
         """:meth:`_project_fast` by the compiled kernels: the ground points and the
         first guesses (``project_ground``), then the solve in the row table
-        (``project_wgs84``); with the correction field two passes, its offsets where
+        (``PROJECT_WGS84``); with the correction field two passes, its offsets where
         the first guess lies, then where the first pass's answer does (the field
         changes by ~1e-6 px per pixel: the second pass is the last, and a point whose
         answer it moves so far that a third one would still move it by 0.1 ``tol_px``
