@@ -677,6 +677,16 @@ class ProductModel:
             out = ~((rows >= v0) & (rows <= v1))
         status[out & (status != Status.INVALID_INPUT)] = Status.OUT_OF_RANGE
 
+    def _flag_ok_out_of_range(self, rows, st):
+        """:meth:`_flag_out_of_range` on the points of status 0 (``rows`` may hold
+        anything elsewhere), after one check of the extremes."""
+        v0, v1 = self.valid_rows
+        if not (rows.min() >= v0 and rows.max() <= v1):
+            ok = st == 0
+            sub = np.zeros(int(ok.sum()), dtype=np.int8)
+            self._flag_out_of_range(rows[ok], sub)
+            st[ok] = sub
+
     def _interp(self, rows, cols):
         tab = self.table
         i, f = tab.locate(rows)
@@ -1099,19 +1109,25 @@ class ProductModel:
         key = ("packed", e0)
         got = self._cache.get(key)
         if got is None:
-            tab = self.table
-            cols = _S + (e0, e0 + 1, e0 + 2) + _EY + _EX
-            T = np.ascontiguousarray(tab.T[[k * _NCOL + c for k in range(3) for c in cols]].T)
-            if tab.uniform:
-                loc = (True, tab.lo, tab.inv_step, np.zeros(1, dtype=np.intp), 1.0)
-                edges, inv_size = np.zeros(1), np.zeros(1)
-            else:
-                lut = np.ascontiguousarray(tab.lut, dtype=np.intp)
-                loc = (False, tab.lo, 1.0, lut, tab.ustep)
-                edges, inv_size = np.ascontiguousarray(tab.edges), tab.inv_size
-            got = (T, loc, edges, np.ascontiguousarray(inv_size))
+            got = self._cell_major(_S + (e0, e0 + 1, e0 + 2) + _EY + _EX, inverse_step=True)
             self._cache[key] = got
         return got
+
+    def _cell_major(self, cols, inverse_step):
+        """The row table's columns ``cols`` cell by cell (C0 of every column, then C1,
+        C2) for the compiled kernels, and its locator: ``(uniform, lo, step, lut,
+        ustep)`` (a uniform table's step, or its inverse as the kernel takes it) and
+        the edges and inverse sizes of the cells (placeholders when uniform)."""
+        tab = self.table
+        T = np.ascontiguousarray(tab.T[[k * _NCOL + c for k in range(3) for c in cols]].T)
+        if tab.uniform:
+            step = tab.inv_step if inverse_step else tab.step
+            loc = (True, tab.lo, step, np.zeros(1, dtype=np.intp), 1.0)
+            return T, loc, np.zeros(1), np.zeros(1)
+        lut = np.ascontiguousarray(tab.lut, dtype=np.intp)
+        loc = (False, tab.lo, 1.0, lut, tab.ustep)
+        edges = np.ascontiguousarray(tab.edges, dtype=float)
+        return T, loc, edges, np.ascontiguousarray(tab.inv_size, dtype=float)
 
     def _compiled_reference(self):
         """The near reference for the compiled kernels
@@ -1555,15 +1571,7 @@ class ProductModel:
         if got is None:
             tab = self.table
             cols = _S + _EX + _EY + _EZ + (_QX, _QY, _QZ, _TA, _TB)
-            T = np.ascontiguousarray(tab.T[[k * _NCOL + c for k in range(3) for c in cols]].T)
-            if tab.uniform:
-                loc = (True, tab.lo, tab.step, np.zeros(1, dtype=np.intp), 1.0)
-                edges, inv_size = np.zeros(1), np.zeros(1)
-            else:
-                lut = np.ascontiguousarray(tab.lut, dtype=np.intp)
-                loc = (False, tab.lo, 1.0, lut, tab.ustep)
-                edges = np.ascontiguousarray(tab.edges, dtype=float)
-                inv_size = np.ascontiguousarray(tab.inv_size, dtype=float)
+            T, loc, edges, inv_size = self._cell_major(cols, inverse_step=False)
             c_lo, c_hi = self._valid_cells()
             cells = (max(c_lo, 0), min(c_hi, tab.n_cells - 1))
             got = (T, loc, edges, inv_size, cells, self._compiled_camera())
@@ -1680,12 +1688,7 @@ class ProductModel:
                     sk[~fine] = FALLBACK
                     row_out[k], col_out[k], st[k] = rk, ck, sk
                     n_fb = int(np.count_nonzero(st == FALLBACK))
-        v0, v1 = self.valid_rows
-        if not (row_out.min() >= v0 and row_out.max() <= v1):
-            ok = st == 0
-            sub = np.zeros(int(ok.sum()), dtype=np.int8)
-            self._flag_out_of_range(row_out[ok], sub)
-            st[ok] = sub
+        self._flag_ok_out_of_range(row_out, st)
         if n_fb:  # the general code for those
             k = np.flatnonzero(st == FALLBACK)
             r_k, c_k, s_k = np.empty(k.size), np.empty(k.size), np.zeros(k.size, np.int8)
@@ -1997,12 +2000,7 @@ class ProductModel:
             facing[near0] = ((X[:, near0] - Sx) * UP[:, near0]).sum(axis=0)
         st[~(gz > 0)] = Status.BEHIND_SENSOR
         st[(st == 0) & (facing > 0)] = Status.OCCLUDED
-        v0, v1 = self.valid_rows
-        if not (row_out.min() >= v0 and row_out.max() <= v1):
-            ok = st == 0
-            sub = np.zeros(int(ok.sum()), dtype=np.int8)
-            self._flag_out_of_range(row_out[ok], sub)
-            st[ok] = sub
+        self._flag_ok_out_of_range(row_out, st)
         if st.any():
             row_out[st != 0] = np.nan
             col_out[st != 0] = np.nan
