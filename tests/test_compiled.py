@@ -407,7 +407,8 @@ def test_project_ground_and_first_guess():
     c = rng.uniform(0, m.n_cols - 1, n)
     h = rng.uniform(-100.0, 3000.0, n)
     lon, lat = m.localize(r, c, h)
-    lon[:100] += 5.0  # beyond the near series: libm
+    lon[:100] += 20.0  # beyond the wide series: libm
+    lon[100:200] += 9.0  # beyond the near series: the wide one
     G, r0, c0 = np.empty((6, n)), np.empty(n), np.empty(n)
     earth = m.earth
     p0 = m.initial_projection
@@ -421,6 +422,27 @@ def test_project_ground_and_first_guess():
     assert np.abs(G[3:] - up).max() < 1e-14
     wr, wc = p0.row_col(lon, lat, h)
     assert np.abs(r0 - wr).max() < 1e-8 and np.abs(c0 - wc).max() < 1e-8
+
+
+def test_wide_series_against_libm():
+    """The longitude's wide series (a segment of up to 2 WIDE of longitude without
+    libm) to an ulp of libm over their whole range, and their flags at the edge."""
+    from pbsensor.sensor import _kernels_numba as K
+
+    d = np.linspace(-K.WIDE, K.WIDE, 2001)
+    s = np.array([K._sin_cos_wide(v) for v in d])
+    assert np.abs(s[:, 0] - np.sin(d)).max() <= 2.8e-17  # an ulp of 0.25
+    assert np.abs(s[:, 1] - np.cos(d)).max() <= 1.2e-16
+    assert np.abs(np.array([K._atan_wide(v) for v in d]) - np.arctan(d)).max() <= 2.8e-17
+    # the angle of (x, y) from a reference: within WIDE of it (in tangent) or flagged
+    a0 = 37.0
+    c0, s0 = np.cos(np.radians(a0)), np.sin(np.radians(a0))
+    for off_deg, ok in ((0.0, 1.0), (-9.0, 1.0), (13.9, 1.0), (14.5, 0.0), (-170.0, 0.0)):
+        x, y = np.cos(np.radians(a0 + off_deg)) * 7e6, np.sin(np.radians(a0 + off_deg)) * 7e6
+        got, flag = K._series_angle_wide(y, x, a0, c0, s0)
+        assert flag == ok
+        if ok:
+            assert abs(got - (a0 + off_deg)) < 1e-13
 
 
 def test_every_kernel_compiles():

@@ -161,6 +161,62 @@ def _sin_cos_small(d):
     return d + d * d2 * s, 1.0 + d2 * c
 
 
+#: largest offset (rad) from the near reference for the wider series below: a
+#: scene of up to 2 WIDE (28 degrees) of longitude or latitude without libm
+WIDE = 0.25
+
+
+@jit
+def _atan_wide(t):
+    """atan(t) for |t| <= WIDE by its series to t^25 (error < 3e-18, below half an
+    ulp of the result there)."""
+    t2 = t * t
+    p = 1.0 / 25.0
+    p = p * t2 - 1.0 / 23.0
+    p = p * t2 + 1.0 / 21.0
+    p = p * t2 - 1.0 / 19.0
+    p = p * t2 + 1.0 / 17.0
+    p = p * t2 - 1.0 / 15.0
+    p = p * t2 + 1.0 / 13.0
+    p = p * t2 - 1.0 / 11.0
+    p = p * t2 + 1.0 / 9.0
+    p = p * t2 - 1.0 / 7.0
+    p = p * t2 + 1.0 / 5.0
+    p = p * t2 - 1.0 / 3.0
+    return t + t * t2 * p
+
+
+@jit
+def _series_angle_wide(y, x, a0_deg, c0, s0):
+    """:func:`_series_angle` for points within WIDE of the reference
+    (:func:`_atan_wide`); 0.0 beyond (the caller takes atan2).  No branch."""
+    u = x * c0 + y * s0
+    v = y * c0 - x * s0
+    ok = (u > 0.0) & (abs(v) <= WIDE * u)
+    return a0_deg + _atan_wide(v / u) * DEG, 1.0 if ok else 0.0
+
+
+@jit
+def _sin_cos_wide(d):
+    """(sin d, cos d) for |d| <= WIDE by their series to d^13 and d^14 (errors
+    < 1e-21)."""
+    d2 = d * d
+    s = 1.0 / 6227020800.0
+    s = s * d2 - 1.0 / 39916800.0
+    s = s * d2 + 1.0 / 362880.0
+    s = s * d2 - 1.0 / 5040.0
+    s = s * d2 + 1.0 / 120.0
+    s = s * d2 - 1.0 / 6.0
+    c = 1.0 / 87178291200.0
+    c = c * d2 - 1.0 / 479001600.0
+    c = c * d2 + 1.0 / 3628800.0
+    c = c * d2 - 1.0 / 40320.0
+    c = c * d2 + 1.0 / 720.0
+    c = c * d2 - 1.0 / 24.0
+    c = c * d2 + 0.5
+    return d + d * d2 * s, 1.0 - d2 * c
+
+
 @jit
 def _cell(row, lo, inv_step, n_cells):
     """(cell, fraction), cell -1 outside the table (or NaN)."""
@@ -489,9 +545,11 @@ def localize_wgs84(
     WGS84Earth.intersect's closed-form height step with its second-order term; rays it
     does not trust (grazing, |h| > 12.5 km) and rows outside the table are FALLBACK.
     Longitude and latitude by surface_lonlat_deg's relation ``tan(lat) = Z (N + h) /
-    (U (N (1 - e^2) + h))`` (exact to < 1e-14 rad up to 120 km), the angles by the near
-    series (``ref`` as for :func:`localize_sphere`).  Blocks of BLOCK points in three
-    passes as there: gathers, the geometry without a branch (vectorized), statuses."""
+    (U (N (1 - e^2) + h))`` (exact to < 1e-14 rad up to 120 km), the angles by the
+    series about ``ref`` (as for :func:`localize_sphere`; the longitude's within WIDE,
+    :func:`_series_angle_wide`: a long segment at high latitude spans more than NEAR of
+    it).  Blocks of BLOCK points in three passes as there: gathers, the geometry
+    without a branch (vectorized), statuses."""
     n_fb = 0
     near = ref[6] > 0.0
     c0, s0, c1, s1 = ref[2], ref[3], ref[4], ref[5]
@@ -593,7 +651,7 @@ def localize_wgs84(
             N = a_m / math.sqrt(1.0 - e2 * (t0 / (U * U + t0)))
             num = Z * (N + hk)
             dn = U * (N * (1.0 - e2) + hk)
-            w[5, q], ok1 = _series_angle(Y, X, lon0, c0, s0)
+            w[5, q], ok1 = _series_angle_wide(Y, X, lon0, c0, s0)
             w[10, q], ok2 = _series_angle(num, dn, lat0, c1, s1)
             w[0, q], w[1, q], w[2, q] = X, Y, Z
             w[6, q] = disc
@@ -924,9 +982,9 @@ def project_ground(lon, lat, h, a_m, e2, ref, p0, X, Y, Z, U0, U1, U2, row0, col
     """lon_deg, lat_deg, h -> the ECEF point ``(X, Y, Z)``, the ellipsoid's normal
     ``(U0, U1, U2)`` and the first guesses of the row and the column
     (``_InitialProjection.row_col``, its parameters ``p0`` from
-    ``compiled_params``).  The sines and cosines by the near series about ``ref`` (as
-    :func:`_ground_block`), the points off it by libm; no branch in the main pass:
-    vectorized."""
+    ``compiled_params``).  The sines and cosines by the series about ``ref`` (the
+    longitude's within WIDE, :func:`_sin_cos_wide`), the points off them by libm; no
+    branch in the main pass: vectorized."""
     n = lon.size
     near = ref[6] > 0.0
     lon_c, lat_c, h1, inv_dh = p0[0], p0[1], p0[2], p0[3]
@@ -937,10 +995,10 @@ def project_ground(lon, lat, h, a_m, e2, ref, p0, X, Y, Z, U0, U1, U2, row0, col
         sd, cd = _sin_cos_small(dp)
         sp = ref[5] * cd + ref[4] * sd
         cp = ref[4] * cd - ref[5] * sd
-        sd, cd = _sin_cos_small(dl)
+        sd, cd = _sin_cos_wide(dl)
         sl = ref[3] * cd + ref[2] * sd
         cl = ref[2] * cd - ref[3] * sd
-        ok = near & (abs(dp) <= NEAR) & (abs(dl) <= NEAR)
+        ok = near & (abs(dp) <= NEAR) & (abs(dl) <= WIDE)
         sp = sp if ok else math.sin(lat[k] * RAD)
         cp = cp if ok else math.cos(lat[k] * RAD)
         sl = sl if ok else math.sin(lon[k] * RAD)
