@@ -273,6 +273,38 @@ def test_compiled_field_within_the_float32_rounding(path):
             assert np.abs(got[2] - want[2]).max() <= f.bound_h_m
 
 
+@pytest.mark.parametrize("n_terms", [0, 1, 3, 4, 5, 9])
+@pytest.mark.parametrize("rows", [2, 3])
+def test_field_kernel_against_its_formula(n_terms, rows):
+    """field_eval against its definition in numpy: monomials of any degrees (none,
+    fewer than a group of four, a group and a tail), two or three rows, the points
+    clipped to the box, the linear term on and off."""
+    jit = _compiled.kernels()
+    rng = np.random.default_rng(n_terms + 10 * rows)
+    n = 1000  # four blocks and a part
+    r, c, h = rng.uniform(-50, 1050, n), rng.uniform(-50, 2050, n), rng.uniform(-500, 4e3, n)
+    M = rng.integers(0, 4, size=(n_terms, 3)).astype(np.int64)
+    C = rng.normal(size=(rows, n_terms))
+    k0 = rng.normal(size=rows)
+    prm = np.array([500.0, 1 / 500.0, 1000.0, 1 / 1000.0, 1500.0, 1 / 2000.0])
+    box = np.array([0.0, 1000.0, 0.0, 2000.0, -100.0, 3000.0])
+    x = (np.clip(r, 0, 1000) - 500.0) / 500.0
+    y = (np.clip(c, 0, 2000) - 1000.0) / 1000.0
+    t = (np.clip(h, -100, 3000) - 1500.0) / 2000.0
+    V = x[:, None] ** M[:, 0] * y[:, None] ** M[:, 1] * t[:, None] ** M[:, 2]
+    want = V @ C.T + k0
+    for lin in (np.zeros(3), np.array([0.25, 1e-3, 1.0])):
+        got = [np.full(n, np.nan) for _ in range(3)]
+        jit.field_eval(r, c, h, M, C, k0, prm, box, lin, *got)
+        wb = want[:, 1] + (lin[0] + lin[1] * c if lin[2] else 0.0)
+        assert np.allclose(got[0], want[:, 0], rtol=0, atol=1e-13)
+        assert np.allclose(got[1], wb, rtol=0, atol=1e-13)
+        if rows == 3:
+            assert np.allclose(got[2], want[:, 2], rtol=0, atol=1e-13)
+        else:
+            assert np.isnan(got[2]).all()  # not written
+
+
 def test_a_core_without_the_kernels_module_takes_the_numpy_path_quietly(monkeypatch):
     """The QGIS plugin vendors the core without ``_kernels_numba.py``: with numba
     installed there, ``kernels()`` is None, without a warning."""

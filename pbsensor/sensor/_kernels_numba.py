@@ -695,7 +695,8 @@ def field_eval(r, c, h, mono, C, c0, prm, box, lin, out_a, out_b, out_h):
     C[:, m] x^i y^j t^k`` over the plan's monomials ``mono[m] = (i, j, k)``, with ``x =
     (r - prm[0]) prm[1]``, ``y = (c - prm[2]) prm[3]``, ``t = (h - prm[4]) prm[5]``;
     ``lin = (b0, b1, flag)``: ``b0 + b1 c`` added to ``out_b`` when ``flag``.  Blocks of
-    BLOCK points; the powers, then the sums, vectorized over the block.  The points
+    BLOCK points; the powers, then the sums, four monomials at a time, every loop over
+    the block's points on 1-D rows (views): vectorized.  The points
     are clipped to ``box`` (row, column and height ranges, ``(r0, r1, c0, c1, h0,
     h1)``; the offsets there; the linear term at the column itself)."""
     nm = mono.shape[0]
@@ -705,48 +706,101 @@ def field_eval(r, c, h, mono, C, c0, prm, box, lin, out_a, out_b, out_h):
         dx = max(dx, mono[m, 0])
         dy = max(dy, mono[m, 1])
         dt = max(dt, mono[m, 2])
-    PX = np.empty((dx + 1, BLOCK))
-    PY = np.empty((dy + 1, BLOCK))
-    PT = np.empty((dt + 1, BLOCK))
+    # the monomials as x^i times the product y^j t^k (its row of PYT, made once per
+    # block), summed four at a time: one load and store of each sum per four terms
+    jk = np.empty(nm, dtype=np.int64)
+    for m in range(nm):
+        jk[m] = mono[m, 1] * (dt + 1) + mono[m, 2]
+    PX = np.empty((max(dx, 1) + 1, BLOCK))  # (row 1: x itself, even if unused)
+    PY = np.empty((max(dy, 1) + 1, BLOCK))
+    PT = np.empty((max(dt, 1) + 1, BLOCK))
+    PYT = np.empty(((dy + 1) * (dt + 1), BLOCK))
     acc = np.empty((3, BLOCK))
+    ng = nm // 4
+    with_h = nt > 2
     n = r.size
     for b0 in range(0, n, BLOCK):
         m_ = min(BLOCK, n - b0)
+        px, py, pt = PX[1], PY[1], PT[1]  # (views: these loops vectorize)
         for q in range(m_):
             k = b0 + q
-            PX[0, q] = 1.0
-            PY[0, q] = 1.0
-            PT[0, q] = 1.0
-            x = (min(max(r[k], box[0]), box[1]) - prm[0]) * prm[1]
-            y = (min(max(c[k], box[2]), box[3]) - prm[2]) * prm[3]
-            t = (min(max(h[k], box[4]), box[5]) - prm[4]) * prm[5]
-            for e in range(1, dx + 1):
-                PX[e, q] = PX[e - 1, q] * x
-            for e in range(1, dy + 1):
-                PY[e, q] = PY[e - 1, q] * y
-            for e in range(1, dt + 1):
-                PT[e, q] = PT[e - 1, q] * t
-        for s in range(3):
+            px[q] = (min(max(r[k], box[0]), box[1]) - prm[0]) * prm[1]
+            py[q] = (min(max(c[k], box[2]), box[3]) - prm[2]) * prm[3]
+            pt[q] = (min(max(h[k], box[4]), box[5]) - prm[4]) * prm[5]
+        for P_, d_ in ((PX, dx), (PY, dy), (PT, dt)):
+            one = P_[0]
             for q in range(m_):
-                acc[s, q] = 0.0
-        for m in range(nm):
-            i, j, kk = mono[m, 0], mono[m, 1], mono[m, 2]
+                one[q] = 1.0
+            for e in range(2, d_ + 1):
+                lo_, hi_, p1 = P_[e - 1], P_[e], P_[1]
+                for q in range(m_):
+                    hi_[q] = lo_[q] * p1[q]
+        for j in range(dy + 1):
+            for kk in range(dt + 1):
+                yt, yj, tk = PYT[j * (dt + 1) + kk], PY[j], PT[kk]
+                for q in range(m_):
+                    yt[q] = yj[q] * tk[q]
+        s0, s1, s2 = acc[0], acc[1], acc[2]  # (1-D contiguous views: the loops below
+        for q in range(m_):  # then vectorize)
+            s0[q] = 0.0
+            s1[q] = 0.0
+            s2[q] = 0.0
+        for g in range(ng):
+            m0 = 4 * g
+            x0, x1, x2, x3 = (
+                PX[mono[m0, 0]],
+                PX[mono[m0 + 1, 0]],
+                PX[mono[m0 + 2, 0]],
+                PX[mono[m0 + 3, 0]],
+            )
+            y0, y1, y2, y3 = PYT[jk[m0]], PYT[jk[m0 + 1]], PYT[jk[m0 + 2]], PYT[jk[m0 + 3]]
+            a0, a1, a2, a3 = C[0, m0], C[0, m0 + 1], C[0, m0 + 2], C[0, m0 + 3]
+            e0, e1, e2, e3 = C[1, m0], C[1, m0 + 1], C[1, m0 + 2], C[1, m0 + 3]
+            if with_h:
+                z0, z1, z2, z3 = C[2, m0], C[2, m0 + 1], C[2, m0 + 2], C[2, m0 + 3]
+                for q in range(m_):
+                    v0 = x0[q] * y0[q]
+                    v1 = x1[q] * y1[q]
+                    v2 = x2[q] * y2[q]
+                    v3 = x3[q] * y3[q]
+                    s0[q] += (a0 * v0 + a1 * v1) + (a2 * v2 + a3 * v3)
+                    s1[q] += (e0 * v0 + e1 * v1) + (e2 * v2 + e3 * v3)
+                    s2[q] += (z0 * v0 + z1 * v1) + (z2 * v2 + z3 * v3)
+            else:
+                for q in range(m_):
+                    v0 = x0[q] * y0[q]
+                    v1 = x1[q] * y1[q]
+                    v2 = x2[q] * y2[q]
+                    v3 = x3[q] * y3[q]
+                    s0[q] += (a0 * v0 + a1 * v1) + (a2 * v2 + a3 * v3)
+                    s1[q] += (e0 * v0 + e1 * v1) + (e2 * v2 + e3 * v3)
+        for m in range(4 * ng, nm):
+            xi, yl = PX[mono[m, 0]], PYT[jk[m]]
             ca, cb = C[0, m], C[1, m]
-            ch = C[2, m] if nt > 2 else 0.0
-            for q in range(m_):
-                v = PX[i, q] * PY[j, q] * PT[kk, q]
-                acc[0, q] += ca * v
-                acc[1, q] += cb * v
-                acc[2, q] += ch * v
+            if with_h:
+                ch = C[2, m]
+                for q in range(m_):
+                    v = xi[q] * yl[q]
+                    s0[q] += ca * v
+                    s1[q] += cb * v
+                    s2[q] += ch * v
+            else:
+                for q in range(m_):
+                    v = xi[q] * yl[q]
+                    s0[q] += ca * v
+                    s1[q] += cb * v
         for q in range(m_):
-            k = b0 + q
-            out_a[k] = acc[0, q] + c0[0]
-            bq = acc[1, q] + c0[1]
-            if lin[2] > 0.0:
-                bq = (c[k] * lin[1] + acc[1, q]) + (c0[1] + lin[0])
-            out_b[k] = bq
-            if nt > 2:
-                out_h[k] = acc[2, q] + c0[2]
+            out_a[b0 + q] = s0[q] + c0[0]
+        if lin[2] > 0.0:
+            for q in range(m_):
+                k = b0 + q
+                out_b[k] = (c[k] * lin[1] + s1[q]) + (c0[1] + lin[0])
+        else:
+            for q in range(m_):
+                out_b[b0 + q] = s1[q] + c0[1]
+        if with_h:
+            for q in range(m_):
+                out_h[b0 + q] = s2[q] + c0[2]
 
 
 # -- the cameras of pbsensor/sensor/line_of_sight.py (their compiled_camera()) -------
