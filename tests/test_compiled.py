@@ -9,6 +9,8 @@ depend on the number of threads.  Skipped without numba (the QGIS environment), 
 is the only one and the rest of the suite tests it.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -331,6 +333,10 @@ def test_a_core_without_the_kernels_module_takes_the_numpy_path_quietly(monkeypa
         ("worldview/wv_test1.xml", (False, False)),
         ("dimap_v2/SPOT6.XML", (True, True)),  # the field with polynomial look angles
         ("dimap_v1/spot_example1.xml", (True, True)),  # ... and with a curved line
+        # the SPOT 5 line bent 20 and 1000 times more (along: 6e-5, 3e-3 rad end to
+        # end): the linear step of the column's fixed point refused, Newton's taken
+        ("dimap_v1/spot_example1.xml", "bent 6e-5"),
+        ("dimap_v1/spot_example1.xml", "bent 3e-3"),
     ],
 )
 def test_product_project_matches_the_numpy_path(monkeypatch, path, corr):
@@ -340,7 +346,13 @@ def test_product_project_matches_the_numpy_path(monkeypatch, path, corr):
     corrections: the general code), on two threads.  The coordinates within 1e-7 px,
     plus twice the field's bound where the kernels sum it in float64."""
     m = _product(path)
-    if corr is not None:
+    if isinstance(corr, str):
+        cam = m.camera
+        u = (np.asarray(cam.detector_cols) - 0.5 * (m.n_cols - 1)) / (0.5 * (m.n_cols - 1))
+        bend = float(corr.split()[1]) * u**2
+        psi = np.asarray(cam.psi_along_rad) + bend
+        m = m.replace(camera=dataclasses.replace(cam, psi_along_rad=tuple(psi)))
+    elif corr is not None:
         m = m.with_corrections(*corr)
     rng = np.random.default_rng(12)
     n = 150_000
@@ -365,6 +377,15 @@ def test_product_project_matches_the_numpy_path(monkeypatch, path, corr):
     monkeypatch.setattr(ProductModel, "_project_chunk", counted)
     a, b = both(monkeypatch, lambda: m.project(lon, lat, h, return_status=True, workers=2))
     tol = 1e-7  # px
+    if isinstance(corr, str):
+        # a line bent this much converges differently past the detector line's ends
+        # (the end segments extended): there each solver is within its 1e-5 px
+        # (1e-3 tol_px) of the truth, inside the image both to 1e-9
+        inside = (r >= 0) & (r <= m.n_rows - 1) & (c >= 0) & (c <= m.n_cols - 1)
+        inside[:50] = False
+        assert np.abs(a[0][inside] - b[0][inside]).max() <= tol
+        assert np.abs(a[1][inside] - b[1][inside]).max() <= tol
+        tol = 2e-5
     field_ = m.correction_field if m.corrections.any else None
     if field_ is not None:
         tol += 2.0 * field_.bound_rad / m.pixel_angle_rad
@@ -377,7 +398,9 @@ def test_product_project_matches_the_numpy_path(monkeypatch, path, corr):
     assert (st[50:] == 0).mean() > 0.9  # (the rest: rows outside the platform)
     good = np.flatnonzero(st == 0)
     good = good[good >= 50]
-    assert np.hypot(a[0][good] - r[good], a[1][good] - c[good]).max() < 1e-6
+    assert np.hypot(a[0][good] - r[good], a[1][good] - c[good]).max() < (
+        1e-5 if isinstance(corr, str) else 1e-6
+    )
 
 
 CAMERAS = {

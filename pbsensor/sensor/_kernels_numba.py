@@ -934,9 +934,10 @@ def _cam_col(kind, P, Tc, b):
                     break
         return x + P[0]
     n = int(P[3])
-    if P[0] > 0.0:  # evenly spaced: a fixed point from the end-to-end line (of the
+    if P[0] > 0.0:  # evenly spaced: a fixed point from the fitted cubic (of the
         # tangents: psi_across - psi_i = atan((b - tan psi_i) / (1 + b tan psi_i)))
-        x = Tc[0, 0] + (b - Tc[9, 0]) * P[4]
+        u = (b - P[5]) * P[6]
+        x = ((P[10] * u + P[9]) * u + P[8]) * u + P[7]
         i = _tab_segment(P, Tc, x)
         for _ in range(4):
             t = Tc[9, i]
@@ -1134,6 +1135,58 @@ def _root(
     return f1, ins, fl, gy / gz, gz, kf, (gyp * gz - gy * gzp) / (gz * gz) * kf
 
 
+@inline
+def _curved_linear_step(
+    kind, P, Tc, Hx0, Hx1, Hx2, Hz0, Hz1, Hz2, Gy0, Gy1, Gy2, A, f, size, gcur, a_c, col, b,
+    kr, kb, gp, dac, tol,
+):  # fmt: skip
+    """The curved line's Newton step without a new root: the along ratio ``a`` at the
+    step's column ``g1`` changes by ``dA`` from ``a_c`` (at ``gcur``), and the root
+    (fraction ``f``, row) and the across ratio ``b`` follow it to second order
+    (``kr``, ``kb`` and ``f''``, ``b''`` in ``A`` on the cell's quadratic), the column
+    by ``db / b'(col)`` (``dac``).  Taken (``ok`` True) when the fixed point's error
+    after it (as the loop estimates it) plus four times the third-order terms (by the
+    ratio of the terms) are within ``tol / 2`` and the root stays in the cell: ``(ok,
+    the row's change, col, b, g1, f)``.
+    Without the offsets only (``A`` the along ratio itself)."""
+    g1 = gcur + (col - gcur) / (1.0 - gp)
+    a1 = _cam_along(kind, P, Tc, g1)
+    dA = a1 - a_c
+    H1 = Hx1 - A * Hz1
+    H2 = Hx2 - A * Hz2
+    Hp = H1 + 2.0 * H2 * f
+    gz = (Hz2 * f + Hz1) * f + Hz0
+    gzp = 2.0 * Hz2 * f + Hz1
+    gy = (Gy2 * f + Gy1) * f + Gy0
+    gyp = 2.0 * Gy2 * f + Gy1
+    fa = gz / Hp  # df/dA, and d2f/dA2 from G(A, f) = 0
+    faa = 2.0 * (gzp - H2 * fa) * fa / Hp
+    num = gyp * gz - gy * gzp  # b = gy / gz: db/df, d2b/df2
+    bf = num / (gz * gz)
+    bff = 2.0 * (Gy2 * gz - gy * Hz2) / (gz * gz) - 2.0 * gzp * num / (gz * gz * gz)
+    baa = bff * fa * fa + bf * faa
+    # to second order in dA (the second-order terms reach ~1e-5 px on a line bent by
+    # a few mrad); the third-order ones estimated by the ratio of the terms, four-fold
+    h2 = 0.5 * dA * dA
+    df = fa * dA + faa * h2
+    db = kb * dA + baa * h2
+    f1 = f + df
+    col1 = col + db / dac
+    e3 = (
+        4.0
+        * h2
+        * max(abs(faa) * size, abs(baa / dac))
+        * abs(dA)
+        * max(abs(faa / fa), abs(baa / kb))
+    )
+    dal1 = _cam_dalong(kind, P, Tc, g1, a1)
+    gp1 = dal1 * kb / dac
+    err = max(abs(gp1), abs(kr * dal1)) * abs(col1 - g1) / abs(1.0 - gp1)
+    eps = tol / size
+    ok = (err + e3 <= 0.5 * tol) & (f1 >= -eps) & (f1 <= 1.0 + eps)
+    return ok, df * size, col1, b + db, g1, min(max(f1, 0.0), 1.0)
+
+
 #: points per block of the project_wgs84 kernels (their 31 scratch rows stay in L1)
 PBLOCK = 128
 _OK_F = float(OK)
@@ -1213,6 +1266,9 @@ def _project_body(
     cells = np.empty(PBLOCK, dtype=np.int64)
     gr = np.empty(PBLOCK)
     gc = np.empty(PBLOCK)
+    ac = np.empty(PBLOCK)
+    segs = np.empty(PBLOCK, dtype=np.int64)
+    tw = np.empty((3, PBLOCK))
     n = rg.size
     for b0 in range(0, n, PBLOCK):
         todo = min(PBLOCK, n - b0)
@@ -1262,6 +1318,7 @@ def _project_body(
                         - T[i, o + QYQ]
                     )
                 a = _cam_along(kind, P, Tc, gc[q]) if curved else a_const
+                ac[q] = a
                 if use_off:
                     for j in range(3):
                         w[10 + j, q] = T[i, j * NP + TAQ]
@@ -1297,6 +1354,21 @@ def _project_body(
                 w[28, q] = kb
                 w[29, q] = min(f2, 1.0 - f2) * size
                 w[30, q] = ins
+            tab_even = kind == CAM_TAB and P[0] > 0.0
+            if tab_even:  # the columns of tabulated look angles: apart, in two passes
+                for q in range(todo):  # the segment of the inverse's first guess
+                    bq = w[25, q]  # (:func:`_cam_col`) and its nodes
+                    u = (bq - P[5]) * P[6]
+                    j = _tab_segment(P, Tc, ((P[10] * u + P[9]) * u + P[8]) * u + P[7])
+                    segs[q] = j
+                    tw[0, q] = Tc[0, j]
+                    tw[1, q] = Tc[9, j]
+                    tw[2, q] = Tc[10, j]
+                for q in range(todo):  # the column there: no branch, vectorized
+                    bq, t = w[25, q], tw[1, q]
+                    d = (bq - t) / (1.0 + bq * t)
+                    tw[0, q] += _atan_small(d) * tw[2, q]
+                    tw[1, q] = 1.0 if abs(d) <= NEAR else 0.0
             nt = 0
             for q in range(todo):  # statuses; the points to go round again
                 k = idx[q]
@@ -1310,18 +1382,23 @@ def _project_body(
                 kr, room_q = w[27, q], w[29, q]
                 col = 0.0
                 if code == OK and ins > 0.0:
-                    col = _cam_col(kind, P, Tc, b)
+                    if tab_even and tw[1, q] > 0.0 and _tab_segment(P, Tc, tw[0, q]) == segs[q]:
+                        col = tw[0, q]  # (what _cam_col's first step gives and returns)
+                    else:
+                        col = _cam_col(kind, P, Tc, b)
                     if curved:
                         # a curved line: the along ratio at the column, a fixed point
                         # col = g(col) solved by Newton, g' = a'(col) db/da / b'(col), on
                         # the cell's quadratic (no new gathers while it stays there)
                         gcur = gc[q]
                         ta = w[9, q]
-                        a_c = _cam_along(kind, P, Tc, gcur)
+                        a_c = ac[q]  # (the gathers' along ratio at gcur)
                         done = False
+                        first = not use_off
                         for _ in range(max_iter):
                             dal = _cam_dalong(kind, P, Tc, gcur, a_c)
-                            gp = dal * kb / _cam_dacross(kind, P, Tc, col, b)
+                            dac = _cam_dacross(kind, P, Tc, col, b)
+                            gp = dal * kb / dac
                             # the errors of the column and of the row, from the
                             # column's last move: g' / (1 - g') and dr/da a' / (1 - g')
                             # times it
@@ -1329,6 +1406,19 @@ def _project_body(
                             if max(abs(gp), abs(kr * dal)) * move <= tol:
                                 done = True
                                 break
+                            if first:  # the first step linear in the along ratio
+                                first = False
+                                ok_l, dr1, col1, b1, g1, f_1 = _curved_linear_step(
+                                    kind, P, Tc, w[0, q], w[1, q], w[2, q], w[3, q],
+                                    w[4, q], w[5, q], w[6, q], w[7, q], w[8, q], w[19, q],
+                                    (row - w[18, q]) / size, size, gcur, a_c, col, b,
+                                    kr, kb, gp, dac, tol,
+                                )  # fmt: skip
+                                if ok_l:
+                                    row, col, b, gcur = row + dr1, col1, b1, g1
+                                    room_q = min(f_1, 1.0 - f_1) * size
+                                    done = True
+                                    break
                             gcur += (col - gcur) / (1.0 - gp)
                             a_c = _cam_along(kind, P, Tc, gcur)
                             A = a_c
