@@ -896,6 +896,18 @@ def _dpoly_at(P, o, n, x):
     return v
 
 
+@inline
+def _cam_along_d(kind, P, Tc, col):
+    """The camera's along ratio ``a`` at ``col`` and ``da/dcol`` there (one segment
+    lookup for tabulated look angles)."""
+    if kind == CAM_TAB:
+        i = _tab_segment(P, Tc, col)
+        a = _tan_from(Tc[8, i], (col - Tc[0, i]) * Tc[3, i])
+        return a, Tc[3, i] * (1.0 + a * a)
+    a = _cam_along(kind, P, Tc, col)
+    return a, _cam_dalong(kind, P, Tc, col, a)
+
+
 @jit
 def _cam_dalong(kind, P, Tc, col, a):
     """``da/dcol`` of the camera's along ratio at ``col``, where it is ``a``."""
@@ -1142,26 +1154,50 @@ def _root(
 
 
 @inline
-def _tab_col_passes(P, Tc, bs, todo, segs, tw):
-    """The columns of the across ratios ``bs[:todo]`` for evenly spaced tabulated look
-    angles, as :func:`_cam_col`'s first step, in two passes: the segment of the
-    inverse's first guess and its nodes (``segs``, ``tw``), then the column there
-    (``tw[0]``; ``tw[1]`` 1.0 where the series holds), vectorized.  The caller takes
-    ``tw[0, q]`` where ``tw[1, q]`` and the segment of that column is ``segs[q]`` (what
-    :func:`_cam_col` returns then), else :func:`_cam_col`."""
-    for q in range(todo):
-        bq = bs[q]
-        u = (bq - P[5]) * P[6]
-        j = _tab_segment(P, Tc, ((P[10] * u + P[9]) * u + P[8]) * u + P[7])
-        segs[q] = j
-        tw[0, q] = Tc[0, j]
-        tw[1, q] = Tc[9, j]
-        tw[2, q] = Tc[10, j]
-    for q in range(todo):  # no branch
-        bq, t = bs[q], tw[1, q]
-        d = (bq - t) / (1.0 + bq * t)
-        tw[0, q] += _atan_small(d) * tw[2, q]
-        tw[1, q] = 1.0 if abs(d) <= NEAR else 0.0
+def _curved_linear_step(
+    kind, P, Tc, Hx0, Hx1, Hx2, Hz0, Hz1, Hz2, Gy0, Gy1, Gy2, A, f, size, gcur, a_c, col, b,
+    kr, kb, gp, dac, tol,
+):  # fmt: skip
+    """The curved line's Newton step without a new root: the along ratio ``a`` at the
+    step's column ``g1`` changes by ``dA`` from ``a_c`` (at ``gcur``), and the root
+    (fraction ``f``, row) and the across ratio ``b`` follow it to second order
+    (``kr``, ``kb`` and ``f''``, ``b''`` in ``A`` on the cell's quadratic), the column
+    by ``db / b'(col)`` (``dac``).  Taken (``ok`` True) when the fixed point's error
+    after it (as the loop estimates it) plus four times the third-order terms (by the
+    ratio of the terms) are within ``tol / 2`` and the root stays in the cell: ``(ok,
+    the row's change, col, b, g1, f)``.
+    Without the offsets only (``A`` the along ratio itself)."""
+    g1 = gcur + (col - gcur) / (1.0 - gp)
+    a1, dal1 = _cam_along_d(kind, P, Tc, g1)
+    dA = a1 - a_c
+    H1 = Hx1 - A * Hz1
+    H2 = Hx2 - A * Hz2
+    iHp = 1.0 / (H1 + 2.0 * H2 * f)
+    gz = (Hz2 * f + Hz1) * f + Hz0
+    igz = 1.0 / gz
+    gzp = 2.0 * Hz2 * f + Hz1
+    gy = (Gy2 * f + Gy1) * f + Gy0
+    gyp = 2.0 * Gy2 * f + Gy1
+    fa = gz * iHp  # df/dA, and d2f/dA2 from G(A, f) = 0
+    faa = 2.0 * (gzp - H2 * fa) * fa * iHp
+    bf = (gyp * gz - gy * gzp) * igz * igz  # b = gy / gz: db/df, d2b/df2
+    bff = (2.0 * (Gy2 * gz - gy * Hz2) * igz - 2.0 * gzp * bf) * igz
+    baa = bff * fa * fa + bf * faa
+    # to second order in dA (the second-order terms reach ~1e-5 px on a line bent by
+    # a few mrad); the third-order ones estimated by the ratio of the terms, four-fold
+    idac = 1.0 / dac
+    h2 = 0.5 * dA * dA
+    df = fa * dA + faa * h2
+    db = kb * dA + baa * h2
+    f1 = f + df
+    col1 = col + db * idac
+    e3 = 4.0 * h2 * max(abs(faa) * size, abs(baa * idac)) * abs(dA)
+    e3 *= max(abs(2.0 * (gzp - H2 * fa) * iHp), abs(baa / kb))  # |f''/f'|, |b''/b'|
+    gp1 = dal1 * kb * idac
+    err = max(abs(gp1), abs(kr * dal1)) * abs(col1 - g1) / abs(1.0 - gp1)
+    fs = f1 * size  # (the root in the cell, to tol)
+    ok = (err + e3 <= 0.5 * tol) & (fs >= -tol) & (fs <= size + tol)
+    return ok, df * size, col1, b + db, g1, min(max(f1, 0.0), 1.0)
 
 
 #: points per block of the project_wgs84 kernels (their 31 scratch rows stay in L1)
@@ -1246,7 +1282,7 @@ def _project_body(
     ac = np.empty(PBLOCK)
     segs = np.empty(PBLOCK, dtype=np.int64)
     tw = np.empty((3, PBLOCK))
-    cw = np.empty((17 if curved else 1, PBLOCK))
+    cw = np.empty((3 if curved else 1, PBLOCK))  # the guess's along ratio: its node
     n = rg.size
     for b0 in range(0, n, PBLOCK):
         todo = min(PBLOCK, n - b0)
@@ -1305,9 +1341,11 @@ def _project_body(
                         t0 = Tc[8, j]
                         if not abs(d) <= NEAR:
                             t0, d = _cam_along(kind, P, Tc, gc[q]), 0.0
-                        cw[15, q], cw[16, q] = t0, d
+                        cw[0, q], cw[1, q], cw[2, q] = t0, d, Tc[3, j]
                     else:
-                        cw[15, q], cw[16, q] = _cam_along(kind, P, Tc, gc[q]), 0.0
+                        a_g = _cam_along(kind, P, Tc, gc[q])
+                        cw[0, q], cw[1, q] = a_g, 0.0
+                        cw[2, q] = _cam_dalong(kind, P, Tc, gc[q], a_g)
                 if use_off:
                     for j in range(3):
                         w[10 + j, q] = T[i, j * NP + TAQ]
@@ -1330,9 +1368,12 @@ def _project_body(
                     w[18, q] = edges[i]
             for q in range(todo):  # the roots: no branch, vectorized
                 if curved:
-                    td, t0 = _tan_series(cw[16, q]), cw[15, q]
-                    ac[q] = (t0 + td) / (1.0 - t0 * td)
-                    w[19, q] += ac[q]
+                    td, t0 = _tan_series(cw[1, q]), cw[0, q]
+                    a = (t0 + td) / (1.0 - t0 * td)
+                    ac[q] = a
+                    w[19, q] += a
+                    if kind == CAM_TAB:  # a'(col) there
+                        cw[2, q] *= 1.0 + a * a
                 f1, ins, f2, b, gz, kf, kb = _root(
                     w[0, q], w[1, q], w[2, q], w[3, q], w[4, q], w[5, q], w[6, q], w[7, q],
                     w[8, q], w[19, q], tol / w[17, q], use_off, w[9, q], w[10, q], w[11, q],
@@ -1349,67 +1390,19 @@ def _project_body(
                 w[30, q] = ins
             tab_even = kind == CAM_TAB and P[0] > 0.0
             if tab_even:  # the columns of tabulated look angles: apart, in two passes
-                _tab_col_passes(P, Tc, w[25], todo, segs, tw)
-            if curved:
-                # a curved line: the along ratio at the first root's column, and the
-                # root there, for every point in passes (the second step of the
-                # column's fixed point; the status loop checks it and goes on by
-                # Newton where it has not converged)
-                for q in range(todo):  # the column, the nodes of its along ratio
-                    if tab_even:  # (as _cam_col's first step, where it stays put)
-                        c1 = tw[0, q]
-                        j = _tab_segment(P, Tc, c1)
-                        if j != segs[q] or not tw[1, q] > 0.0:
-                            c1 = _cam_col(kind, P, Tc, w[25, q])
-                            j = _tab_segment(P, Tc, c1)
-                    else:
-                        c1 = _cam_col(kind, P, Tc, w[25, q])
-                        j = _tab_segment(P, Tc, c1) if kind == CAM_TAB else 0
-                    cw[0, q] = c1
-                    if kind == CAM_TAB:
-                        d = (c1 - Tc[0, j]) * Tc[3, j]
-                        cw[1, q] = d
-                        cw[2, q] = Tc[3, j]
-                        cw[3, q] = Tc[8, j]
-                        if not abs(d) <= NEAR:
-                            cw[1, q], cw[3, q] = 0.0, _cam_along(kind, P, Tc, c1)
-                    else:
-                        a1 = _cam_along(kind, P, Tc, c1)
-                        cw[1, q] = 0.0
-                        cw[2, q] = _cam_dalong(kind, P, Tc, c1, a1)
-                        cw[3, q] = a1
-                for q in range(todo):  # the along ratio there, the root: no branch
-                    size = w[17, q]
-                    if kind == CAM_TAB:
-                        td, t0 = _tan_series(cw[1, q]), cw[3, q]
-                        a1 = (t0 + td) / (1.0 - t0 * td)
-                        dal1 = cw[2, q] * (1.0 + a1 * a1)
-                    else:
-                        a1, dal1 = cw[3, q], cw[2, q]
-                    A = a1
-                    ta = w[9, q]
-                    if use_off:  # DA, and T_a at the first root's row
-                        fc = min(max((w[24, q] - w[18, q]) / size, 0.0), 1.0)
-                        ta2 = (w[12, q] * fc + w[11, q]) * fc + w[10, q]
-                        A += (w[19, q] - ac[q] - ta) + ta2
-                        ta = ta2
-                    f1, ins, f2, b, gz, kf, kb = _root(
-                        w[0, q], w[1, q], w[2, q], w[3, q], w[4, q], w[5, q], w[6, q],
-                        w[7, q], w[8, q], A, tol / size, use_off, ta, w[10, q], w[11, q],
-                        w[12, q], w[13, q], w[14, q], w[15, q], w[22, q],
-                    )  # fmt: skip
-                    cw[4, q] = f1
-                    cw[5, q] = ins
-                    cw[6, q] = f2
-                    cw[7, q] = b
-                    cw[8, q] = gz
-                    cw[9, q] = kf * size
-                    cw[10, q] = kb
-                    cw[11, q] = a1
-                    cw[12, q] = dal1
-                    cw[13, q] = ta
-                if tab_even:  # the second roots' columns
-                    _tab_col_passes(P, Tc, cw[7], todo, segs, tw)
+                for q in range(todo):  # the segment of the inverse's first guess
+                    bq = w[25, q]  # (:func:`_cam_col`) and its nodes
+                    u = (bq - P[5]) * P[6]
+                    j = _tab_segment(P, Tc, ((P[10] * u + P[9]) * u + P[8]) * u + P[7])
+                    segs[q] = j
+                    tw[0, q] = Tc[0, j]
+                    tw[1, q] = Tc[9, j]
+                    tw[2, q] = Tc[10, j]
+                for q in range(todo):  # the column there: no branch, vectorized
+                    bq, t = w[25, q], tw[1, q]
+                    d = (bq - t) / (1.0 + bq * t)
+                    tw[0, q] += _atan_small(d) * tw[2, q]
+                    tw[1, q] = 1.0 if abs(d) <= NEAR else 0.0
             nt = 0
             for q in range(todo):  # statuses; the points to go round again
                 k = idx[q]
@@ -1423,30 +1416,25 @@ def _project_body(
                 kr, room_q = w[27, q], w[29, q]
                 col = 0.0
                 if code == OK and ins > 0.0:
+                    dac = 0.0
+                    if tab_even and tw[1, q] > 0.0 and _tab_segment(P, Tc, tw[0, q]) == segs[q]:
+                        col = tw[0, q]  # (what _cam_col's first step gives and returns)
+                        dac = Tc[4, segs[q]] * (1.0 + b * b)  # (_cam_dacross there)
+                    else:
+                        col = _cam_col(kind, P, Tc, b)
+                        if curved:
+                            dac = _cam_dacross(kind, P, Tc, col, b)
                     if curved:
-                        # the fixed point col = g(col) of a curved line, by Newton,
-                        # g' = a'(col) db/da / b'(col), on the cell's quadratic (no new
-                        # gathers while it stays there); from the passes' second step
-                        # where they took it
-                        f1, ins, f2 = cw[4, q], cw[5, q], cw[6, q]
-                        b, gz, kr, kb = cw[7, q], cw[8, q], cw[9, q], cw[10, q]
-                        row = w[18, q] + f2 * size
-                        room_q = min(f2, 1.0 - f2) * size
-                        gcur, a_c, ta = cw[0, q], cw[11, q], cw[13, q]
-                        dal = cw[12, q]  # (at gcur)
-                        dac = 0.0
-                        col = gcur
-                        if ins > 0.0:
-                            col = tw[0, q]
-                            if tab_even and tw[1, q] > 0.0 and _tab_segment(P, Tc, col) == segs[q]:
-                                dac = Tc[4, segs[q]] * (1.0 + b * b)
-                            else:
-                                col = _cam_col(kind, P, Tc, b)
-                                dac = _cam_dacross(kind, P, Tc, col, b)
+                        # a curved line: the along ratio at the column, a fixed point
+                        # col = g(col) solved by Newton, g' = a'(col) db/da / b'(col), on
+                        # the cell's quadratic (no new gathers while it stays there)
+                        gcur = gc[q]
+                        ta = w[9, q]
+                        a_c = ac[q]  # (the gathers' along ratio at gcur)
                         done = False
+                        first = not use_off
+                        dal = cw[2, q]  # (the gathers' a'(gcur))
                         for it in range(max_iter):
-                            if ins == 0.0:
-                                break
                             if it > 0:
                                 dal = _cam_dalong(kind, P, Tc, gcur, a_c)
                                 dac = _cam_dacross(kind, P, Tc, col, b)
@@ -1458,6 +1446,19 @@ def _project_body(
                             if max(abs(gp), abs(kr * dal)) * move <= tol:
                                 done = True
                                 break
+                            if first:  # the first step linear in the along ratio
+                                first = False
+                                ok_l, dr1, col1, b1, g1, f_1 = _curved_linear_step(
+                                    kind, P, Tc, w[0, q], w[1, q], w[2, q], w[3, q],
+                                    w[4, q], w[5, q], w[6, q], w[7, q], w[8, q], w[19, q],
+                                    (row - w[18, q]) / size, size, gcur, a_c, col, b,
+                                    kr, kb, gp, dac, tol,
+                                )  # fmt: skip
+                                if ok_l:
+                                    row, col, b, gcur = row + dr1, col1, b1, g1
+                                    room_q = min(f_1, 1.0 - f_1) * size
+                                    done = True
+                                    break
                             gcur += (col - gcur) / (1.0 - gp)
                             a_c = _cam_along(kind, P, Tc, gcur)
                             A = a_c
@@ -1480,12 +1481,6 @@ def _project_body(
                         if ins > 0.0 and not done:
                             code = FB
                         gc[q] = gcur  # (the column of a point going round again)
-                    else:
-                        col = tw[0, q]
-                        if not (
-                            tab_even and tw[1, q] > 0.0 and _tab_segment(P, Tc, col) == segs[q]
-                        ):
-                            col = _cam_col(kind, P, Tc, b)
                 if code == OK and ins == 0.0:  # the root lies in another cell
                     code = FB
                     if math.isfinite(f1):
