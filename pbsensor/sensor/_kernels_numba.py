@@ -26,9 +26,16 @@ RAD = math.pi / 180.0
 NEAR = 0.05
 
 
+#: LLVM may fuse a multiplication and an addition into one FMA (one rounding instead
+#: of two: never less exact); no other fast-math licence (NaN, inf, reassociation and
+#: signed zeros keep their IEEE meaning, which the statuses rely on)
+FASTMATH = {"contract"}
+
+
 def _numba_njit(signature=None, **options):
     """numba's ``njit`` with every kernel's options: no GIL, machine code cached on
     disk, numpy's float errors (inf/NaN, no exceptions), no bounds checks."""
+    options.setdefault("fastmath", FASTMATH)
     return numba.njit(
         signature, nogil=True, cache=True, error_model="numpy", boundscheck=False, **options
     )
