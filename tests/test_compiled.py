@@ -212,6 +212,30 @@ def test_product_localize_matches_the_numpy_path(monkeypatch, path):
     assert np.nanmax(np.hypot(r2 - r[inside], c2 - c[inside])) < 1e-6
 
 
+def test_product_rows_on_cell_edges_and_lut_bins(monkeypatch):
+    """Rows exactly on the cell edges of a non-uniform row table, on the starts of its
+    lookup bins and an ulp either side (where the kernels' product by 1 / ustep may
+    round to the neighbouring bin): the same cells, hence the same answers, as the
+    numpy path."""
+    m = _product("dimap_v2/SPOT6.XML")
+    t = m.table
+    assert not t.uniform
+    bins = t.lo + t.ustep * np.arange(t.lut.size)
+    base = np.concatenate([t.edges, bins])
+    base = base[(base >= 0) & (base <= m.n_rows - 1)]
+    r = np.concatenate([base, np.nextafter(base, -np.inf), np.nextafter(base, np.inf)])
+    r = np.tile(r, 1 + 70_000 // r.size)  # (enough points for the kernels)
+    rng = np.random.default_rng(8)
+    c = rng.uniform(0, m.n_cols - 1, r.size)
+    h = rng.uniform(0.0, 1000.0, r.size)
+    a, b = both(monkeypatch, lambda: m.localize(r, c, h, return_status=True))
+    _same(a, b, 1e-12)
+    lon, lat = a[0], a[1]
+    a, b = both(monkeypatch, lambda: m.project(lon, lat, h, return_status=True))
+    _same(a, b, 1e-7)
+    assert np.abs(a[0] - r).max() < 1e-6
+
+
 def test_product_localize_one_height_and_threads():
     m = _product("worldview/wv_test1.xml")
     assert m._kernels(n=200_000) is not None

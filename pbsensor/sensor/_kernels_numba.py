@@ -561,6 +561,7 @@ def localize_wgs84(
     near = ref[6] > 0.0
     c0, s0, c1, s1 = ref[2], ref[3], ref[4], ref[5]
     nlut = lut.size
+    inv_ustep = 1.0 / ustep
     k2 = -2.0 * (a_m - b_m) ** 2
     step_on = 0.0 if raised else 1.0
     lon0, lat0 = ref[0], ref[1]
@@ -579,19 +580,18 @@ def localize_wgs84(
                 if i < 0:
                     i = 0
                     code = FB
-            else:
-                fj = math.floor((rk - lo) / ustep)
-                if fj >= 0.0 and fj < nlut:
-                    i = lut[int(fj)]
-                    if i + 1 < edges.size and rk >= edges[i + 1]:
-                        i += 1
-                    if i < n_cells:
-                        f = (rk - edges[i]) * inv_size[i]
-                    else:
-                        i = 0
-                        code = FB
-                else:
-                    code = FB
+            else:  # the lut's cell at the row's bin, or the next one (or the one
+                # before: the product by 1 / ustep may round across the bin's start);
+                # no branch
+                u = (rk - lo) * inv_ustep
+                inside = (u >= 0.0) & (u < nlut)  # (False for NaN)
+                i = lut[int(u) if inside else 0]
+                i += 1 if rk >= edges[i + 1] else 0  # (edges: n_cells + 1 of them)
+                i -= 1 if (rk < edges[i]) & (i > 0) else 0
+                inside = inside & (i < n_cells)
+                i = i if inside else 0
+                f = (rk - edges[i]) * inv_size[i]
+                code = OK if inside else FB
             if not raised and not abs(h[k]) <= ONE_STEP_H_M:
                 code = FB
             st[k] = code
@@ -636,17 +636,23 @@ def localize_wgs84(
             # onto the surface at geodetic height h (not raised; 0 at h = 0): one
             # Newton step -delta / (n.d) with its second-order term
             # (WGS84Earth._height_step_near)
+            # (divisions shared: 1 / sqrt(g2), 1 / nd, one for 1 / den and 1 / (P + hs);
+            # den = (Q + P) (P + hs Q / P + hs + P) = dn_p / P)
             hs = hk * step_on
             wz = qz * t + pz
             g2 = ia * ia + wz * wz * (ib * ib - ia * ia)
-            s2 = wz * wz * ib * ib / g2
-            nd = (qb + t * qa) / math.sqrt(g2)
+            isg = 1.0 / math.sqrt(g2)
+            s2 = wz * wz * ib * ib * (isg * isg)
+            nd = (qb + t * qa) * isg
+            ind = 1.0 / nd
             P = a_m * math.sqrt(1.0 - e2 * s2)
             Q = a_m + (b_m - a_m) * s2
-            den = (Q + P) * (P + hs * Q / P + hs + P)
-            step = -((1.0 - s2) * s2 * (k2 * hs) / den) / nd
+            dn_p = (Q + P) * (2.0 * P * P + hs * (P + Q))
+            ph = P + hs
+            rr_ = 1.0 / (dn_p * ph)
+            step = -((1.0 - s2) * s2 * (k2 * hs) * (P * ph * rr_)) * ind
             d2 = dx * dx + dy * dy + dz * dz
-            curv = (d2 - nd * nd) / (P + hs) / nd * step * step * 0.5
+            curv = (d2 - nd * nd) * (dn_p * rr_) * ind * step * step * 0.5
             t += step - curv
             X = Sx + dx * t
             Y = Sy + dy * t
@@ -655,7 +661,8 @@ def localize_wgs84(
             rr = (hk + a_m) / (hk + b_m)
             t0 = Z * rr * rr  # tan(phi0) U
             t0 *= t0
-            N = a_m / math.sqrt(1.0 - e2 * (t0 / (U * U + t0)))
+            U2 = U * U
+            N = a_m * math.sqrt((U2 + t0) / (U2 + (1.0 - e2) * t0))
             num = Z * (N + hk)
             dn = U * (N * (1.0 - e2) + hk)
             w[5, q], ok1 = _series_angle_wide(Y, X, lon0, c0, s0)
@@ -1037,10 +1044,13 @@ def _locate(row, uniform, lo, inv_step, lut, ustep, edges, inv_size, c_lo, c_hi)
         u = (row - lo) * inv_step
         fi = min(max(math.floor(u), c_lo), c_hi)
         return int(fi), u - fi
-    fj = min(max(math.floor((row - lo) / ustep), 0.0), lut.size - 1.0)
+    # (the product by 1 / ustep may round across a bin's start: the cell before too)
+    fj = min(max(math.floor((row - lo) * (1.0 / ustep)), 0.0), lut.size - 1.0)
     i = lut[int(fj)]
     if i + 1 < edges.size and row >= edges[i + 1]:
         i += 1
+    elif i > 0 and row < edges[i]:
+        i -= 1
     i = min(max(i, c_lo), c_hi)
     return i, (row - edges[i]) * inv_size[i]
 
