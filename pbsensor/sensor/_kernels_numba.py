@@ -169,7 +169,7 @@ def _sin_cos_small(d):
 
 
 #: largest offset (rad) from the near reference for the wider series below: a
-#: scene of up to 2 WIDE (28 degrees) of longitude or latitude without libm
+#: scene of up to 2 WIDE (28 degrees) of longitude without libm (the latitude keeps NEAR)
 WIDE = 0.25
 
 
@@ -563,7 +563,6 @@ def localize_wgs84(
     nlut = lut.size
     inv_ustep = 1.0 / ustep
     k2 = -2.0 * (a_m - b_m) ** 2
-    step_on = 0.0 if raised else 1.0
     lon0, lat0 = ref[0], ref[1]
     w = np.empty((14, BLOCK))
     cells = np.empty(BLOCK, dtype=np.int64)
@@ -638,22 +637,28 @@ def localize_wgs84(
             # (WGS84Earth._height_step_near)
             # (divisions shared: 1 / sqrt(g2), 1 / nd, one for 1 / den and 1 / (P + hs);
             # den = (Q + P) (P + hs Q / P + hs + P) = dn_p / P)
-            hs = hk * step_on
-            wz = qz * t + pz
-            g2 = ia * ia + wz * wz * (ib * ib - ia * ia)
-            isg = 1.0 / math.sqrt(g2)
-            s2 = wz * wz * ib * ib * (isg * isg)
-            nd = (qb + t * qa) * isg
-            ind = 1.0 / nd
-            P = a_m * math.sqrt(1.0 - e2 * s2)
-            Q = a_m + (b_m - a_m) * s2
-            dn_p = (Q + P) * (2.0 * P * P + hs * (P + Q))
-            ph = P + hs
-            rr_ = 1.0 / (dn_p * ph)
-            step = -((1.0 - s2) * s2 * (k2 * hs) * (P * ph * rr_)) * ind
-            d2 = dx * dx + dy * dy + dz * dz
-            curv = (d2 - nd * nd) * (dn_p * rr_) * ind * step * step * 0.5
-            t += step - curv
+            # (none on the raised ellipsoid: the loop is then unswitched without it)
+            step = 0.0
+            w8 = 0.0
+            if not raised:
+                hs = hk
+                wz = qz * t + pz
+                g2 = ia * ia + wz * wz * (ib * ib - ia * ia)
+                isg = 1.0 / math.sqrt(g2)
+                s2 = wz * wz * ib * ib * (isg * isg)
+                nd = (qb + t * qa) * isg
+                ind = 1.0 / nd
+                P = a_m * math.sqrt(1.0 - e2 * s2)
+                Q = a_m + (b_m - a_m) * s2
+                dn_p = (Q + P) * (2.0 * P * P + hs * (P + Q))
+                ph = P + hs
+                rr_ = 1.0 / (dn_p * ph)
+                step = -((1.0 - s2) * s2 * (k2 * hs) * (P * ph * rr_)) * ind
+                d2 = dx * dx + dy * dy + dz * dz
+                curv = (d2 - nd * nd) * (dn_p * rr_) * ind * step * step * 0.5
+                step -= curv
+                w8 = abs(curv) * math.sqrt(d2)
+            t += step
             X = Sx + dx * t
             Y = Sy + dy * t
             Z = Sz + dz * t
@@ -670,7 +675,7 @@ def localize_wgs84(
             w[0, q], w[1, q], w[2, q] = X, Y, Z
             w[6, q] = disc
             w[7, q] = t
-            w[8, q] = abs(curv) * math.sqrt(d2)
+            w[8, q] = w8
             w[9, q] = ok1 * ok2
             w[3, q], w[4, q] = num, dn
         for q in range(m):  # statuses, NaN for the failures, atan2 off the series
@@ -1217,7 +1222,7 @@ def _curved_linear_step(
     return ok, df * size, col1, b + db, g1, min(max(f1, 0.0), 1.0)
 
 
-#: points per block of the project_wgs84 kernels (their 31 scratch rows stay in L1)
+#: points per block of the project_wgs84 kernels (their 31 + 7 scratch rows stay in L1)
 PBLOCK = 128
 _OK_F = float(OK)
 _FB_F = float(FB)
