@@ -463,6 +463,15 @@ def test_camera_kernels_match_the_cameras(name):
     K.camera_ratios(kind, P, Tc, col, a, b)
     wa, wb = cam.ratios(col)
     assert np.abs(a - wa).max() <= 1e-15 and np.abs(b - wb).max() <= 1e-15
+    # the kernel of the camera's kind (localize's): the same, also far past the ends
+    # (tangent steps beyond the series: libm); a NaN column's across ratio is NaN
+    far = np.concatenate([col, [-5.0 * cam.n_cols, 6.0 * cam.n_cols, np.nan]])
+    a2, b2 = np.empty(far.size), np.empty(far.size)
+    K.CAMERA_RATIOS[kind](kind, P, Tc, far, a2, b2)
+    wa2, wb2 = cam.ratios(far)
+    assert np.isnan(b2[-1]) and np.isnan(wb2[-1])
+    for got, want in ((a2[:-1], wa2[:-1]), (b2[:-1], wb2[:-1])):
+        assert (np.abs(got - want) <= 1e-15 * np.maximum(1.0, np.abs(want))).all()
 
     @numba.njit
     def invert(kind, P, Tc, b, out):

@@ -1014,9 +1014,32 @@ def camera_ratios_poly(kind, P, Tc, col, out_a, out_b):
 
 @_njit(_CAMERA)
 def camera_ratios_tab(kind, P, Tc, col, out_a, out_b):
-    """:func:`camera_ratios` for tabulated look angles."""
-    for k in range(col.size):
-        out_a[k], out_b[k] = _cam_ratios(CAM_TAB, P, Tc, col[k])
+    """:func:`camera_ratios` for tabulated look angles, in blocks of BLOCK points and
+    three passes: the segments and their nodes, the tangent additions by the series
+    (no branch, vectorized), libm for the rare steps beyond NEAR."""
+    w = np.empty((5, BLOCK))
+    n = col.size
+    for b0 in range(0, n, BLOCK):
+        m = min(BLOCK, n - b0)
+        for q in range(m):
+            x = col[b0 + q]
+            i = _tab_segment(P, Tc, x)
+            dx = x - Tc[0, i]
+            w[0, q] = dx * Tc[3, i]
+            w[1, q] = dx * Tc[4, i]
+            w[2, q] = Tc[8, i]
+            w[3, q] = Tc[9, i]
+        for q in range(m):
+            da, db = w[0, q], w[1, q]
+            ta, tb = _tan_series(da), _tan_series(db)
+            t0, t1 = w[2, q], w[3, q]
+            out_a[b0 + q] = (t0 + ta) / (1.0 - t0 * ta)
+            out_b[b0 + q] = (t1 + tb) / (1.0 - t1 * tb)
+            w[4, q] = 1.0 if (abs(da) <= NEAR) & (abs(db) <= NEAR) else 0.0
+        for q in range(m):
+            if not w[4, q] > 0.0:  # (also NaN columns: the same NaN either way)
+                out_a[b0 + q] = _tan_from(w[2, q], w[0, q])
+                out_b[b0 + q] = _tan_from(w[3, q], w[1, q])
 
 
 #: ProductModel._localize_compiled's camera kernels, by kind
