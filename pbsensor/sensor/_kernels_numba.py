@@ -129,16 +129,22 @@ _PROJECT = _I(
 
 
 @jit
-def _atan_small(t):
-    """atan(t) for |t| <= NEAR by its series (error < 3e-21)."""
+def _atan_series(t, p):
+    """``t - t^3 / 3 + ... + p t^13``: atan's series with ``p`` for its terms from
+    t^13 on (``1 / 13``: :func:`_atan_small`; more of them: :func:`_atan_wide`)."""
     t2 = t * t
-    p = 1.0 / 13.0
     p = p * t2 - 1.0 / 11.0
     p = p * t2 + 1.0 / 9.0
     p = p * t2 - 1.0 / 7.0
     p = p * t2 + 1.0 / 5.0
     p = p * t2 - 1.0 / 3.0
     return t + t * t2 * p
+
+
+@jit
+def _atan_small(t):
+    """atan(t) for |t| <= NEAR by its series (error < 3e-21)."""
+    return _atan_series(t, 1.0 / 13.0)
 
 
 @jit
@@ -154,18 +160,24 @@ def _series_angle(y, x, a0_deg, c0, s0):
 
 
 @jit
-def _sin_cos_small(d):
-    """(sin d, cos d) for |d| <= NEAR by their series (errors < 1e-19)."""
+def _sin_cos_series(d, s, c):
+    """(sin d, cos d) by their series with ``s`` and ``c`` for their terms from d^9
+    and d^8 on (``1 / 9!``, ``1 / 8!``: :func:`_sin_cos_small`; more of them:
+    :func:`_sin_cos_wide`)."""
     d2 = d * d
-    s = 1.0 / 362880.0
     s = s * d2 - 1.0 / 5040.0
     s = s * d2 + 1.0 / 120.0
     s = s * d2 - 1.0 / 6.0
-    c = 1.0 / 40320.0
     c = c * d2 - 1.0 / 720.0
     c = c * d2 + 1.0 / 24.0
     c = c * d2 - 0.5
     return d + d * d2 * s, 1.0 + d2 * c
+
+
+@jit
+def _sin_cos_small(d):
+    """(sin d, cos d) for |d| <= NEAR by their series (errors < 1e-19)."""
+    return _sin_cos_series(d, 1.0 / 362880.0, 1.0 / 40320.0)
 
 
 #: largest offset (rad) from the near reference for the wider series below: a
@@ -184,13 +196,7 @@ def _atan_wide(t):
     p = p * t2 - 1.0 / 19.0
     p = p * t2 + 1.0 / 17.0
     p = p * t2 - 1.0 / 15.0
-    p = p * t2 + 1.0 / 13.0
-    p = p * t2 - 1.0 / 11.0
-    p = p * t2 + 1.0 / 9.0
-    p = p * t2 - 1.0 / 7.0
-    p = p * t2 + 1.0 / 5.0
-    p = p * t2 - 1.0 / 3.0
-    return t + t * t2 * p
+    return _atan_series(t, p * t2 + 1.0 / 13.0)
 
 
 @jit
@@ -208,20 +214,12 @@ def _sin_cos_wide(d):
     """(sin d, cos d) for |d| <= WIDE by their series to d^13 and d^14 (errors
     < 1e-21)."""
     d2 = d * d
-    s = 1.0 / 6227020800.0
+    s = 1.0 / 6227020800.0  # 1 / 13!, then 1 / 11! ...
     s = s * d2 - 1.0 / 39916800.0
-    s = s * d2 + 1.0 / 362880.0
-    s = s * d2 - 1.0 / 5040.0
-    s = s * d2 + 1.0 / 120.0
-    s = s * d2 - 1.0 / 6.0
-    c = 1.0 / 87178291200.0
-    c = c * d2 - 1.0 / 479001600.0
-    c = c * d2 + 1.0 / 3628800.0
-    c = c * d2 - 1.0 / 40320.0
-    c = c * d2 + 1.0 / 720.0
-    c = c * d2 - 1.0 / 24.0
-    c = c * d2 + 0.5
-    return d + d * d2 * s, 1.0 - d2 * c
+    c = -1.0 / 87178291200.0  # -1 / 14!, then 1 / 12! ...
+    c = c * d2 + 1.0 / 479001600.0
+    c = c * d2 - 1.0 / 3628800.0
+    return _sin_cos_series(d, s * d2 + 1.0 / 362880.0, c * d2 + 1.0 / 40320.0)
 
 
 @jit
