@@ -358,7 +358,8 @@ def test_a_core_without_the_kernels_module_takes_the_numpy_path_quietly(monkeypa
         ("dimap_v2/SPOT6.XML", (True, True)),  # the field with polynomial look angles
         ("dimap_v1/spot_example1.xml", (True, True)),  # ... and with a curved line
         # the SPOT 5 line bent 20 and 1000 times more (along: 6e-5, 3e-3 rad end to
-        # end): the linear step of the column's fixed point refused, Newton's taken
+        # end): the second-order step of the column's fixed point often refused there,
+        # Newton's taken
         ("dimap_v1/spot_example1.xml", "bent 6e-5"),
         ("dimap_v1/spot_example1.xml", "bent 3e-3"),
     ],
@@ -402,13 +403,13 @@ def test_product_project_matches_the_numpy_path(monkeypatch, path, corr):
     a, b = both(monkeypatch, lambda: m.project(lon, lat, h, return_status=True, workers=2))
     tol = 1e-7  # px
     if isinstance(corr, str):
-        # a line bent this much converges differently past the detector line's ends
-        # (the end segments extended): there each solver is within its 1e-5 px
-        # (1e-3 tol_px) of the truth, inside the image both to 1e-9
-        inside = (r >= 0) & (r <= m.n_rows - 1) & (c >= 0) & (c <= m.n_cols - 1)
-        inside[:50] = False
-        assert np.abs(a[0][inside] - b[0][inside]).max() <= tol
-        assert np.abs(a[1][inside] - b[1][inside]).max() <= tol
+        # on a line bent this much the two solvers part by up to 1e-6 px on the points
+        # moved 3 degrees off the image (5-49: the camera extrapolated far past its
+        # ends, where the fixed point's first-order error estimate is loose); over the
+        # image and its margins they agree as elsewhere
+        near = (np.arange(n) >= 50) & ~np.isnan(a[0])
+        assert np.abs(a[0][near] - b[0][near]).max() <= tol
+        assert np.abs(a[1][near] - b[1][near]).max() <= tol
         tol = 2e-5
     field_ = m.correction_field if m.corrections.any else None
     if field_ is not None:
