@@ -945,6 +945,14 @@ def _cam_dacross(kind, P, Tc, col, b):
     return Tc[4, _tab_segment(P, Tc, col)] * (1.0 + b * b)
 
 
+@jit
+def _tab_col_guess(P, b):
+    """Tabulated look angles: the column of the across ratio ``b`` by the cubic fitted
+    over the detectors (``compiled_camera``'s ``P[4:10]``), the inverse's first guess."""
+    u = (b - P[4]) * P[5]
+    return ((P[9] * u + P[8]) * u + P[7]) * u + P[6]
+
+
 @inline
 def _cam_col(kind, P, Tc, b):
     """The column whose across-ratio is ``b`` (``col_of_across``)."""
@@ -971,8 +979,7 @@ def _cam_col(kind, P, Tc, b):
     n = int(P[3])
     if P[0] > 0.0:  # evenly spaced: a fixed point from the fitted cubic (of the
         # tangents: psi_across - psi_i = atan((b - tan psi_i) / (1 + b tan psi_i)))
-        u = (b - P[5]) * P[6]
-        x = ((P[10] * u + P[9]) * u + P[8]) * u + P[7]
+        x = _tab_col_guess(P, b)
         i = _tab_segment(P, Tc, x)
         for _ in range(4):
             t = Tc[9, i]
@@ -1435,8 +1442,7 @@ def _project_body(
             if tab_even:  # the columns of tabulated look angles: apart, in two passes
                 for q in range(todo):  # the segment of the inverse's first guess
                     bq = w[25, q]  # (:func:`_cam_col`) and its nodes
-                    u = (bq - P[5]) * P[6]
-                    j = _tab_segment(P, Tc, ((P[10] * u + P[9]) * u + P[8]) * u + P[7])
+                    j = _tab_segment(P, Tc, _tab_col_guess(P, bq))
                     segs[q] = j
                     tw[0, q] = Tc[0, j]
                     tw[1, q] = Tc[9, j]

@@ -288,14 +288,13 @@ class TabulatedLookAngles(_Camera):
 
     def compiled_camera(self) -> tuple:
         """``(kind, P, Tc)`` for the compiled kernels (``_kernels_numba``): kind 2,
-        ``P = (uniform, x0, 1 / step, n_detectors, columns per unit of tan
-        psi_across end to end)`` and the rows of ``Tc``: detector columns, psi_along,
-        psi_across, their slopes per column (the last one repeated), the inverse's
-        nodes (psi_across increasing), columns and slopes, tan psi_along, tan
-        psi_across and 1 / (psi_across's slope); then ``P[5:11]``: the column as a
-        cubic of the across ratio fitted over the detectors, ``u = (b - P[5]) P[6]``,
-        ``col ~ P[7] + P[8] u + P[9] u^2 + P[10] u^3`` (the inverse's first guess:
-        within a small fraction of a column, the detector's segment at once)."""
+        ``P = (uniform, x0, 1 / step, n_detectors)``, then ``P[4:10]``: the column as a
+        cubic of the across ratio fitted over the detectors, ``u = (b - P[4]) P[5]``,
+        ``col ~ P[6] + P[7] u + P[8] u^2 + P[9] u^3`` (the inverse's first guess:
+        within a small fraction of a column, the detector's segment at once); the rows
+        of ``Tc``: detector columns, psi_along, psi_across, their slopes per column
+        (the last one repeated), the inverse's nodes (psi_across increasing), columns
+        and slopes, tan psi_along, tan psi_across and 1 / (psi_across's slope)."""
         c, pa, pc, s_al, s_ac, (pk, ck, sk), uniform = self._arr
         n = c.size
 
@@ -306,13 +305,12 @@ class TabulatedLookAngles(_Camera):
         rows = [c, pa, pc, pad(s_al), pad(s_ac), pk, ck, pad(sk), np.tan(pa), tp]
         Tc = np.ascontiguousarray(np.stack(rows + [1.0 / rows[4]]))
         u = (1.0,) + uniform if uniform is not None else (0.0, 0.0, 0.0)
-        line = (c[-1] - c[0]) / (tp[-1] - tp[0])  # the end-to-end line, tangents
         mid, half = 0.5 * (tp[-1] + tp[0]), 0.5 * (tp[-1] - tp[0])
         scale = 1.0 / half if half != 0.0 else 0.0
         deg = min(3, n - 1)
         cubic = np.zeros(4)
         cubic[: deg + 1] = np.polynomial.polynomial.polyfit((tp - mid) * scale, c, deg)
-        return 2, np.array(u + (float(n), line, mid, scale) + tuple(cubic)), Tc
+        return 2, np.array(u + (float(n), mid, scale) + tuple(cubic)), Tc
 
     def to_dict(self) -> dict:
         return {
