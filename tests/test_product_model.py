@@ -160,6 +160,7 @@ def test_cameras_invert_and_directions():
     for cam in (poly, tab, det):
         a, b = cam.ratios(cols)
         assert np.abs(cam.col_of_across(b) - cols).max() < 1e-8
+        assert np.array_equal(cam.along_ratio(cols), a)
         u = cam.directions(cols)
         assert np.abs((u * u).sum(axis=0) - 1).max() < 1e-15
         C = cam.chart
@@ -211,6 +212,11 @@ def test_tabulated_look_angles_against_np_interp(spacing):
     back = cam.col_of_across(np.tan(cam.angles(allx)[1]))
     assert np.abs(back - allx).max() < 1e-8
     assert abs(float(cam.col_of_across(np.tan(gc[7]))) - x[7]) < 1e-8  # a scalar
+    assert np.array_equal(cam.along_ratio(allx), np.tan(cam.angles(allx)[0]))
+    # on the detectors themselves and half-way (the inverse's first guess lands on
+    # either side of a detector: the points it puts in the wrong segment move back)
+    nodes = np.concatenate([cols_k, 0.5 * (cols_k[1:] + cols_k[:-1])])
+    assert np.abs(cam.col_of_across(np.tan(cam.angles(nodes)[1])) - nodes).max() < 1e-8
 
 
 # ---------------------------------------------------------------------- corrections
@@ -448,6 +454,49 @@ def test_correction_field_matches_exact_on_a_curved_detector_line(kw):
     # without corrections the field does not exist and nothing changes
     plain = m.with_corrections(False, False)
     assert plain.correction_field is None
+
+
+@pytest.mark.parametrize("which", ["synthetic", "reverse scan", "SPOT 5"])
+def test_curved_line_fast_project_matches_the_general_path(which):
+    """numpy's fast project on a curved detector line (along-ratio a(col); no
+    corrections): a pass at the first guess's column, one Newton step to a at the
+    column found, the rest (left over by its bound) to the general path; against the
+    general path's fixed point (:meth:`_solve_cells`) on the same points, inside the
+    image and around it, at several heights."""
+    from _shared import SHARED
+
+    from pbsensor.readers import read_dimap_v1
+    from pbsensor.sensor.product_model import _Buffers
+
+    if which == "SPOT 5":
+        m = read_dimap_v1(SHARED / "data/real_metadata/dimap_v1/spot_example1.xml").model
+    else:
+        kw = {"reverse": True, "timing_kind": "piecewise"} if which == "reverse scan" else {}
+        m = _synthetic(**kw).with_corrections(False, False)
+    assert not m.camera.along_is_constant and m.correction_field is None
+    rng = np.random.default_rng(3)
+    n = 6000
+    row = rng.uniform(-0.05 * m.n_rows, 1.05 * m.n_rows, n)
+    col = rng.uniform(-0.2 * m.n_cols, 1.2 * m.n_cols, n)
+    h = rng.uniform(-300.0, 4000.0, n)
+    lon, lat, st = m.localize(row, col, h, return_status=True)
+    ok = st == 0
+    lon, lat, h, row, col = lon[ok], lat[ok], h[ok], row[ok], col[ok]
+    m.project(lon[:4], lat[:4], h[:4])  # the tables
+    k = lon.size
+    ro, co, so = np.empty(k), np.empty(k), np.zeros(k, dtype=np.int8)
+    rest = m._project_fast(lon, lat, h, ro, co, so, None, _Buffers(), 1e-6)
+    left = np.zeros(k, dtype=bool)
+    if rest is not None:
+        left[rest[0]] = True
+    assert left.sum() <= 0.05 * k  # the fast path takes nearly every point
+    rg, cg, sg = np.empty(k), np.empty(k), np.zeros(k, dtype=np.int8)
+    m._project_chunk(lon, lat, h, rg, cg, sg, 1e-6, 30)  # (no buffers: the general path)
+    assert (sg == 0).all() and (so[~left] == 0).all()
+    assert np.hypot(ro - rg, co - cg)[~left].max() <= 2e-7
+    assert np.hypot(rg - row, cg - col).max() <= 1e-6
+    r2, c2, s2 = m.project(lon, lat, h, return_status=True)  # the whole of it
+    assert (s2 == 0).all() and np.hypot(r2 - row, c2 - col).max() <= 1e-6
 
 
 def test_localize_on_a_dem_like_the_generic_intersection():

@@ -91,6 +91,10 @@ class _Camera:
     def ratios(self, col):  # pragma: no cover - overridden
         raise NotImplementedError
 
+    def along_ratio(self, col):
+        """``a = tan psi_along`` alone at ``col`` (the first of :meth:`ratios`)."""
+        return self.ratios(col)[0]
+
     def directions(self, col: Any) -> np.ndarray:
         """Unit body-frame lines of sight, shape ``(3, n)`` for ``n`` columns."""
         col = np.atleast_1d(np.asarray(col, dtype=float)).ravel()
@@ -146,6 +150,9 @@ class PolynomialLookAngles(_Camera):
     def ratios(self, col):
         c = np.asarray(col, dtype=float) - self.first_col
         return _poly(self.coefs_along, c), _poly(self.coefs_across, c)
+
+    def along_ratio(self, col):
+        return _poly(self.coefs_along, np.asarray(col, dtype=float) - self.first_col)
 
     def col_of_across(self, b):
         """Column whose ``tan psi_across`` is ``b`` (Newton from the linear term)."""
@@ -220,6 +227,7 @@ class TabulatedLookAngles(_Camera):
     axes: str = "spot"
     chart: np.ndarray = field(default=None, init=False, repr=False, compare=False)  # type: ignore[arg-type]
     _arr: tuple = field(default=(), init=False, repr=False, compare=False)
+    _guess: tuple = field(default=(), init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "n_cols", _n_cols(self.n_cols, "TabulatedLookAngles"))
@@ -246,6 +254,16 @@ class TabulatedLookAngles(_Camera):
         uniform = (float(c[0]), 1.0 / step) if np.abs(dc - step).max() <= 1e-9 * step else None
         object.__setattr__(self, "_arr", (c, pa, pc, s_al, s_ac, inv, uniform))
         object.__setattr__(self, "chart", _axes(self.axes, "TabulatedLookAngles"))
+        # the inverse's first guess: the column as a cubic of the across ratio, fitted
+        # over the detectors, ``u = (b - mid) scale``, ``col ~ cubic(u)`` (within a
+        # small fraction of a column: the detector's segment at once)
+        tp = np.tan(pc)
+        mid, half = 0.5 * (tp[-1] + tp[0]), 0.5 * (tp[-1] - tp[0])
+        scale = 1.0 / half if half != 0.0 else 0.0
+        deg = min(3, c.size - 1)
+        cubic = np.zeros(4)
+        cubic[: deg + 1] = np.polynomial.polynomial.polyfit((tp - mid) * scale, c, deg)
+        object.__setattr__(self, "_guess", (float(mid), float(scale), cubic, 1.0 / s_ac))
 
     @property
     def along_is_constant(self) -> bool:
@@ -263,6 +281,12 @@ class TabulatedLookAngles(_Camera):
         pa, pc = self.angles(col)
         return np.tan(pa), np.tan(pc)
 
+    def along_ratio(self, col):
+        c, pa, _, s_al, _, _, uniform = self._arr
+        x = np.asarray(col, dtype=float)
+        i = _segments(x, c, uniform)
+        return np.tan(pa[i] + (x - c[i]) * s_al[i])
+
     def col_of_across(self, b):
         """The column whose ``tan psi_across`` is ``b`` (the inverse of the
         piecewise-linear ``psi_across``, extended by its end segments)."""
@@ -271,19 +295,38 @@ class TabulatedLookAngles(_Camera):
         if uniform is None:
             return _pwl(psi, pk, ck, sk)
         # evenly spaced detectors: the segment of the column, by a fixed point from the
-        # end-to-end line (the angles are near-linear in the column: one or two passes)
-        x = c[0] + (psi - pc[0]) * ((c[-1] - c[0]) / (pc[-1] - pc[0]))
+        # cubic first guess (within a fraction of a column: one pass, and the check)
+        mid, scale, cubic, inv_s = self._guess
+        u = (np.asarray(b, dtype=float) - mid) * scale
+        x = cubic[3] * u
+        x += cubic[2]
+        x *= u
+        x += cubic[1]
+        x *= u
+        x += cubic[0]
         i = _segments(x, c, uniform)
-        for _ in range(4):
-            x = c[i] + (psi - pc[i]) / s_ac[i]
-            j = _segments(x, c, uniform)
-            moved = j != i
-            if not moved.any():
-                return x
-            i = j
-        bad = np.flatnonzero(moved)  # (not expected) the binary search for those
+        x = psi - pc[i]
+        x *= inv_s[i]
+        x += c[i]
+        j = _segments(x, c, uniform)
+        moved = j != i
+        if not moved.any():
+            return x
+        # the few whose guess fell in the next segment (on a detector, within the
+        # guess's error): again in the segment found, a few passes at most
         x = np.array(x, dtype=float)
-        x.flat[bad] = _pwl(psi.flat[bad], pk, ck, sk)
+        k = np.flatnonzero(moved)
+        xk, pk_, ik = x.flat[k], psi.flat[k], j.flat[k]
+        for _ in range(4):
+            xk = c[ik] + (pk_ - pc[ik]) * inv_s[ik]
+            jk = _segments(xk, c, uniform)
+            moved = jk != ik
+            if not moved.any():
+                break
+            ik = jk
+        if moved.any():  # (not expected) the binary search for those
+            xk[moved] = _pwl(pk_[moved], pk, ck, sk)
+        x.flat[k] = xk
         return x
 
     def compiled_camera(self) -> tuple:
@@ -305,11 +348,7 @@ class TabulatedLookAngles(_Camera):
         rows = [c, pa, pc, pad(s_al), pad(s_ac), pk, ck, pad(sk), np.tan(pa), tp]
         Tc = np.ascontiguousarray(np.stack(rows + [1.0 / rows[4]]))
         u = (1.0,) + uniform if uniform is not None else (0.0, 0.0, 0.0)
-        mid, half = 0.5 * (tp[-1] + tp[0]), 0.5 * (tp[-1] - tp[0])
-        scale = 1.0 / half if half != 0.0 else 0.0
-        deg = min(3, n - 1)
-        cubic = np.zeros(4)
-        cubic[: deg + 1] = np.polynomial.polynomial.polyfit((tp - mid) * scale, c, deg)
+        mid, scale, cubic, _ = self._guess
         return 2, np.array(u + (float(n), mid, scale) + tuple(cubic)), Tc
 
     def to_dict(self) -> dict:

@@ -900,13 +900,34 @@ class ProductModel:
     def _chunk(self, project: bool) -> int:
         """Points per chunk: ``_CHUNK`` for the fast paths (fewer Python calls per
         point), ``_GENERAL_CHUNK`` for the general code (its temporaries stay small)."""
-        fast = self.correction_field is not None or not self.corrections.any
+        field_ = self.correction_field if self.corrections.any else None
+        fast = field_ is not None or not self.corrections.any
         if project:
             fast = fast and (
-                self._project_kernels() is not None
-                or (self.camera.along_is_constant and isinstance(self.earth, WGS84Earth))
+                self._project_kernels() is not None or self._project_fast_applies(field_)
             )
         return _CHUNK if fast else _GENERAL_CHUNK
+
+    def _project_fast_applies(self, field_: Optional[CorrectionField]) -> bool:
+        """Whether :meth:`_project_fast` takes a chunk (WGS 84; a camera of constant
+        along-ratio, or a curved one without the field)."""
+        return isinstance(self.earth, WGS84Earth) and (
+            self.camera.along_is_constant or field_ is None
+        )
+
+    def _along_slope_max(self) -> float:
+        """An upper bound of ``|d a / d col|`` (rad per column), ``a`` the camera's
+        along-ratio, over the columns from half an image before the first to half an
+        image past the last (the differences of every column there, with a margin of
+        a half for their curvature).  Cached."""
+        v = self._cache.get("along_slope")
+        if v is None:
+            n = self.camera.n_cols
+            cols = np.arange(-(n // 2), n + n // 2 + 1, dtype=float)
+            a = self.camera.along_ratio(cols)
+            v = 1.5 * float(np.abs(np.diff(a)).max())
+            self._cache["along_slope"] = v
+        return v
 
     def _locate_into(self, rows, buffers, n):
         """``(f, ii)``: fractions (scratch row 0) and cells of ``rows`` in the row
@@ -1383,9 +1404,9 @@ class ProductModel:
                 gz = Gz[0] + fc * (Gz[1] + fc * Gz[2])
                 with np.errstate(invalid="ignore", divide="ignore"):
                     if da is None:
-                        a_new = cam.ratios(cam.col_of_across(gy / gz))[0]
+                        a_new = cam.along_ratio(cam.col_of_across(gy / gz))
                     else:
-                        a_new = cam.ratios(cam.col_of_across(gy / gz - db_act))[0] + da_act
+                        a_new = cam.along_ratio(cam.col_of_across(gy / gz - db_act)) + da_act
                 moved = np.abs(a_new - aa)
                 aa = a_new
                 if not np.any(moved > 1e-15):
@@ -1714,8 +1735,12 @@ class ProductModel:
         path does not apply.  ``guess``: the first guesses (rows, columns) to start
         from instead of :attr:`initial_projection`'s."""
         cam = self.camera
-        if not (cam.along_is_constant and isinstance(self.earth, WGS84Earth)):
+        if not self._project_fast_applies(field_):
             return False
+        # a curved line (along-ratio a(col)): the first pass solves for a at the first
+        # guess's column, the second takes one Newton step to a at the column found
+        # (the offset da of the field's passes; :meth:`_solve_cells`' fixed point)
+        curved = not cam.along_is_constant
         earth = self.earth
         tab = self.table
         n = lon.size
@@ -1735,7 +1760,7 @@ class ProductModel:
             earth.to_cartesian(lon, lat, h, out=X, normal_out=UP)
         r0, c0 = F[6], F[7]
         if guess is None:
-            p0.row_col_into(lon, lat, h, r0, c0, list(F[8:13]))
+            p0.row_col_into(lon, lat, h, r0, c0, list(F[8:13]), full_col=curved)
         else:
             np.copyto(r0, guess[0])
             np.copyto(c0, guess[1])
@@ -1869,6 +1894,11 @@ class ProductModel:
             else:
                 offsets(fc, row_of(fc, rows), cols, da, db)
             target_quadratic(da)
+        elif curved:
+            with np.errstate(invalid="ignore"):
+                mid_col = 0.5 * (cam.n_cols - 1)
+                np.subtract(cam.along_ratio(np.nan_to_num(c0, nan=mid_col)), a0, out=da)
+            target_quadratic(da)
         else:
             target_quadratic(None)
         # the root of the cell's quadratic nearest -H0 / H1 (_quad_root)
@@ -1919,6 +1949,7 @@ class ProductModel:
                 for k in range(3):
                     TA[k][miss] = Tm[k * _NCOL + _TA].take(ni)
                     TB[k][miss] = Tm[k * _NCOL + _TB].take(ni)
+            if field_ is not None or curved:
                 np.take(da, miss, out=am)
                 am += a0
             else:
@@ -1943,6 +1974,7 @@ class ProductModel:
         at(Gz, f1, gz)
         f = f1
         dbf = None
+        col_done = False  # (the curved line's passes leave the column in col_out)
         if field_ is not None:
             with np.errstate(invalid="ignore", divide="ignore"):
                 col_of(db, cols)
@@ -1974,9 +2006,62 @@ class ProductModel:
             at(Gy, f, gy)
             at(Gz, f, gz)
             dbf = nb
+        elif curved:
+            # the fixed point on the along-ratio (:meth:`_solve_cells`'), by Newton
+            # steps on the cell's quadratic for the target a(col) at the column found:
+            # H_new(f) = H(f) - (a(col) - a0 - da) Gz(f).  A pass moves the point by the
+            # change of a (~1e-2 px from the first guess's column); what is left after
+            # it is a's change over the column's move, at most the line's slope times
+            # that move: done when that is below 0.1 tol_px for every point (and the
+            # Newton step below 1e-3 px: its own error is then ~1e-12 px), else the
+            # points still moving go to the general path
+            unit = 1.0 / self.pixel_angle_rad
+            slope_px = self._along_slope_max() * unit  # px of row per px of column
+            rows_px = tab.size_of(ii) if not tab.uniform else tab.step
+            dd, left, ca = F[41], F[42], F[43]
+            f = fc
+            np.copyto(f, f1)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                col_of(None, col_out)
+            for _ in range(4):
+                np.copyto(ca, col_out)  # the column of the target
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    np.subtract(cam.along_ratio(ca), a0, out=na)
+                np.subtract(na, da, out=dd)
+                at((H0, H1, H2), f, tmp)  # H_new(f)
+                np.multiply(dd, gz, out=tmp2)
+                tmp -= tmp2
+                np.multiply(H2, f, out=tmp2)  # H_new'(f) = H'(f) - dd Gz'(f)
+                tmp2 *= 2.0
+                tmp2 += H1
+                np.multiply(Gz[2], f, out=hc)
+                hc *= 2.0
+                hc += Gz[1]
+                hc *= dd
+                tmp2 -= hc
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    tmp /= tmp2
+                f -= tmp
+                np.abs(tmp, out=tmp)
+                tmp *= rows_px  # px: the step
+                at(Gy, f, gy)
+                at(Gz, f, gz)
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    col_of(None, col_out)
+                np.subtract(col_out, ca, out=left)
+                np.abs(left, out=left)
+                left *= slope_px  # px: a's change since its target, bounded
+                np.maximum(left, tmp * (0.1 * tol_px / 1e-3), out=left)
+                if left.max() < 0.1 * tol_px:  # (False with a NaN)
+                    break
+            bad |= ~(left < 0.1 * tol_px)
+            bad |= self._past_cell(f, ii)
+            col_done = True
+            bad |= self._past_cell(f, ii)
         row_of(f, row_out)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            col_of(dbf, col_out)
+        if not col_done:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                col_of(dbf, col_out)
         if field_ is not None:
             bad |= ~field_.inside(row_out, col_out, h)  # outside the box: exact corrections
         st = np.zeros(n, dtype=np.int8)
@@ -2412,9 +2497,10 @@ class _InitialProjection:
         w = (np.asarray(h, dtype=float) - self.h1) / (self.h2 - self.h1)
         return r1 + (r2 - r1) * w, self._col(A, w)
 
-    def row_col_into(self, lon, lat, h, row_out, col_out, work):
+    def row_col_into(self, lon, lat, h, row_out, col_out, work, full_col=False):
         """:meth:`row_col` into ``row_out``, ``col_out`` (``work``: five scratch arrays
-        like ``lon``), without the design matrix: each quadratic by Horner's scheme."""
+        like ``lon``), without the design matrix: each quadratic by Horner's scheme
+        (the column's linear part only, unless ``full_col``)."""
         if self.coefs[0] is None or self.coefs[1] is None:
             row_out[...] = self.row_c
             col_out[...] = self.col_c
@@ -2447,8 +2533,10 @@ class _InitialProjection:
 
         # the row: the quadratics (it must land in the right cell of the row table);
         # the column only feeds the first evaluation of the corrections, which change
-        # by ~1e-6 px per pixel: their linear part is enough
-        for coefs, out, ev in ((self.coefs, row_out, quad), (self.col_coefs, col_out, lin)):
+        # by ~1e-6 px per pixel: their linear part is enough (a curved line's along
+        # ratio needs the whole quadratic: ``full_col``)
+        col_ev = quad if full_col else lin
+        for coefs, out, ev in ((self.coefs, row_out, quad), (self.col_coefs, col_out, col_ev)):
             if coefs[0] is None or coefs[1] is None:
                 out[...] = self.col_c
                 continue
