@@ -51,13 +51,21 @@ def test_small_bound_refuses_far_and_nan():
     assert small_bound(np.array([])) == 0.0
 
 
-@pytest.mark.parametrize("lon0, lat0, span", CASES + [(179.5, 0.0, 0.4), (0.0, 0.0, 20.0)])
+@pytest.mark.parametrize(
+    "lon0, lat0, span",
+    CASES
+    + [(179.5, 0.0, 0.4), (0.0, 0.0, 20.0)]
+    + [(-82.75, -78.1, (8.5, 1.4)), (175.0, -78.1, (8.5, 1.4)), (10.0, 40.0, (0.3, 5.0))],
+)
 def test_sphere_near_paths_match_the_direct_ones(lon0, lat0, span):
+    """(``span``: of both angles, or (longitude, latitude): one offset beyond the
+    series and the other within, each angle its own way.)"""
     e = pbsensor.SphericalEarth()
     rng = np.random.default_rng(1)
     n = 20_000
-    lon = lon0 + rng.uniform(-span, span, n)
-    lat = np.clip(lat0 + rng.uniform(-span, span, n), -90.0, 90.0)
+    sx, sy = span if isinstance(span, tuple) else (span, span)
+    lon = (lon0 + rng.uniform(-sx, sx, n) + 180.0) % 360.0 - 180.0
+    lat = np.clip(lat0 + rng.uniform(-sy, sy, n), -90.0, 90.0)
     h = rng.uniform(-500.0, 9000.0, n)
     ref = e.to_cartesian(lon, lat, h)
     out = [np.empty(n) for _ in range(3)]

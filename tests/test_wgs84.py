@@ -388,14 +388,20 @@ def test_to_cartesian_normal_out_is_up():
 @pytest.mark.parametrize(
     "lon0, lat0, span",
     [(-149.5, -0.3, 0.3), (10.0, 70.0, 2.5), (0.0, 89.5, 0.4), (-105.0, 40.0, 0.3)]
-    + [(179.5, 0.0, 0.4), (0.0, 0.0, 20.0)],  # fallbacks: antimeridian, far points
+    + [(179.5, 0.0, 0.4), (0.0, 0.0, 20.0)]  # fallbacks: antimeridian, far points
+    # one offset beyond the series, the other within (each angle its own way): a
+    # strip near a pole (16 degrees of longitude, SPOT 5's fixture), the same across
+    # the antimeridian, a long north-south strip
+    + [(-82.75, -78.1, (8.5, 1.4)), (175.0, -78.1, (8.5, 1.4)), (10.0, 40.0, (0.3, 5.0))],
 )
 @pytest.mark.parametrize("kind", ["varying", "zero", "constant"])
 def test_near_reference_paths_match_the_direct_ones_and_pyproj(lon0, lat0, span, kind):
     rng = np.random.default_rng(1)
     n = 20_000
-    lon = lon0 + rng.uniform(-span, span, n)
-    lat = np.clip(lat0 + rng.uniform(-span, span, n), -90.0, 90.0)
+    sx, sy = span if isinstance(span, tuple) else (span, span)
+    lon = lon0 + rng.uniform(-sx, sx, n)
+    lon = (lon + 180.0) % 360.0 - 180.0
+    lat = np.clip(lat0 + rng.uniform(-sy, sy, n), -90.0, 90.0)
     h = {"varying": rng.uniform(-500.0, 9000.0, n), "zero": 0.0, "constant": 750.0}[kind]
     ref = E.to_cartesian(lon, lat, h)
     nref = np.empty((3, n))

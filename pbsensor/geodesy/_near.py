@@ -138,20 +138,26 @@ def near_angles(
 ) -> Optional[tuple]:
     """For points near (``lon0_deg``, ``lat0_deg``): ``(sin dlon, cos dlon, cos lat,
     sin lat)``, ``dlon`` the longitude offset, by the series of the offsets turned by
-    the reference's scalar sine and cosine; None when an offset is beyond
-    :data:`MAX_OFFSET_RAD` or NaN (the caller then takes the direct formula).
-    ``work``: seven arrays like ``lon_deg`` (the results are four of them; the last,
-    ``work[6]``, is free scratch after)."""
+    the reference's scalar sine and cosine; one of the two offsets beyond
+    :data:`MAX_OFFSET_RAD` (or NaN) takes sin and cos of that offset directly (a long
+    scene: a strip near a pole spans many degrees of longitude), None when both do
+    (the caller then takes the direct formula).  ``work``: seven arrays like
+    ``lon_deg`` (the results are four of them; the last, ``work[6]``, is free scratch
+    after)."""
     dx, sx, cx, dy, sy, cy, u = work
     np.subtract(lon_deg, lon0_deg, out=dx)
     dx *= math.pi / 180.0
     np.subtract(lat_deg, lat0_deg, out=dy)
     dy *= math.pi / 180.0
     bx, by = small_bound(dx), small_bound(dy)
-    if bx is None or by is None:
+    if bx is None and by is None:
         return None
-    sincos_small(dx, sx, cx, u, bx)
-    sincos_small(dy, sy, cy, u, by)
+    for d, s_, c_, bound in ((dx, sx, cx, bx), (dy, sy, cy, by)):
+        if bound is None:
+            np.sin(d, out=s_)
+            np.cos(d, out=c_)
+        else:
+            sincos_small(d, s_, c_, u, bound)
     cos_lat, sin_lat = dy, dx  # the offsets are no longer needed
     add_angle(cy, sy, math.radians(lat0_deg), cos_lat, sin_lat, u)
     return sx, cx, cos_lat, sin_lat

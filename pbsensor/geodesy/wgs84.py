@@ -676,9 +676,14 @@ class WGS84Earth:
             return self.surface_lonlat_deg(X, h, out=out)
         b /= a
         tmax = small_bound(b)
-        if tmax is None:
-            return self.surface_lonlat_deg(X, h, out=out)
-        atan_small(b, lon, u, tmax)
+        if tmax is not None:
+            atan_small(b, lon, u, tmax)
+        else:  # a wide scene (along > 0: the offset is arctan(b) itself), unless the
+            # longitude may wrap past 180 degrees (or NaN)
+            wide = small_bound(b, 1e300)
+            if wide is None or abs(lon0_deg) + math.degrees(math.atan(wide)) >= 180.0:
+                return self.surface_lonlat_deg(X, h, out=out)
+            np.arctan(b, out=lon)
         lon *= _DEG
         lon += lon0_deg
         A, B, e2 = self.semi_major_axis_m, self.semi_minor_axis_m, self.e2
