@@ -485,10 +485,15 @@ def test_camera_kernels_match_the_cameras(name):
     assert np.abs(got - col).max() <= 1e-8
 
 
-def test_project_ground_and_first_guess():
+@pytest.mark.parametrize(
+    "path, degree", [("worldview/wv_test1.xml", 2), ("dimap_v1/spot_example1.xml", 3)]
+)
+def test_project_ground_and_first_guess(path, degree):
     """project_ground's points and normals against WGS84Earth's, its first guesses
-    against the initial projection's (the column's whole quadratic)."""
-    m = _product("worldview/wv_test1.xml")
+    against the initial projection's (the column's whole polynomial; quadratics on
+    WorldView, cubics on the long SPOT 5 strip)."""
+    m = _product(path)
+    assert m.initial_projection.degree == degree
     jit = _compiled.kernels()
     rng = np.random.default_rng(5)
     n = 20_000

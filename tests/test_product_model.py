@@ -499,6 +499,34 @@ def test_curved_line_fast_project_matches_the_general_path(which):
     assert (s2 == 0).all() and np.hypot(r2 - row, c2 - col).max() <= 1e-6
 
 
+def test_initial_projection_takes_cubics_on_a_long_strip():
+    """The first guess's polynomials: quadratics where they hit the check points
+    (WorldView), cubics where they miss by rows or (on a curved line) columns and the
+    cubics halve that (the SPOT 5 strip near the pole: 18 rows and 5 columns off with
+    quadratics); the guesses against the truth, and row_col_into against row_col."""
+    from _shared import SHARED
+
+    real = SHARED / "data" / "real_metadata"
+    for path, degree, row_px, col_px in (
+        ("worldview/wv_test1.xml", 2, 3.0, 8.0),
+        ("dimap_v1/spot_example1.xml", 3, 1.5, 0.3),
+    ):
+        m = pbsensor.read_product(real / path).model
+        p0 = m.initial_projection
+        assert p0.degree == degree
+        rng = np.random.default_rng(4)
+        n = 5000
+        r = rng.uniform(0, m.n_rows - 1, n)
+        c = rng.uniform(0, m.n_cols - 1, n)
+        h = rng.uniform(0.0, 3000.0, n)
+        lon, lat = m.localize(r, c, h)
+        wr, wc = p0.row_col(lon, lat, h)
+        assert np.abs(wr - r).max() <= row_px and np.abs(wc - c).max() <= col_px
+        ro, co = np.empty(n), np.empty(n)
+        p0.row_col_into(lon, lat, h, ro, co, [np.empty(n) for _ in range(6)], full_col=True)
+        assert np.abs(ro - wr).max() < 1e-8 and np.abs(co - wc).max() < 1e-8
+
+
 def test_localize_on_a_dem_like_the_generic_intersection():
     """``ProductModel.localize(dem=)`` is the generic first intersection: the point's
     height is the DEM's there and projecting it gives the pixel back."""

@@ -1100,6 +1100,15 @@ _GROUND = _t.void(
 )
 
 
+@jit
+def _guess_cubic(p, o, x, y):
+    """The first guess's cubic with coefficients ``p[o:o + 10]`` (the monomials 1, x,
+    y, x^2, x y, y^2, x^3, x^2 y, x y^2, y^3: ``product_model._GUESS_TERMS``)."""
+    cx = p[o + 3] + p[o + 6] * x + p[o + 7] * y
+    cy = p[o + 5] + p[o + 8] * x + p[o + 9] * y
+    return p[o] + x * (p[o + 1] + x * cx + p[o + 4] * y) + y * (p[o + 2] + y * cy)
+
+
 @_njit(_GROUND)
 def project_ground(lon, lat, h, a_m, e2, ref, p0, X, Y, Z, U0, U1, U2, row0, col0):
     """lon_deg, lat_deg, h -> the ECEF point ``(X, Y, Z)``, the ellipsoid's normal
@@ -1138,11 +1147,11 @@ def project_ground(lon, lat, h, a_m, e2, ref, p0, X, Y, Z, U0, U1, U2, row0, col
         x -= np.rint(x * (1.0 / 360.0)) * 360.0
         y = lat[k] - lat_c
         w = (h[k] - h1) * inv_dh
-        # c0 + x (c1 + c3 x + c5 y) + y (c2 + c4 y) at both heights, linear in w
-        r1 = p0[8] + x * (p0[9] + p0[11] * x + p0[13] * y) + y * (p0[10] + p0[12] * y)
-        r2 = p0[14] + x * (p0[15] + p0[17] * x + p0[19] * y) + y * (p0[16] + p0[18] * y)
-        c1 = p0[20] + x * (p0[21] + p0[23] * x + p0[25] * y) + y * (p0[22] + p0[24] * y)
-        c2 = p0[26] + x * (p0[27] + p0[29] * x + p0[31] * y) + y * (p0[28] + p0[30] * y)
+        # the cubics at h1 and their changes to h2, linear in w
+        r1 = _guess_cubic(p0, 8, x, y)
+        r2 = _guess_cubic(p0, 18, x, y)
+        c1 = _guess_cubic(p0, 28, x, y)
+        c2 = _guess_cubic(p0, 38, x, y)
         row0[k] = r1 + r2 * w if ok_r else p0[6]
         col0[k] = c1 + c2 * w if ok_c else p0[7]
 

@@ -1760,7 +1760,7 @@ class ProductModel:
             earth.to_cartesian(lon, lat, h, out=X, normal_out=UP)
         r0, c0 = F[6], F[7]
         if guess is None:
-            p0.row_col_into(lon, lat, h, r0, c0, list(F[8:13]), full_col=curved)
+            p0.row_col_into(lon, lat, h, r0, c0, list(F[8:14]), full_col=curved)
         else:
             np.copyto(r0, guess[0])
             np.copyto(c0, guess[1])
@@ -2421,61 +2421,106 @@ def product_model_from_dict(d: dict) -> ProductModel:
     )
 
 
+#: the first guess's monomials ``x^i y^j`` (x, y: longitude, latitude offsets in
+#: degrees from the scene centre) of degree 2 and 3, in the order of its coefficients
+_GUESS_TERMS = {
+    2: ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)),
+    3: ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3)),
+}
+# the quadratics' largest misses taken (else the cubics, if they halve them; the
+# column's for a curved line only)
+_GUESS_CUBIC_ROW_PX = 2.0
+_GUESS_CUBIC_COL_PX = 0.5
+
+
 class _InitialProjection:
     """First guess of the row (and of the column, :meth:`col`): least-squares
-    quadratics in (lon, lat) at two heights."""
+    polynomials in (lon, lat) at two heights, linear in the height between them:
+    quadratics, or cubics where the quadratics miss a check point by more than
+    :data:`_GUESS_CUBIC_ROW_PX` rows (or, on a curved detector line, by more than
+    :data:`_GUESS_CUBIC_COL_PX` columns) and the cubics halve that (a long strip: a
+    SPOT 5 segment near a pole misses by 18 rows and 5 columns with the quadratics,
+    by 1 and 0.2 with the cubics; the row picks the table cell, and a curved line's
+    along-ratio is taken at the column)."""
 
     def __init__(self, model: ProductModel, n: int = 9, heights: tuple = (0.0, 5000.0)) -> None:
         rows = np.linspace(0, model.n_rows - 1, n)
         cols = np.linspace(0, model.n_cols - 1, n)
         R, C = np.meshgrid(rows, cols, indexing="ij")
+        # the check points: the grid's cell centres
+        Rc, Cc = np.meshgrid(
+            0.5 * (rows[1:] + rows[:-1]), 0.5 * (cols[1:] + cols[:-1]), indexing="ij"
+        )
         self.h1, self.h2 = heights
         self.row_c = 0.5 * (model.n_rows - 1)
         lon_c, lat_c = model.localize(self.row_c, 0.5 * (model.n_cols - 1), 0.0)
         self.lon_c = float(lon_c) if np.isfinite(lon_c) else 0.0
         self.lat_c = float(lat_c) if np.isfinite(lat_c) else 0.0
         self.col_c = 0.5 * (model.n_cols - 1)
-        self.coefs: list = []
-        self.col_coefs: list = []
-        for hh in heights:
-            lon, lat = model.localize(R.ravel(), C.ravel(), hh)
+        grids = [model.localize(R.ravel(), C.ravel(), hh) for hh in heights]
+        checks = [model.localize(Rc.ravel(), Cc.ravel(), hh) for hh in heights]
+        fits = {d: self._fit(d, grids, checks, R, C, Rc, Cc) for d in (2, 3)}
+        (q_r, q_c), (c_r, c_c) = fits[2][2], fits[3][2]
+        curved = not model.camera.along_is_constant
+        cubic = (q_r > _GUESS_CUBIC_ROW_PX and c_r <= 0.5 * q_r) or (
+            curved and q_c > _GUESS_CUBIC_COL_PX and c_c <= 0.5 * q_c
+        )
+        self.degree = 3 if cubic else 2
+        self.coefs, self.col_coefs, _ = fits[self.degree]
+
+    def _fit(self, degree, grids, checks, R, C, Rc, Cc):
+        """The row's and the column's fits of ``degree`` at each height (None where
+        too few points localize), and their largest misses at the check points."""
+        self.degree = degree  # (for _design)
+        coefs: list = []
+        col_coefs: list = []
+        worst_r = worst_c = 0.0
+        for (lon, lat), (lo_k, la_k) in zip(grids, checks):
             ok = np.isfinite(lon)
-            if ok.sum() < 6:
-                self.coefs.append(None)
-                self.col_coefs.append(None)
+            if ok.sum() < 4 * len(_GUESS_TERMS[degree]):
+                coefs.append(None)
+                col_coefs.append(None)
                 continue
             A = self._design(lon[ok], lat[ok])
             coef, *_ = np.linalg.lstsq(A, R.ravel()[ok], rcond=None)
-            self.coefs.append(coef)
-            coef, *_ = np.linalg.lstsq(A, C.ravel()[ok], rcond=None)
-            self.col_coefs.append(coef)
+            ccoef, *_ = np.linalg.lstsq(A, C.ravel()[ok], rcond=None)
+            coefs.append(coef)
+            col_coefs.append(ccoef)
+            okc = np.isfinite(lo_k)
+            if okc.any():
+                Ak = self._design(lo_k[okc], la_k[okc])
+                worst_r = max(worst_r, float(np.abs(Ak @ coef - Rc.ravel()[okc]).max()))
+                worst_c = max(worst_c, float(np.abs(Ak @ ccoef - Cc.ravel()[okc]).max()))
+        return coefs, col_coefs, (worst_r, worst_c)
 
     def compiled_params(self) -> np.ndarray:
         """:meth:`row_col_into`'s parameters for the compiled kernels
         (``_kernels_numba.project_ground``): ``(lon_c, lat_c, h1, 1 / (h2 - h1), row
-        fit?, column fit?, row_c, col_c)``, then the row's quadratic at h1 and its
-        change to h2, the column's (6 coefficients each; the column's whole quadratic,
-        for the cameras whose along ratio varies with it).  Cached."""
+        fit?, column fit?, row_c, col_c)``, then the row's cubic at h1 and its change
+        to h2, the column's (10 coefficients each, in the order of ``_GUESS_TERMS[3]``;
+        zero for a quadratic's cubic terms; the column's whole polynomial, for the
+        cameras whose along ratio varies with it).  Cached."""
         p = getattr(self, "_compiled", None)
         if p is None:
-            p = np.zeros(32)
+            p = np.zeros(48)
             ok_r = self.coefs[0] is not None and self.coefs[1] is not None
             ok_c = ok_r and self.col_coefs[0] is not None and self.col_coefs[1] is not None
             p[:8] = (self.lon_c, self.lat_c, self.h1, 1.0 / (self.h2 - self.h1), ok_r, ok_c,
                      self.row_c, self.col_c)  # fmt: skip
+            m = len(_GUESS_TERMS[self.degree])
             if ok_r:
                 a, b = np.asarray(self.coefs[0]), np.asarray(self.coefs[1])
-                p[8:14], p[14:20] = a, b - a
+                p[8 : 8 + m], p[18 : 18 + m] = a, b - a
             if ok_c:
                 a, b = np.asarray(self.col_coefs[0]), np.asarray(self.col_coefs[1])
-                p[20:26], p[26:32] = a, b - a
+                p[28 : 28 + m], p[38 : 38 + m] = a, b - a
             self._compiled = p
         return p
 
     def _design(self, lon, lat):
         x = wrap_lon_deg(np.asarray(lon) - self.lon_c)
         y = np.asarray(lat) - self.lat_c
-        return np.stack([np.ones_like(x), x, y, x * x, y * y, x * y], axis=-1)
+        return np.stack([x**i * y**j for i, j in _GUESS_TERMS[self.degree]], axis=-1)
 
     def __call__(self, lon, lat, h):
         if self.coefs[0] is None or self.coefs[1] is None:
@@ -2498,26 +2543,43 @@ class _InitialProjection:
         return r1 + (r2 - r1) * w, self._col(A, w)
 
     def row_col_into(self, lon, lat, h, row_out, col_out, work, full_col=False):
-        """:meth:`row_col` into ``row_out``, ``col_out`` (``work``: five scratch arrays
-        like ``lon``), without the design matrix: each quadratic by Horner's scheme
+        """:meth:`row_col` into ``row_out``, ``col_out`` (``work``: six scratch arrays
+        like ``lon``), without the design matrix: each polynomial by Horner's scheme
         (the column's linear part only, unless ``full_col``)."""
         if self.coefs[0] is None or self.coefs[1] is None:
             row_out[...] = self.row_c
             col_out[...] = self.col_c
             return
-        x, y, w, t, u = work
+        x, y, w, t, u, v = work
         lon_offset_deg_into(lon, self.lon_c, x, t)
         np.subtract(lat, self.lat_c, out=y)
         np.subtract(h, self.h1, out=w)
         w *= 1.0 / (self.h2 - self.h1)
+        cubic = self.degree == 3
 
-        def quad(c, out):  # c0 + x (c1 + c3 x + c5 y) + y (c2 + c4 y)
-            np.multiply(x, c[3], out=out)
-            out += c[1]
-            np.multiply(y, c[5], out=u)
-            out += u
+        def poly(c, out):
+            # c0 + x (c1 + x (c3 [+ c6 x + c7 y]) + c4 y) + y (c2 + y (c5 [+ c8 x + c9 y]))
+            # (the terms in the order of _GUESS_TERMS)
+            if cubic:
+                np.multiply(x, c[6], out=out)
+                np.multiply(y, c[7], out=u)
+                out += u
+                out += c[3]
+            else:
+                out[...] = c[3]
             out *= x
             np.multiply(y, c[4], out=u)
+            out += u
+            out += c[1]
+            out *= x
+            if cubic:
+                np.multiply(x, c[8], out=u)
+                np.add(u, c[5], out=u)
+                np.multiply(y, c[9], out=t)
+                np.add(u, t, out=u)
+            else:
+                u[...] = c[5]
+            np.multiply(u, y, out=u)
             np.add(u, c[2], out=u)
             np.multiply(u, y, out=u)
             out += u
@@ -2531,19 +2593,19 @@ class _InitialProjection:
             out += c[0]
             return out
 
-        # the row: the quadratics (it must land in the right cell of the row table);
-        # the column only feeds the first evaluation of the corrections, which change
-        # by ~1e-6 px per pixel: their linear part is enough (a curved line's along
-        # ratio needs the whole quadratic: ``full_col``)
-        col_ev = quad if full_col else lin
-        for coefs, out, ev in ((self.coefs, row_out, quad), (self.col_coefs, col_out, col_ev)):
+        # the row: the whole polynomial (it must land in the right cell of the row
+        # table); the column only feeds the first evaluation of the corrections, which
+        # change by ~1e-6 px per pixel: its linear part is enough (a curved line's
+        # along ratio needs the whole polynomial: ``full_col``)
+        col_ev = poly if full_col else lin
+        for coefs, out, ev in ((self.coefs, row_out, poly), (self.col_coefs, col_out, col_ev)):
             if coefs[0] is None or coefs[1] is None:
                 out[...] = self.col_c
                 continue
+            ev(np.asarray(coefs[1]) - np.asarray(coefs[0]), v)  # the change to h2
+            v *= w
             ev(coefs[0], out)
-            ev(np.asarray(coefs[1]) - np.asarray(coefs[0]), t)
-            t *= w
-            out += t
+            out += v
 
     def _col(self, A, w):
         if self.col_coefs[0] is None or self.col_coefs[1] is None:
