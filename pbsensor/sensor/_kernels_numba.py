@@ -1213,21 +1213,20 @@ def _root(
 
 
 @inline
-def _curved_linear_step(
-    kind, P, Tc, Hx0, Hx1, Hx2, Hz0, Hz1, Hz2, Gy0, Gy1, Gy2, A, f, size, gcur, a_c, col, b,
-    kr, kb, gp, dac, tol,
+def _curved_step(
+    a1, dal1, g1, Hx0, Hx1, Hx2, Hz0, Hz1, Hz2, Gy0, Gy1, Gy2, A, f, size, a_c, col, b,
+    kr, kb, dac, tol,
 ):  # fmt: skip
-    """The curved line's Newton step without a new root: the along ratio ``a`` at the
-    step's column ``g1`` changes by ``dA`` from ``a_c`` (at ``gcur``), and the root
-    (fraction ``f``, row) and the across ratio ``b`` follow it to second order
-    (``kr``, ``kb`` and ``f''``, ``b''`` in ``A`` on the cell's quadratic), the column
-    by ``db / b'(col)`` (``dac``).  Taken (``ok`` True) when the fixed point's error
-    after it (as the loop estimates it) plus four times the third-order terms (by the
-    ratio of the terms) are within ``tol / 2`` and the root stays in the cell: ``(ok,
-    the row's change, col, b, g1, f)``.
-    Without the offsets only (``A`` the along ratio itself)."""
-    g1 = gcur + (col - gcur) / (1.0 - gp)
-    a1, dal1 = _cam_along_d(kind, P, Tc, g1)
+    """The curved line's Newton step without a new root: the along ratio at the
+    step's column ``g1`` is ``a1`` (``da/dcol`` there ``dal1``), ``dA = a1 - a_c``
+    from ``a_c`` (at the column the root was solved for), and the root (fraction
+    ``f``, row) and the across ratio ``b`` follow it to second order (``kr``, ``kb``
+    and ``f''``, ``b''`` in ``A`` on the cell's quadratic), the column by ``db /
+    b'(col)`` (``dac``).  Taken (``ok`` 1.0) when the fixed point's error after it (as
+    the loop estimates it) plus four times the third-order terms (by the ratio of the
+    terms) are within ``tol / 2`` and the root stays in the cell: ``(ok, the row's
+    change, col, b, f)``.  Without the offsets only (``A`` the along ratio itself); no
+    branch (it vectorizes)."""
     dA = a1 - a_c
     H1 = Hx1 - A * Hz1
     H2 = Hx2 - A * Hz2
@@ -1256,7 +1255,7 @@ def _curved_linear_step(
     err = max(abs(gp1), abs(kr * dal1)) * abs(col1 - g1) / abs(1.0 - gp1)
     fs = f1 * size  # (the root in the cell, to tol)
     ok = (err + e3 <= 0.5 * tol) & (fs >= -tol) & (fs <= size + tol)
-    return ok, df * size, col1, b + db, g1, min(max(f1, 0.0), 1.0)
+    return 1.0 if ok else 0.0, df * size, col1, b + db, min(max(f1, 0.0), 1.0)
 
 
 #: points per block of the project_wgs84 kernels (their 31 + 7 scratch rows stay in L1)
@@ -1342,6 +1341,8 @@ def _project_body(
     segs = np.empty(PBLOCK, dtype=np.int64)
     tw = np.empty((3, PBLOCK))
     cw = np.empty((3 if curved else 1, PBLOCK))  # the guess's along ratio: its node
+    pre = curved and not use_off  # the curved line's first step: in passes of its own
+    cs = np.empty((12 if pre else 1, PBLOCK))
     n = rg.size
     for b0 in range(0, n, PBLOCK):
         todo = min(PBLOCK, n - b0)
@@ -1461,6 +1462,44 @@ def _project_body(
                     d = (bq - t) / (1.0 + bq * t)
                     tw[0, q] += _atan_small(d) * tw[2, q]
                     tw[1, q] = 1.0 if abs(d) <= NEAR else 0.0
+            if pre:
+                for q in range(todo):  # the column, the step's column g1 and a's node
+                    b = w[25, q]  # there (as the gathers' for the guess)
+                    col = gc[q]
+                    dac = 1.0
+                    if w[20, q] == _OK_F and w[30, q] > 0.0:
+                        if tab_even and tw[1, q] > 0.0 and _tab_segment(P, Tc, tw[0, q]) == segs[q]:
+                            col = tw[0, q]  # (what _cam_col's first step gives)
+                            dac = Tc[4, segs[q]] * (1.0 + b * b)  # (_cam_dacross there)
+                        else:
+                            col = _cam_col(kind, P, Tc, b)
+                            dac = _cam_dacross(kind, P, Tc, col, b)
+                    gcur = gc[q]
+                    gp = cw[2, q] * w[28, q] / dac
+                    g1 = gcur + (col - gcur) / (1.0 - gp)
+                    cs[0, q], cs[1, q], cs[2, q], cs[3, q] = col, dac, gp, g1
+                    if kind == CAM_TAB:
+                        j = _tab_segment(P, Tc, g1)
+                        d = (g1 - Tc[0, j]) * Tc[3, j]
+                        t0 = Tc[8, j]
+                        if not abs(d) <= NEAR:
+                            t0, d = _cam_along(kind, P, Tc, g1), 0.0
+                        cs[4, q], cs[5, q], cs[6, q] = t0, d, Tc[3, j]
+                    else:
+                        a1, dal1 = _cam_along_d(kind, P, Tc, g1)
+                        cs[4, q], cs[5, q], cs[6, q] = a1, 0.0, dal1
+                for q in range(todo):  # the step: no branch, vectorized
+                    td, t0 = _tan_series(cs[5, q]), cs[4, q]
+                    a1 = (t0 + td) / (1.0 - t0 * td)
+                    dal1 = cs[6, q] * (1.0 + a1 * a1) if kind == CAM_TAB else cs[6, q]
+                    size = w[17, q]
+                    ok_l, dr1, col1, b1, f_1 = _curved_step(
+                        a1, dal1, cs[3, q], w[0, q], w[1, q], w[2, q], w[3, q], w[4, q],
+                        w[5, q], w[6, q], w[7, q], w[8, q], w[19, q],
+                        (w[24, q] - w[18, q]) / size, size, ac[q], cs[0, q], w[25, q],
+                        w[27, q], w[28, q], cs[1, q], tol,
+                    )  # fmt: skip
+                    cs[7, q], cs[8, q], cs[9, q], cs[10, q], cs[11, q] = ok_l, dr1, col1, b1, f_1
             nt = 0
             for q in range(todo):  # statuses; the points to go round again
                 k = idx[q]
@@ -1475,7 +1514,9 @@ def _project_body(
                 col = 0.0
                 if code == OK and ins > 0.0:
                     dac = 0.0
-                    if tab_even and tw[1, q] > 0.0 and _tab_segment(P, Tc, tw[0, q]) == segs[q]:
+                    if pre:  # (its passes')
+                        col, dac = cs[0, q], cs[1, q]
+                    elif tab_even and tw[1, q] > 0.0 and _tab_segment(P, Tc, tw[0, q]) == segs[q]:
                         col = tw[0, q]  # (what _cam_col's first step gives and returns)
                         dac = Tc[4, segs[q]] * (1.0 + b * b)  # (_cam_dacross there)
                     else:
@@ -1490,7 +1531,7 @@ def _project_body(
                         ta = w[9, q]
                         a_c = ac[q]  # (the gathers' along ratio at gcur)
                         done = False
-                        first = not use_off
+                        first = pre
                         dal = cw[2, q]  # (the gathers' a'(gcur))
                         for it in range(max_iter):
                             if it > 0:
@@ -1504,16 +1545,16 @@ def _project_body(
                             if max(abs(gp), abs(kr * dal)) * move <= tol:
                                 done = True
                                 break
-                            if first:  # the first step linear in the along ratio
-                                first = False
-                                ok_l, dr1, col1, b1, g1, f_1 = _curved_linear_step(
-                                    kind, P, Tc, w[0, q], w[1, q], w[2, q], w[3, q],
-                                    w[4, q], w[5, q], w[6, q], w[7, q], w[8, q], w[19, q],
-                                    (row - w[18, q]) / size, size, gcur, a_c, col, b,
-                                    kr, kb, gp, dac, tol,
-                                )  # fmt: skip
-                                if ok_l:
-                                    row, col, b, gcur = row + dr1, col1, b1, g1
+                            if first:  # the first step, second order in the along
+                                first = False  # ratio (its passes')
+                                if cs[7, q] > 0.0:
+                                    row, col, b, gcur = (
+                                        row + cs[8, q],
+                                        cs[9, q],
+                                        cs[10, q],
+                                        cs[3, q],
+                                    )
+                                    f_1 = cs[11, q]
                                     room_q = min(f_1, 1.0 - f_1) * size
                                     done = True
                                     break
