@@ -212,6 +212,33 @@ def test_product_localize_matches_the_numpy_path(monkeypatch, path):
     assert np.nanmax(np.hypot(r2 - r[inside], c2 - c[inside])) < 1e-6
 
 
+@pytest.mark.parametrize(
+    "path, h_range",
+    [
+        ("dimap_v2/SPOT6.XML", (-12000.0, 12400.0)),
+        ("dimap_v1/spot_example1.xml", (-12000.0, 12400.0)),
+        ("worldview/wv_test1.xml", (-900.0, 9900.0)),
+    ],
+)
+def test_product_localize_over_the_kernel_heights(monkeypatch, path, h_range):
+    """Heights over the whole range the kernel takes itself (the closed-form height
+    step's 12.5 km; the field's box on WorldView): the step's and the latitude's
+    series (1 / |g|, sin^2, P, N) against numpy's direct formulas."""
+    m = _product(path)
+    rng = np.random.default_rng(12)
+    n = 100_000
+    r = rng.uniform(0, m.n_rows - 1, n)
+    c = rng.uniform(0, m.n_cols - 1, n)
+    h = rng.uniform(*h_range, n)
+    a, b = both(monkeypatch, lambda: m.localize(r, c, h, return_status=True))
+    tol = 1e-12  # deg
+    field_ = m.correction_field if m.corrections.any else None
+    if field_ is not None:  # (as in test_product_localize_matches_the_numpy_path)
+        tol = max(tol, 2.0 * field_.bound_rad * 1e6 / 111e3)
+    _same(a, b, tol)
+    assert (a[2] == 0).all()
+
+
 def test_product_rows_on_cell_edges_and_lut_bins(monkeypatch):
     """Rows exactly on the cell edges of a non-uniform row table, on the starts of its
     lookup bins and an ulp either side (where the kernels' product by 1 / ustep may

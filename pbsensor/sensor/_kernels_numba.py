@@ -500,6 +500,7 @@ def project_sphere(
 S_P, E0_P, EY_P, EX_P = 0, 3, 6, 9  # the columns of the selection (see _atp)
 ONE_STEP_H_M = 12.5e3  # WGS84Earth.intersect's closed-form height step (wgs84.py)
 SECOND_ORDER_MAX_M = 1e-7  # and the largest second-order term it trusts
+SECOND_ORDER_MAX_M2 = SECOND_ORDER_MAX_M**2  # (the kernels compare its square)
 
 
 @jit
@@ -561,6 +562,7 @@ def localize_wgs84(
     nlut = lut.size
     inv_ustep = 1.0 / ustep
     k2 = -2.0 * (a_m - b_m) ** 2
+    inv_a = 1.0 / a_m
     lon0, lat0 = ref[0], ref[1]
     w = np.empty((14, BLOCK))
     cells = np.empty(BLOCK, dtype=np.int64)
@@ -616,13 +618,19 @@ def localize_wgs84(
             w[11, q] = h[k]
             w[12, q] = hr[k]  # (h itself when not raised)
         for q in range(m):  # the geometry, no branch, in w alone: vectorized
+            # (5 divisions and 2 square roots a point, shared where they can be: the
+            # rest by series, each exact to far below what its term needs)
             hk = w[11, q]
             hq = w[12, q]
             Sx, Sy, Sz = w[0, q], w[1, q], w[2, q]
             dx, dy, dz = w[3, q], w[4, q], w[5, q]
-            # the ellipsoid (a + hq, b + hq) made the unit sphere
-            ia = 1.0 / (a_m + hq)
-            ib = 1.0 / (b_m + hq)
+            # the ellipsoid (a + hq, b + hq) made the unit sphere (one division for
+            # both inverses)
+            ah = a_m + hq
+            bh = b_m + hq
+            iab = 1.0 / (ah * bh)
+            ia = bh * iab
+            ib = ah * iab
             px, py, pz = Sx * ia, Sy * ia, Sz * ib
             qx, qy, qz = dx * ia, dy * ia, dz * ib
             qa = qx * qx + qy * qy + qz * qz
@@ -632,57 +640,82 @@ def localize_wgs84(
             t = qc / (math.sqrt(disc) - qb)  # the near root
             # onto the surface at geodetic height h (not raised; 0 at h = 0): one
             # Newton step -delta / (n.d) with its second-order term
-            # (WGS84Earth._height_step_near)
-            # (divisions shared: 1 / sqrt(g2), 1 / nd, one for 1 / den and 1 / (P + hs);
-            # den = (Q + P) (P + hs Q / P + hs + P) = dn_p / P)
+            # (WGS84Earth._height_step_near).  The step is < 0.2 m / (n.d) up to
+            # 12.5 km: its factors need ~1e-9 (relative), their series give < 4e-12:
+            # |g|^2 = ia^2 (1 + x), x = w_z^2 kap, kap = (ib / ia)^2 - 1 (< 0.0068), so
+            # 1 / |g| = (a + hq) (1 + x)^-1/2 and sin^2 = w_z^2 (1 + kap) / (1 + x); P =
+            # a sqrt(1 - e^2 sin^2); delta / (n.d) = ... P / (den n.d), den = (Q + P)
+            # (2 P^2 + h (P + Q)) (one division); the second-order term (itself
+            # < 1e-7 m) with 1 / (P + h) to 1e-7
             # (none on the raised ellipsoid: the loop is then unswitched without it)
             step = 0.0
             w8 = 0.0
             if not raised:
                 hs = hk
                 wz = qz * t + pz
-                g2 = ia * ia + wz * wz * (ib * ib - ia * ia)
-                isg = 1.0 / math.sqrt(g2)
-                s2 = wz * wz * ib * ib * (isg * isg)
+                wz2 = wz * wz
+                rab = ah * ib
+                kap = rab * rab - 1.0
+                x = wz2 * kap
+                isg = ah * (1.0 + x * (-0.5 + x * (0.375 + x * (-0.3125 + x * 0.2734375))))
+                s2 = (wz2 + x) * (1.0 + x * (-1.0 + x * (1.0 + x * (-1.0 + x))))
                 nd = (qb + t * qa) * isg
-                ind = 1.0 / nd
-                P = a_m * math.sqrt(1.0 - e2 * s2)
+                y = e2 * s2
+                P = a_m * (1.0 - y * (0.5 + y * (0.125 + y * (0.0625 + y * 0.0390625))))
                 Q = a_m + (b_m - a_m) * s2
                 dn_p = (Q + P) * (2.0 * P * P + hs * (P + Q))
-                ph = P + hs
-                rr_ = 1.0 / (dn_p * ph)
-                step = -((1.0 - s2) * s2 * (k2 * hs) * (P * ph * rr_)) * ind
+                E = 1.0 / (dn_p * nd)
+                step = -((1.0 - s2) * s2 * (k2 * hs) * P) * E
+                z = (P - a_m + hs) * inv_a
                 d2 = dx * dx + dy * dy + dz * dz
-                curv = (d2 - nd * nd) * (dn_p * rr_) * ind * step * step * 0.5
+                curv = (d2 - nd * nd) * (inv_a * (1.0 - z + z * z)) * (dn_p * E) * (step * step)
+                curv *= 0.5
                 step -= curv
-                w8 = abs(curv) * math.sqrt(d2)
+                w8 = curv * curv * d2
             t += step
             X = Sx + dx * t
             Y = Sy + dy * t
             Z = Sz + dz * t
-            U = math.sqrt(X * X + Y * Y)
-            rr = (hk + a_m) / (hk + b_m)
-            t0 = Z * rr * rr  # tan(phi0) U
+            U2 = X * X + Y * Y
+            U = math.sqrt(U2)
+            # tan(phi0) U = Z ((a + h) / (b + h))^2 (1 / (b + h) from ib: h - hq is the
+            # field's height offset, ~1e-6 of b), sin^2(phi0) = t0 / (U^2 + t0) and N =
+            # a (1 - e^2 sin^2)^-1/2 by its series (< 3e-17); the division shared with
+            # the longitude's series (u > 0 where it holds; the others take atan2 and
+            # their N again in the last pass)
+            dl = (hk - hq) * ib
+            rr = (a_m + hk) * (ib * (1.0 - dl * (1.0 - dl * (1.0 - dl))))
+            t0 = Z * rr * rr
             t0 *= t0
-            U2 = U * U
-            N = a_m * math.sqrt((U2 + t0) / (U2 + (1.0 - e2) * t0))
-            num = Z * (N + hk)
-            dn = U * (N * (1.0 - e2) + hk)
-            w[5, q], ok1 = _series_angle_wide(Y, X, lon0, c0, s0)
-            w[10, q], ok2 = _series_angle(num, dn, lat0, c1, s1)
+            ul = X * c0 + Y * s0
+            vl = Y * c0 - X * s0
+            ok1 = (ul > 0.0) & (abs(vl) <= WIDE * ul)
+            wsum = U2 + t0
+            Dv = 1.0 / (wsum * ul)
+            y = e2 * (t0 * ul * Dv)
+            N = a_m * (
+                1.0
+                + y
+                * (
+                    0.5
+                    + y
+                    * (0.375 + y * (0.3125 + y * (0.2734375 + y * (0.24609375 + y * 0.2255859375))))
+                )
+            )
+            w[5, q] = lon0 + _atan_wide(vl * wsum * Dv) * DEG
+            w[10, q], ok2 = _series_angle(Z * (N + hk), U * (N * (1.0 - e2) + hk), lat0, c1, s1)
             w[0, q], w[1, q], w[2, q] = X, Y, Z
             w[6, q] = disc
             w[7, q] = t
             w[8, q] = w8
-            w[9, q] = ok1 * ok2
-            w[3, q], w[4, q] = num, dn
+            w[9, q] = (1.0 if ok1 else 0.0) * ok2
         for q in range(m):  # statuses, NaN for the failures, atan2 off the series
             k = b0 + q
             code = st[k]
             if code == OK:
                 if not w[6, q] >= 0.0:
                     code = MISSED
-                elif not w[8, q] <= SECOND_ORDER_MAX_M:
+                elif not w[8, q] <= SECOND_ORDER_MAX_M2:
                     code = FB  # grazing (or NaN): the iterative refinement
                 elif not w[7, q] > 0.0:
                     code = BEHIND
@@ -695,9 +728,17 @@ def localize_wgs84(
             elif near and w[9, q] > 0.0:
                 lon[k] = w[5, q]
                 lat[k] = w[10, q]
-            else:
-                lon[k] = math.atan2(w[1, q], w[0, q]) * DEG
-                lat[k] = math.atan2(w[3, q], w[4, q]) * DEG
+            else:  # (surface_lonlat_deg's relation, N directly)
+                X, Y, Z = w[0, q], w[1, q], w[2, q]
+                hk = h[k]
+                U2 = X * X + Y * Y
+                U = math.sqrt(U2)
+                rr = (hk + a_m) / (hk + b_m)
+                t0 = Z * rr * rr
+                t0 *= t0
+                N = a_m * math.sqrt((U2 + t0) / (U2 + (1.0 - e2) * t0))
+                lon[k] = math.atan2(Y, X) * DEG
+                lat[k] = math.atan2(Z * (N + hk), U * (N * (1.0 - e2) + hk)) * DEG
     return n_fb
 
 
