@@ -215,8 +215,9 @@ class SphericalEarth:
     def to_cartesian_near(self, lon_deg, lat_deg, h, lon0_deg, lat0_deg, *, out, work):
         """:meth:`to_cartesian` of 1-D points near (``lon0_deg``, ``lat0_deg``): sines
         and cosines of the offsets from the reference by short series, turned by the
-        reference (the same values to ~1e-9 m); the direct formula when a point is more
-        than ~2.9 deg away (or NaN).  ``work``: seven arrays like ``lon_deg``."""
+        reference (the same values to ~1e-9 m); an offset beyond the series (~2.9 deg,
+        or NaN) takes sin and cos of itself (:func:`near_angles`), both of them the
+        direct formula.  ``work``: seven arrays like ``lon_deg``."""
         angles = near_angles(lon_deg, lat_deg, lon0_deg, lat0_deg, work)
         if angles is None:
             return self.to_cartesian(lon_deg, lat_deg, h, out=out, work=work[:3])

@@ -653,8 +653,10 @@ class WGS84Earth:
         from the reference (:mod:`pbsensor.geodesy._near`): ``(x, y)`` turned by
         ``-lon0`` gives the longitude offset, ``(U', Z')`` (the denominator and numerator
         of ``tan(lat)`` in :meth:`surface_lonlat_deg`) turned by ``-lat0`` the latitude
-        offset.  The same values to ~1e-14 degree; the direct formula when a point is
-        more than ~2.9 degrees away (or NaN) or ``|h| > 120 km``.  ``work``: four arrays
+        offset.  The same values to ~1e-14 degree; a longitude offset beyond the
+        series (~2.9 degrees) by arctan, a latitude offset beyond it by arctan2 of the
+        turned pair; the direct formula for NaN, ``|h| > 120 km`` or a longitude that
+        may wrap past 180 degrees.  ``work``: four arrays
         like ``X[0]``; ``h_absmax``: ``max |h|`` if known; ``sin2``: the ``sin^2`` of
         the raised ellipsoid's normal at the points, if known (``intersect``'s
         ``sin2_out``)."""
@@ -746,9 +748,9 @@ class WGS84Earth:
         """:meth:`to_cartesian` of 1-D points near (``lon0_deg``, ``lat0_deg``): the sines
         and cosines of the offsets from the reference by short series
         (:mod:`pbsensor.geodesy._near`), turned by the reference's; the same values to
-        ~1e-9 m, and the direct formula when a point is more than ~2.9 degrees away (or
-        NaN).  ``work``: seven arrays like ``lon_deg``; ``normal_out`` as in
-        :meth:`to_cartesian`."""
+        ~1e-9 m.  An offset beyond the series (~2.9 degrees, or NaN) takes sin and cos
+        of itself, both of them the direct formula.  ``work``: seven arrays like
+        ``lon_deg``; ``normal_out`` as in :meth:`to_cartesian`."""
         angles = near_angles(lon_deg, lat_deg, lon0_deg, lat0_deg, work)
         if angles is None:
             return self.to_cartesian(lon_deg, lat_deg, h, out=out, normal_out=normal_out)

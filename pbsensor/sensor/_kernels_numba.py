@@ -618,7 +618,7 @@ def localize_wgs84(
             w[11, q] = h[k]
             w[12, q] = hr[k]  # (h itself when not raised)
         for q in range(m):  # the geometry, no branch, in w alone: vectorized
-            # (5 divisions and 2 square roots a point, shared where they can be: the
+            # (6 divisions and 2 square roots a point, shared where they can be: the
             # rest by series, each exact to far below what its term needs)
             hk = w[11, q]
             hq = w[12, q]
@@ -680,19 +680,12 @@ def localize_wgs84(
             U = math.sqrt(U2)
             # tan(phi0) U = Z ((a + h) / (b + h))^2 (1 / (b + h) from ib: h - hq is the
             # field's height offset, ~1e-6 of b), sin^2(phi0) = t0 / (U^2 + t0) and N =
-            # a (1 - e^2 sin^2)^-1/2 by its series (< 3e-17); the division shared with
-            # the longitude's series (u > 0 where it holds; the others take atan2 and
-            # their N again in the last pass)
+            # a (1 - e^2 sin^2)^-1/2 by its series (< 3e-17)
             dl = (hk - hq) * ib
             rr = (a_m + hk) * (ib * (1.0 - dl * (1.0 - dl * (1.0 - dl))))
             t0 = Z * rr * rr
             t0 *= t0
-            ul = X * c0 + Y * s0
-            vl = Y * c0 - X * s0
-            ok1 = (ul > 0.0) & (abs(vl) <= WIDE * ul)
-            wsum = U2 + t0
-            Dv = 1.0 / (wsum * ul)
-            y = e2 * (t0 * ul * Dv)
+            y = e2 * (t0 / (U2 + t0))
             N = a_m * (
                 1.0
                 + y
@@ -702,13 +695,16 @@ def localize_wgs84(
                     * (0.375 + y * (0.3125 + y * (0.2734375 + y * (0.24609375 + y * 0.2255859375))))
                 )
             )
-            w[5, q] = lon0 + _atan_wide(vl * wsum * Dv) * DEG
-            w[10, q], ok2 = _series_angle(Z * (N + hk), U * (N * (1.0 - e2) + hk), lat0, c1, s1)
+            num = Z * (N + hk)
+            dn = U * (N * (1.0 - e2) + hk)
+            w[5, q], ok1 = _series_angle_wide(Y, X, lon0, c0, s0)
+            w[10, q], ok2 = _series_angle(num, dn, lat0, c1, s1)
             w[0, q], w[1, q], w[2, q] = X, Y, Z
             w[6, q] = disc
             w[7, q] = t
             w[8, q] = w8
-            w[9, q] = (1.0 if ok1 else 0.0) * ok2
+            w[9, q] = ok1 * ok2
+            w[3, q], w[4, q] = num, dn
         for q in range(m):  # statuses, NaN for the failures, atan2 off the series
             k = b0 + q
             code = st[k]
@@ -728,17 +724,9 @@ def localize_wgs84(
             elif near and w[9, q] > 0.0:
                 lon[k] = w[5, q]
                 lat[k] = w[10, q]
-            else:  # (surface_lonlat_deg's relation, N directly)
-                X, Y, Z = w[0, q], w[1, q], w[2, q]
-                hk = h[k]
-                U2 = X * X + Y * Y
-                U = math.sqrt(U2)
-                rr = (hk + a_m) / (hk + b_m)
-                t0 = Z * rr * rr
-                t0 *= t0
-                N = a_m * math.sqrt((U2 + t0) / (U2 + (1.0 - e2) * t0))
-                lon[k] = math.atan2(Y, X) * DEG
-                lat[k] = math.atan2(Z * (N + hk), U * (N * (1.0 - e2) + hk)) * DEG
+            else:
+                lon[k] = math.atan2(w[1, q], w[0, q]) * DEG
+                lat[k] = math.atan2(w[3, q], w[4, q]) * DEG
     return n_fb
 
 
@@ -1518,7 +1506,7 @@ def _project_body(
                     gcur = gc[q]
                     gp = cw[2, q] * w[28, q] / dac
                     g1 = gcur + (col - gcur) / (1.0 - gp)
-                    cs[0, q], cs[1, q], cs[2, q], cs[3, q] = col, dac, gp, g1
+                    cs[0, q], cs[1, q], cs[3, q] = col, dac, g1  # (row 2 unused)
                     if kind == CAM_TAB:
                         j = _tab_segment(P, Tc, g1)
                         d = (g1 - Tc[0, j]) * Tc[3, j]

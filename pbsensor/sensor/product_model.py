@@ -1738,8 +1738,8 @@ class ProductModel:
         if not self._project_fast_applies(field_):
             return False
         # a curved line (along-ratio a(col)): the first pass solves for a at the first
-        # guess's column, the second takes one Newton step to a at the column found
-        # (the offset da of the field's passes; :meth:`_solve_cells`' fixed point)
+        # guess's column (the offset da of the field's passes), then Newton steps take
+        # it to a at the column found (:meth:`_solve_cells`' fixed point; below)
         curved = not cam.along_is_constant
         earth = self.earth
         tab = self.table
@@ -2057,7 +2057,6 @@ class ProductModel:
             bad |= ~(left < 0.1 * tol_px)
             bad |= self._past_cell(f, ii)
             col_done = True
-            bad |= self._past_cell(f, ii)
         row_of(f, row_out)
         if not col_done:
             with np.errstate(invalid="ignore", divide="ignore"):
@@ -2465,6 +2464,10 @@ class _InitialProjection:
         cubic = (q_r > _GUESS_CUBIC_ROW_PX and c_r <= 0.5 * q_r) or (
             curved and q_c > _GUESS_CUBIC_COL_PX and c_c <= 0.5 * q_c
         )
+        # (only where the cubics fit at both heights wherever the quadratics do)
+        cubic = cubic and all(
+            c3 is not None or c2 is None for c2, c3 in zip(fits[2][0], fits[3][0])
+        )
         self.degree = 3 if cubic else 2
         self.coefs, self.col_coefs, _ = fits[self.degree]
 
@@ -2477,7 +2480,7 @@ class _InitialProjection:
         worst_r = worst_c = 0.0
         for (lon, lat), (lo_k, la_k) in zip(grids, checks):
             ok = np.isfinite(lon)
-            if ok.sum() < 4 * len(_GUESS_TERMS[degree]):
+            if ok.sum() < len(_GUESS_TERMS[degree]):
                 coefs.append(None)
                 col_coefs.append(None)
                 continue
