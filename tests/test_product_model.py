@@ -459,10 +459,10 @@ def test_correction_field_matches_exact_on_a_curved_detector_line(kw):
 @pytest.mark.parametrize("which", ["synthetic", "reverse scan", "SPOT 5"])
 def test_curved_line_fast_project_matches_the_general_path(which):
     """numpy's fast project on a curved detector line (along-ratio a(col); no
-    corrections): a pass at the first guess's column, one Newton step to a at the
-    column found, the rest (left over by its bound) to the general path; against the
-    general path's fixed point (:meth:`_solve_cells`) on the same points, inside the
-    image and around it, at several heights."""
+    corrections): a pass at the first guess's column, Newton steps to a at the column
+    found until a's change is bounded below 0.1 tol_px, the rest to the general path;
+    against the general path's fixed point (:meth:`_solve_cells`) on the same points,
+    inside the image and around it, at several heights."""
     from _shared import SHARED
 
     from pbsensor.readers import read_dimap_v1
