@@ -734,6 +734,10 @@ _IN2I = _t.Array(_t.int64, 2, "C", readonly=True)
 _FIELD = _t.void(_IN1, _IN1, _IN1, _IN2I, _IN2, _IN1, _IN1, _IN1, _IN1, _OUT, _OUT, _OUT)
 
 
+#: points per block of field_eval (its power rows: 1024 a little faster than 256)
+FIELD_BLOCK = 1024
+
+
 @_njit(_FIELD)
 def field_eval(r, c, h, mono, C, c0, prm, box, lin, out_a, out_b, out_h):
     """A correction field's offsets (:meth:`CorrectionField.evaluate_into`) in float64:
@@ -741,10 +745,10 @@ def field_eval(r, c, h, mono, C, c0, prm, box, lin, out_a, out_b, out_h):
     C[:, m] x^i y^j t^k`` over the plan's monomials ``mono[m] = (i, j, k)``, with ``x =
     (r - prm[0]) prm[1]``, ``y = (c - prm[2]) prm[3]``, ``t = (h - prm[4]) prm[5]``;
     ``lin = (b0, b1, flag)``: ``b0 + b1 c`` added to ``out_b`` when ``flag``.  Blocks of
-    BLOCK points; the powers, then the sums, four monomials at a time, every loop over
-    the block's points on 1-D rows (views): vectorized.  The points
-    are clipped to ``box`` (row, column and height ranges, ``(r0, r1, c0, c1, h0,
-    h1)``; the offsets there; the linear term at the column itself)."""
+    FIELD_BLOCK points; the powers, then the sums, four monomials at a time, every loop
+    over the block's points on 1-D rows (views): vectorized.  The points are clipped
+    to ``box`` (row, column and height ranges, ``(r0, r1, c0, c1, h0, h1)``; the
+    offsets there; the linear term at the column itself)."""
     nm = mono.shape[0]
     nt = C.shape[0]
     dx = dy = dt = 0
@@ -757,16 +761,16 @@ def field_eval(r, c, h, mono, C, c0, prm, box, lin, out_a, out_b, out_h):
     jk = np.empty(nm, dtype=np.int64)
     for m in range(nm):
         jk[m] = mono[m, 1] * (dt + 1) + mono[m, 2]
-    PX = np.empty((max(dx, 1) + 1, BLOCK))  # (row 1: x itself, even if unused)
-    PY = np.empty((max(dy, 1) + 1, BLOCK))
-    PT = np.empty((max(dt, 1) + 1, BLOCK))
-    PYT = np.empty(((dy + 1) * (dt + 1), BLOCK))
-    acc = np.empty((3, BLOCK))
+    PX = np.empty((max(dx, 1) + 1, FIELD_BLOCK))  # (row 1: x itself, even if unused)
+    PY = np.empty((max(dy, 1) + 1, FIELD_BLOCK))
+    PT = np.empty((max(dt, 1) + 1, FIELD_BLOCK))
+    PYT = np.empty(((dy + 1) * (dt + 1), FIELD_BLOCK))
+    acc = np.empty((3, FIELD_BLOCK))
     ng = nm // 4
     with_h = nt > 2
     n = r.size
-    for b0 in range(0, n, BLOCK):
-        m_ = min(BLOCK, n - b0)
+    for b0 in range(0, n, FIELD_BLOCK):
+        m_ = min(FIELD_BLOCK, n - b0)
         px, py, pt = PX[1], PY[1], PT[1]  # (views: these loops vectorize)
         for q in range(m_):
             k = b0 + q
