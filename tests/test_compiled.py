@@ -239,6 +239,62 @@ def test_product_localize_over_the_kernel_heights(monkeypatch, path, h_range):
     assert (a[2] == 0).all()
 
 
+def test_product_localize_wraps_at_the_antimeridian():
+    """localize_wgs84's longitude series (offsets up to WIDE) across the antimeridian:
+    the SPOT 5 strip (16 degrees of longitude) turned about the polar axis until its
+    centre lies at 175 E (its row table's vectors turned, the Earth is symmetric): the
+    longitudes stay in [-180, 180] and are the unturned ones plus the turn, wrapped;
+    and with the reference 5 degrees off in latitude (every point then takes the
+    atan2 fallback) the same again."""
+    import math
+
+    from pbsensor.sensor.product_model import _EZ
+
+    m = _product("dimap_v1/spot_example1.xml")
+    jit = _compiled.kernels()
+    rng = np.random.default_rng(13)
+    n = 70_000
+    r = rng.uniform(0, m.n_rows - 1, n)
+    c = rng.uniform(0, m.n_cols - 1, n)
+    h = rng.uniform(0.0, 3000.0, n)
+    m.localize(r, c, h)  # (the tables)
+    A, B = np.empty(n), np.empty(n)
+    m._ratios_compiled(jit, c, A, B)
+    T, (uniform, lo, inv_step, lut, ustep), edges, inv_size = m._packed_table(_EZ[0])
+    e = m.earth
+
+    def run(T, ref):
+        lon, lat, st = np.empty(n), np.empty(n), np.zeros(n, dtype=np.int8)
+        n_fb = jit.localize_wgs84(
+            r, h, h, A, B, T, uniform, lo, inv_step, m.table.n_cells, lut, ustep, edges,
+            inv_size, True, False, e.semi_major_axis_m, e.semi_minor_axis_m, e.e2, ref,
+            lon, lat, st,
+        )  # fmt: skip
+        return lon, lat, st, n_fb
+
+    def with_reference(lon0, lat0):
+        lo0, la0 = math.radians(lon0), math.radians(lat0)
+        return np.array([lon0, lat0, math.cos(lo0), math.sin(lo0), math.cos(la0), math.sin(la0), 1])
+
+    ref = m._compiled_reference()
+    lon, lat, st, n_fb = run(T, ref)
+    assert n_fb == 0 and (st == 0).all() and np.ptp(lon) > 15.0
+    turn = 175.0 - ref[0]
+    ct, sn = math.cos(math.radians(turn)), math.sin(math.radians(turn))
+    Tt = T.copy()
+    for g in range(0, T.shape[1], 3):  # every 3-vector column group of the table
+        Tt[:, g] = T[:, g] * ct - T[:, g + 1] * sn
+        Tt[:, g + 1] = T[:, g] * sn + T[:, g + 1] * ct
+    want = (lon + turn + 180.0) % 360.0 - 180.0
+    assert (want < 0).any() and (want > 0).any()  # across the antimeridian
+    for ref_t in (with_reference(175.0, ref[1]), with_reference(175.0, ref[1] + 5.0)):
+        got, got_lat, st_t, fb_t = run(Tt, ref_t)
+        assert fb_t == 0 and (st_t == 0).all()
+        assert got.max() <= 180.0 and got.min() >= -180.0
+        assert np.abs((got - want + 180.0) % 360.0 - 180.0).max() < 1e-12
+        assert np.abs(got_lat - lat).max() < 1e-12
+
+
 def test_product_rows_on_cell_edges_and_lut_bins(monkeypatch):
     """Rows exactly on the cell edges of a non-uniform row table, on the starts of its
     lookup bins and an ulp either side (where the kernels' product by 1 / ustep may

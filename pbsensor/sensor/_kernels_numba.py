@@ -697,7 +697,11 @@ def localize_wgs84(
             )
             num = Z * (N + hk)
             dn = U * (N * (1.0 - e2) + hk)
-            w[5, q], ok1 = _series_angle_wide(Y, X, lon0, c0, s0)
+            lon_q, ok1 = _series_angle_wide(Y, X, lon0, c0, s0)
+            # (an offset of up to WIDE may cross the antimeridian: back into [-180, 180])
+            lon_q -= 360.0 if lon_q > 180.0 else 0.0
+            lon_q += 360.0 if lon_q < -180.0 else 0.0
+            w[5, q] = lon_q
             w[10, q], ok2 = _series_angle(num, dn, lat0, c1, s1)
             w[0, q], w[1, q], w[2, q] = X, Y, Z
             w[6, q] = disc
