@@ -200,13 +200,28 @@ def _atan_wide(t):
 
 
 @jit
+def _turn(y, x, c0, s0):
+    """``(u, v)``: ``(x, y)`` turned by minus the reference angle (cosine ``c0``, sine
+    ``s0``); ``v / u`` is the tangent of the angle from it."""
+    return x * c0 + y * s0, y * c0 - x * s0
+
+
+@jit
+def _wide_from(u, v, tv, a0_deg):
+    """The angle in degrees from ``a0_deg`` whose tangent is ``tv`` (``v / u``, the
+    caller's division) by :func:`_atan_wide`, and 1.0 within WIDE (0.0 beyond: the
+    caller takes atan2).  No branch."""
+    ok = (u > 0.0) & (abs(v) <= WIDE * u)
+    return a0_deg + _atan_wide(tv) * DEG, 1.0 if ok else 0.0
+
+
+@jit
 def _series_angle_wide(y, x, a0_deg, c0, s0):
     """:func:`_series_angle` for points within WIDE of the reference
-    (:func:`_atan_wide`); 0.0 beyond (the caller takes atan2).  No branch."""
-    u = x * c0 + y * s0
-    v = y * c0 - x * s0
-    ok = (u > 0.0) & (abs(v) <= WIDE * u)
-    return a0_deg + _atan_wide(v / u) * DEG, 1.0 if ok else 0.0
+    (:func:`_atan_wide`); 0.0 beyond (the caller takes atan2).  No branch.
+    (:func:`localize_wgs84` takes its two parts, sharing the division.)"""
+    u, v = _turn(y, x, c0, s0)
+    return _wide_from(u, v, v / u, a0_deg)
 
 
 @jit
@@ -618,7 +633,7 @@ def localize_wgs84(
             w[11, q] = h[k]
             w[12, q] = hr[k]  # (h itself when not raised)
         for q in range(m):  # the geometry, no branch, in w alone: vectorized
-            # (6 divisions and 2 square roots a point, shared where they can be: the
+            # (5 divisions and 2 square roots a point, shared where they can be: the
             # rest by series, each exact to far below what its term needs)
             hk = w[11, q]
             hq = w[12, q]
@@ -680,12 +695,17 @@ def localize_wgs84(
             U = math.sqrt(U2)
             # tan(phi0) U = Z ((a + h) / (b + h))^2 (1 / (b + h) from ib: h - hq is the
             # field's height offset, ~1e-6 of b), sin^2(phi0) = t0 / (U^2 + t0) and N =
-            # a (1 - e^2 sin^2)^-1/2 by its series (< 3e-17)
+            # a (1 - e^2 sin^2)^-1/2 by its series (< 3e-17); the division shared with
+            # the longitude's series (u > 0 where it holds; the others take atan2 and
+            # their N again in the last pass)
             dl = (hk - hq) * ib
             rr = (a_m + hk) * (ib * (1.0 - dl * (1.0 - dl * (1.0 - dl))))
             t0 = Z * rr * rr
             t0 *= t0
-            y = e2 * (t0 / (U2 + t0))
+            ul, vl = _turn(Y, X, c0, s0)
+            wsum = U2 + t0
+            Dv = 1.0 / (wsum * ul)
+            y = e2 * (t0 * ul * Dv)
             N = a_m * (
                 1.0
                 + y
@@ -695,20 +715,17 @@ def localize_wgs84(
                     * (0.375 + y * (0.3125 + y * (0.2734375 + y * (0.24609375 + y * 0.2255859375))))
                 )
             )
-            num = Z * (N + hk)
-            dn = U * (N * (1.0 - e2) + hk)
-            lon_q, ok1 = _series_angle_wide(Y, X, lon0, c0, s0)
+            lon_q, ok1 = _wide_from(ul, vl, vl * wsum * Dv, lon0)
             # (an offset of up to WIDE may cross the antimeridian: back into [-180, 180])
             lon_q -= 360.0 if lon_q > 180.0 else 0.0
             lon_q += 360.0 if lon_q < -180.0 else 0.0
             w[5, q] = lon_q
-            w[10, q], ok2 = _series_angle(num, dn, lat0, c1, s1)
+            w[10, q], ok2 = _series_angle(Z * (N + hk), U * (N * (1.0 - e2) + hk), lat0, c1, s1)
             w[0, q], w[1, q], w[2, q] = X, Y, Z
             w[6, q] = disc
             w[7, q] = t
             w[8, q] = w8
             w[9, q] = ok1 * ok2
-            w[3, q], w[4, q] = num, dn
         for q in range(m):  # statuses, NaN for the failures, atan2 off the series
             k = b0 + q
             code = st[k]
@@ -728,9 +745,16 @@ def localize_wgs84(
             elif near and w[9, q] > 0.0:
                 lon[k] = w[5, q]
                 lat[k] = w[10, q]
-            else:
-                lon[k] = math.atan2(w[1, q], w[0, q]) * DEG
-                lat[k] = math.atan2(w[3, q], w[4, q]) * DEG
+            else:  # (surface_lonlat_deg's relation, N directly)
+                X, Y, Z = w[0, q], w[1, q], w[2, q]
+                hk = h[k]
+                U2 = X * X + Y * Y
+                rr = (hk + a_m) / (hk + b_m)
+                t0 = Z * rr * rr
+                t0 *= t0
+                N = a_m * math.sqrt((U2 + t0) / (U2 + (1.0 - e2) * t0))
+                lon[k] = math.atan2(Y, X) * DEG
+                lat[k] = math.atan2(Z * (N + hk), math.sqrt(U2) * (N * (1.0 - e2) + hk)) * DEG
     return n_fb
 
 
