@@ -616,7 +616,8 @@ def test_wide_series_against_libm():
     c0, s0 = np.cos(np.radians(a0)), np.sin(np.radians(a0))
     for off_deg, ok in ((0.0, 1.0), (-9.0, 1.0), (13.9, 1.0), (14.5, 0.0), (-170.0, 0.0)):
         x, y = np.cos(np.radians(a0 + off_deg)) * 7e6, np.sin(np.radians(a0 + off_deg)) * 7e6
-        got, flag = K._series_angle_wide(y, x, a0, c0, s0)
+        u, v = K._turn(y, x, c0, s0)  # (localize_wgs84's two parts)
+        got, flag = K._wide_from(u, v, v / u, a0)
         assert flag == ok
         if ok:
             assert abs(got - (a0 + off_deg)) < 1e-13

@@ -216,15 +216,6 @@ def _wide_from(u, v, tv, a0_deg):
 
 
 @jit
-def _series_angle_wide(y, x, a0_deg, c0, s0):
-    """:func:`_series_angle` for points within WIDE of the reference
-    (:func:`_atan_wide`); 0.0 beyond (the caller takes atan2).  No branch.
-    (:func:`localize_wgs84` takes its two parts, sharing the division.)"""
-    u, v = _turn(y, x, c0, s0)
-    return _wide_from(u, v, v / u, a0_deg)
-
-
-@jit
 def _sin_cos_wide(d):
     """(sin d, cos d) for |d| <= WIDE by their series to d^13 and d^14 (errors
     < 1e-21)."""
@@ -568,9 +559,9 @@ def localize_wgs84(
     Longitude and latitude by surface_lonlat_deg's relation ``tan(lat) = Z (N + h) /
     (U (N (1 - e^2) + h))`` (exact to < 1e-14 rad up to 120 km), the angles by the
     series about ``ref`` (as for :func:`localize_sphere`; the longitude's within WIDE,
-    :func:`_series_angle_wide`: a long segment at high latitude spans more than NEAR of
-    it).  Blocks of BLOCK points in three passes as there: gathers, the geometry
-    without a branch (vectorized), statuses."""
+    :func:`_turn` and :func:`_wide_from`, the division shared with N's: a long segment
+    at high latitude spans more than NEAR of it).  Blocks of BLOCK points in three
+    passes as there: gathers, the geometry without a branch (vectorized), statuses."""
     n_fb = 0
     near = ref[6] > 0.0
     c0, s0, c1, s1 = ref[2], ref[3], ref[4], ref[5]
@@ -1403,7 +1394,7 @@ def _project_body(
     tw = np.empty((3, PBLOCK))
     cw = np.empty((3 if curved else 1, PBLOCK))  # the guess's along ratio: its node
     pre = curved and not use_off  # the curved line's first step: in passes of its own
-    cs = np.empty((12 if pre else 1, PBLOCK))
+    cs = np.empty((11 if pre else 1, PBLOCK))
     n = rg.size
     for b0 in range(0, n, PBLOCK):
         todo = min(PBLOCK, n - b0)
@@ -1538,29 +1529,29 @@ def _project_body(
                     gcur = gc[q]
                     gp = cw[2, q] * w[28, q] / dac
                     g1 = gcur + (col - gcur) / (1.0 - gp)
-                    cs[0, q], cs[1, q], cs[3, q] = col, dac, g1  # (row 2 unused)
+                    cs[0, q], cs[1, q], cs[2, q] = col, dac, g1
                     if kind == CAM_TAB:
                         j = _tab_segment(P, Tc, g1)
                         d = (g1 - Tc[0, j]) * Tc[3, j]
                         t0 = Tc[8, j]
                         if not abs(d) <= NEAR:
                             t0, d = _cam_along(kind, P, Tc, g1), 0.0
-                        cs[4, q], cs[5, q], cs[6, q] = t0, d, Tc[3, j]
+                        cs[3, q], cs[4, q], cs[5, q] = t0, d, Tc[3, j]
                     else:
                         a1, dal1 = _cam_along_d(kind, P, Tc, g1)
-                        cs[4, q], cs[5, q], cs[6, q] = a1, 0.0, dal1
+                        cs[3, q], cs[4, q], cs[5, q] = a1, 0.0, dal1
                 for q in range(todo):  # the step: no branch, vectorized
-                    td, t0 = _tan_series(cs[5, q]), cs[4, q]
+                    td, t0 = _tan_series(cs[4, q]), cs[3, q]
                     a1 = (t0 + td) / (1.0 - t0 * td)
-                    dal1 = cs[6, q] * (1.0 + a1 * a1) if kind == CAM_TAB else cs[6, q]
+                    dal1 = cs[5, q] * (1.0 + a1 * a1) if kind == CAM_TAB else cs[5, q]
                     size = w[17, q]
                     ok_l, dr1, col1, b1, f_1 = _curved_step(
-                        a1, dal1, cs[3, q], w[0, q], w[1, q], w[2, q], w[3, q], w[4, q],
+                        a1, dal1, cs[2, q], w[0, q], w[1, q], w[2, q], w[3, q], w[4, q],
                         w[5, q], w[6, q], w[7, q], w[8, q], w[19, q],
                         (w[24, q] - w[18, q]) / size, size, ac[q], cs[0, q], w[25, q],
                         w[27, q], w[28, q], cs[1, q], tol,
                     )  # fmt: skip
-                    cs[7, q], cs[8, q], cs[9, q], cs[10, q], cs[11, q] = ok_l, dr1, col1, b1, f_1
+                    cs[6, q], cs[7, q], cs[8, q], cs[9, q], cs[10, q] = ok_l, dr1, col1, b1, f_1
             nt = 0
             for q in range(todo):  # statuses; the points to go round again
                 k = idx[q]
@@ -1608,14 +1599,14 @@ def _project_body(
                                 break
                             if first:  # the first step, second order in the along
                                 first = False  # ratio (its passes')
-                                if cs[7, q] > 0.0:
+                                if cs[6, q] > 0.0:
                                     row, col, b, gcur = (
-                                        row + cs[8, q],
+                                        row + cs[7, q],
+                                        cs[8, q],
                                         cs[9, q],
-                                        cs[10, q],
-                                        cs[3, q],
+                                        cs[2, q],
                                     )
-                                    f_1 = cs[11, q]
+                                    f_1 = cs[10, q]
                                     room_q = min(f_1, 1.0 - f_1) * size
                                     done = True
                                     break
