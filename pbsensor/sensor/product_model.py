@@ -2474,7 +2474,6 @@ class _InitialProjection:
     def _fit(self, degree, grids, checks, R, C, Rc, Cc):
         """The row's and the column's fits of ``degree`` at each height (None where
         too few points localize), and their largest misses at the check points."""
-        self.degree = degree  # (for _design)
         coefs: list = []
         col_coefs: list = []
         worst_r = worst_c = 0.0
@@ -2484,14 +2483,14 @@ class _InitialProjection:
                 coefs.append(None)
                 col_coefs.append(None)
                 continue
-            A = self._design(lon[ok], lat[ok])
+            A = self._design(lon[ok], lat[ok], degree)
             coef, *_ = np.linalg.lstsq(A, R.ravel()[ok], rcond=None)
             ccoef, *_ = np.linalg.lstsq(A, C.ravel()[ok], rcond=None)
             coefs.append(coef)
             col_coefs.append(ccoef)
             okc = np.isfinite(lo_k)
             if okc.any():
-                Ak = self._design(lo_k[okc], la_k[okc])
+                Ak = self._design(lo_k[okc], la_k[okc], degree)
                 worst_r = max(worst_r, float(np.abs(Ak @ coef - Rc.ravel()[okc]).max()))
                 worst_c = max(worst_c, float(np.abs(Ak @ ccoef - Cc.ravel()[okc]).max()))
         return coefs, col_coefs, (worst_r, worst_c)
@@ -2520,10 +2519,12 @@ class _InitialProjection:
             self._compiled = p
         return p
 
-    def _design(self, lon, lat):
+    def _design(self, lon, lat, degree=None):
+        """The monomials of ``degree`` (default: the fit's) at (lon, lat)."""
         x = wrap_lon_deg(np.asarray(lon) - self.lon_c)
         y = np.asarray(lat) - self.lat_c
-        return np.stack([x**i * y**j for i, j in _GUESS_TERMS[self.degree]], axis=-1)
+        terms = _GUESS_TERMS[self.degree if degree is None else degree]
+        return np.stack([x**i * y**j for i, j in terms], axis=-1)
 
     def __call__(self, lon, lat, h):
         if self.coefs[0] is None or self.coefs[1] is None:
