@@ -11,7 +11,13 @@ import pytest
 
 import pbsensor
 from pbsensor.geodesy import _near
-from pbsensor.geodesy._near import MAX_OFFSET_RAD, atan_small, sincos_small, small_bound
+from pbsensor.geodesy._near import (
+    MAX_OFFSET_RAD,
+    atan_small,
+    sincos_small,
+    small_bound,
+    tan_small,
+)
 
 CASES = [(-149.5, -0.3, 0.3), (10.0, 70.0, 2.5), (0.0, 89.5, 0.4), (30.0, -89.9, 0.05)]
 
@@ -21,6 +27,7 @@ def test_series_against_numpy():
     u = np.empty_like(t)
     a, s, c = np.empty_like(t), np.empty_like(t), np.empty_like(t)
     np.testing.assert_allclose(atan_small(t, a, u), np.arctan(t), rtol=4e-16, atol=1e-300)
+    np.testing.assert_allclose(tan_small(t, a, u), np.tan(t), rtol=4e-16, atol=1e-300)
     sincos_small(t, s, c, u)
     np.testing.assert_allclose(s, np.sin(t), rtol=4e-16, atol=1e-300)
     np.testing.assert_allclose(c, np.cos(t), rtol=3e-16)
@@ -35,6 +42,7 @@ def test_series_cut_to_the_bound_stay_exact(bound):
     u = np.empty_like(t)
     a, s, c = np.empty_like(t), np.empty_like(t), np.empty_like(t)
     np.testing.assert_allclose(atan_small(t, a, u, bound), np.arctan(t), rtol=4e-16, atol=1e-300)
+    np.testing.assert_allclose(tan_small(t, a, u, bound), np.tan(t), rtol=4e-16, atol=1e-300)
     sincos_small(t, s, c, u, bound)
     np.testing.assert_allclose(s, np.sin(t), rtol=4e-16, atol=1e-300)
     np.testing.assert_allclose(c, np.cos(t), rtol=3e-16)
@@ -42,6 +50,7 @@ def test_series_cut_to_the_bound_stay_exact(bound):
     assert 1 <= n_atan <= len(_near._ATAN)
     if bound <= 5e-3:  # a scene's offsets: the series is shorter than the full one
         assert n_atan < len(_near._ATAN) and _near._terms(_near._COS, bound, 0) < len(_near._COS)
+        assert _near._terms(_near._TAN, bound, 1) < len(_near._TAN)
 
 
 def test_small_bound_refuses_far_and_nan():

@@ -212,7 +212,16 @@ def test_tabulated_look_angles_against_np_interp(spacing):
     back = cam.col_of_across(np.tan(cam.angles(allx)[1]))
     assert np.abs(back - allx).max() < 1e-8
     assert abs(float(cam.col_of_across(np.tan(gc[7]))) - x[7]) < 1e-8  # a scalar
-    assert np.array_equal(cam.along_ratio(allx), np.tan(cam.angles(allx)[0]))
+    # the ratios by the tangent addition from the detectors' (a series for tan of the
+    # step): libm's tan of the angles to two ulps, far past the ends too (libm
+    # there), NaN for NaN; along_ratio is ratios' own along ratio
+    far = np.concatenate([allx, [-9000.0, n + 9000.0, np.nan]])
+    ra, rc = cam.ratios(far)
+    for got, ang in zip((ra, rc), cam.angles(far)):
+        want = np.tan(ang)
+        assert np.isnan(got[-1]) and np.isnan(want[-1])
+        assert (np.abs(got - want)[:-1] <= 5e-16 * np.maximum(np.abs(want[:-1]), 0.02)).all()
+    assert np.array_equal(cam.along_ratio(far), ra, equal_nan=True)
     # on the detectors themselves and half-way (the inverse's first guess lands on
     # either side of a detector: the points it puts in the wrong segment move back)
     nodes = np.concatenate([cols_k, 0.5 * (cols_k[1:] + cols_k[:-1])])

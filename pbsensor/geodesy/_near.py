@@ -18,6 +18,7 @@ import numpy as np
 __all__ = [
     "MAX_OFFSET_RAD",
     "atan_small",
+    "tan_small",
     "sincos_small",
     "add_angle",
     "small_bound",
@@ -30,6 +31,8 @@ MAX_OFFSET_RAD = 0.05
 
 # arctan t = t (1 - t^2/3 + t^4/5 - ...), to t^13: next term t^15/15 < 3e-21
 _ATAN = [(-1.0) ** k / (2 * k + 1) for k in range(7)]
+# tan x = x (1 + x^2/3 + 2 x^4/15 + ...), to x^15: next term < 1e-24 x
+_TAN = [1.0, 1 / 3, 2 / 15, 17 / 315, 62 / 2835, 1382 / 155925, 21844 / 6081075, 929569 / 638512875]
 # sin x = x (1 - x^2/3! + ...), to x^11: next x^13/13! < 2e-28
 _SIN = [(-1.0) ** k / math.factorial(2 * k + 1) for k in range(6)]
 # cos x = 1 - x^2/2! + ..., to x^12: next x^14/14! < 1e-29
@@ -64,18 +67,30 @@ def _horner_u(coefs, u, out):
     return out
 
 
-def atan_small(t, out, u, bound=None):
-    """arctan(t) for |t| <= MAX_OFFSET_RAD (``u``: a scratch array).  ``bound``: a
-    bound on ``|t|`` (:func:`small_bound`) that shortens the series to the terms
-    that still count (e.g. 4 of 7 for the 0.3 deg of a scene)."""
-    k = _terms(_ATAN, bound, 1)
+def _odd_series(coefs, t, out, u, bound):
+    """``t sum coefs[k] t^2k`` into ``out``, cut by :func:`_terms` for ``|t| <=
+    bound`` (``u``: a scratch array)."""
+    k = _terms(coefs, bound, 1)
     if k == 1:
         np.copyto(out, t)
         return out
     np.multiply(t, t, out=u)
-    _horner_u(_ATAN[:k], u, out)
+    _horner_u(coefs[:k], u, out)
     out *= t
     return out
+
+
+def atan_small(t, out, u, bound=None):
+    """arctan(t) for |t| <= MAX_OFFSET_RAD (``u``: a scratch array).  ``bound``: a
+    bound on ``|t|`` (:func:`small_bound`) that shortens the series to the terms
+    that still count (e.g. 4 of 7 for the 0.3 deg of a scene)."""
+    return _odd_series(_ATAN, t, out, u, bound)
+
+
+def tan_small(t, out, u, bound=None):
+    """tan(t) for |t| <= MAX_OFFSET_RAD (``u``: a scratch array; ``bound`` as for
+    :func:`atan_small`: 2 of 8 terms for the 1e-5 rad of a detector's step)."""
+    return _odd_series(_TAN, t, out, u, bound)
 
 
 def sincos_small(x, sin_out, cos_out, u, bound=None):

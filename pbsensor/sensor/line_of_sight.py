@@ -39,6 +39,7 @@ import numpy as np
 
 from .._limits import instrument_problem
 from ..attitude.quaternion import quaternion_to_matrix
+from ..geodesy._near import MAX_OFFSET_RAD, atan_small, small_bound, tan_small
 
 __all__ = [
     "PolynomialLookAngles",
@@ -191,6 +192,26 @@ def _pwl(x, xk, yk, slope):
     return yk[i] + (x - xk[i]) * slope[i]
 
 
+def _tan_from(t0, d, psi, i):
+    """``tan(psi[i] + d)`` from ``t0 = tan(psi[i])``: ``(t0 + tan d) / (1 - t0 tan
+    d)``, ``tan d`` by its series (a step within a detector's segment, ~1e-5 rad: two
+    terms; libm's tan costs ~20 ns a value, this a fifth of it), libm where ``|d| >
+    MAX_OFFSET_RAD`` or not finite.  The compiled kernels' formula (``_tan_from``)."""
+    bound = small_bound(d)
+    u = np.empty_like(d)
+    td = np.empty_like(d)
+    with np.errstate(invalid="ignore", over="ignore"):
+        tan_small(d, td, u, MAX_OFFSET_RAD if bound is None else bound)
+        np.multiply(t0, td, out=u)
+        np.subtract(1.0, u, out=u)
+        td += t0
+        td /= u
+    if bound is None:  # (far off the detectors' ends, or NaN)
+        far = ~(np.abs(d) <= MAX_OFFSET_RAD)
+        td[far] = np.tan(psi[i[far]] + d[far])
+    return td if td.ndim else td[()]
+
+
 def _segments(x, xk, uniform):
     """The segment of every ``x`` in the increasing nodes ``xk`` (clipped to the end
     segments, which extend): ``floor((x - x0) / step)`` on evenly spaced nodes
@@ -228,6 +249,7 @@ class TabulatedLookAngles(_Camera):
     chart: np.ndarray = field(default=None, init=False, repr=False, compare=False)  # type: ignore[arg-type]
     _arr: tuple = field(default=(), init=False, repr=False, compare=False)
     _guess: tuple = field(default=(), init=False, repr=False, compare=False)
+    _tan: tuple = field(default=(), init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "n_cols", _n_cols(self.n_cols, "TabulatedLookAngles"))
@@ -253,6 +275,8 @@ class TabulatedLookAngles(_Camera):
         step = float(dc.mean())
         uniform = (float(c[0]), 1.0 / step) if np.abs(dc - step).max() <= 1e-9 * step else None
         object.__setattr__(self, "_arr", (c, pa, pc, s_al, s_ac, inv, uniform))
+        #: the angles' tangents at the detectors (the ratios there)
+        object.__setattr__(self, "_tan", (np.tan(pa), np.tan(pc)))
         object.__setattr__(self, "chart", _axes(self.axes, "TabulatedLookAngles"))
         # the inverse's first guess: the column as a cubic of the across ratio, fitted
         # over the detectors, ``u = (b - mid) scale``, ``col ~ cubic(u)`` (within a
@@ -278,26 +302,32 @@ class TabulatedLookAngles(_Camera):
         return pa[i] + dx * s_al[i], pc[i] + dx * s_ac[i]
 
     def ratios(self, col):
-        pa, pc = self.angles(col)
-        return np.tan(pa), np.tan(pc)
+        """``tan`` of :meth:`angles`, by the tangent addition from the detector's
+        (:func:`_tan_from`)."""
+        c, pa, pc, s_al, s_ac, _, uniform = self._arr
+        ta, tc = self._tan
+        x = np.asarray(col, dtype=float)
+        i = _segments(x, c, uniform)
+        dx = x - c[i]
+        return _tan_from(ta[i], dx * s_al[i], pa, i), _tan_from(tc[i], dx * s_ac[i], pc, i)
 
     def along_ratio(self, col):
         c, pa, _, s_al, _, _, uniform = self._arr
         x = np.asarray(col, dtype=float)
         i = _segments(x, c, uniform)
-        return np.tan(pa[i] + (x - c[i]) * s_al[i])
+        return _tan_from(self._tan[0][i], (x - c[i]) * s_al[i], pa, i)
 
     def col_of_across(self, b):
         """The column whose ``tan psi_across`` is ``b`` (the inverse of the
         piecewise-linear ``psi_across``, extended by its end segments)."""
         c, _, pc, _, s_ac, (pk, ck, sk), uniform = self._arr
-        psi = np.arctan(np.asarray(b, dtype=float))
+        b = np.asarray(b, dtype=float)
         if uniform is None:
-            return _pwl(psi, pk, ck, sk)
+            return _pwl(np.arctan(b), pk, ck, sk)
         # evenly spaced detectors: the segment of the column, by a fixed point from the
         # cubic first guess (within a fraction of a column: one pass, and the check)
         mid, scale, cubic, inv_s = self._guess
-        u = (np.asarray(b, dtype=float) - mid) * scale
+        u = (b - mid) * scale
         x = cubic[3] * u
         x += cubic[2]
         x *= u
@@ -305,18 +335,27 @@ class TabulatedLookAngles(_Camera):
         x *= u
         x += cubic[0]
         i = _segments(x, c, uniform)
-        x = psi - pc[i]
+        # psi - psi_i = atan((b - t_i) / (1 + b t_i)), t_i = tan psi_i: by the series
+        # of a small angle (libm's arctan of b where it is not small, or not finite)
+        t = self._tan[1][i]
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            q = (b - t) / (1.0 + b * t)
+        bound = small_bound(q)
+        if bound is None:
+            x = np.arctan(b) - pc[i]
+        else:
+            x = atan_small(q, np.empty_like(q), np.empty_like(q), bound)
         x *= inv_s[i]
         x += c[i]
         j = _segments(x, c, uniform)
         moved = j != i
         if not moved.any():
-            return x
+            return x if x.ndim else x[()]
         # the few whose guess fell in the next segment (on a detector, within the
         # guess's error): again in the segment found, a few passes at most
         x = np.array(x, dtype=float)
         k = np.flatnonzero(moved)
-        xk, pk_, ik = x.flat[k], psi.flat[k], j.flat[k]
+        xk, pk_, ik = x.flat[k], np.arctan(b.flat[k]), j.flat[k]
         for _ in range(4):
             xk = c[ik] + (pk_ - pc[ik]) * inv_s[ik]
             jk = _segments(xk, c, uniform)
