@@ -200,8 +200,8 @@ def test_product_localize_matches_the_numpy_path(monkeypatch, path):
     a, b = both(monkeypatch, lambda: m.localize(r, c, h, return_status=True, workers=2))
     tol = 1e-12  # deg
     field_ = m.correction_field if m.corrections.any else None
-    if field_ is not None:  # the kernel sums the field in float64, numpy in float32:
-        # both within its bound, so the rays within 2 bounds (rad), at < 1000 km
+    if field_ is not None:  # the kernel and numpy sum the field in float32 (in other
+        # orders): both within its bound, so the rays within 2 bounds (rad), < 1000 km
         tol = max(tol, 2.0 * field_.bound_rad * 1e6 / 111e3)
     _same(a, b, tol)
     st = a[2]
@@ -210,6 +210,29 @@ def test_product_localize_matches_the_numpy_path(monkeypatch, path):
     inside = (r >= 0) & (r <= m.n_rows - 1) & (c >= 0) & (c <= m.n_cols - 1)
     r2, c2 = m.project(a[0][inside], a[1][inside], h[inside])
     assert np.nanmax(np.hypot(r2 - r[inside], c2 - c[inside])) < 1e-6
+
+
+@pytest.mark.parametrize("path", ["dimap_v2/SPOT6.XML", "dimap_v1/spot_example1.xml"])
+def test_product_localize_with_the_field_on_other_cameras(monkeypatch, path):
+    """localize_product with the correction field on a camera other than the detector
+    array (DIMAP with the corrections switched on: polynomial look angles, and SPOT
+    5's curved tabulated line, its along-ratio less the boresight's): the numpy path's
+    answers within twice the field's bound, inside the field's box and past it (the
+    points outside it fall back one by one)."""
+    m = _product(path).with_corrections(True, True)
+    f = m.correction_field
+    assert f is not None
+    rng = np.random.default_rng(17)
+    n = 150_000
+    r = rng.uniform(-0.04 * m.n_rows, 1.04 * m.n_rows, n)
+    c = rng.uniform(-0.04 * m.n_cols, 1.04 * m.n_cols, n)
+    h = rng.uniform(-500.0, 3000.0, n)
+    (r0, r1), (c0, c1), _ = f.box
+    outside = ~((r >= r0) & (r <= r1) & (c >= c0) & (c <= c1))
+    assert 0.01 < outside.mean() < 0.5  # both kinds in every chunk
+    a, b = both(monkeypatch, lambda: m.localize(r, c, h, return_status=True))
+    _same(a, b, max(1e-12, 2.0 * f.bound_rad * 1e6 / 111e3))
+    assert (a[2] == 0).mean() > 0.9
 
 
 @pytest.mark.parametrize(
@@ -240,7 +263,7 @@ def test_product_localize_over_the_kernel_heights(monkeypatch, path, h_range):
 
 
 def test_product_localize_wraps_at_the_antimeridian():
-    """localize_wgs84's longitude series (offsets up to WIDE) across the antimeridian:
+    """localize_product's longitude series (offsets up to WIDE) across the antimeridian:
     the SPOT 5 strip (16 degrees of longitude) turned about the polar axis until its
     centre lies at 175 E (its row table's vectors turned, the Earth is symmetric): the
     longitudes stay in [-180, 180] and are the unturned ones plus the turn, wrapped;
@@ -248,7 +271,7 @@ def test_product_localize_wraps_at_the_antimeridian():
     atan2 fallback) the same again."""
     import math
 
-    from pbsensor.sensor.product_model import _EZ
+    from pbsensor.sensor.product_model import _NO_FIELD
 
     m = _product("dimap_v1/spot_example1.xml")
     jit = _compiled.kernels()
@@ -258,17 +281,19 @@ def test_product_localize_wraps_at_the_antimeridian():
     c = rng.uniform(0, m.n_cols - 1, n)
     h = rng.uniform(0.0, 3000.0, n)
     m.localize(r, c, h)  # (the tables)
-    A, B = np.empty(n), np.empty(n)
-    m._ratios_compiled(jit, c, A, B)
-    T, (uniform, lo, inv_step, lut, ustep), edges, inv_size = m._packed_table(_EZ[0])
+    kind, P, Tc, a_off, use_a, e0 = m._localize_camera(False)
+    assert use_a  # (the curved line: the along-ratio too)
+    T, (locator, lo, inv_step, lut, ustep), edges, inv_size = m._packed_table(e0)
+    assert locator == _compiled.LOC_NEAR  # (nearly even cells)
     e = m.earth
+    v0, v1 = m.valid_rows
 
     def run(T, ref):
         lon, lat, st = np.empty(n), np.empty(n), np.zeros(n, dtype=np.int8)
-        n_fb = jit.localize_wgs84(
-            r, h, h, A, B, T, uniform, lo, inv_step, m.table.n_cells, lut, ustep, edges,
-            inv_size, True, False, e.semi_major_axis_m, e.semi_minor_axis_m, e.e2, ref,
-            lon, lat, st,
+        n_fb = jit.localize_product(
+            r, c, h, kind, P, Tc, a_off, False, *_NO_FIELD, False, T, locator, lo,
+            inv_step, m.table.n_cells, lut, ustep, edges, inv_size, use_a, v0, v1,
+            e.semi_major_axis_m, e.semi_minor_axis_m, e.e2, ref, lon, lat, st,
         )  # fmt: skip
         return lon, lat, st, n_fb
 
@@ -295,16 +320,24 @@ def test_product_localize_wraps_at_the_antimeridian():
         assert np.abs(got_lat - lat).max() < 1e-12
 
 
-def test_product_rows_on_cell_edges_and_lut_bins(monkeypatch):
+@pytest.mark.parametrize("locator", ["near", "lut"])
+def test_product_rows_on_cell_edges_and_lut_bins(monkeypatch, locator):
     """Rows exactly on the cell edges of a non-uniform row table, on the starts of its
-    lookup bins and an ulp either side (where the kernels' product by 1 / ustep may
-    round to the neighbouring bin): the same cells, hence the same answers, as the
-    numpy path."""
+    lookup bins, on the grid of its mean step and an ulp either side (where the
+    kernels' products by 1 / ustep or 1 / mean step may round to the neighbouring
+    bin): the same cells, hence the same answers, as the numpy path; localize by the
+    near-uniform locator (SPOT 6's: short cells at one end, edges up to 0.86 of a
+    mean step off its grid) and by the lut, both directions."""
     m = _product("dimap_v2/SPOT6.XML")
     t = m.table
-    assert not t.uniform
+    assert not t.uniform and t.near_step > 0.0
+    if locator == "lut":
+        monkeypatch.setattr(t, "near_step", 0.0)
+    want = _compiled.LOC_NEAR if locator == "near" else _compiled.LOC_LUT
+    assert m._packed_table(0)[1][0] == m._packed_project()[1][0] == want
     bins = t.lo + t.ustep * np.arange(t.lut.size)
-    base = np.concatenate([t.edges, bins])
+    grid = t.lo + (t.hi - t.lo) / t.n_cells * np.arange(t.n_cells + 1)
+    base = np.concatenate([t.edges, bins, grid])
     base = base[(base >= 0) & (base <= m.n_rows - 1)]
     r = np.concatenate([base, np.nextafter(base, -np.inf), np.nextafter(base, np.inf)])
     r = np.tile(r, 1 + 70_000 // r.size)  # (enough points for the kernels)
@@ -352,9 +385,10 @@ def test_without_a_near_reference_the_direct_functions(monkeypatch):
 
 @pytest.mark.parametrize("path", ["worldview/wv_test1.xml", "worldview/wv_test2.xml"])
 def test_compiled_field_within_the_float32_rounding(path):
-    """The field in float64 (the kernel) against numpy's float32 sum: within the
-    rounding bound that ``bound_rad`` carries, height offset within ``bound_h_m``;
-    a range of heights and one height, with and without the camera's linear term."""
+    """The kernel's float32 sum and numpy's (in another order) each against the plan
+    summed in float64: within the rounding bound that ``bound_rad`` carries, height
+    offset within ``bound_h_m``; a range of heights and one height, with and without
+    the camera's linear term."""
     m = _product(path)
     f = m.correction_field
     jit = _compiled.kernels()
@@ -365,29 +399,38 @@ def test_compiled_field_within_the_float32_rounding(path):
     c = rng.uniform(c0, c1, n)
     for h in (rng.uniform(0.0, 3000.0, n), np.full(n, 420.0)):
         hr = (float(h.min()), float(h.max()))
+        M, C, k0, prm = f.compiled_plan(hr, with_h=True)
+        x, y = (r - prm[0]) * prm[1], (c - prm[2]) * prm[3]
+        t = (h - prm[4]) * prm[5]
+        exact = C @ (x ** M[:, :1] * y ** M[:, 1:2] * t ** M[:, 2:3]) + k0[:, None]
         for lin in (None, (0.0, 1.3e-5)):
-            want = [np.empty(n) for _ in range(3)]
+            want = exact.copy()
+            if lin is not None:
+                want[1] += lin[0] + lin[1] * c
+            numpy_ = [np.empty(n) for _ in range(3)]
             got = [np.empty(n) for _ in range(3)]
             scratch = {}
 
             def work(k, m_, scratch=scratch):
                 return scratch.setdefault((k, m_), np.empty((k, m_)))
 
-            f.evaluate_into(r, c, h, *want[:2], work, h_range=hr, lin_b=lin, out_h=want[2])
-            M, C, k0, prm = f.compiled_plan(hr, with_h=True)
+            f.evaluate_into(r, c, h, *numpy_[:2], work, h_range=hr, lin_b=lin, out_h=numpy_[2])
             lb = np.zeros(3) if lin is None else np.array([lin[0], lin[1], 1.0])
             jit.field_eval(r, c, h, M, C, k0, prm, np.array([-np.inf, np.inf] * 3), lb, *got)
-            assert np.abs(got[0] - want[0]).max() <= f.rounding_rad
-            assert np.abs(got[1] - want[1]).max() <= f.rounding_rad
-            assert np.abs(got[2] - want[2]).max() <= f.bound_h_m
+            for out in (got, numpy_):
+                assert np.abs(out[0] - want[0]).max() <= f.rounding_rad
+                assert np.abs(out[1] - want[1]).max() <= f.rounding_rad
+                assert np.abs(out[2] - want[2]).max() <= f.rounding_h_m
+            # float32 indeed (float64 would agree to ~1e-19 rad here)
+            assert np.abs(got[0] - want[0]).max() > 1e-17
 
 
 @pytest.mark.parametrize("n_terms", [0, 1, 3, 4, 5, 9])
 @pytest.mark.parametrize("rows", [2, 3])
 def test_field_kernel_against_its_formula(n_terms, rows):
-    """field_eval against its definition in numpy: monomials of any degrees (none,
-    fewer than a group of four, a group and a tail), two or three rows, the points
-    clipped to the box, the linear term on and off."""
+    """field_eval against its definition in numpy, within its float32 rounding bound:
+    monomials of any degrees (none, fewer than a group of four, a group and a tail),
+    two or three rows, the points clipped to the box, the linear term on and off."""
     jit = _compiled.kernels()
     rng = np.random.default_rng(n_terms + 10 * rows)
     n = 1000  # four blocks and a part
@@ -402,14 +445,17 @@ def test_field_kernel_against_its_formula(n_terms, rows):
     t = (np.clip(h, -100, 3000) - 1500.0) / 2000.0
     V = x[:, None] ** M[:, 0] * y[:, None] ** M[:, 1] * t[:, None] ** M[:, 2]
     want = V @ C.T + k0
+    # the float32 sum's bound (CorrectionField._rounding_bound: |monomials| <= 1 in
+    # the box), the constant and the linear term in float64
+    tol = 2.0**-24 * (np.abs(C) * (4 * M.sum(axis=1) + n_terms)).sum(axis=1) + 1e-13
     for lin in (np.zeros(3), np.array([0.25, 1e-3, 1.0])):
         got = [np.full(n, np.nan) for _ in range(3)]
         jit.field_eval(r, c, h, M, C, k0, prm, box, lin, *got)
         wb = want[:, 1] + (lin[0] + lin[1] * c if lin[2] else 0.0)
-        assert np.allclose(got[0], want[:, 0], rtol=0, atol=1e-13)
-        assert np.allclose(got[1], wb, rtol=0, atol=1e-13)
+        assert np.abs(got[0] - want[:, 0]).max() <= tol[0]
+        assert np.abs(got[1] - wb).max() <= tol[1]
         if rows == 3:
-            assert np.allclose(got[2], want[:, 2], rtol=0, atol=1e-13)
+            assert np.abs(got[2] - want[:, 2]).max() <= tol[2]
         else:
             assert np.isnan(got[2]).all()  # not written
 
@@ -547,11 +593,11 @@ def test_camera_kernels_match_the_cameras(name):
     K.camera_ratios(kind, P, Tc, col, a, b)
     wa, wb = cam.ratios(col)
     assert np.abs(a - wa).max() <= 1e-15 and np.abs(b - wb).max() <= 1e-15
-    # the kernel of the camera's kind (localize's): the same, also far past the ends
-    # (tangent steps beyond the series: libm); a NaN column's across ratio is NaN
+    # (localize_product's camera block) also far past the ends (tangent steps beyond
+    # the series: libm); a NaN column's across ratio is NaN
     far = np.concatenate([col, [-5.0 * cam.n_cols, 6.0 * cam.n_cols, np.nan]])
     a2, b2 = np.empty(far.size), np.empty(far.size)
-    K.CAMERA_RATIOS[kind](kind, P, Tc, far, a2, b2)
+    K.camera_ratios(kind, P, Tc, far, a2, b2)
     wa2, wb2 = cam.ratios(far)
     assert np.isnan(b2[-1]) and np.isnan(wb2[-1])
     for got, want in ((a2[:-1], wa2[:-1]), (b2[:-1], wb2[:-1])):
@@ -616,7 +662,7 @@ def test_wide_series_against_libm():
     c0, s0 = np.cos(np.radians(a0)), np.sin(np.radians(a0))
     for off_deg, ok in ((0.0, 1.0), (-9.0, 1.0), (13.9, 1.0), (14.5, 0.0), (-170.0, 0.0)):
         x, y = np.cos(np.radians(a0 + off_deg)) * 7e6, np.sin(np.radians(a0 + off_deg)) * 7e6
-        u, v = K._turn(y, x, c0, s0)  # (localize_wgs84's two parts)
+        u, v = K._turn(y, x, c0, s0)  # (localize_product's two parts)
         got, flag = K._wide_from(u, v, v / u, a0)
         assert flag == ok
         if ok:
@@ -629,7 +675,7 @@ def test_every_kernel_compiles():
     from pbsensor.sensor import _kernels_numba as K
 
     lazy = [v for v in vars(K).values() if isinstance(v, K._Lazy)]
-    assert {"localize_wgs84", "project_wgs84_tab", "project_update_poly"} <= {
+    assert {"localize_product", "project_wgs84_tab", "project_update_poly"} <= {
         k.__name__ for k in lazy
     }
     for k in lazy:

@@ -93,9 +93,15 @@ def test_v2_round_trip_is_the_same_model(product, tmp_path):
     lon0, lat0 = sc.model.localize(r, c, h)
     lon1, lat1 = back.model.localize(r, c, h)
     assert np.isfinite(lon0).all()
-    # the same model: the rays agree to 1e-9 px, the ground points to 1e-8 px
+    # the same model: the rays agree to 1e-9 px, the ground points to 1e-8 px with the
+    # corrections' closed forms; with their field (refitted on loading, its sum in
+    # float32: each within its rounding bound of its own exact sum) within that too
     assert _ray_px(sc, sc.model, back.model, r, c).max() <= 1e-9
-    assert _ground_px(sc, lon0, lat0, lon1, lat1, h).max() <= 1e-8
+    ex0, ex1 = sc.model.with_exact_corrections(), back.model.with_exact_corrections()
+    assert _ground_px(sc, *ex0.localize(r, c, h), *ex1.localize(r, c, h), h).max() <= 1e-8
+    f = sc.model.correction_field if sc.model.corrections.any else None
+    slack = 0.0 if f is None else 2.0 * f.rounding_rad / pixel_angle_rad(sc.model)
+    assert _ground_px(sc, lon0, lat0, lon1, lat1, h).max() <= 1e-8 + slack
     rr0, cc0 = sc.model.project(lon0, lat0, h)
     rb, cb = back.model.project(lon0, lat0, h)
     assert np.abs(np.hypot(rb - rr0, cb - cc0)).max() <= 1e-5  # project's tolerance

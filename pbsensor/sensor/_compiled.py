@@ -18,16 +18,17 @@ intersection (sphere; WGS 84 raised ellipsoid and closed-form height step), the
 closed-form root of the view-plane quadratic per cell, the first-guess polynomial, the
 near-reference series for the angles.  Results agree with the numpy path to ~1e-12 deg
 and ~1e-8 px with the same statuses (``tests/test_compiled.py``).  Points a kernel does
-not handle (rows outside the row table; on WGS 84 grazing rays and heights above 12.5
-km) come back flagged :data:`FALLBACK` and the caller runs the numpy path on them.
+not handle (rows outside the row table; on WGS 84 grazing rays, heights above 12.5
+km, points outside the correction field's box and inputs not finite) come back flagged
+:data:`FALLBACK` and the caller runs the numpy path on them, point by point.
 
 ``PBSENSOR_JIT=0`` (or ``off``, ``false``, ``no``) turns the kernels off; without numba
-they are off.  Each kernel is compiled on its first call (1-4 s, a product projection
-~12 s) and cached on disk by numba; a new process loads the kernels it calls from the
-cache (~0.1 s each) after importing numba (~1 s); a call of fewer than
-:data:`MIN_POINTS` points does not import numba while no larger call has.  A kernel
-that fails to compile raises on that first call (numba's error): the suite compiles
-every kernel.
+they are off.  Each kernel is compiled on its first call (1-4 s; a product's localize
+~15 s, a projection 20-30 s) and cached on disk by numba; a new process loads the
+kernels it calls from the cache (~0.1 s each) after importing numba (~1 s); a call of
+fewer than :data:`MIN_POINTS` points does not import numba while no larger call has.
+A kernel that fails to compile raises on that first call (numba's error): the suite
+compiles every kernel.
 """
 
 from __future__ import annotations
@@ -47,6 +48,11 @@ __all__ = ["ENV_VAR", "FALLBACK", "kernels", "reference_array"]
 ENV_VAR = "PBSENSOR_JIT"
 #: Status code of a point the kernel left to the numpy path (never returned to users).
 FALLBACK = 127
+#: How the product kernels find a row's cell in the row table: even cells (the floor
+#: of the row in steps), near-even ones (every edge less than a mean step from that
+#: grid: the grid's cell or a neighbour), any (a lookup table of bins finer than the
+#: smallest cell: its cell or the next)
+LOC_UNIFORM, LOC_NEAR, LOC_LUT = 0, 1, 2
 
 _OFF = ("0", "off", "false", "no")
 _lock = threading.Lock()

@@ -9,6 +9,7 @@ import numba
 import numpy as np
 
 from ..enums import Status
+from ._compiled import LOC_LUT, LOC_NEAR, LOC_UNIFORM
 
 OK = int(Status.OK)
 MISSED = int(Status.MISSED_EARTH)
@@ -47,8 +48,8 @@ _compile_lock = threading.Lock()
 class _Lazy:
     """A kernel of an explicit signature compiled (or loaded from numba's cache) on its
     first call, not when the module is imported: a process compiles only the kernels
-    it uses (the product projections take ~10 s each the first time, ~0.1 s from the
-    cache), and a one-point call loads one kernel, not all of them."""
+    it uses (a product's localize takes ~15 s the first time, its projections 20-30 s;
+    ~0.1 s from the cache), and a one-point call loads one kernel, not all of them."""
 
     def __init__(self, signature, fn):
         self._signature = signature
@@ -98,31 +99,6 @@ _ST = _t.Array(_t.int8, 1, "C")
 _F, _I = _t.float64, _t.int64
 _LOCALIZE = _I(_IN1, _IN1, _IN1, _IN2, _F, _F, _I, _F, _F, _F, _IN1, _OUT, _OUT, _ST)
 _IN1I = _t.Array(_t.intp, 1, "C", readonly=True)
-_LOCALIZE_WGS84 = _I(
-    _IN1,
-    _IN1,
-    _IN1,
-    _IN1,
-    _IN1,
-    _IN2,
-    _t.boolean,
-    _F,
-    _F,
-    _I,
-    _IN1I,
-    _F,
-    _IN1,
-    _IN1,
-    _t.boolean,
-    _t.boolean,
-    _F,
-    _F,
-    _F,
-    _IN1,
-    _OUT,
-    _OUT,
-    _ST,
-)
 _PROJECT = _I(
     _IN1, _IN1, _IN1, _IN2, _F, _F, _I, _F, _F, _IN3, _IN1, _IN1, _F, _F, _F, _I, _OUT, _OUT, _ST
 )
@@ -519,236 +495,6 @@ def _atp(T, c, i, f):
     return o + T[i, c]
 
 
-@_njit(_LOCALIZE_WGS84)
-def localize_wgs84(
-    r,
-    h,
-    hr,
-    A,
-    B,
-    T,
-    uniform,
-    lo,
-    inv_step,
-    n_cells,
-    lut,
-    ustep,
-    edges,
-    inv_size,
-    use_a,
-    raised,
-    a_m,
-    b_m,
-    e2,
-    ref,
-    lon,
-    lat,
-    st,
-):
-    """:meth:`ProductModel._localize_fast` after the camera: rows, the per-point chart
-    ratios ``A`` (along; only if ``use_a``) and ``B`` (across), heights ``h`` ->
-    lon_deg, lat_deg, status; returns the number of FALLBACK points.
-
-    The ray ``S + u d``, ``d = E0 + A e_along + B e_across`` (``T``: the row table's
-    S, E0 — the boresight or the boresight with the camera's constant ratios — e_across
-    and e_along, cell by cell) meets the ellipsoid raised by ``hr`` (``raised``: the
-    correction field's height offset added, that quadric alone; the caller's points
-    lie in the field's box, -1 to 10 km) or by ``h`` and then takes
-    WGS84Earth.intersect's closed-form height step with its second-order term; rays it
-    does not trust (grazing, |h| > 12.5 km) and rows outside the table are FALLBACK.
-    Longitude and latitude by surface_lonlat_deg's relation ``tan(lat) = Z (N + h) /
-    (U (N (1 - e^2) + h))`` (exact to < 1e-14 rad up to 120 km), the angles by the
-    series about ``ref`` (as for :func:`localize_sphere`; the longitude's within WIDE,
-    :func:`_turn` and :func:`_wide_from`, the division shared with N's: a long segment
-    at high latitude spans more than NEAR of it).  Blocks of BLOCK points in three
-    passes as there: gathers, the geometry without a branch (vectorized), statuses."""
-    n_fb = 0
-    near = ref[6] > 0.0
-    c0, s0, c1, s1 = ref[2], ref[3], ref[4], ref[5]
-    nlut = lut.size
-    inv_ustep = 1.0 / ustep
-    k2 = -2.0 * (a_m - b_m) ** 2
-    inv_a = 1.0 / a_m
-    lon0, lat0 = ref[0], ref[1]
-    w = np.empty((14, BLOCK))
-    cells = np.empty(BLOCK, dtype=np.int64)
-    n = r.size
-    for b0 in range(0, n, BLOCK):
-        m = min(BLOCK, n - b0)
-        for q in range(m):  # the cells (apart from the gathers: their loads are then
-            k = b0 + q  # independent, the memory serves several at once)
-            rk = r[k]
-            code = OK
-            i, f = 0, 0.0
-            if uniform:
-                i, f = _cell(rk, lo, inv_step, n_cells)
-                if i < 0:
-                    i = 0
-                    code = FB
-            else:  # the lut's cell at the row's bin, or the next one (or the one
-                # before: the product by 1 / ustep may round across the bin's start);
-                # no branch
-                u = (rk - lo) * inv_ustep
-                inside = (u >= 0.0) & (u < nlut)  # (False for NaN)
-                i = lut[int(u) if inside else 0]
-                i += 1 if rk >= edges[i + 1] else 0  # (edges: n_cells + 1 of them)
-                i -= 1 if (rk < edges[i]) & (i > 0) else 0
-                inside = inside & (i < n_cells)
-                i = i if inside else 0
-                f = (rk - edges[i]) * inv_size[i]
-                code = OK if inside else FB
-            if not raised and not abs(h[k]) <= ONE_STEP_H_M:
-                code = FB
-            st[k] = code
-            cells[q] = i
-            w[13, q] = f
-        for q in range(m):  # the ray S + t d, point by point
-            k = b0 + q
-            i = cells[q]
-            f = w[13, q]
-            bk = B[k]
-            dx = _atp(T, E0_P, i, f)
-            dy = _atp(T, E0_P + 1, i, f)
-            dz = _atp(T, E0_P + 2, i, f)
-            if use_a:
-                ak = A[k]
-                dx += ak * _atp(T, EX_P, i, f)
-                dy += ak * _atp(T, EX_P + 1, i, f)
-                dz += ak * _atp(T, EX_P + 2, i, f)
-            w[0, q] = _atp(T, S_P, i, f)
-            w[1, q] = _atp(T, S_P + 1, i, f)
-            w[2, q] = _atp(T, S_P + 2, i, f)
-            w[3, q] = dx + bk * _atp(T, EY_P, i, f)
-            w[4, q] = dy + bk * _atp(T, EY_P + 1, i, f)
-            w[5, q] = dz + bk * _atp(T, EY_P + 2, i, f)
-            w[11, q] = h[k]
-            w[12, q] = hr[k]  # (h itself when not raised)
-        for q in range(m):  # the geometry, no branch, in w alone: vectorized
-            # (5 divisions and 2 square roots a point, shared where they can be: the
-            # rest by series, each exact to far below what its term needs)
-            hk = w[11, q]
-            hq = w[12, q]
-            Sx, Sy, Sz = w[0, q], w[1, q], w[2, q]
-            dx, dy, dz = w[3, q], w[4, q], w[5, q]
-            # the ellipsoid (a + hq, b + hq) made the unit sphere (one division for
-            # both inverses)
-            ah = a_m + hq
-            bh = b_m + hq
-            iab = 1.0 / (ah * bh)
-            ia = bh * iab
-            ib = ah * iab
-            px, py, pz = Sx * ia, Sy * ia, Sz * ib
-            qx, qy, qz = dx * ia, dy * ia, dz * ib
-            qa = qx * qx + qy * qy + qz * qz
-            qb = px * qx + py * qy + pz * qz
-            qc = px * px + py * py + pz * pz - 1.0
-            disc = qb * qb - qa * qc
-            t = qc / (math.sqrt(disc) - qb)  # the near root
-            # onto the surface at geodetic height h (not raised; 0 at h = 0): one
-            # Newton step -delta / (n.d) with its second-order term
-            # (WGS84Earth._height_step_near).  The step is < 0.2 m / (n.d) up to
-            # 12.5 km: its factors need ~1e-9 (relative), their series give < 4e-12:
-            # |g|^2 = ia^2 (1 + x), x = w_z^2 kap, kap = (ib / ia)^2 - 1 (< 0.0068), so
-            # 1 / |g| = (a + hq) (1 + x)^-1/2 and sin^2 = w_z^2 (1 + kap) / (1 + x); P =
-            # a sqrt(1 - e^2 sin^2); delta / (n.d) = ... P / (den n.d), den = (Q + P)
-            # (2 P^2 + h (P + Q)) (one division); the second-order term (itself
-            # < 1e-7 m) with 1 / (P + h) to 1e-7
-            # (none on the raised ellipsoid: the loop is then unswitched without it)
-            step = 0.0
-            w8 = 0.0
-            if not raised:
-                hs = hk
-                wz = qz * t + pz
-                wz2 = wz * wz
-                rab = ah * ib
-                kap = rab * rab - 1.0
-                x = wz2 * kap
-                isg = ah * (1.0 + x * (-0.5 + x * (0.375 + x * (-0.3125 + x * 0.2734375))))
-                s2 = (wz2 + x) * (1.0 + x * (-1.0 + x * (1.0 + x * (-1.0 + x))))
-                nd = (qb + t * qa) * isg
-                y = e2 * s2
-                P = a_m * (1.0 - y * (0.5 + y * (0.125 + y * (0.0625 + y * 0.0390625))))
-                Q = a_m + (b_m - a_m) * s2
-                dn_p = (Q + P) * (2.0 * P * P + hs * (P + Q))
-                E = 1.0 / (dn_p * nd)
-                step = -((1.0 - s2) * s2 * (k2 * hs) * P) * E
-                z = (P - a_m + hs) * inv_a
-                d2 = dx * dx + dy * dy + dz * dz
-                curv = (d2 - nd * nd) * (inv_a * (1.0 - z + z * z)) * (dn_p * E) * (step * step)
-                curv *= 0.5
-                step -= curv
-                w8 = curv * curv * d2
-            t += step
-            X = Sx + dx * t
-            Y = Sy + dy * t
-            Z = Sz + dz * t
-            U2 = X * X + Y * Y
-            U = math.sqrt(U2)
-            # tan(phi0) U = Z ((a + h) / (b + h))^2 (1 / (b + h) from ib: h - hq is the
-            # field's height offset, ~1e-6 of b), sin^2(phi0) = t0 / (U^2 + t0) and N =
-            # a (1 - e^2 sin^2)^-1/2 by its series (< 3e-17); the division shared with
-            # the longitude's series (u > 0 where it holds; the others take atan2 and
-            # their N again in the last pass)
-            dl = (hk - hq) * ib
-            rr = (a_m + hk) * (ib * (1.0 - dl * (1.0 - dl * (1.0 - dl))))
-            t0 = Z * rr * rr
-            t0 *= t0
-            ul, vl = _turn(Y, X, c0, s0)
-            wsum = U2 + t0
-            Dv = 1.0 / (wsum * ul)
-            y = e2 * (t0 * ul * Dv)
-            N = a_m * (
-                1.0
-                + y
-                * (
-                    0.5
-                    + y
-                    * (0.375 + y * (0.3125 + y * (0.2734375 + y * (0.24609375 + y * 0.2255859375))))
-                )
-            )
-            lon_q, ok1 = _wide_from(ul, vl, vl * wsum * Dv, lon0)
-            # (an offset of up to WIDE may cross the antimeridian: back into [-180, 180])
-            lon_q -= 360.0 if lon_q > 180.0 else 0.0
-            lon_q += 360.0 if lon_q < -180.0 else 0.0
-            w[5, q] = lon_q
-            w[10, q], ok2 = _series_angle(Z * (N + hk), U * (N * (1.0 - e2) + hk), lat0, c1, s1)
-            w[0, q], w[1, q], w[2, q] = X, Y, Z
-            w[6, q] = disc
-            w[7, q] = t
-            w[8, q] = w8
-            w[9, q] = ok1 * ok2
-        for q in range(m):  # statuses, NaN for the failures, atan2 off the series
-            k = b0 + q
-            code = st[k]
-            if code == OK:
-                if not w[6, q] >= 0.0:
-                    code = MISSED
-                elif not w[8, q] <= SECOND_ORDER_MAX_M2:
-                    code = FB  # grazing (or NaN): the iterative refinement
-                elif not w[7, q] > 0.0:
-                    code = BEHIND
-                st[k] = code
-            if code == FB:
-                n_fb += 1
-            elif code != OK:
-                lon[k] = np.nan
-                lat[k] = np.nan
-            elif near and w[9, q] > 0.0:
-                lon[k] = w[5, q]
-                lat[k] = w[10, q]
-            else:  # (surface_lonlat_deg's relation, N directly)
-                X, Y, Z = w[0, q], w[1, q], w[2, q]
-                hk = h[k]
-                U2 = X * X + Y * Y
-                rr = (hk + a_m) / (hk + b_m)
-                t0 = Z * rr * rr
-                t0 *= t0
-                N = a_m * math.sqrt((U2 + t0) / (U2 + (1.0 - e2) * t0))
-                lon[k] = math.atan2(Y, X) * DEG
-                lat[k] = math.atan2(Z * (N + hk), math.sqrt(U2) * (N * (1.0 - e2) + hk)) * DEG
-    return n_fb
-
-
 _IN2I = _t.Array(_t.int64, 2, "C", readonly=True)
 _FIELD = _t.void(_IN1, _IN1, _IN1, _IN2I, _IN2, _IN1, _IN1, _IN1, _IN1, _OUT, _OUT, _OUT)
 
@@ -757,19 +503,13 @@ _FIELD = _t.void(_IN1, _IN1, _IN1, _IN2I, _IN2, _IN1, _IN1, _IN1, _IN1, _OUT, _O
 FIELD_BLOCK = 1024
 
 
-@_njit(_FIELD)
-def field_eval(r, c, h, mono, C, c0, prm, box, lin, out_a, out_b, out_h):
-    """A correction field's offsets (:meth:`CorrectionField.evaluate_into`) in float64:
-    ``out_a``, ``out_b`` (and ``out_h`` when ``C`` has its third row) ``= c0 + sum_m
-    C[:, m] x^i y^j t^k`` over the plan's monomials ``mono[m] = (i, j, k)``, with ``x =
-    (r - prm[0]) prm[1]``, ``y = (c - prm[2]) prm[3]``, ``t = (h - prm[4]) prm[5]``;
-    ``lin = (b0, b1, flag)``: ``b0 + b1 c`` added to ``out_b`` when ``flag``.  Blocks of
-    FIELD_BLOCK points; the powers, then the sums, four monomials at a time, every loop
-    over the block's points on 1-D rows (views): vectorized.  The points are clipped
-    to ``box`` (row, column and height ranges, ``(r0, r1, c0, c1, h0, h1)``; the
-    offsets there; the linear term at the column itself)."""
+@jit
+def _field_setup(mono, C, block):
+    """What :func:`_field_sums` takes for the plan ``mono``, ``C`` in blocks of
+    ``block`` points: ``(jk, C32, dx, dy, dt, PX, PY, PT, PYT, acc)``, the monomials'
+    rows of PYT, the coefficients in float32 (the plan's values are float32 already:
+    exact), the largest powers and the float32 scratch rows (powers, products, sums)."""
     nm = mono.shape[0]
-    nt = C.shape[0]
     dx = dy = dt = 0
     for m in range(nm):
         dx = max(dx, mono[m, 0])
@@ -780,96 +520,131 @@ def field_eval(r, c, h, mono, C, c0, prm, box, lin, out_a, out_b, out_h):
     jk = np.empty(nm, dtype=np.int64)
     for m in range(nm):
         jk[m] = mono[m, 1] * (dt + 1) + mono[m, 2]
-    PX = np.empty((max(dx, 1) + 1, FIELD_BLOCK))  # (row 1: x itself, even if unused)
-    PY = np.empty((max(dy, 1) + 1, FIELD_BLOCK))
-    PT = np.empty((max(dt, 1) + 1, FIELD_BLOCK))
-    PYT = np.empty(((dy + 1) * (dt + 1), FIELD_BLOCK))
-    acc = np.empty((3, FIELD_BLOCK))
+    PX = np.empty((max(dx, 1) + 1, block), dtype=np.float32)  # (row 1: x, even if unused)
+    PY = np.empty((max(dy, 1) + 1, block), dtype=np.float32)
+    PT = np.empty((max(dt, 1) + 1, block), dtype=np.float32)
+    PYT = np.empty(((dy + 1) * (dt + 1), block), dtype=np.float32)
+    acc = np.empty((3, block), dtype=np.float32)
+    return jk, C.astype(np.float32), dx, dy, dt, PX, PY, PT, PYT, acc
+
+
+@jit
+def _field_sums(r, c, h, b0, m_, mono, prm, box, setup):
+    """The sums ``sum_m C[:, m] x^i y^j t^k`` of :func:`field_eval` (without ``c0``)
+    for the points ``b0 .. b0 + m_`` into ``acc[:, :m_]`` (float32; ``setup``:
+    :func:`_field_setup`'s, rows 0, 1 and 2 when ``C`` has three).  The points are
+    clipped to ``box``."""
+    jk, C32, dx, dy, dt, PX, PY, PT, PYT, acc = setup
+    nm = mono.shape[0]
     ng = nm // 4
-    with_h = nt > 2
+    with_h = C32.shape[0] > 2
+    one32 = np.float32(1.0)
+    zero32 = np.float32(0.0)
+    px, py, pt = PX[1], PY[1], PT[1]  # (views: these loops vectorize)
+    for q in range(m_):
+        k = b0 + q
+        px[q] = (min(max(r[k], box[0]), box[1]) - prm[0]) * prm[1]
+        py[q] = (min(max(c[k], box[2]), box[3]) - prm[2]) * prm[3]
+        pt[q] = (min(max(h[k], box[4]), box[5]) - prm[4]) * prm[5]
+    for P_, d_ in ((PX, dx), (PY, dy), (PT, dt)):
+        one = P_[0]
+        for q in range(m_):
+            one[q] = one32
+        for e in range(2, d_ + 1):
+            lo_, hi_, p1 = P_[e - 1], P_[e], P_[1]
+            for q in range(m_):
+                hi_[q] = lo_[q] * p1[q]
+    for j in range(dy + 1):
+        for kk in range(dt + 1):
+            yt, yj, tk = PYT[j * (dt + 1) + kk], PY[j], PT[kk]
+            for q in range(m_):
+                yt[q] = yj[q] * tk[q]
+    s0, s1, s2 = acc[0], acc[1], acc[2]  # (1-D contiguous views: the loops below
+    for q in range(m_):  # then vectorize)
+        s0[q] = zero32
+        s1[q] = zero32
+        s2[q] = zero32
+    for g in range(ng):
+        m0 = 4 * g
+        x0, x1, x2, x3 = (
+            PX[mono[m0, 0]],
+            PX[mono[m0 + 1, 0]],
+            PX[mono[m0 + 2, 0]],
+            PX[mono[m0 + 3, 0]],
+        )
+        y0, y1, y2, y3 = PYT[jk[m0]], PYT[jk[m0 + 1]], PYT[jk[m0 + 2]], PYT[jk[m0 + 3]]
+        a0, a1, a2, a3 = C32[0, m0], C32[0, m0 + 1], C32[0, m0 + 2], C32[0, m0 + 3]
+        e0, e1, e2, e3 = C32[1, m0], C32[1, m0 + 1], C32[1, m0 + 2], C32[1, m0 + 3]
+        if with_h:
+            z0, z1, z2, z3 = C32[2, m0], C32[2, m0 + 1], C32[2, m0 + 2], C32[2, m0 + 3]
+            for q in range(m_):
+                v0 = x0[q] * y0[q]
+                v1 = x1[q] * y1[q]
+                v2 = x2[q] * y2[q]
+                v3 = x3[q] * y3[q]
+                s0[q] += (a0 * v0 + a1 * v1) + (a2 * v2 + a3 * v3)
+                s1[q] += (e0 * v0 + e1 * v1) + (e2 * v2 + e3 * v3)
+                s2[q] += (z0 * v0 + z1 * v1) + (z2 * v2 + z3 * v3)
+        else:
+            for q in range(m_):
+                v0 = x0[q] * y0[q]
+                v1 = x1[q] * y1[q]
+                v2 = x2[q] * y2[q]
+                v3 = x3[q] * y3[q]
+                s0[q] += (a0 * v0 + a1 * v1) + (a2 * v2 + a3 * v3)
+                s1[q] += (e0 * v0 + e1 * v1) + (e2 * v2 + e3 * v3)
+    for m in range(4 * ng, nm):
+        xi, yl = PX[mono[m, 0]], PYT[jk[m]]
+        ca, cb = C32[0, m], C32[1, m]
+        if with_h:
+            ch = C32[2, m]
+            for q in range(m_):
+                v = xi[q] * yl[q]
+                s0[q] += ca * v
+                s1[q] += cb * v
+                s2[q] += ch * v
+        else:
+            for q in range(m_):
+                v = xi[q] * yl[q]
+                s0[q] += ca * v
+                s1[q] += cb * v
+
+
+@_njit(_FIELD)
+def field_eval(r, c, h, mono, C, c0, prm, box, lin, out_a, out_b, out_h):
+    """A correction field's offsets (:meth:`CorrectionField.evaluate_into`):
+    ``out_a``, ``out_b`` (and ``out_h`` when ``C`` has its third row) ``= c0 + sum_m
+    C[:, m] x^i y^j t^k`` over the plan's monomials ``mono[m] = (i, j, k)``, with ``x =
+    (r - prm[0]) prm[1]``, ``y = (c - prm[2]) prm[3]``, ``t = (h - prm[4]) prm[5]``;
+    ``lin = (b0, b1, flag)``: ``b0 + b1 c`` added to ``out_b`` when ``flag``.  The
+    monomials and their sum in float32, like evaluate_into's (the field's rounding bound,
+    :meth:`CorrectionField._rounding_bound`, holds for any order of the sum; twice the
+    SIMD width of float64: ~35% faster), ``c0`` and the linear term added in float64.
+    Blocks of FIELD_BLOCK points; the powers, then the sums, four monomials at a time,
+    every loop over the block's points on 1-D rows (views): vectorized
+    (:func:`_field_sums`).  The points are clipped to ``box`` (row, column and height
+    ranges, ``(r0, r1, c0, c1, h0, h1)``; the offsets there; the linear term at the
+    column itself)."""
+    setup = _field_setup(mono, C, FIELD_BLOCK)
+    acc = setup[9]
+    with_h = C.shape[0] > 2
     n = r.size
     for b0 in range(0, n, FIELD_BLOCK):
         m_ = min(FIELD_BLOCK, n - b0)
-        px, py, pt = PX[1], PY[1], PT[1]  # (views: these loops vectorize)
+        _field_sums(r, c, h, b0, m_, mono, prm, box, setup)
+        s0, s1, s2 = acc[0], acc[1], acc[2]
         for q in range(m_):
-            k = b0 + q
-            px[q] = (min(max(r[k], box[0]), box[1]) - prm[0]) * prm[1]
-            py[q] = (min(max(c[k], box[2]), box[3]) - prm[2]) * prm[3]
-            pt[q] = (min(max(h[k], box[4]), box[5]) - prm[4]) * prm[5]
-        for P_, d_ in ((PX, dx), (PY, dy), (PT, dt)):
-            one = P_[0]
-            for q in range(m_):
-                one[q] = 1.0
-            for e in range(2, d_ + 1):
-                lo_, hi_, p1 = P_[e - 1], P_[e], P_[1]
-                for q in range(m_):
-                    hi_[q] = lo_[q] * p1[q]
-        for j in range(dy + 1):
-            for kk in range(dt + 1):
-                yt, yj, tk = PYT[j * (dt + 1) + kk], PY[j], PT[kk]
-                for q in range(m_):
-                    yt[q] = yj[q] * tk[q]
-        s0, s1, s2 = acc[0], acc[1], acc[2]  # (1-D contiguous views: the loops below
-        for q in range(m_):  # then vectorize)
-            s0[q] = 0.0
-            s1[q] = 0.0
-            s2[q] = 0.0
-        for g in range(ng):
-            m0 = 4 * g
-            x0, x1, x2, x3 = (
-                PX[mono[m0, 0]],
-                PX[mono[m0 + 1, 0]],
-                PX[mono[m0 + 2, 0]],
-                PX[mono[m0 + 3, 0]],
-            )
-            y0, y1, y2, y3 = PYT[jk[m0]], PYT[jk[m0 + 1]], PYT[jk[m0 + 2]], PYT[jk[m0 + 3]]
-            a0, a1, a2, a3 = C[0, m0], C[0, m0 + 1], C[0, m0 + 2], C[0, m0 + 3]
-            e0, e1, e2, e3 = C[1, m0], C[1, m0 + 1], C[1, m0 + 2], C[1, m0 + 3]
-            if with_h:
-                z0, z1, z2, z3 = C[2, m0], C[2, m0 + 1], C[2, m0 + 2], C[2, m0 + 3]
-                for q in range(m_):
-                    v0 = x0[q] * y0[q]
-                    v1 = x1[q] * y1[q]
-                    v2 = x2[q] * y2[q]
-                    v3 = x3[q] * y3[q]
-                    s0[q] += (a0 * v0 + a1 * v1) + (a2 * v2 + a3 * v3)
-                    s1[q] += (e0 * v0 + e1 * v1) + (e2 * v2 + e3 * v3)
-                    s2[q] += (z0 * v0 + z1 * v1) + (z2 * v2 + z3 * v3)
-            else:
-                for q in range(m_):
-                    v0 = x0[q] * y0[q]
-                    v1 = x1[q] * y1[q]
-                    v2 = x2[q] * y2[q]
-                    v3 = x3[q] * y3[q]
-                    s0[q] += (a0 * v0 + a1 * v1) + (a2 * v2 + a3 * v3)
-                    s1[q] += (e0 * v0 + e1 * v1) + (e2 * v2 + e3 * v3)
-        for m in range(4 * ng, nm):
-            xi, yl = PX[mono[m, 0]], PYT[jk[m]]
-            ca, cb = C[0, m], C[1, m]
-            if with_h:
-                ch = C[2, m]
-                for q in range(m_):
-                    v = xi[q] * yl[q]
-                    s0[q] += ca * v
-                    s1[q] += cb * v
-                    s2[q] += ch * v
-            else:
-                for q in range(m_):
-                    v = xi[q] * yl[q]
-                    s0[q] += ca * v
-                    s1[q] += cb * v
-        for q in range(m_):
-            out_a[b0 + q] = s0[q] + c0[0]
+            out_a[b0 + q] = np.float64(s0[q]) + c0[0]
         if lin[2] > 0.0:
             for q in range(m_):
                 k = b0 + q
-                out_b[k] = (c[k] * lin[1] + s1[q]) + (c0[1] + lin[0])
+                out_b[k] = (c[k] * lin[1] + np.float64(s1[q])) + (c0[1] + lin[0])
         else:
             for q in range(m_):
-                out_b[b0 + q] = s1[q] + c0[1]
+                out_b[b0 + q] = np.float64(s1[q]) + c0[1]
         if with_h:
             for q in range(m_):
-                out_h[b0 + q] = s2[q] + c0[2]
+                out_h[b0 + q] = np.float64(s2[q]) + c0[2]
 
 
 # -- the cameras of pbsensor/sensor/line_of_sight.py (their compiled_camera()) -------
@@ -929,20 +704,6 @@ def _tan_from(t0, d):
 def _atan_near(u):
     """``atan(u)``: the series of :func:`_atan_small` for ``|u| <= NEAR``, else libm."""
     return _atan_small(u) if abs(u) <= NEAR else math.atan(u)
-
-
-@inline
-def _cam_ratios(kind, P, Tc, col):
-    """The camera's ``(a, b)`` at ``col`` (``ratios``)."""
-    if kind == CAM_LINEAR:
-        return P[0], P[1] + P[2] * col
-    if kind == CAM_POLY:
-        x = col - P[0]
-        na = int(P[1])
-        return _poly_at(P, 3 + na, int(P[2]), x), _poly_at(P, 3, na, x)
-    i = _tab_segment(P, Tc, col)
-    dx = col - Tc[0, i]
-    return _tan_from(Tc[8, i], dx * Tc[3, i]), _tan_from(Tc[9, i], dx * Tc[4, i])
 
 
 @inline
@@ -1054,53 +815,405 @@ def _cam_col(kind, P, Tc, b):
 _CAMERA = _t.void(_I, _IN1, _IN2, _IN1, _OUT, _OUT)
 
 
+@jit
+def _cam_tab_block(P, Tc, col, b0, m, out_a, out_b, o, w):
+    """Tabulated look angles' ratios of the columns ``col[b0 : b0 + m]`` into
+    ``out_a[o : o + m]``, ``out_b[o : o + m]`` in three passes: the segments and their
+    nodes, the tangent additions by the series (no branch, vectorized), libm for the
+    rare steps beyond NEAR (``w``: 5 scratch rows of ``m`` or more)."""
+    for q in range(m):
+        x = col[b0 + q]
+        i = _tab_segment(P, Tc, x)
+        dx = x - Tc[0, i]
+        w[0, q] = dx * Tc[3, i]
+        w[1, q] = dx * Tc[4, i]
+        w[2, q] = Tc[8, i]
+        w[3, q] = Tc[9, i]
+    for q in range(m):
+        da, db = w[0, q], w[1, q]
+        ta, tb = _tan_series(da), _tan_series(db)
+        t0, t1 = w[2, q], w[3, q]
+        out_a[o + q] = (t0 + ta) / (1.0 - t0 * ta)
+        out_b[o + q] = (t1 + tb) / (1.0 - t1 * tb)
+        w[4, q] = 1.0 if (abs(da) <= NEAR) & (abs(db) <= NEAR) else 0.0
+    for q in range(m):
+        if not w[4, q] > 0.0:  # (also NaN columns: the same NaN either way)
+            out_a[o + q] = _tan_from(w[2, q], w[0, q])
+            out_b[o + q] = _tan_from(w[3, q], w[1, q])
+
+
+@jit
+def _cam_poly_block(P, col, b0, m, out_a, out_b, o, x):
+    """Polynomial look angles' ratios of the columns ``col[b0 : b0 + m]`` into
+    ``out_a[o : o + m]``, ``out_b[o : o + m]``: Horner's steps of :func:`_poly_at`,
+    each a loop over the block (vectorized; ``x``: a scratch row of ``m`` or more)."""
+    na, nb = int(P[1]), int(P[2])
+    x0 = P[0]
+    for q in range(m):
+        x[q] = col[b0 + q] - x0
+    for out, p0, nc in ((out_b, 3, na), (out_a, 3 + na, nb)):
+        top = P[p0 + nc - 1] if nc > 0 else 0.0
+        for q in range(m):
+            out[o + q] = top
+        for k in range(nc - 2, -1, -1):
+            pk = P[p0 + k]
+            for q in range(m):
+                out[o + q] = out[o + q] * x[q] + pk
+
+
+@jit
+def _cam_block(kind, P, Tc, col, b0, m, out_a, out_b, o, w):
+    """The camera's ratios ``(a, b)`` (``ratios``) of the columns ``col[b0 : b0 +
+    m]`` into ``out_a[o : o + m]``, ``out_b[o : o + m]``, by kind
+    (:func:`_cam_tab_block`, :func:`_cam_poly_block`; ``w``: 5 scratch rows of ``m``
+    or more)."""
+    if kind == CAM_TAB:
+        _cam_tab_block(P, Tc, col, b0, m, out_a, out_b, o, w)
+    elif kind == CAM_POLY:
+        _cam_poly_block(P, col, b0, m, out_a, out_b, o, w[0])
+    else:
+        pa, pb0, pb1 = P[0], P[1], P[2]
+        for q in range(m):
+            out_a[o + q] = pa
+            out_b[o + q] = pb0 + pb1 * col[b0 + q]
+
+
 @_njit(_CAMERA)
 def camera_ratios(kind, P, Tc, col, out_a, out_b):
-    """The camera's ratios ``(a, b)`` of the columns ``col`` (any kind; the kernels
-    of one kind below are faster)."""
-    for k in range(col.size):
-        out_a[k], out_b[k] = _cam_ratios(kind, P, Tc, col[k])
-
-
-@_njit(_CAMERA)
-def camera_ratios_poly(kind, P, Tc, col, out_a, out_b):
-    """:func:`camera_ratios` for polynomial look angles."""
-    for k in range(col.size):
-        out_a[k], out_b[k] = _cam_ratios(CAM_POLY, P, Tc, col[k])
-
-
-@_njit(_CAMERA)
-def camera_ratios_tab(kind, P, Tc, col, out_a, out_b):
-    """:func:`camera_ratios` for tabulated look angles, in blocks of BLOCK points and
-    three passes: the segments and their nodes, the tangent additions by the series
-    (no branch, vectorized), libm for the rare steps beyond NEAR."""
+    """The camera's ratios ``(a, b)`` of the columns ``col``: localize_product's
+    camera block (:func:`_cam_block`) over blocks of BLOCK points (for the tests,
+    which check it against the cameras)."""
     w = np.empty((5, BLOCK))
     n = col.size
     for b0 in range(0, n, BLOCK):
+        _cam_block(kind, P, Tc, col, b0, min(BLOCK, n - b0), out_a, out_b, b0, w)
+
+
+# -- ProductModel.localize on WGS 84, compiled (pbsensor/sensor/product_model.py) ---
+_LOCALIZE_PRODUCT = _I(
+    _IN1,  # r
+    _IN1,  # c
+    _IN1,  # h
+    _I,  # kind
+    _IN1,  # P
+    _IN2,  # Tc
+    _F,  # a_off
+    _t.boolean,  # with_field
+    _IN2I,  # mono
+    _IN2,  # C
+    _IN1,  # c0f
+    _IN1,  # prm
+    _IN1,  # box
+    _t.boolean,  # raised
+    _IN2,  # T
+    _I,  # locator
+    _F,  # lo
+    _F,  # inv_step
+    _I,  # n_cells
+    _IN1I,  # lut
+    _F,  # ustep
+    _IN1,  # edges
+    _IN1,  # inv_size
+    _t.boolean,  # use_a
+    _F,  # v0
+    _F,  # v1
+    _F,  # a_m
+    _F,  # b_m
+    _F,  # e2
+    _IN1,  # ref
+    _OUT,  # lon
+    _OUT,  # lat
+    _ST,  # st
+)
+#: the largest |column| the kernel takes (the general code takes the others): the
+#: ratios then stay far from overflow, whatever the camera
+COL_MAX = 1e9
+
+
+@_njit(_LOCALIZE_PRODUCT)
+def localize_product(
+    r,
+    c,
+    h,
+    kind,
+    P,
+    Tc,
+    a_off,
+    with_field,
+    mono,
+    C,
+    c0f,
+    prm,
+    box,
+    raised,
+    T,
+    locator,
+    lo,
+    inv_step,
+    n_cells,
+    lut,
+    ustep,
+    edges,
+    inv_size,
+    use_a,
+    v0,
+    v1,
+    a_m,
+    b_m,
+    e2,
+    ref,
+    lon,
+    lat,
+    st,
+):
+    """:meth:`ProductModel.localize` on WGS 84, all of it for the points it takes:
+    rows, columns, heights -> lon_deg, lat_deg, status; returns the number of FALLBACK
+    points (the general code's).  Blocks of BLOCK points, in passes over the block (no
+    array of the chunk but the inputs and outputs: the block's values stay in L1):
+
+    - the camera's ratios ``(a, b)`` of the columns (``kind``, ``P``, ``Tc``: its
+      ``compiled_camera``; a detector array as CAM_LINEAR), ``a - a_off`` (the
+      along-ratio folded into the table's boresight);
+    - ``with_field``: the correction field's offsets added (its plan ``mono``, ``C``,
+      ``c0f``, ``prm``, :func:`_field_sums`, float32 like ``field_eval``), and with
+      ``raised`` its height offset: the ray then meets the ellipsoid raised by ``h +
+      dh``, that quadric alone (``box``: the field's, ``(r0, r1, c0, c1, h0, h1)``;
+      the points outside it are FALLBACK);
+    - the cells (``locator``: LOC_UNIFORM, ``lo``, ``inv_step``; LOC_NEAR, every edge
+      of ``edges`` less than a step from the grid of ``lo`` and 1 / ``inv_step``, the
+      grid's cell or a neighbour; LOC_LUT, the ``lut`` of ``ustep`` bins; the cells'
+      ``inv_size``), the gathers of ``T``: the row table's S, E0 (the boresight, or
+      with the camera's constant ratios), e_across, e_along; the ray ``S + u d``, ``d
+      = E0 + A e_along + B e_across`` (``A`` only if ``use_a``);
+    - the geometry without a branch (vectorized): the raised ellipsoid, or ``h``'s and
+      WGS84Earth.intersect's closed-form height step with its second-order term;
+      longitude and latitude by surface_lonlat_deg's relation ``tan(lat) = Z (N + h) /
+      (U (N (1 - e^2) + h))`` (exact to < 1e-14 rad up to 120 km), the angles by the
+      series about ``ref`` (as for :func:`localize_sphere`; the longitude's within
+      WIDE, :func:`_turn` and :func:`_wide_from`, the division shared with N's);
+    - the statuses, NaN for the failures.
+
+    FALLBACK: rows outside the table or the valid rows ``[v0, v1]``, a column or
+    height not finite (or |column| > COL_MAX, |h| > 12.5 km without the raised
+    ellipsoid), points outside the field's box, rays it does not trust (grazing)."""
+    n_fb = 0
+    near = ref[6] > 0.0
+    c0, s0, c1, s1 = ref[2], ref[3], ref[4], ref[5]
+    nlut = lut.size
+    inv_ustep = 1.0 / ustep
+    k2 = -2.0 * (a_m - b_m) ** 2
+    inv_a = 1.0 / a_m
+    lon0, lat0 = ref[0], ref[1]
+    w = np.empty((17, BLOCK))
+    wc = np.empty((5, BLOCK))
+    cells = np.empty(BLOCK, dtype=np.int64)
+    setup = _field_setup(mono, C, BLOCK)
+    acc = setup[9]
+    no_box = np.array([-np.inf, np.inf, -np.inf, np.inf, -np.inf, np.inf])
+    wa, wb, wh = w[14], w[15], w[16]  # (1-D views: the loops on them vectorize)
+    n = r.size
+    for b0 in range(0, n, BLOCK):
         m = min(BLOCK, n - b0)
-        for q in range(m):
-            x = col[b0 + q]
-            i = _tab_segment(P, Tc, x)
-            dx = x - Tc[0, i]
-            w[0, q] = dx * Tc[3, i]
-            w[1, q] = dx * Tc[4, i]
-            w[2, q] = Tc[8, i]
-            w[3, q] = Tc[9, i]
-        for q in range(m):
-            da, db = w[0, q], w[1, q]
-            ta, tb = _tan_series(da), _tan_series(db)
-            t0, t1 = w[2, q], w[3, q]
-            out_a[b0 + q] = (t0 + ta) / (1.0 - t0 * ta)
-            out_b[b0 + q] = (t1 + tb) / (1.0 - t1 * tb)
-            w[4, q] = 1.0 if (abs(da) <= NEAR) & (abs(db) <= NEAR) else 0.0
-        for q in range(m):
-            if not w[4, q] > 0.0:  # (also NaN columns: the same NaN either way)
-                out_a[b0 + q] = _tan_from(w[2, q], w[0, q])
-                out_b[b0 + q] = _tan_from(w[3, q], w[1, q])
-
-
-#: ProductModel._localize_compiled's camera kernels, by kind
-CAMERA_RATIOS = (camera_ratios, camera_ratios_poly, camera_ratios_tab)
+        # the camera's ratios (and the field's offsets) of the block
+        _cam_block(kind, P, Tc, c, b0, m, wa, wb, 0, wc)
+        if with_field:
+            _field_sums(r, c, h, b0, m, mono, prm, no_box, setup)
+            f0, f1, f2 = acc[0], acc[1], acc[2]
+            for q in range(m):
+                wa[q] = (wa[q] - a_off) + (np.float64(f0[q]) + c0f[0])
+                wb[q] = wb[q] + (np.float64(f1[q]) + c0f[1])
+            if raised:
+                for q in range(m):
+                    wh[q] = h[b0 + q] + (np.float64(f2[q]) + c0f[2])
+        else:
+            for q in range(m):
+                wa[q] -= a_off
+        if not raised:
+            for q in range(m):
+                wh[q] = h[b0 + q]
+        for q in range(m):  # the cells (apart from the gathers: their loads are then
+            k = b0 + q  # independent, the memory serves several at once)
+            rk = r[k]
+            ck = c[k]
+            hk = h[k]
+            code = OK
+            i, f = 0, 0.0
+            if locator == LOC_UNIFORM:
+                i, f = _cell(rk, lo, inv_step, n_cells)
+                if i < 0:
+                    i = 0
+                    code = FB
+            else:  # near-uniform: the cell of the mean step; else the lut's cell at
+                # the row's bin; or the next one or the one before (the product by 1 /
+                # ustep may round across the bin's start); no branch
+                if locator == LOC_NEAR:
+                    u = (rk - lo) * inv_step
+                    inside = (u >= 0.0) & (u < n_cells + 1.0)  # (False for NaN)
+                    i = min(int(u) if inside else 0, n_cells - 1)
+                else:
+                    u = (rk - lo) * inv_ustep
+                    inside = (u >= 0.0) & (u < nlut)  # (False for NaN)
+                    i = lut[int(u) if inside else 0]
+                i += 1 if rk >= edges[i + 1] else 0  # (edges: n_cells + 1 of them)
+                i -= 1 if (rk < edges[i]) & (i > 0) else 0
+                inside = inside & (i < n_cells)
+                i = i if inside else 0
+                f = (rk - edges[i]) * inv_size[i]
+                code = OK if inside else FB
+            good = (rk >= v0) & (rk <= v1) & (abs(ck) <= COL_MAX)
+            if with_field:  # (False for NaN)
+                good = good & (rk >= box[0]) & (rk <= box[1]) & (ck >= box[2])
+                good = good & (ck <= box[3]) & (hk >= box[4]) & (hk <= box[5])
+            if not raised:
+                good = good & (abs(hk) <= ONE_STEP_H_M)
+            st[k] = code if good else FB
+            cells[q] = i
+            w[13, q] = f
+        for q in range(m):  # the ray S + t d, point by point
+            k = b0 + q
+            i = cells[q]
+            f = w[13, q]
+            bk = wb[q]
+            dx = _atp(T, E0_P, i, f)
+            dy = _atp(T, E0_P + 1, i, f)
+            dz = _atp(T, E0_P + 2, i, f)
+            if use_a:
+                ak = wa[q]
+                dx += ak * _atp(T, EX_P, i, f)
+                dy += ak * _atp(T, EX_P + 1, i, f)
+                dz += ak * _atp(T, EX_P + 2, i, f)
+            w[0, q] = _atp(T, S_P, i, f)
+            w[1, q] = _atp(T, S_P + 1, i, f)
+            w[2, q] = _atp(T, S_P + 2, i, f)
+            w[3, q] = dx + bk * _atp(T, EY_P, i, f)
+            w[4, q] = dy + bk * _atp(T, EY_P + 1, i, f)
+            w[5, q] = dz + bk * _atp(T, EY_P + 2, i, f)
+            w[11, q] = h[k]
+            w[12, q] = wh[q]  # (h itself when not raised)
+        for q in range(m):  # the geometry, no branch, in w alone: vectorized
+            # (5 divisions and 2 square roots a point, shared where they can be: the
+            # rest by series, each exact to far below what its term needs)
+            hk = w[11, q]
+            hq = w[12, q]
+            Sx, Sy, Sz = w[0, q], w[1, q], w[2, q]
+            dx, dy, dz = w[3, q], w[4, q], w[5, q]
+            # the ellipsoid (a + hq, b + hq) made the unit sphere (one division for
+            # both inverses)
+            ah = a_m + hq
+            bh = b_m + hq
+            iab = 1.0 / (ah * bh)
+            ia = bh * iab
+            ib = ah * iab
+            px, py, pz = Sx * ia, Sy * ia, Sz * ib
+            qx, qy, qz = dx * ia, dy * ia, dz * ib
+            qa = qx * qx + qy * qy + qz * qz
+            qb = px * qx + py * qy + pz * qz
+            qc = px * px + py * py + pz * pz - 1.0
+            disc = qb * qb - qa * qc
+            t = qc / (math.sqrt(disc) - qb)  # the near root
+            # onto the surface at geodetic height h (not raised; 0 at h = 0): one
+            # Newton step -delta / (n.d) with its second-order term
+            # (WGS84Earth._height_step_near).  The step is < 0.2 m / (n.d) up to
+            # 12.5 km: its factors need ~1e-9 (relative), their series give < 4e-12:
+            # |g|^2 = ia^2 (1 + x), x = w_z^2 kap, kap = (ib / ia)^2 - 1 (< 0.0068), so
+            # 1 / |g| = (a + hq) (1 + x)^-1/2 and sin^2 = w_z^2 (1 + kap) / (1 + x); Pr =
+            # a sqrt(1 - e^2 sin^2); delta / (n.d) = ... Pr / (den n.d), den = (Q + Pr)
+            # (2 Pr^2 + h (Pr + Q)) (one division); the second-order term (itself
+            # < 1e-7 m) with 1 / (Pr + h) to 1e-7
+            # (none on the raised ellipsoid: the loop is then unswitched without it)
+            step = 0.0
+            w8 = 0.0
+            if not raised:
+                hs = hk
+                wz = qz * t + pz
+                wz2 = wz * wz
+                rab = ah * ib
+                kap = rab * rab - 1.0
+                x = wz2 * kap
+                isg = ah * (1.0 + x * (-0.5 + x * (0.375 + x * (-0.3125 + x * 0.2734375))))
+                s2 = (wz2 + x) * (1.0 + x * (-1.0 + x * (1.0 + x * (-1.0 + x))))
+                nd = (qb + t * qa) * isg
+                y = e2 * s2
+                Pr = a_m * (1.0 - y * (0.5 + y * (0.125 + y * (0.0625 + y * 0.0390625))))
+                Q = a_m + (b_m - a_m) * s2
+                dn_p = (Q + Pr) * (2.0 * Pr * Pr + hs * (Pr + Q))
+                E = 1.0 / (dn_p * nd)
+                step = -((1.0 - s2) * s2 * (k2 * hs) * Pr) * E
+                z = (Pr - a_m + hs) * inv_a
+                d2 = dx * dx + dy * dy + dz * dz
+                curv = (d2 - nd * nd) * (inv_a * (1.0 - z + z * z)) * (dn_p * E) * (step * step)
+                curv *= 0.5
+                step -= curv
+                w8 = curv * curv * d2
+            t += step
+            X = Sx + dx * t
+            Y = Sy + dy * t
+            Z = Sz + dz * t
+            U2 = X * X + Y * Y
+            U = math.sqrt(U2)
+            # tan(phi0) U = Z ((a + h) / (b + h))^2 (1 / (b + h) from ib: h - hq is the
+            # field's height offset, ~1e-6 of b), sin^2(phi0) = t0 / (U^2 + t0) and N =
+            # a (1 - e^2 sin^2)^-1/2 by its series (< 3e-17); the division shared with
+            # the longitude's series (u > 0 where it holds; the others take atan2 and
+            # their N again in the last pass)
+            dl = (hk - hq) * ib
+            rr = (a_m + hk) * (ib * (1.0 - dl * (1.0 - dl * (1.0 - dl))))
+            t0 = Z * rr * rr
+            t0 *= t0
+            ul, vl = _turn(Y, X, c0, s0)
+            wsum = U2 + t0
+            Dv = 1.0 / (wsum * ul)
+            y = e2 * (t0 * ul * Dv)
+            N = a_m * (
+                1.0
+                + y
+                * (
+                    0.5
+                    + y
+                    * (0.375 + y * (0.3125 + y * (0.2734375 + y * (0.24609375 + y * 0.2255859375))))
+                )
+            )
+            lon_q, ok1 = _wide_from(ul, vl, vl * wsum * Dv, lon0)
+            # (an offset of up to WIDE may cross the antimeridian: back into [-180, 180])
+            lon_q -= 360.0 if lon_q > 180.0 else 0.0
+            lon_q += 360.0 if lon_q < -180.0 else 0.0
+            w[5, q] = lon_q
+            w[10, q], ok2 = _series_angle(Z * (N + hk), U * (N * (1.0 - e2) + hk), lat0, c1, s1)
+            w[0, q], w[1, q], w[2, q] = X, Y, Z
+            w[6, q] = disc
+            w[7, q] = t
+            w[8, q] = w8
+            w[9, q] = ok1 * ok2
+        for q in range(m):  # statuses, NaN for the failures, atan2 off the series
+            k = b0 + q
+            code = st[k]
+            if code == OK:
+                if not w[6, q] >= 0.0:
+                    code = MISSED
+                elif not w[8, q] <= SECOND_ORDER_MAX_M2:
+                    code = FB  # grazing (or NaN): the iterative refinement
+                elif not w[7, q] > 0.0:
+                    code = BEHIND
+                st[k] = code
+            if code == FB:
+                n_fb += 1
+            elif code != OK:
+                lon[k] = np.nan
+                lat[k] = np.nan
+            elif near and w[9, q] > 0.0:
+                lon[k] = w[5, q]
+                lat[k] = w[10, q]
+            else:  # (surface_lonlat_deg's relation, N directly)
+                X, Y, Z = w[0, q], w[1, q], w[2, q]
+                hk = h[k]
+                U2 = X * X + Y * Y
+                rr = (hk + a_m) / (hk + b_m)
+                t0 = Z * rr * rr
+                t0 *= t0
+                N = a_m * math.sqrt((U2 + t0) / (U2 + (1.0 - e2) * t0))
+                lon[k] = math.atan2(Y, X) * DEG
+                lat[k] = math.atan2(Z * (N + hk), math.sqrt(U2) * (N * (1.0 - e2) + hk)) * DEG
+    return n_fb
 
 
 # -- ProductModel.project on WGS 84 ------------------------------------------------
@@ -1120,18 +1233,21 @@ def _atq(T, c, i, f):
 
 
 @jit
-def _locate(row, uniform, lo, inv_step, lut, ustep, edges, inv_size, c_lo, c_hi):
+def _locate(row, locator, lo, inv_step, lut, ustep, edges, inv_size, c_lo, c_hi):
     """The cell of ``row`` clipped to the cells ``c_lo .. c_hi`` and the fraction
-    there (outside [0, 1] beyond the clipped cell); -1 for a NaN row."""
+    there (outside [0, 1] beyond the clipped cell); -1 for a NaN row.  ``locator``:
+    LOC_UNIFORM, LOC_NEAR (``inv_step``: the inverse mean step; the grid's cell or a
+    neighbour) or LOC_LUT (the lut's cell, or the next)."""
     if not math.isfinite(row):
         return -1, 0.0
-    if uniform:
+    if locator == LOC_UNIFORM:
         u = (row - lo) * inv_step
         fi = min(max(math.floor(u), c_lo), c_hi)
         return int(fi), u - fi
-    # (the product by 1 / ustep may round across a bin's start: the cell before too)
-    fj = min(max(math.floor((row - lo) * (1.0 / ustep)), 0.0), lut.size - 1.0)
-    i = lut[int(fj)]
+    if locator == LOC_NEAR:
+        i = int(min(max(math.floor((row - lo) * inv_step), 0.0), edges.size - 2.0))
+    else:  # (the product by 1 / ustep may round across a bin's start: the cell before)
+        i = lut[int(min(max(math.floor((row - lo) * (1.0 / ustep)), 0.0), lut.size - 1.0))]
     if i + 1 < edges.size and row >= edges[i + 1]:
         i += 1
     elif i > 0 and row < edges[i]:
@@ -1325,9 +1441,9 @@ _PROJECT_WGS84 = _I(
     _IN1,  # DB
     _t.boolean,  # use the offsets (DA, DB, T_a, T_b)
     _IN2,  # T (n_cells, 3 NP)
-    _t.boolean,  # uniform
+    _I,  # locator (LOC_UNIFORM, LOC_NEAR, LOC_LUT)
     _F,  # lo
-    _F,  # step (uniform)
+    _F,  # step (uniform; the mean step when near-uniform)
     _IN1I,  # lut
     _F,  # ustep
     _IN1,  # edges
@@ -1357,7 +1473,7 @@ def _project_body(
     DB,
     use_off,
     T,
-    uniform,
+    locator,
     lo,
     step,
     lut,
@@ -1381,7 +1497,7 @@ def _project_body(
     """The body of the project_wgs84 kernels (:func:`project_wgs84_linear`), ``kind``
     and ``curved`` constants."""
     n_fb = 0
-    inv_step = 1.0 / step if uniform else 1.0
+    inv_step = 1.0 / step if locator != LOC_LUT else 1.0
     tol = 1e-3 * tol_px
     a_const = _cam_along(kind, P, Tc, 0.0)  # (a straight line's)
     w = np.empty((31, PBLOCK))
@@ -1408,7 +1524,7 @@ def _project_body(
             for q in range(todo):  # the cells (apart: the next loop's loads are then
                 k = idx[q]  # independent, the memory serves several at once)
                 i, f = _locate(
-                    gr[q], uniform, lo, inv_step, lut, ustep, edges, inv_size, c_lo, c_hi
+                    gr[q], locator, lo, inv_step, lut, ustep, edges, inv_size, c_lo, c_hi
                 )
                 code = _OK_F
                 if i < 0 or not (
@@ -1472,7 +1588,7 @@ def _project_body(
                     + (Y - T[i, SQ + 1]) * G[4, k]
                     + (Z - T[i, SQ + 2]) * G[5, k]
                 )
-                if uniform:
+                if locator == LOC_UNIFORM:
                     w[17, q] = step
                     w[18, q] = lo + i * step
                 else:
@@ -1635,9 +1751,9 @@ def _project_body(
                 if code == OK and ins == 0.0:  # the root lies in another cell
                     code = FB
                     if math.isfinite(f1):
-                        r1 = _row_at(uniform, lo, step, edges, inv_size, i, f1)
+                        r1 = _row_at(locator == LOC_UNIFORM, lo, step, edges, inv_size, i, f1)
                         j, _f = _locate(
-                            r1, uniform, lo, inv_step, lut, ustep, edges, inv_size, c_lo, c_hi
+                            r1, locator, lo, inv_step, lut, ustep, edges, inv_size, c_lo, c_hi
                         )
                         if j != i and j >= 0:
                             idx[nt], gr[nt], gc[nt] = k, r1, gc[q]
@@ -1684,7 +1800,7 @@ def project_wgs84_linear(
     DB,
     use_off,
     T,
-    uniform,
+    locator,
     lo,
     step,
     lut,
@@ -1733,7 +1849,7 @@ def project_wgs84_linear(
         DB,
         use_off,
         T,
-        uniform,
+        locator,
         lo,
         step,
         lut,
@@ -1765,7 +1881,7 @@ def project_wgs84_poly(
     DB,
     use_off,
     T,
-    uniform,
+    locator,
     lo,
     step,
     lut,
@@ -1795,7 +1911,7 @@ def project_wgs84_poly(
         DB,
         use_off,
         T,
-        uniform,
+        locator,
         lo,
         step,
         lut,
@@ -1827,7 +1943,7 @@ def project_wgs84_poly_curved(
     DB,
     use_off,
     T,
-    uniform,
+    locator,
     lo,
     step,
     lut,
@@ -1857,7 +1973,7 @@ def project_wgs84_poly_curved(
         DB,
         use_off,
         T,
-        uniform,
+        locator,
         lo,
         step,
         lut,
@@ -1889,7 +2005,7 @@ def project_wgs84_tab(
     DB,
     use_off,
     T,
-    uniform,
+    locator,
     lo,
     step,
     lut,
@@ -1919,7 +2035,7 @@ def project_wgs84_tab(
         DB,
         use_off,
         T,
-        uniform,
+        locator,
         lo,
         step,
         lut,
@@ -1951,7 +2067,7 @@ def project_wgs84_tab_curved(
     DB,
     use_off,
     T,
-    uniform,
+    locator,
     lo,
     step,
     lut,
@@ -1981,7 +2097,7 @@ def project_wgs84_tab_curved(
         DB,
         use_off,
         T,
-        uniform,
+        locator,
         lo,
         step,
         lut,

@@ -86,7 +86,7 @@ from ..enums import Status
 from ..geodesy.lon import lon_offset_deg_into, wrap_lon_deg
 from ..geodesy.wgs84 import WGS84Earth
 from ..platforms.ephemeris import StateVectorEphemeris
-from ._compiled import FALLBACK, kernels, reference_array
+from ._compiled import FALLBACK, LOC_LUT, LOC_NEAR, LOC_UNIFORM, kernels, reference_array
 from .corrections import (
     CorrectionField,
     RayCorrections,
@@ -143,6 +143,8 @@ _COARSE_FIELD_PX = 0.02  # the largest term budget of project's first pass with 
 # past an edge that is a breakpoint: the per-row quantities may have a kink there)
 _CELL_OVERSHOOT = 1e-3
 _NO_BOX = np.array([-np.inf, np.inf] * 3)  # the compiled field's clip box: none
+#: localize_product's field arguments without a field: (mono, C, c0, prm, box)
+_NO_FIELD = (np.zeros((0, 3), dtype=np.int64), np.zeros((2, 0)), np.zeros(3), np.zeros(6), _NO_BOX)
 
 
 def _raised_height(earth, X, h0):
@@ -191,6 +193,13 @@ class _Table:
             self.step = float(s.mean())
             self.inv_step = 1.0 / self.step
         else:
+            # the mean step when every edge lies less than it from the grid lo + k
+            # step: a row's cell is then that of the grid or one next to it (a row
+            # of cell i lies in [i - d, i + 1 + d) steps of the grid, d < 1: the
+            # compiled localize's locator, without the lut), else 0
+            mean = (self.hi - self.lo) / self.n_cells
+            drift = float(np.abs(e - (self.lo + mean * np.arange(e.size))).max())
+            self.near_step = mean if drift < (1.0 - 1e-6) * mean else 0.0
             self.ustep = float(s.min()) * (1.0 - 1e-9)
             nb = int(np.ceil((self.hi - self.lo) / self.ustep)) + 1
             starts = self.lo + self.ustep * np.arange(nb)
@@ -801,6 +810,10 @@ class ProductModel:
     def _localize_chunk(self, r, c, h, lon_out, lat_out, st_out, buffers=None):
         field_ = self.correction_field if self.corrections.any else None
         if (field_ is not None or not self.corrections.any) and buffers is not None and r.size:
+            jit = self._kernels()
+            if jit is not None and self._near_reference() is not None:
+                if self._localize_compiled(jit, r, c, h, lon_out, lat_out, st_out, field_):
+                    return
             # the extremes: the finiteness check and every range test of the fast path
             ext = (r.min(), r.max(), c.min(), c.max(), h.min(), h.max())
             if all(abs(float(v)) < 1e300 for v in ext):  # (False for NaN, inf)
@@ -881,12 +894,12 @@ class ProductModel:
             self._t_slope()
         self._near_reference()
         if self._kernels(n) is not None:  # the compiled kernels' inputs
-            cam = self.camera
-            general = not (isinstance(cam, DetectorArrayCamera) or cam.along_is_constant)
-            self._packed_table(_EZ[0] if general and field_ is None else _EZT[0])
+            cam = self._localize_camera(field_ is not None)
+            if cam is not None:
+                self._packed_table(cam[5])
+            if field_ is not None:
+                self._field_box()
             self._compiled_reference()
-            if hasattr(cam, "compiled_camera"):
-                self._compiled_camera()
         if project:
             _ = self.initial_projection
             self._valid_cells()
@@ -979,16 +992,6 @@ class ProductModel:
             np.copyto(a_out, a)
             np.copyto(b_out, b)
 
-    def _ratios_compiled(self, jit, c, a_out, b_out):
-        """:meth:`_ratios_into` by the compiled camera (``compiled_camera``), but for
-        the detector array (numpy's two operations are as fast)."""
-        cam = self.camera
-        if isinstance(cam, DetectorArrayCamera) or not hasattr(cam, "compiled_camera"):
-            self._ratios_into(c, a_out, b_out)
-            return
-        kind, P, Tc = self._compiled_camera()
-        jit.CAMERA_RATIOS[kind](kind, P, Tc, c, a_out, b_out)
-
     def _compiled_camera(self):
         """The camera's ``compiled_camera()``, contiguous.  Cached."""
         got = self._cache.get("compiled_camera")
@@ -1017,11 +1020,6 @@ class ProductModel:
             if not (h0 <= hmin and hmax <= h1):
                 return False
         near = self._near_reference()
-        jit = self._kernels()
-        if jit is not None and near is not None:
-            return self._localize_compiled(
-                jit, r, c, h, lon_out, lat_out, st_out, field_, buffers, ext
-            )
         tab = self.table
         if tab.uniform:
             # (r - lo) / step is monotone in r: the extremes' cells bound every cell
@@ -1136,17 +1134,23 @@ class ProductModel:
 
     def _cell_major(self, cols, inverse_step):
         """The row table's columns ``cols`` cell by cell (C0 of every column, then C1,
-        C2) for the compiled kernels, and its locator: ``(uniform, lo, step, lut,
-        ustep)`` (a uniform table's step, or its inverse as the kernel takes it) and
+        C2) for the compiled kernels, and its locator: ``(locator, lo, step, lut,
+        ustep)`` (``LOC_UNIFORM``, ``LOC_NEAR`` or ``LOC_LUT`` of :mod:`._compiled`; a
+        uniform table's step or its mean step if near-uniform, or its inverse as the
+        kernel takes it) and
         the edges and inverse sizes of the cells (placeholders when uniform)."""
         tab = self.table
         T = np.ascontiguousarray(tab.T[[k * _NCOL + c for k in range(3) for c in cols]].T)
         if tab.uniform:
             step = tab.inv_step if inverse_step else tab.step
-            loc = (True, tab.lo, step, np.zeros(1, dtype=np.intp), 1.0)
+            loc = (LOC_UNIFORM, tab.lo, step, np.zeros(1, dtype=np.intp), 1.0)
             return T, loc, np.zeros(1), np.zeros(1)
         lut = np.ascontiguousarray(tab.lut, dtype=np.intp)
-        loc = (False, tab.lo, 1.0, lut, tab.ustep)
+        if tab.near_step > 0.0:
+            step = 1.0 / tab.near_step if inverse_step else tab.near_step
+            loc = (LOC_NEAR, tab.lo, step, lut, tab.ustep)
+        else:
+            loc = (LOC_LUT, tab.lo, 1.0, lut, tab.ustep)
         edges = np.ascontiguousarray(tab.edges, dtype=float)
         return T, loc, edges, np.ascontiguousarray(tab.inv_size, dtype=float)
 
@@ -1155,57 +1159,50 @@ class ProductModel:
         (:func:`~pbsensor.sensor._compiled.reference_array`)."""
         return reference_array(self._cache)
 
-    def _localize_compiled(self, jit, r, c, h, lon_out, lat_out, st_out, field_, buffers, ext):
-        """:meth:`_localize_fast` with the gathers, the intersection and the angles in
-        the compiled kernel (:func:`~pbsensor.sensor._kernels_numba.localize_wgs84`):
-        here only the camera's ratios and the field's offsets, the same as there; the
-        points the kernel leaves (rows outside the table, rays it does not trust) take
-        the general code.  True."""
-        n = r.size
-        rmin, rmax, _, _, hmin, hmax = (float(v) for v in ext)
-        hk = hmin if hmin == hmax else h  # one height: a scalar for the field
-        F = buffers.floats(3, n)
-        A, B, tmp = F[0], F[1], F[2]
-        hr = None
-        if field_ is not None and field_.has_height:
-            hr = buffers.named("raised", 1, n)[0]
-        cam = self.camera
-        use_a, e0 = False, _EZT[0]
-        if isinstance(cam, DetectorArrayCamera):
-            b1 = cam._ab[2]
-            if field_ is not None:
-                self._field_into(
-                    field_, r, c, hk, A, B, buffers, (hmin, hmax), hr, (0.0, b1), jit, h
-                )
-                use_a = True
-            else:
-                np.multiply(c, b1, out=B)
-        elif field_ is None and cam.along_is_constant:
-            self._ratios_compiled(jit, c, tmp, B)
-        elif field_ is not None:
-            self._field_into(field_, r, c, hk, A, B, buffers, (hmin, hmax), hr, None, jit, h)
-            a, b = tmp, buffers.named("ratio_b", 1, n)[0]
-            self._ratios_compiled(jit, c, a, b)
-            a -= self._ratio_offsets()[0]
-            A += a
-            B += b
-            use_a = True
+    def _localize_compiled(self, jit, r, c, h, lon_out, lat_out, st_out, field_):
+        """:meth:`_localize_chunk` by one compiled kernel
+        (:func:`~pbsensor.sensor._kernels_numba.localize_product`: the camera, the
+        field, the gathers, the intersection, the angles and the statuses, block by
+        block); the points it leaves (rows outside the table, points outside the
+        field's box, inputs not finite, rays it does not trust) take the general code.
+        False (nothing written) when it does not apply: a camera without
+        ``compiled_camera``, or with the field heights not finite or outside its box
+        (the field's plan is made for the chunk's range of heights)."""
+        cam = self._localize_camera(field_ is not None)
+        if cam is None:
+            return False
+        kind, P, Tc, a_off, use_a, e0 = cam
+        raised = False
+        if field_ is not None:
+            hmin, hmax = float(h.min()), float(h.max())
+            h0, h1 = field_.box[2]
+            if not (h0 <= hmin and hmax <= h1):  # (False for NaN)
+                return False
+            raised = field_.has_height
+            M, C, c0, prm = field_.compiled_plan((hmin, hmax), with_h=raised)
+            box = self._field_box()
         else:
-            self._ratios_compiled(jit, c, A, B)
-            use_a, e0 = True, _EZ[0]
-        if hr is not None:
-            hr += hk
-        T, (uniform, lo, inv_step, lut, ustep), edges, inv_size = self._packed_table(e0)
+            M, C, c0, prm, box = _NO_FIELD
+        T, (locator, lo, inv_step, lut, ustep), edges, inv_size = self._packed_table(e0)
         earth = cast(WGS84Earth, self.earth)
-        st = np.zeros(n, dtype=np.int8)
-        n_fb = jit.localize_wgs84(
+        v0, v1 = self.valid_rows
+        n_fb = jit.localize_product(
             r,
+            c,
             h,
-            h if hr is None else hr,
-            A,
-            B,
+            kind,
+            P,
+            Tc,
+            a_off,
+            field_ is not None,
+            M,
+            C,
+            c0,
+            prm,
+            box,
+            raised,
             T,
-            uniform,
+            locator,
             lo,
             inv_step,
             self.table.n_cells,
@@ -1214,35 +1211,63 @@ class ProductModel:
             edges,
             inv_size,
             use_a,
-            hr is not None,
+            v0,
+            v1,
             earth.semi_major_axis_m,
             earth.semi_minor_axis_m,
             earth.e2,
             self._compiled_reference(),
             lon_out,
             lat_out,
-            st,
+            st_out,
         )
         if n_fb:  # the general code for those
-            k = np.flatnonzero(st == FALLBACK)
+            k = np.flatnonzero(st_out == FALLBACK)
             lo_k, la_k, st_k = np.empty(k.size), np.empty(k.size), np.zeros(k.size, np.int8)
             self._localize_chunk(r[k], c[k], h[k], lo_k, la_k, st_k)
-            lon_out[k], lat_out[k], st[k] = lo_k, la_k, st_k
-        self._localize_status(r, rmin, rmax, st, lon_out, lat_out, st_out)
+            lon_out[k], lat_out[k], st_out[k] = lo_k, la_k, st_k
         return True
 
+    def _localize_camera(self, with_field: bool) -> Optional[tuple]:
+        """The camera as :func:`~pbsensor.sensor._kernels_numba.localize_product` takes
+        it: ``(kind, P, Tc, a_off, use_a, e0)``, its ``compiled_camera()`` (a detector
+        array's as ``b = b1 col``: its constant ratios are in the table's boresight),
+        the along-ratio folded into the boresight, whether the ray takes ``a e_along``
+        and the boresight's column (``_EZT``: with the constant ratios and ``(T_a,
+        T_b)(row)``; ``_EZ`` for a curved line without the field); None for a camera
+        without ``compiled_camera``.  Cached."""
+        key = ("localize_camera", with_field)
+        if key in self._cache:
+            return self._cache[key]
+        cam = self.camera
+        got = None
+        if isinstance(cam, DetectorArrayCamera):
+            P = np.array([0.0, 0.0, float(cam._ab[2])])
+            got = (0, P, np.zeros((1, 1)), 0.0, with_field, _EZT[0])
+        elif hasattr(cam, "compiled_camera"):
+            kind, P, Tc = self._compiled_camera()
+            if with_field:
+                got = (kind, P, Tc, self._ratio_offsets()[0], True, _EZT[0])
+            elif cam.along_is_constant:
+                got = (kind, P, Tc, 0.0, False, _EZT[0])
+            else:
+                got = (kind, P, Tc, 0.0, True, _EZ[0])
+        self._cache[key] = got
+        return got
+
+    def _field_box(self) -> np.ndarray:
+        """The correction field's box as ``(r0, r1, c0, c1, h0, h1)``.  Cached."""
+        got = self._cache.get("field_box")
+        if got is None:
+            box = cast(CorrectionField, self.correction_field).box
+            got = np.array([v for pair in box for v in pair], dtype=float)
+            self._cache["field_box"] = got
+        return got
+
     @staticmethod
-    def _field_into(field_, r, c, hk, A, B, buffers, h_range, hr, lin_b=None, jit=None, h=None):
+    def _field_into(field_, r, c, hk, A, B, buffers, h_range, hr, lin_b=None):
         """The field's ratio offsets at (r, c, hk) into ``A``, ``B`` (and its height
-        offset into ``hr``, if not None), in the thread's named scratch rows; with
-        ``jit`` (and ``h``, the heights as an array) by the compiled kernel, in float64
-        (within the field's bound of the float32 sum, whose rounding it includes)."""
-        if jit is not None:
-            lin = np.zeros(3) if lin_b is None else np.array([lin_b[0], lin_b[1], 1.0])
-            _compiled_field(
-                jit, field_, r, c, h, h_range, hr is not None, None, _NO_BOX, lin, A, B, hr
-            )
-            return
+        offset into ``hr``, if not None), in the thread's named scratch rows."""
         field_.evaluate_into(
             r,
             c,
@@ -1633,14 +1658,14 @@ class ProductModel:
             c0,
         )
         T, loc, edges, inv_size, (c_lo, c_hi), (kind, P, Tc) = self._packed_project()
-        uniform, lo, step, lut, ustep = loc
+        locator, lo, step, lut, ustep = loc
         curved = not self.camera.along_is_constant
         st = np.zeros(n, dtype=np.int8)
         s_move = self._s_move()
 
         def solve(DA, DB, use_off, K):
             return jit.PROJECT_WGS84[kind, curved](
-                G, r0, c0, DA, DB, use_off, T, uniform, lo, step, lut,
+                G, r0, c0, DA, DB, use_off, T, locator, lo, step, lut,
                 ustep, edges, inv_size, c_lo, c_hi, kind, P, Tc, curved, s_move, tol_px,
                 max_iter, row_out, col_out, st, K,
             )  # fmt: skip
@@ -1697,7 +1722,7 @@ class ProductModel:
                     rk, ck = np.empty(k.size), np.empty(k.size)
                     sk = np.zeros(k.size, dtype=np.int8)
                     jit.PROJECT_WGS84[kind, curved](
-                        G[:, k], r1, c1, DA2[k], DB2[k], True, T, uniform, lo, step, lut,
+                        G[:, k], r1, c1, DA2[k], DB2[k], True, T, locator, lo, step, lut,
                         ustep, edges, inv_size, c_lo, c_hi, kind, P, Tc, curved, s_move,
                         tol_px, max_iter, rk, ck, sk, np.empty((4, k.size)),
                     )  # fmt: skip
