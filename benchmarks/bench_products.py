@@ -8,7 +8,9 @@ Run ``python benchmarks/bench_products.py`` for everything, ``... real`` for the
 products part only (``PBSENSOR_SHARED`` locates the fixtures).
 
 Prints the times (for the record: no absolute speed target, see bench_model.py for the
-ratios) and checks the accuracy target of the fit (max error <= 1e-4 px); run with
+ratios) and checks the accuracy target of the fit (max error <= 1e-4 px), and the
+products' 2x target like for like (against the demo on the same path: the compiled
+kernels with numba, else numpy): exit status 1 when a fixture misses it; run with
 ``python benchmarks/bench_products.py``.
 
 The RPC fit's time used to depend on BLAS threading under load (0.05 .. 5 s on a shared
@@ -239,7 +241,8 @@ class _Sized:
 
 
 def bench_real_products():
-    """WorldView product model vs the demo scene, same run, as ratios."""
+    """The product models vs the demo scene, same run, as ratios; True when every
+    fixture meets the 2x target like for like."""
     from pathlib import Path
 
     from pbsensor.readers.worldview import read_worldview
@@ -310,6 +313,7 @@ def bench_real_products():
         "  every fixture, its default model (same run, interleaved; time per point vs the "
         + ("demo's numpy path, and [vs its compiled kernels]):" if jit else "demo):")
     )
+    missed = []
     for f, m, (loc, prj, err) in zip(files, models, res[len(demos) :]):
         corr = "corrections on" if m.corrections.any else "no corrections"
         also = (f"[{d[0] / loc:4.2f}x]", f"[{d[1] / prj:4.2f}x]") if jit else ("", "")
@@ -317,11 +321,21 @@ def bench_real_products():
             f"  {f.name:22s} {corr:15s} localize {dn[0] / loc:4.2f}x {also[0]:7s}  "
             f"project {dn[1] / prj:4.2f}x {also[1]:7s}  round trip {err:.1e} px"
         )
+        # the target like for like: against the demo on the same path (d: compiled
+        # with numba, else numpy)
+        for what, ratio in (("localize", d[0] / loc), ("project", d[1] / prj)):
+            if ratio > 2.0:
+                missed.append(f"{f.name} {what} {ratio:.2f}x")
+    path = "compiled kernels" if jit else "numpy path"
+    if missed:
+        print(f"  target <= 2x of the demo ({path}, like for like) MISSED: " + ", ".join(missed))
+    else:
+        print(f"  target <= 2x of the demo ({path}, like for like): met on every fixture")
+    return not missed
 
 
 if __name__ == "__main__":
-    if sys.argv[1:] == ["real"]:
-        bench_real_products()
-    else:
+    if sys.argv[1:] != ["real"]:
         main()
-        bench_real_products()
+    # exit status 1 when a product misses the 2x target (``bench_real_products``)
+    sys.exit(0 if bench_real_products() else 1)
