@@ -30,7 +30,7 @@ from pbsensor.sensor.line_timing import (
     PiecewiseLineTiming,
     line_timing_from_dict,
 )
-from pbsensor.sensor.product_model import ProductModel, product_model_from_dict
+from pbsensor.sensor.product_model import ProductModel, _Table, product_model_from_dict
 
 Rotation = pytest.importorskip("scipy.spatial.transform").Rotation
 
@@ -598,7 +598,7 @@ def test_fast_chunk_paths_match_the_general_code(path, corr):
     folded camera ratios, the field's passes on the first guess's cell) against the
     general code of the same model, chunk by chunk: the same statuses, 1e-13 degree
     and 1e-7 px (each plus twice the field's float32 rounding where the compiled
-    kernels sum the field in float64)."""
+    kernels sum the field: in float32 too, in another order)."""
     from _shared import SHARED
 
     m = pbsensor.read_product(SHARED / "data/real_metadata" / path).model
@@ -615,7 +615,7 @@ def test_fast_chunk_paths_match_the_general_code(path, corr):
     assert np.array_equal(st, st2) and (st == 0).mean() > 0.99
     ok = st == 0
     tol = 1e-13  # deg
-    if m.corrections.any and m._kernels() is not None:  # (the float64 field, < 1000 km)
+    if m.corrections.any and m._kernels() is not None:  # (the kernels' field, < 1000 km)
         tol += 2.0 * m.correction_field.rounding_rad * 1e6 / 111e3
     assert max(np.abs(lon - lon2)[ok].max(), np.abs(lat - lat2)[ok].max()) < tol
     row, col, sp = m.project(lon[ok], lat[ok], h[ok], return_status=True)
@@ -624,10 +624,64 @@ def test_fast_chunk_paths_match_the_general_code(path, corr):
     m._project_chunk(lon[ok], lat[ok], h[ok], row2, col2, sp2, 1e-6, 30, None)
     assert np.array_equal(sp, sp2) and (sp == 0).all()
     tol_px = 1e-7
-    if m.corrections.any and m._kernels() is not None:  # the float64 field again
+    if m.corrections.any and m._kernels() is not None:  # the kernels' field again
         tol_px += 2.0 * m.correction_field.rounding_rad / m.pixel_angle_rad
     assert max(np.abs(row - row2).max(), np.abs(col - col2).max()) < tol_px
     assert np.hypot(row - r[ok], col - c[ok]).max() < 1e-6
+
+
+@pytest.mark.parametrize("path", ["dimap_v2/SPOT6.XML", "dimap_v1/spot_example1.xml"])
+def test_near_locator_finds_the_cells_of_the_lut(monkeypatch, path):
+    """The numpy path's near-uniform locator (a grid cell or its neighbour) against
+    the lookup table's, on a non-uniform row table (SPOT 6: short cells at one end;
+    SPOT 5: cells split at attitude samples): the same cells for rows on every edge,
+    on the mean step's grid and an ulp either side, at the table's ends and at
+    random; and localize / project on the numpy path with either locator give the
+    same bits."""
+    from _shared import SHARED
+
+    m = pbsensor.read_product(SHARED / "data/real_metadata" / path).model
+    t = m.table
+    assert not t.uniform and t.near_step > 0.0
+    grid = t.lo + t.near_step * np.arange(t.n_cells + 1)
+    base = np.concatenate([t.edges, grid, np.random.default_rng(3).uniform(t.lo, t.hi, 50_000)])
+    r = np.concatenate([base, np.nextafter(base, -np.inf), np.nextafter(base, np.inf)])
+    r = r[(r >= t.lo) & (r < t.hi)]
+    ii = t.locate_near(r, np.empty(r.size, dtype=np.intp), np.empty(r.size))
+    want, _ = t.locate(r)
+    np.testing.assert_array_equal(ii, want)
+    assert ii.min() == 0 and ii.max() == t.n_cells - 1
+    # a table whose edges stray either side of the grid, up to 0.9 of a step: the
+    # neighbour below and the one above both taken
+    k = np.arange(201.0)
+    e = t.lo + 10.0 * k + 9.0 * np.sin(k * np.pi / 100.0)  # (0 at both ends)
+    jt = _Table(m, e)
+    assert jt.near_step == 10.0
+    rj = np.concatenate([e, np.nextafter(e, -np.inf), np.nextafter(e, np.inf), t.lo + 10.0 * k])
+    rj = np.concatenate([rj, np.random.default_rng(5).uniform(e[0], e[-1], 20_000)])
+    rj = rj[(rj >= jt.lo) & (rj < jt.hi)]
+    got = jt.locate_near(rj, np.empty(rj.size, dtype=np.intp), np.empty(rj.size))
+    j = np.floor((rj - jt.lo) / 10.0)
+    assert (got > j).any() and (got < j).any()
+    np.testing.assert_array_equal(got, jt.locate(rj)[0])
+    # both numpy paths, point for point (the project fast path locates its first
+    # guesses with it too, clipped to the valid cells)
+    monkeypatch.setenv("PBSENSOR_JIT", "0")
+    rng = np.random.default_rng(4)
+    n = 70_000
+    rr = rng.uniform(0, m.n_rows - 1, n)
+    rr[:200] = np.clip(t.edges[1:201], 0, m.n_rows - 1)
+    c = rng.uniform(0, m.n_cols - 1, n)
+    h = rng.uniform(0.0, 1000.0, n)
+    near = m.localize(rr, c, h, return_status=True)
+    prj = m.project(near[0], near[1], h, return_status=True)
+    lut = m.replace()  # a fresh cache: its own table
+    monkeypatch.setattr(lut.table, "near_step", 0.0)
+    for a, b in zip(near, lut.localize(rr, c, h, return_status=True)):
+        np.testing.assert_array_equal(a, b)
+    for a, b in zip(prj, lut.project(near[0], near[1], h, return_status=True)):
+        np.testing.assert_array_equal(a, b)
+    assert (near[2] == 0).all() and np.abs(prj[0] - rr).max() < 1e-6
 
 
 def test_newton_step_past_a_cell_stops_at_breakpoints():

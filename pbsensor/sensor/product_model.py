@@ -205,6 +205,11 @@ class _Table:
             starts = self.lo + self.ustep * np.arange(nb)
             self.lut = np.clip(np.searchsorted(e, starts, side="right") - 1, 0, self.n_cells - 1)
             self.edges_ext = np.append(e, np.inf)
+            if self.near_step > 0.0:
+                # e[j] and e[j + 1] for the grid's cells j = 0 .. n_cells (locate_near)
+                self._near_inv = 1.0 / self.near_step
+                self._e_at = self.edges_ext
+                self._e_next = np.append(e[1:], [np.inf, np.inf])
 
     def group(self, cols):
         g = self._groups.get(cols)
@@ -234,6 +239,25 @@ class _Table:
                 self.n_cells + np.floor((r - self.hi) / s1),
             ).astype(np.intp)
         return i, (rows - self.start(i)) * self.inv_size_of(i)
+
+    def locate_near(self, rows, ii_out, u):
+        """The cells of ``rows`` (every one in ``[lo, hi)``) into ``ii_out`` on a
+        table of :attr:`near_step` > 0 (``u``: a float scratch array): the grid's cell
+        ``j = floor((row - lo) / near_step)`` or a neighbour's, as every edge lies less
+        than a step from the grid (a row of cell ``i`` lies in ``[i - d, i + 1 + d)``
+        steps of it, ``d < 1``): ``j + (row >= e[j + 1]) - (row < e[j])``.  The same
+        cells as :meth:`locate`, without its lookup table."""
+        np.subtract(rows, self.lo, out=u)
+        u *= self._near_inv
+        np.floor(u, out=u)  # (<= n_cells: rows < hi)
+        np.copyto(ii_out, u, casting="unsafe")
+        np.take(self._e_next, ii_out, out=u, mode="wrap")
+        past = rows >= u
+        np.take(self._e_at, ii_out, out=u, mode="wrap")
+        ii_out += past
+        np.less(rows, u, out=past)
+        ii_out -= past
+        return ii_out
 
     def start(self, i):
         if self.uniform:
@@ -942,10 +966,24 @@ class ProductModel:
             self._cache["along_slope"] = v
         return v
 
-    def _locate_into(self, rows, buffers, n):
+    def _locate_into(self, rows, buffers, n, ext=None):
         """``(f, ii)``: fractions (scratch row 0) and cells of ``rows`` in the row
-        table, or None when some row lies outside it."""
+        table, or None when some row lies outside it.  ``ext``: the rows' extremes
+        (min, max), when known."""
         tab = self.table
+        if not tab.uniform and tab.near_step > 0.0:
+            rmin, rmax = (float(rows.min()), float(rows.max())) if ext is None else ext
+            if not (tab.lo <= rmin and rmax < tab.hi):
+                return None
+            F = buffers.floats(2, n)
+            f, u = F[0], F[1]
+            ii = tab.locate_near(rows, buffers.ints(n), u)
+            # (rows - start(i)) / size(i), as locate
+            np.take(tab.edges, ii, out=u, mode="wrap")
+            np.subtract(rows, u, out=f)
+            np.take(tab.inv_size, ii, out=u, mode="wrap")
+            f *= u
+            return f, ii
         if tab.uniform:
             F = buffers.floats(2, n)
             u, fi = F[0], F[1]
@@ -1037,7 +1075,7 @@ class ProductModel:
             np.copyto(ii, F[1], casting="unsafe")
             f -= F[1]
         else:
-            loc = self._locate_into(r, buffers, n)
+            loc = self._locate_into(r, buffers, n, (rmin, rmax))
             if loc is None:
                 return False
             f, ii = loc
@@ -1803,9 +1841,26 @@ class ProductModel:
             np.copyto(ii, fi, casting="unsafe")
             f0 -= fi
         else:
-            i_, _ = tab.locate(r0)
-            np.clip(i_, lo_cell, hi_cell, out=ii)
-            np.copyto(f0, (r0 - tab.start(ii)) * tab.inv_size_of(ii))
+            if tab.near_step > 0.0:
+                # the guesses clipped to the valid cells' span: the cells of locate,
+                # clipped (row = hi: the cell n_cells, clipped too)
+                rc = F[9]
+                np.clip(r0, tab.edges[lo_cell], tab.edges[hi_cell + 1], out=rc)
+                if not rc.min() >= tab.edges[lo_cell]:  # NaN: the general path
+                    return False
+                tab.locate_near(rc, ii, F[10])
+                np.clip(ii, lo_cell, hi_cell, out=ii)
+            else:
+                i_, _ = tab.locate(r0)
+                np.clip(i_, lo_cell, hi_cell, out=ii)
+            # the cells' starts, sizes and inverse sizes (start(ii), size_of(ii),
+            # inv_size_of(ii)), kept for the rows and steps below
+            S0, SZ, IS = buffers.named("cells", 3, n)
+            np.take(tab.edges, ii, out=S0, mode="wrap")
+            np.take(tab.size, ii, out=SZ, mode="wrap")
+            np.take(tab.inv_size, ii, out=IS, mode="wrap")
+            np.subtract(r0, S0, out=f0)
+            f0 *= IS
         Tm = tab.T
         tmp, tmp2 = F[10], F[11]
         # G[axis][k]: coefficient k of e_axis . X - q_axis in the cell (as _solve_cells)
@@ -1856,7 +1911,8 @@ class ProductModel:
                 out *= tab.step
                 out += tab.lo
             else:
-                np.copyto(out, tab.start(ii) + f * tab.size_of(ii))
+                np.multiply(f, SZ, out=out)
+                out += S0
             return out
 
         def col_of(db_, out):
@@ -1942,7 +1998,7 @@ class ProductModel:
             np.divide(H0, q, out=f1)
             if no_root.any():
                 f1[no_root] = -H0[no_root] / H1[no_root]
-        eps = (1e-3 * tol_px) * tab.inv_size_of(ii)
+        eps = (1e-3 * tol_px) * (tab.inv_step if tab.uniform else IS)
         bad = ~((f1 >= -eps) & (f1 <= 1.0 + eps))  # another cell (or NaN): general path
         miss = np.flatnonzero(bad & np.isfinite(f1))
         if miss.size:
@@ -1952,6 +2008,10 @@ class ProductModel:
             step = np.clip(np.floor(f1[miss]), -1e7, 1e7).astype(np.intp)
             ni = np.clip(ii[miss] + step, lo_cell, hi_cell)
             ii[miss] = ni
+            if not tab.uniform:
+                S0[miss] = tab.edges.take(ni)
+                SZ[miss] = tab.size.take(ni)
+                IS[miss] = tab.inv_size.take(ni)
             # in scratch rows of their own: X, the new cell's Gx and Gz (for H), one
             # coefficient at a time, a temporary and the target
             nm = miss.size
@@ -2042,7 +2102,7 @@ class ProductModel:
             # points still moving go to the general path
             unit = 1.0 / self.pixel_angle_rad
             slope_px = self._along_slope_max() * unit  # px of row per px of column
-            rows_px = tab.size_of(ii) if not tab.uniform else tab.step
+            rows_px = SZ if not tab.uniform else tab.step
             dd, left, ca = F[41], F[42], F[43]
             f = fc
             np.copyto(f, f1)
