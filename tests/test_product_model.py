@@ -646,11 +646,11 @@ def test_near_locator_finds_the_cells_of_the_lut(monkeypatch, path):
     grid = t.lo + t.near_step * np.arange(t.n_cells + 1)
     base = np.concatenate([t.edges, grid, np.random.default_rng(3).uniform(t.lo, t.hi, 50_000)])
     r = np.concatenate([base, np.nextafter(base, -np.inf), np.nextafter(base, np.inf)])
-    r = r[(r >= t.lo) & (r < t.hi)]
+    r = r[(r >= t.lo) & (r <= t.hi)]  # (hi: the cell n_cells, past the last)
     ii = t.locate_near(r, np.empty(r.size, dtype=np.intp), np.empty(r.size))
     want, _ = t.locate(r)
     np.testing.assert_array_equal(ii, want)
-    assert ii.min() == 0 and ii.max() == t.n_cells - 1
+    assert ii.min() == 0 and ii.max() == t.n_cells and (r[ii == t.n_cells] == t.hi).all()
     # a table whose edges stray either side of the grid, up to 0.9 of a step: the
     # neighbour below and the one above both taken
     k = np.arange(201.0)
@@ -659,7 +659,7 @@ def test_near_locator_finds_the_cells_of_the_lut(monkeypatch, path):
     assert jt.near_step == 10.0
     rj = np.concatenate([e, np.nextafter(e, -np.inf), np.nextafter(e, np.inf), t.lo + 10.0 * k])
     rj = np.concatenate([rj, np.random.default_rng(5).uniform(e[0], e[-1], 20_000)])
-    rj = rj[(rj >= jt.lo) & (rj < jt.hi)]
+    rj = rj[(rj >= jt.lo) & (rj <= jt.hi)]
     got = jt.locate_near(rj, np.empty(rj.size, dtype=np.intp), np.empty(rj.size))
     j = np.floor((rj - jt.lo) / 10.0)
     assert (got > j).any() and (got < j).any()

@@ -241,7 +241,8 @@ class _Table:
         return i, (rows - self.start(i)) * self.inv_size_of(i)
 
     def locate_near(self, rows, ii_out, u):
-        """The cells of ``rows`` (every one in ``[lo, hi)``) into ``ii_out`` on a
+        """The cells of ``rows`` (every one in ``[lo, hi]``; ``hi`` is the cell
+        ``n_cells``, past the last, as for :meth:`locate`) into ``ii_out`` on a
         table of :attr:`near_step` > 0 (``u``: a float scratch array): the grid's cell
         ``j = floor((row - lo) / near_step)`` or a neighbour's, as every edge lies less
         than a step from the grid (a row of cell ``i`` lies in ``[i - d, i + 1 + d)``
@@ -249,7 +250,7 @@ class _Table:
         cells as :meth:`locate`, without its lookup table."""
         np.subtract(rows, self.lo, out=u)
         u *= self._near_inv
-        np.floor(u, out=u)  # (<= n_cells: rows < hi)
+        np.floor(u, out=u)  # (<= n_cells: rows <= hi)
         np.copyto(ii_out, u, casting="unsafe")
         np.take(self._e_next, ii_out, out=u, mode="wrap")
         past = rows >= u
