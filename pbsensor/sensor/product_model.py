@@ -206,10 +206,10 @@ class _Table:
             self.lut = np.clip(np.searchsorted(e, starts, side="right") - 1, 0, self.n_cells - 1)
             self.edges_ext = np.append(e, np.inf)
             if self.near_step > 0.0:
-                # e[j] and e[j + 1] for the grid's cells j = 0 .. n_cells (locate_near)
+                # e[j + 1] for the grid's cells j = 0 .. n_cells (locate_near; e[j]:
+                # edges_ext)
                 self._near_inv = 1.0 / self.near_step
-                self._e_at = self.edges_ext
-                self._e_next = np.append(e[1:], [np.inf, np.inf])
+                self._e_next = np.append(self.edges_ext[1:], np.inf)
 
     def group(self, cols):
         g = self._groups.get(cols)
@@ -254,7 +254,7 @@ class _Table:
         np.copyto(ii_out, u, casting="unsafe")
         np.take(self._e_next, ii_out, out=u, mode="wrap")
         past = rows >= u
-        np.take(self._e_at, ii_out, out=u, mode="wrap")
+        np.take(self.edges_ext, ii_out, out=u, mode="wrap")
         ii_out += past
         np.less(rows, u, out=past)
         ii_out -= past
@@ -967,13 +967,12 @@ class ProductModel:
             self._cache["along_slope"] = v
         return v
 
-    def _locate_into(self, rows, buffers, n, ext=None):
-        """``(f, ii)``: fractions (scratch row 0) and cells of ``rows`` in the row
-        table, or None when some row lies outside it.  ``ext``: the rows' extremes
-        (min, max), when known."""
+    def _locate_into(self, rows, buffers, n, rmin, rmax):
+        """``(f, ii)``: fractions (scratch row 0) and cells of ``rows`` in a non-uniform
+        row table (``rmin``, ``rmax``: their extremes), or None when some row lies
+        outside it (:meth:`_localize_fast` locates a uniform table's rows itself)."""
         tab = self.table
-        if not tab.uniform and tab.near_step > 0.0:
-            rmin, rmax = (float(rows.min()), float(rows.max())) if ext is None else ext
+        if tab.near_step > 0.0:
             if not (tab.lo <= rmin and rmax < tab.hi):
                 return None
             F = buffers.floats(2, n)
@@ -985,18 +984,6 @@ class ProductModel:
             np.take(tab.inv_size, ii, out=u, mode="wrap")
             f *= u
             return f, ii
-        if tab.uniform:
-            F = buffers.floats(2, n)
-            u, fi = F[0], F[1]
-            np.subtract(rows, tab.lo, out=u)
-            u *= tab.inv_step
-            np.floor(u, out=fi)
-            if not (fi.min() >= 0 and fi.max() < tab.n_cells):
-                return None
-            ii = buffers.ints(n)
-            np.copyto(ii, fi, casting="unsafe")
-            u -= fi
-            return u, ii
         i, f = tab.locate(rows)
         if not (i.min() >= 0 and i.max() < tab.n_cells):
             return None
@@ -1076,7 +1063,7 @@ class ProductModel:
             np.copyto(ii, F[1], casting="unsafe")
             f -= F[1]
         else:
-            loc = self._locate_into(r, buffers, n, (rmin, rmax))
+            loc = self._locate_into(r, buffers, n, rmin, rmax)
             if loc is None:
                 return False
             f, ii = loc
